@@ -1,0 +1,57 @@
+"""bearingjax: differentiable vibration of rotors on wavy ball bearings (Jang & Jeong 2004)."""
+
+import importlib.metadata
+
+from . import _config as _config  # enables float64 before anything computes
+from . import presets as presets
+from ._ball import (
+    BallContext as BallContext,
+    BallInputs as BallInputs,
+    BallState as BallState,
+    context_from_bearing as context_from_bearing,
+    solve_balls as solve_balls,
+    solve_balls_optimistix as solve_balls_optimistix,
+)
+from ._bearing import (
+    ContactPerturbation as ContactPerturbation,
+    ball_inputs as ball_inputs,
+    preload_offset as preload_offset,
+    rotor_load as rotor_load,
+)
+from ._config import PrecisionError as PrecisionError
+from ._frequencies import (
+    SpectralLine as SpectralLine,
+    classic_frequencies as classic_frequencies,
+    principal_lines as principal_lines,
+    sideband_lines as sideband_lines,
+    table6_lines as table6_lines,
+)
+from ._geometry import BallBearing as BallBearing, Material as Material
+from ._hertz import (
+    ellipk_ellipe as ellipk_ellipe,
+    ellipticity as ellipticity,
+    hertz_constant as hertz_constant,
+)
+from ._operating_point import (
+    OperatingPoint as OperatingPoint,
+    SolverError as SolverError,
+    operating_point as operating_point,
+    operating_point_traced as operating_point_traced,
+    spindle_operating_point as spindle_operating_point,
+)
+from ._rotor import (
+    ARRANGEMENTS as ARRANGEMENTS,
+    NaturalMode as NaturalMode,
+    Rotor as Rotor,
+    Spindle as Spindle,
+    bearing_loads as bearing_loads,
+    bearing_stiffness as bearing_stiffness,
+    campbell as campbell,
+    natural_frequencies as natural_frequencies,
+    rotor_stiffness as rotor_stiffness,
+)
+
+try:
+    __version__ = importlib.metadata.version("bearingjax")
+except importlib.metadata.PackageNotFoundError:  # pragma: no cover
+    __version__ = "0.0.0"

@@ -1,0 +1,346 @@
+"""Quasi-static equilibrium of one ball under Hertz contact, centrifugal force and gyroscopic
+moment (paper Eqs 9-20), vectorised over any batch of balls, differentiated implicitly.
+
+Unknowns per ball are the ball-centre coordinates ``(X_r, X_z)`` measured from the outer
+groove-curvature centre in the bearing's local (radial, axial) plane. The deflections follow
+from the kinematic constraints (Eq 11),
+``delta_o = |X| - l_o`` and ``delta_i = |Delta - X| - l_i``,
+so the Newton iteration solves the two force-balance equations (Eq 12) in two unknowns,
+which is the paper's four-unknown system with Eq 11 eliminated exactly.
+
+Race control (Eq 20): outer-race control, ``lambda_i = 0``, ``lambda_o = 2``, and
+``zeta = atan(d_m sin(alpha_o) / (d_m cos(alpha_o) + D))``.
+
+Sign of the gyroscopic moment: ``M_G = I_p omega_b omega_c sin(zeta)`` (Eq 15) with the
+*signed* ball speed of Eq 17 (negative for a rotating inner race), as in Harris & Kotzalas.
+With this sign the friction at the outer contact opposes the gyroscopic spin and, together
+with the centrifugal force, raises the inner contact angle and lowers the outer one, which is
+what the paper reports (Section 3.2).
+
+Derivatives: :func:`solve_balls` is a fixed-iteration Newton method wrapped in a
+``custom_jvp`` whose rule is the implicit function theorem, ``dX = -J^-1 (dr/dtheta) dtheta``
+(never the derivative of the iterations). :func:`solve_balls_optimistix` is the reference
+route through ``optimistix.root_find`` with ``ImplicitAdjoint``; the tests compare them.
+"""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+
+from ._custom_types import Array, Bool, Float
+
+NEWTON_STEPS = 10
+# Residuals are divided by a force scale and the unknowns by the groove-centre distance A,
+# so the convergence tolerance below is relative: 1e-9 of ~1 kN and of ~1 mm.
+_TOLERANCE = 1e-9
+_REGULARISATION = 1e-12  # keeps J invertible for a ball with no contact at all
+
+
+class BallContext(eqx.Module):
+    """Per-bearing constants of the ball equilibrium (SI). Fields are JAX scalars.
+
+    `inner_speed`, `outer_speed` are the race speeds (rad/s) in the stationary frame.
+    `centrifugal` / `gyroscopic` switch F_c (Eq 14) and M_G (Eq 15) on or off (static).
+    """
+
+    ball_diameter: Array
+    outer_groove_centre_radius: Array  # R_o, for d_m = 2 (R_o + X_r) (Eq 18)
+    inner_hertz_constant: Array
+    outer_hertz_constant: Array
+    ball_mass: Array
+    ball_polar_inertia: Array
+    length_scale: Array  # A = r_i + r_o - D
+    inner_speed: Array
+    outer_speed: Array
+    centrifugal: bool = eqx.field(static=True, default=True)
+    gyroscopic: bool = eqx.field(static=True, default=True)
+
+    @property
+    def force_scale(self):
+        # Load of a contact compressed by 1% of A: ~1 kN for the paper's bearing.
+        return self.inner_hertz_constant * (0.01 * self.length_scale) ** 1.5
+
+
+class BallInputs(eqx.Module):
+    """Per-ball geometry of one instant (arrays of one shape, e.g. ``(balls,)``).
+
+    - `delta_r`, `delta_z`: radial and axial distance (m) from the outer to the inner
+      groove-curvature centre in the bearing's local frame (Eq 10).
+    - `inner_offset`, `outer_offset`: ``l_i``, ``l_o`` (m) including ball waviness and oversize
+      (Eq 9).
+    """
+
+    delta_r: Array
+    delta_z: Array
+    inner_offset: Array
+    outer_offset: Array
+
+
+class BallState(eqx.Module):
+    """Everything about each ball at equilibrium (SI; angles in rad, speeds in rad/s)."""
+
+    x_r: Array
+    x_z: Array
+    inner_deflection: Array
+    outer_deflection: Array
+    inner_contact_angle: Array
+    outer_contact_angle: Array
+    inner_force: Array
+    outer_force: Array
+    centrifugal_force: Array
+    gyroscopic_moment: Array
+    zeta: Array
+    cage_speed: Array
+    ball_speed: Array  # signed (Eq 17)
+    pitch_diameter: Array
+    residual: Array  # (..., 2), force balance in N
+    converged: Bool[Array, "..."]
+
+    @property
+    def loaded(self):
+        """True where the ball touches both races."""
+        return (self.inner_deflection > 0) & (self.outer_deflection > 0)
+
+
+def _pos15(d):
+    """``max(d, 0)^1.5`` with finite value and gradient everywhere (double where)."""
+    positive = d > 0
+    safe = jnp.where(positive, d, 1.0)
+    return jnp.where(positive, safe * jnp.sqrt(safe), 0.0)
+
+
+def _ball_physics(x_r, x_z, inp: BallInputs, ctx: BallContext):
+    """Contact angles, forces, kinematics and force-balance residual (Eqs 11-20)."""
+    d = ctx.ball_diameter
+    # Eq 11 / Eq 19: outer contact from the outer groove centre to the ball centre.
+    lo_len = jnp.sqrt(x_r**2 + x_z**2)
+    inv_lo = 1.0 / lo_len
+    cos_o, sin_o = x_r * inv_lo, x_z * inv_lo
+    delta_o = lo_len - inp.outer_offset
+    # Inner contact from the ball centre to the inner groove centre.
+    vr, vz = inp.delta_r - x_r, inp.delta_z - x_z
+    li_len = jnp.sqrt(vr**2 + vz**2)
+    inv_li = 1.0 / li_len
+    cos_i, sin_i = vr * inv_li, vz * inv_li
+    delta_i = li_len - inp.inner_offset
+    f_i = ctx.inner_hertz_constant * _pos15(delta_i)  # Eq 13
+    f_o = ctx.outer_hertz_constant * _pos15(delta_o)
+    # Eq 18: d_m = d_m' + 2 X_r - 2 l_o cos(alpha_0) = 2 (R_o + X_r).
+    dm = 2.0 * (ctx.outer_groove_centre_radius + x_r)
+    # Eq 20 (outer-race control).
+    zeta = jnp.arctan2(dm * sin_o, dm * cos_o + d)
+    cz, sz = jnp.cos(zeta), jnp.sin(zeta)
+    cos_iz = cos_i * cz + sin_i * sz  # cos(alpha_i - zeta)
+    cos_oz = cos_o * cz + sin_o * sz
+    inner_lever = dm - d * cos_i
+    outer_lever = dm + d * cos_o
+    ratio = (outer_lever / inner_lever) * (cos_iz / cos_oz)
+    wc = (ctx.inner_speed + ctx.outer_speed * ratio) / (1.0 + ratio)  # Eq 16
+    wb = (ctx.outer_speed - ctx.inner_speed) / (
+        d * (cos_iz / inner_lever + cos_oz / outer_lever)
+    )  # Eq 17
+    fc = 0.5 * ctx.ball_mass * dm * wc**2 if ctx.centrifugal else jnp.zeros_like(x_r)  # Eq 14
+    mg = ctx.ball_polar_inertia * wb * wc * sz if ctx.gyroscopic else jnp.zeros_like(x_r)  # Eq 15
+    lam_o = 2.0  # Eq 20; lambda_i = 0
+    friction = lam_o * mg / d
+    # Eq 12.
+    r_z = f_i * sin_i - f_o * sin_o + friction * cos_o
+    r_r = f_i * cos_i - f_o * cos_o - friction * sin_o + fc
+    extras = dict(
+        inner_deflection=delta_i,
+        outer_deflection=delta_o,
+        cos_i=cos_i,
+        sin_i=sin_i,
+        cos_o=cos_o,
+        sin_o=sin_o,
+        inner_force=f_i,
+        outer_force=f_o,
+        centrifugal_force=fc,
+        gyroscopic_moment=mg,
+        zeta=zeta,
+        cage_speed=wc,
+        ball_speed=wb,
+        pitch_diameter=dm,
+    )
+    return r_r, r_z, extras
+
+
+def _scaled_residual(u_r, u_z, inp, ctx):
+    a = ctx.length_scale
+    r_r, r_z, _ = _ball_physics(u_r * a, u_z * a, inp, ctx)
+    s = 1.0 / ctx.force_scale
+    return r_r * s, r_z * s
+
+
+def _jacobian(u_r, u_z, inp, ctx):
+    """Per-ball 2x2 Jacobian of the scaled residual by two forward-mode passes."""
+    one, zero = jnp.ones_like(u_r), jnp.zeros_like(u_r)
+    f = lambda ur, uz: _scaled_residual(ur, uz, inp, ctx)  # noqa: E731
+    (r_r, r_z), (j_rr, j_zr) = jax.jvp(f, (u_r, u_z), (one, zero))
+    _, (j_rz, j_zz) = jax.jvp(f, (u_r, u_z), (zero, one))
+    eps = _REGULARISATION
+    return (r_r, r_z), (j_rr + eps, j_rz, j_zr, j_zz + eps)
+
+
+def _solve2(j, b_r, b_z):
+    j_rr, j_rz, j_zr, j_zz = j
+    inv_det = 1.0 / (j_rr * j_zz - j_rz * j_zr)
+    return (j_zz * b_r - j_rz * b_z) * inv_det, (j_rr * b_z - j_zr * b_r) * inv_det
+
+
+def initial_guess(inp: BallInputs, ctx: BallContext):
+    """Ball centre on the line of the groove centres, sharing the overlap by Hertz stiffness.
+
+    With centrifugal force, the outer deflection is at least that which carries F_c alone,
+    so that Newton starts on the loaded side of a lost inner contact.
+    """
+    dist = jnp.sqrt(inp.delta_r**2 + inp.delta_z**2)
+    overlap = jnp.maximum(dist - inp.inner_offset - inp.outer_offset, 0.0)
+    share = 1.0 / (1.0 + (ctx.outer_hertz_constant / ctx.inner_hertz_constant) ** (2.0 / 3.0))
+    delta_o = overlap * share
+    if ctx.centrifugal:
+        wc0 = 0.5 * (ctx.inner_speed + ctx.outer_speed)
+        fc0 = 0.5 * ctx.ball_mass * 2.0 * ctx.outer_groove_centre_radius * wc0**2
+        delta_o = jnp.maximum(delta_o, (fc0 / ctx.outer_hertz_constant) ** (2.0 / 3.0))
+    scale = (inp.outer_offset + delta_o) / dist
+    return inp.delta_r * scale, inp.delta_z * scale
+
+
+def _newton(inp: BallInputs, ctx: BallContext, steps: int):
+    a = ctx.length_scale
+    x_r, x_z = initial_guess(inp, ctx)
+    u_r, u_z = x_r / a, x_z / a
+    for _ in range(steps):
+        (r_r, r_z), j = _jacobian(u_r, u_z, inp, ctx)
+        d_r, d_z = _solve2(j, r_r, r_z)
+        u_r, u_z = u_r - d_r, u_z - d_z
+    return u_r, u_z
+
+
+@eqx.filter_custom_jvp
+def _solve_scaled(inp: BallInputs, ctx: BallContext, *, steps: int):
+    return _newton(inp, ctx, steps)
+
+
+@_solve_scaled.def_jvp
+def _solve_scaled_jvp(primals, tangents, *, steps):
+    inp, ctx = primals
+    t_inp, t_ctx = tangents
+    u_r, u_z = _newton(inp, ctx, steps)
+    # Implicit function theorem: J du = -(dr/dtheta) dtheta at the solution.
+    _, j = _jacobian(u_r, u_z, inp, ctx)
+
+    def resid(inp_, ctx_):
+        return _scaled_residual(u_r, u_z, inp_, ctx_)
+
+    _, (dr_r, dr_z) = eqx.filter_jvp(resid, (inp, ctx), (t_inp, t_ctx))
+    du_r, du_z = _solve2(j, dr_r, dr_z)
+    return (u_r, u_z), (-du_r, -du_z)
+
+
+def ball_state(x_r, x_z, inp: BallInputs, ctx: BallContext) -> BallState:
+    """All the per-ball quantities at a given ball-centre position."""
+    r_r, r_z, e = _ball_physics(x_r, x_z, inp, ctx)
+    tol = _TOLERANCE * ctx.force_scale
+    converged = (jnp.abs(r_r) < tol) & (jnp.abs(r_z) < tol) & jnp.isfinite(r_r) & jnp.isfinite(r_z)
+    return BallState(
+        x_r=x_r,
+        x_z=x_z,
+        inner_deflection=e["inner_deflection"],
+        outer_deflection=e["outer_deflection"],
+        inner_contact_angle=jnp.arctan2(e["sin_i"], e["cos_i"]),
+        outer_contact_angle=jnp.arctan2(e["sin_o"], e["cos_o"]),
+        inner_force=e["inner_force"],
+        outer_force=e["outer_force"],
+        centrifugal_force=e["centrifugal_force"],
+        gyroscopic_moment=e["gyroscopic_moment"],
+        zeta=e["zeta"],
+        cage_speed=e["cage_speed"],
+        ball_speed=e["ball_speed"],
+        pitch_diameter=e["pitch_diameter"],
+        residual=jnp.stack([r_r, r_z], axis=-1),
+        converged=converged,
+    )
+
+
+def solve_balls(inp: BallInputs, ctx: BallContext, steps: int = NEWTON_STEPS) -> BallState:
+    """Equilibrium of every ball (Eqs 11-20) by Newton iteration with implicit derivatives.
+
+    **Arguments:**
+    - `inp`: :class:`BallInputs`, arrays of any common shape (one entry per ball).
+    - `ctx`: :class:`BallContext` of the bearing.
+    - `steps`: Newton iterations (fixed, so that the solve is cheap under jit and vmap;
+      convergence is quadratic and 10 steps reach round-off from the initial guess).
+
+    **Returns:** :class:`BallState`. ``converged`` is False where the force balance was not met
+    to 1e-9 of the force scale; top-level functions raise on it, the vector field flags it.
+    Derivatives with respect to `inp` and `ctx` come from the implicit function theorem.
+    """
+    u_r, u_z = _solve_scaled(inp, ctx, steps=steps)
+    a = ctx.length_scale
+    return ball_state(u_r * a, u_z * a, inp, ctx)
+
+
+def solve_balls_optimistix(inp: BallInputs, ctx: BallContext) -> BallState:
+    """Reference route: ``optimistix.root_find`` (Newton, ``ImplicitAdjoint``) per ball.
+
+    Same equations and result as :func:`solve_balls`, about 4x slower inside a vector field
+    (see ``experiments/benchmark_equilibrium.py``).
+    """
+    shape = inp.delta_r.shape
+    flat = jax.tree_util.tree_map(lambda x: jnp.reshape(x, (-1,)), inp)
+
+    def fn(u, args):
+        i, c = args
+        r_r, r_z = _scaled_residual(u[0], u[1], i, c)
+        return jnp.stack([r_r, r_z])
+
+    def one(i):
+        x_r, x_z = initial_guess(i, ctx)
+        u0 = jnp.stack([x_r, x_z]) / ctx.length_scale
+        sol = optx.root_find(
+            fn,
+            optx.Newton(rtol=1e-13, atol=1e-13),
+            u0,
+            args=(i, ctx),
+            adjoint=optx.ImplicitAdjoint(),
+            throw=False,
+            max_steps=64,
+        )
+        return sol.value
+
+    u = jax.vmap(one)(flat)
+    a = ctx.length_scale
+    x_r = jnp.reshape(u[:, 0] * a, shape)
+    x_z = jnp.reshape(u[:, 1] * a, shape)
+    return ball_state(x_r, x_z, inp, ctx)
+
+
+def context_from_bearing(bearing, inner_speed, outer_speed, centrifugal=True, gyroscopic=True):
+    """:class:`BallContext` of a :class:`~bearingjax.BallBearing` at given race speeds (rad/s)."""
+    f = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
+    return BallContext(
+        ball_diameter=f(bearing.ball_diameter),
+        outer_groove_centre_radius=f(bearing.outer_groove_centre_radius),
+        inner_hertz_constant=f(bearing.inner_hertz_constant),
+        outer_hertz_constant=f(bearing.outer_hertz_constant),
+        ball_mass=f(bearing.ball_mass),
+        ball_polar_inertia=f(bearing.ball_polar_inertia),
+        length_scale=f(bearing.curvature_centre_distance),
+        inner_speed=f(inner_speed),
+        outer_speed=f(outer_speed),
+        centrifugal=centrifugal,
+        gyroscopic=gyroscopic,
+    )
+
+
+__all__ = [
+    "BallContext",
+    "BallInputs",
+    "BallState",
+    "Float",
+    "context_from_bearing",
+    "solve_balls",
+    "solve_balls_optimistix",
+]

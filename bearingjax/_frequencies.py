@@ -1,0 +1,179 @@
+"""Vibration frequency families of wavy bearings (paper Tables 3, 4 and 5).
+
+All frequencies are in the stationary frame, in Hz, from an operating point's shaft frequency
+``f``, cage frequency ``f_c`` and ball spin frequency ``f_b``. Tables 3-5 are written for a
+rotating inner race and a stationary outer race; for a rotating outer race the same rules are
+applied with the race frequencies relative to the cage (``|f_r - f_c|``) and ``f`` the speed of
+the rotating ring, which reduces to the tables for an inner-ring rotation.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SpectralLine:
+    """A predicted line: `frequency` (Hz), `label` as the paper marks it (``"O"``, ``"I"``,
+    ``"B"``, ``"C"``, ``"I*2"`` for a harmonic, ``"(i,j)"`` for a sideband), `direction`
+    (``"axial"`` or ``"radial"``), `source` (which waviness), and the harmonic/sideband indices."""
+
+    frequency: float
+    label: str
+    direction: str
+    source: str
+    harmonic: int = 1
+    sideband: int = 0
+
+
+def _freqs(op):
+    f = float(op.shaft_frequency)
+    fc = float(op.cage_frequency)
+    fb = float(op.ball_spin_frequency)
+    fi, fo = float(op.inner_race_frequency), float(op.outer_race_frequency)
+    return f, fc, fb, fi, fo
+
+
+def principal_lines(op, component: str, order: int, harmonics: int = 3) -> list:
+    """Principal lines (i = 1) and harmonics (i > 1) of one waviness component (Table 3).
+
+    **Arguments:**
+    - `op`: an :class:`~bearingjax.OperatingPoint`.
+    - `component`: ``"outer"``, ``"inner"`` (race waviness), ``"ball"`` (ball waviness) or
+      ``"oversize"`` (one oversized ball; `order` ignored).
+    - `order`: waviness order ``l``.
+    - `harmonics`: highest ``i``.
+
+    **Returns:** list of :class:`SpectralLine`; empty if Table 3 lists no line for this order
+    (e.g. outer race ``l = 5`` with ``Z = 16``).
+    """
+    f, fc, fb, fi, fo = _freqs(op)
+    z = op.bearing.n_balls
+    lines = []
+    if component in ("outer", "inner"):
+        fr = fo if component == "outer" else fi
+        tag = "O" if component == "outer" else "I"
+        base = abs(fr - fc)
+        if component == "inner" and order == 1:
+            lines.append(SpectralLine(f, "f", "radial", "inner l=1"))
+        for i in range(1, harmonics + 1):
+            lab = tag if i == 1 else f"{tag}*{i}"
+            if order == i * z:
+                lines.append(SpectralLine(i * z * base, lab, "axial", f"{component} l={order}", i))
+            elif order in (i * z - 1, i * z + 1):
+                sgn = 1 if order == i * z + 1 else -1
+                fl = abs(i * z * base + sgn * fr)
+                lines.append(SpectralLine(fl, lab, "radial", f"{component} l={order}", i))
+    elif component == "ball":
+        if order % 2 == 0:
+            for i in range(1, harmonics + 1):
+                n = i * order // 2  # l = 2i' gives 2 i' f_b; harmonics multiply it
+                lab = "B" if i == 1 else f"B*{i}"
+                src = f"ball l={order}"
+                lines.append(SpectralLine(2 * n * fb, lab, "axial", src, i))
+                lines.append(SpectralLine(2 * n * fb - fc, lab, "radial", src, i))
+                lines.append(SpectralLine(2 * n * fb + fc, lab, "radial", src, i))
+    elif component == "oversize":
+        for i in range(1, harmonics + 1):
+            lines.append(SpectralLine(i * fc, "C" if i == 1 else f"C*{i}", "radial", "oversize", i))
+    else:
+        raise ValueError(
+            f"component must be 'outer', 'inner', 'ball' or 'oversize', got {component!r}"
+        )
+    return lines
+
+
+def sideband_lines(op, first: tuple, second: tuple, i_max: int = 2, j_max: int = 2) -> list:
+    """Sidebands from the interaction of two waviness components (Tables 4 and 5).
+
+    **Arguments:** `first`, `second`: ``(component, order)`` pairs as in :func:`principal_lines`
+    (the order of the pair does not matter). `i_max`, `j_max`: ranges of ``i`` and ``j``.
+
+    **Returns:** list of :class:`SpectralLine` labelled ``"(i,j)"``; the carrier is ``i`` times
+    the principal line of one component, ``j`` counts the other's modulation. Lines at or below
+    0 Hz are dropped. Both the Table 4 (same direction) and Table 5 (axial x radial) families
+    are generated: each carrier of one component modulated by each principal of the other.
+    """
+    f, fc, fb, fi, fo = _freqs(op)
+    z = op.bearing.n_balls
+
+    def carriers(comp, order):
+        if comp in ("outer", "inner"):
+            fr = fo if comp == "outer" else fi
+            base = z * abs(fr - fc)
+            out = []
+            if order % z == 0:
+                out.append(("axial", base, 0.0))
+            elif order % z in (1, z - 1):
+                out.append(("radial", base, fr))
+            return out
+        if comp == "ball":
+            return [("axial", 2 * fb, 0.0), ("radial", 2 * fb, fc)] if order % 2 == 0 else []
+        if comp == "oversize":
+            return [("radial", 0.0, fc)]
+        raise ValueError(f"unknown component {comp!r}")
+
+    def modulations(comp, order):
+        if comp in ("outer", "inner"):
+            fr = fo if comp == "outer" else fi
+            mods = [z * abs(fr - fc)] if order % z in (0, 1, z - 1) else []
+            if comp == "inner" or fr:
+                mods.append(f if comp == "inner" else fr)
+            return mods
+        if comp == "ball":
+            return [2 * fb]
+        return [fc]
+
+    lines = []
+    seen = set()
+    for (ca, cb) in ((first, second), (second, first)):
+        for direction, base, offset in carriers(*ca):
+            for m in modulations(*cb):
+                for i in range(1, i_max + 1):
+                    for j in range(1, j_max + 1):
+                        for so in ((0.0,) if offset == 0 else (-offset, offset)):
+                            for sj in (-1, 1):
+                                fr_ = i * base + so + sj * j * m
+                                key = round(fr_, 6)
+                                if fr_ <= 0 or key in seen:
+                                    continue
+                                seen.add(key)
+                                lines.append(
+                                    SpectralLine(fr_, f"({i},{j})", direction,
+                                                 f"{ca[0]} l={ca[1]} x {cb[0]} l={cb[1]}", i, j)
+                                )
+    return sorted(lines, key=lambda l: l.frequency)
+
+
+def table6_lines(op) -> dict:
+    """The rows of the paper's Table 6 for one operating point (Hz)."""
+    f, fc, fb, _, _ = _freqs(op)
+    z = op.bearing.n_balls
+    fi = z * (f - fc)
+    return {
+        "cage f_c": fc,
+        "ball spin f_b": fb,
+        f"outer l={z - 1} (radial)": z * fc,
+        f"outer l={z} (axial)": z * fc,
+        f"outer l={z + 1} (radial)": z * fc,
+        f"inner l={z - 1} (radial)": fi - f,
+        f"inner l={z} (axial)": fi,
+        f"inner l={z + 1} (radial)": fi + f,
+        "ball l=2, 2f_b - f_c (radial)": 2 * fb - fc,
+        "ball l=2, 2f_b (axial)": 2 * fb,
+        "ball l=2, 2f_b + f_c (radial)": 2 * fb + fc,
+    }
+
+
+def classic_frequencies(bearing, speed_rpm: float, contact_angle=None) -> dict:
+    """Classic rigid-body kinematics (no load, no F_c/M_G): ``f_c = f (1 - gamma)/2`` and
+    ``f_b = f d_m/(2D) (1 - gamma^2)`` with ``gamma = D cos(alpha)/d_m`` (Hz). The "prior model"
+    column of Table 6 is this at the free contact angle."""
+    f = speed_rpm / 60.0
+    a = float(bearing.free_contact_angle) if contact_angle is None else contact_angle
+    g = float(bearing.ball_diameter) * np.cos(a) / float(bearing.pitch_diameter)
+    return {
+        "shaft": f,
+        "cage": 0.5 * f * (1 - g),
+        "ball_spin": 0.5 * f * float(bearing.pitch_diameter) / float(bearing.ball_diameter) * (1 - g * g),
+    }

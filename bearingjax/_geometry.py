@@ -1,0 +1,205 @@
+"""Bearing geometry and material (paper Table 2), SI units inside, millimetres at the edge."""
+
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+
+from ._custom_types import Scalar
+from ._hertz import hertz_constant, race_curvatures
+
+
+def _concrete(x):
+    """Float value of `x` when it is concrete, else None (inside jit/vmap/grad)."""
+    try:
+        return float(x)
+    except (TypeError, jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
+        return None
+    except Exception:  # noqa: BLE001 - batched arrays under vmap
+        return None
+
+
+def _require(name: str, value, low=None, high=None, low_open=True, high_open=True, hint=""):
+    v = _concrete(value)
+    if v is None:
+        return
+    bad = v != v  # NaN
+    if low is not None:
+        bad |= v <= low if low_open else v < low
+    if high is not None:
+        bad |= v >= high if high_open else v > high
+    if bad:
+        lo = "-inf" if low is None else f"{low:.6g}"
+        hi = "inf" if high is None else f"{high:.6g}"
+        brackets = ("(" if low_open else "[") + f"{lo}, {hi}" + (")" if high_open else "]")
+        raise ValueError(f"{name} = {v:.6g} is outside the valid range {brackets}{hint}")
+
+
+class Material(eqx.Module):
+    """Elastic material of balls and races (one material for both).
+
+    The paper gives no material; the default is bearing steel (AISI 52100):
+    ``E = 208 GPa``, ``nu = 0.3``, ``rho = 7850 kg/m^3``. This is an assumption.
+    """
+
+    youngs_modulus: float | Scalar = 208e9
+    poisson_ratio: float | Scalar = 0.3
+    density: float | Scalar = 7850.0
+
+    def __check_init__(self):
+        _require("youngs_modulus (Pa)", self.youngs_modulus, 0.0)
+        _require("poisson_ratio", self.poisson_ratio, -1.0, 0.5)
+        _require("density (kg/m^3)", self.density, 0.0)
+
+    @property
+    def contact_modulus(self) -> Scalar:
+        """``E' = E/(1-nu^2)`` (Pa), the Hertz contact modulus of two bodies of this material."""
+        return self.youngs_modulus / (1.0 - self.poisson_ratio**2)
+
+
+class BallBearing(eqx.Module):
+    """An angular-contact (or deep-groove) ball bearing, SI units.
+
+    **Fields:**
+    - `n_balls`: number of balls ``Z`` (static).
+    - `ball_diameter`: ``D`` (m).
+    - `pitch_diameter`: free pitch diameter ``d_m'`` (m).
+    - `inner_groove_radius`, `outer_groove_radius`: ``r_i``, ``r_o`` (m), each ``> D/2``.
+    - `diametral_clearance`: ``P_d`` (m), ``0 <= P_d < 2 (r_i + r_o - D)``.
+    - `material`: :class:`Material` (bearing steel by default).
+
+    Invalid geometry raises ``ValueError`` naming the field and its valid range. Use
+    :meth:`from_mm` to build from millimetres.
+    """
+
+    n_balls: int = eqx.field(static=True)
+    ball_diameter: float | Scalar
+    pitch_diameter: float | Scalar
+    inner_groove_radius: float | Scalar
+    outer_groove_radius: float | Scalar
+    diametral_clearance: float | Scalar
+    material: Material = Material()
+
+    def __check_init__(self):
+        if not isinstance(self.n_balls, int) or isinstance(self.n_balls, bool) or self.n_balls < 3:
+            raise ValueError(f"n_balls = {self.n_balls!r} must be an integer >= 3")
+        _require("ball_diameter (m)", self.ball_diameter, 0.0)
+        _require("pitch_diameter (m)", self.pitch_diameter, 0.0)
+        d = _concrete(self.ball_diameter)
+        dm = _concrete(self.pitch_diameter)
+        if d is not None and dm is not None:
+            limit = dm * math.sin(math.pi / self.n_balls)
+            _require(
+                "ball_diameter (m)",
+                d,
+                0.0,
+                limit,
+                hint=f": {self.n_balls} balls of this size do not fit around a pitch circle "
+                f"of {dm:.6g} m (need D < d_m sin(pi/Z))",
+            )
+        if d is not None:
+            _require("inner_groove_radius (m)", self.inner_groove_radius, d / 2, hint=" (> D/2)")
+            _require("outer_groove_radius (m)", self.outer_groove_radius, d / 2, hint=" (> D/2)")
+        ri, ro, pd = (
+            _concrete(self.inner_groove_radius),
+            _concrete(self.outer_groove_radius),
+            _concrete(self.diametral_clearance),
+        )
+        if None not in (d, ri, ro):
+            a = ri + ro - d
+            _require(
+                "diametral_clearance (m)",
+                pd,
+                0.0,
+                2 * a,
+                low_open=False,
+                hint=" (0 <= P_d < 2(r_i + r_o - D); larger clearance leaves no contact angle)",
+            )
+
+    @classmethod
+    def from_mm(
+        cls,
+        n_balls: int,
+        ball_diameter: float,
+        pitch_diameter: float,
+        inner_groove_radius: float,
+        outer_groove_radius: float,
+        diametral_clearance: float,
+        material: Material = Material(),
+    ) -> "BallBearing":
+        """Build a bearing from dimensions in millimetres (see the class for the fields)."""
+        return cls(
+            n_balls=n_balls,
+            ball_diameter=ball_diameter * 1e-3,
+            pitch_diameter=pitch_diameter * 1e-3,
+            inner_groove_radius=inner_groove_radius * 1e-3,
+            outer_groove_radius=outer_groove_radius * 1e-3,
+            diametral_clearance=diametral_clearance * 1e-3,
+            material=material,
+        )
+
+    # ---- derived geometry -------------------------------------------------------------
+    @property
+    def curvature_centre_distance(self) -> Scalar:
+        """``A = r_i + r_o - D`` (m), distance of the groove centres at zero load."""
+        return self.inner_groove_radius + self.outer_groove_radius - self.ball_diameter
+
+    @property
+    def free_contact_angle(self) -> Scalar:
+        """``alpha_0 = arccos(1 - P_d / (2A))`` (rad)."""
+        return jnp.arccos(1.0 - self.diametral_clearance / (2.0 * self.curvature_centre_distance))
+
+    @property
+    def inner_ball_offset(self) -> Scalar:
+        """``l_i = r_i - D/2`` (m), ball centre to inner groove centre at zero load (Eq 9)."""
+        return self.inner_groove_radius - 0.5 * self.ball_diameter
+
+    @property
+    def outer_ball_offset(self) -> Scalar:
+        """``l_o = r_o - D/2`` (m), ball centre to outer groove centre at zero load (Eq 9)."""
+        return self.outer_groove_radius - 0.5 * self.ball_diameter
+
+    @property
+    def inner_groove_centre_radius(self) -> Scalar:
+        """``R_i = d_m'/2 + l_i cos(alpha_0)`` (m), Eq 7."""
+        return 0.5 * self.pitch_diameter + self.inner_ball_offset * jnp.cos(self.free_contact_angle)
+
+    @property
+    def outer_groove_centre_radius(self) -> Scalar:
+        """``R_o = d_m'/2 - l_o cos(alpha_0)`` (m), Eq 8."""
+        return 0.5 * self.pitch_diameter - self.outer_ball_offset * jnp.cos(self.free_contact_angle)
+
+    @property
+    def ball_mass(self) -> Scalar:
+        """``m_b = rho pi D^3 / 6`` (kg)."""
+        return self.material.density * jnp.pi * self.ball_diameter**3 / 6.0
+
+    @property
+    def ball_polar_inertia(self) -> Scalar:
+        """``I_p = m_b D^2 / 10`` (kg m^2), solid sphere."""
+        return self.ball_mass * self.ball_diameter**2 / 10.0
+
+    @property
+    def inner_hertz_constant(self) -> Scalar:
+        """``K_i`` (N/m^1.5) of Eq 13, exact Hertz theory at the free contact angle."""
+        rho = race_curvatures(
+            self.ball_diameter,
+            self.inner_groove_radius,
+            self.pitch_diameter,
+            self.free_contact_angle,
+            "inner",
+        )
+        return hertz_constant(*rho, self.material.contact_modulus)
+
+    @property
+    def outer_hertz_constant(self) -> Scalar:
+        """``K_o`` (N/m^1.5) of Eq 13, exact Hertz theory at the free contact angle."""
+        rho = race_curvatures(
+            self.ball_diameter,
+            self.outer_groove_radius,
+            self.pitch_diameter,
+            self.free_contact_angle,
+            "outer",
+        )
+        return hertz_constant(*rho, self.material.contact_modulus)
