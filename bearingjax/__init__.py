@@ -55,3 +55,4 @@ try:
     __version__ = importlib.metadata.version("bearingjax")
 except importlib.metadata.PackageNotFoundError:  # pragma: no cover
     __version__ = "0.0.0"
+from ._io import save_figure as save_figure, write_json as write_json  # noqa: E402

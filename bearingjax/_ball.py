@@ -31,6 +31,7 @@ import optimistix as optx
 from ._custom_types import Array, Bool, Float
 
 NEWTON_STEPS = 10
+UNROLL = False
 # Residuals are divided by a force scale and the unknowns by the groove-centre distance A,
 # so the convergence tolerance below is relative: 1e-9 of ~1 kN and of ~1 mm.
 _TOLERANCE = 1e-9
@@ -210,12 +211,15 @@ def initial_guess(inp: BallInputs, ctx: BallContext):
 def _newton(inp: BallInputs, ctx: BallContext, steps: int):
     a = ctx.length_scale
     x_r, x_z = initial_guess(inp, ctx)
-    u_r, u_z = x_r / a, x_z / a
-    for _ in range(steps):
-        (r_r, r_z), j = _jacobian(u_r, u_z, inp, ctx)
+    u = (x_r / a, x_z / a)
+
+    def step(_, u):
+        (r_r, r_z), j = _jacobian(u[0], u[1], inp, ctx)
         d_r, d_z = _solve2(j, r_r, r_z)
-        u_r, u_z = u_r - d_r, u_z - d_z
-    return u_r, u_z
+        return u[0] - d_r, u[1] - d_z
+
+    # A rolled loop keeps compile times short; unrolling gains little at run time.
+    return jax.lax.fori_loop(0, steps, step, u, unroll=UNROLL)
 
 
 @eqx.filter_custom_jvp
@@ -227,7 +231,9 @@ def _solve_scaled(inp: BallInputs, ctx: BallContext, *, steps: int):
 def _solve_scaled_jvp(primals, tangents, *, steps):
     inp, ctx = primals
     t_inp, t_ctx = tangents
-    u_r, u_z = _newton(inp, ctx, steps)
+    # Calling the custom-JVP function itself (not `_newton`) makes higher derivatives (e.g.
+    # d stiffness / d geometry) use this rule recursively instead of the iterations.
+    u_r, u_z = _solve_scaled(inp, ctx, steps=steps)
     # Implicit function theorem: J du = -(dr/dtheta) dtheta at the solution.
     _, j = _jacobian(u_r, u_z, inp, ctx)
 

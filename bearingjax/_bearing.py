@@ -169,6 +169,10 @@ def centred_balls(
     """State of one ball (all balls alike) with the rotor centred, as an array of shape ``()``."""
     wi, wo = race_speeds(speed, rotating)
     ctx = context_from_bearing(bearing, wi, wo, centrifugal, gyroscopic)
+    return _centred_balls(bearing, ctx, axial_offset, rotating)
+
+
+def _centred_balls(bearing, ctx, axial_offset, rotating):
     one = jnp.ones(())
     inp = ball_inputs(
         bearing, jnp.zeros(5), one, 0.0 * one, 0.0, 1.0, axial_offset, rotating=rotating
@@ -201,15 +205,18 @@ def preload_offset(
     big_a = bearing.curvature_centre_distance
     a0 = bearing.free_contact_angle
     z = bearing.n_balls
-    k = bearing.inner_hertz_constant
+    k = jax.lax.stop_gradient(bearing.inner_hertz_constant)
     # Rigid-geometry estimate without centrifugal effects: two equal springs in series.
     q_ball = axial_load / (z * jnp.sin(a0))
-    e0 = 2.0 * (q_ball / k) ** (2.0 / 3.0) / jnp.sin(a0)
-    scale = 1.0 / jnp.maximum(axial_load, 1.0)
+    e0 = jax.lax.stop_gradient(2.0 * (q_ball / k) ** (2.0 / 3.0) / jnp.sin(a0))
+    scale = jax.lax.stop_gradient(1.0 / jnp.maximum(axial_load, 1.0))
+
+    wi, wo = race_speeds(jnp.asarray(speed, float), rotating)
+    ctx = context_from_bearing(bearing, wi, wo, centrifugal, gyroscopic)
 
     def fn(u, args):
-        load, spd = args
-        b = centred_balls(bearing, spd, u * e0, rotating, centrifugal, gyroscopic)
+        load, ctx = args
+        b = _centred_balls(bearing, ctx, u * e0, rotating)
         total = (
             z * _axial_load_per_ball(b, rotating)
             if rotating == "inner"
@@ -224,7 +231,7 @@ def preload_offset(
         fn,
         optx.Newton(rtol=1e-12, atol=1e-12),
         jnp.ones(()),
-        args=(jnp.asarray(axial_load, float), jnp.asarray(speed, float)),
+        args=(jnp.asarray(axial_load, float), ctx),
         adjoint=optx.ImplicitAdjoint(),
         throw=False,
         max_steps=100,

@@ -10,6 +10,18 @@ from ._custom_types import Scalar
 from ._hertz import hertz_constant, race_curvatures
 
 
+def as_float(x):
+    """Field converter: numbers become float64 JAX arrays (so that ``eqx.filter_jit`` traces
+    them instead of baking them in as constants); arrays and tracers pass through."""
+    if isinstance(x, (int, float)) and not isinstance(x, bool):
+        return jnp.asarray(x, dtype=float)
+    return x
+
+
+def real_field(**kw):
+    return eqx.field(converter=as_float, **kw)
+
+
 def _concrete(x):
     """Float value of `x` when it is concrete, else None (inside jit/vmap/grad)."""
     try:
@@ -43,9 +55,9 @@ class Material(eqx.Module):
     ``E = 208 GPa``, ``nu = 0.3``, ``rho = 7850 kg/m^3``. This is an assumption.
     """
 
-    youngs_modulus: float | Scalar = 208e9
-    poisson_ratio: float | Scalar = 0.3
-    density: float | Scalar = 7850.0
+    youngs_modulus: float | Scalar = real_field(default=208e9)
+    poisson_ratio: float | Scalar = real_field(default=0.3)
+    density: float | Scalar = real_field(default=7850.0)
 
     def __check_init__(self):
         _require("youngs_modulus (Pa)", self.youngs_modulus, 0.0)
@@ -74,12 +86,12 @@ class BallBearing(eqx.Module):
     """
 
     n_balls: int = eqx.field(static=True)
-    ball_diameter: float | Scalar
-    pitch_diameter: float | Scalar
-    inner_groove_radius: float | Scalar
-    outer_groove_radius: float | Scalar
-    diametral_clearance: float | Scalar
-    material: Material = Material()
+    ball_diameter: float | Scalar = real_field()
+    pitch_diameter: float | Scalar = real_field()
+    inner_groove_radius: float | Scalar = real_field()
+    outer_groove_radius: float | Scalar = real_field()
+    diametral_clearance: float | Scalar = real_field()
+    material: Material = eqx.field(default_factory=Material)
 
     def __check_init__(self):
         if not isinstance(self.n_balls, int) or isinstance(self.n_balls, bool) or self.n_balls < 3:
@@ -126,7 +138,7 @@ class BallBearing(eqx.Module):
         inner_groove_radius: float,
         outer_groove_radius: float,
         diametral_clearance: float,
-        material: Material = Material(),
+        material: Material | None = None,
     ) -> "BallBearing":
         """Build a bearing from dimensions in millimetres (see the class for the fields)."""
         return cls(
@@ -136,7 +148,7 @@ class BallBearing(eqx.Module):
             inner_groove_radius=inner_groove_radius * 1e-3,
             outer_groove_radius=outer_groove_radius * 1e-3,
             diametral_clearance=diametral_clearance * 1e-3,
-            material=material,
+            material=Material() if material is None else material,
         )
 
     # ---- derived geometry -------------------------------------------------------------

@@ -141,12 +141,13 @@ def operating_point(
     if preload_mode not in ("force", "position"):
         raise ValueError(f"preload_mode must be 'force' or 'position', got {preload_mode!r}")
     op = operating_point_traced(
-        bearing, axial_load, speed_rpm * 2 * np.pi / 60, centrifugal=centrifugal,
+        bearing, jnp.asarray(axial_load, float), jnp.asarray(speed_rpm * 2 * np.pi / 60, float), centrifugal=centrifugal,
         gyroscopic=gyroscopic, rotating=rotating, preload_mode=preload_mode,
     )
     return _check(op, "operating_point")
 
 
+@eqx.filter_jit
 def operating_point_traced(
     bearing, axial_load, speed, *, centrifugal=True, gyroscopic=True, rotating="inner",
     preload_mode="force",
@@ -175,9 +176,8 @@ def spindle_operating_point(spindle: Spindle, q=None) -> tuple:
     :func:`operating_point`.
     """
     check_float64()
-    offsets = spindle.axial_offsets()
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
-    _, states = bearing_loads(spindle, q, offsets)
+    offsets, states = _spindle_state(spindle, q)
     ops = tuple(
         OperatingPoint(bearing=b, balls=s, axial_offset=e, speed=jnp.asarray(spindle.speed, float),
                        rotating=spindle.rotating)
@@ -186,3 +186,10 @@ def spindle_operating_point(spindle: Spindle, q=None) -> tuple:
     for k, op in enumerate(ops):
         _check(op, f"bearing {k}")
     return ops
+
+
+@eqx.filter_jit
+def _spindle_state(spindle, q):
+    offsets = spindle.axial_offsets()
+    _, states = bearing_loads(spindle, q, offsets)
+    return offsets, states

@@ -27,7 +27,7 @@ import numpy as np
 from ._ball import BallState, context_from_bearing, solve_balls
 from ._bearing import ball_inputs, preload_offset, race_speeds, rotor_load
 from ._custom_types import Array
-from ._geometry import BallBearing, _concrete, _require
+from ._geometry import BallBearing, _concrete, _require, as_float, real_field
 
 ARRANGEMENTS = {
     # Contact-angle signs (s_left, s_right) for two bearings, left at smaller z.
@@ -44,9 +44,9 @@ class Rotor(eqx.Module):
     """Rigid rotor (Table 1), SI: mass (kg), transverse and polar inertia (kg m^2) about the
     mass centre."""
 
-    mass: float | Array
-    transverse_inertia: float | Array
-    polar_inertia: float | Array
+    mass: float | Array = real_field()
+    transverse_inertia: float | Array = real_field()
+    polar_inertia: float | Array = real_field()
 
     def __check_init__(self):
         _require("mass (kg)", self.mass, 0.0)
@@ -89,10 +89,10 @@ class Spindle(eqx.Module):
 
     rotor: Rotor
     bearings: tuple
-    positions: tuple
-    contact_signs: tuple = eqx.field(static=True)
-    speed: float | Array
-    preload: float | Array
+    positions: tuple = eqx.field(converter=lambda p: tuple(as_float(x) for x in p))
+    contact_signs: tuple = eqx.field(static=True, converter=lambda s: tuple(float(x) for x in s))
+    speed: float | Array = real_field()
+    preload: float | Array = real_field()
     rotating: str = eqx.field(static=True, default="inner")
     preload_mode: str = eqx.field(static=True, default="force")
     centrifugal: bool = eqx.field(static=True, default=True)
@@ -172,12 +172,12 @@ class Spindle(eqx.Module):
 
     def with_speed_rpm(self, speed_rpm) -> "Spindle":
         """The same spindle at another speed (rev/min)."""
-        return eqx.tree_at(lambda s: s.speed, self, speed_rpm * 2.0 * np.pi / 60.0)
+        return eqx.tree_at(lambda s: s.speed, self, as_float(speed_rpm * 2.0 * np.pi / 60.0))
 
 
 def ball_azimuths(n_balls: int, cage_angle=0.0):
     """``(cos psi_j, sin psi_j)`` of ``psi_j = cage_angle + 2 pi (j-1)/Z``."""
-    psi = cage_angle + 2.0 * jnp.pi * jnp.arange(n_balls) / n_balls
+    psi = cage_angle + (2.0 * jnp.pi / n_balls) * jnp.arange(n_balls, dtype=float)
     return jnp.cos(psi), jnp.sin(psi)
 
 
@@ -216,16 +216,26 @@ def bearing_loads(spindle: Spindle, q: Array, offsets=None, cage_angles=None, pe
     return jnp.stack(loads), tuple(states)
 
 
+@eqx.filter_jit
+def _stiffness_jit(spindle, q, offsets):
+    jac = jax.jacfwd(lambda q_: bearing_loads(spindle, q_, offsets)[0])(q)  # (k, 5, 5)
+    return -jac
+
+
 def bearing_stiffness(spindle: Spindle, q=None, offsets=None) -> Array:
     """5x5 stiffness of each bearing, ``K_k = -d(load on rotor)/dq``, by forward-mode AD
     through the implicit ball equilibrium (not finite differences).
 
     **Returns:** shape ``(bearings, 5, 5)`` (N/m, N/rad, N m/m, N m/rad).
     """
-    q = jnp.zeros(5) if q is None else q
-    offsets = spindle.axial_offsets() if offsets is None else offsets
-    jac = jax.jacfwd(lambda q_: bearing_loads(spindle, q_, offsets)[0])(q)  # (k, 5, 5)
-    return -jac
+    q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
+    offsets = _offsets_jit(spindle) if offsets is None else offsets
+    return _stiffness_jit(spindle, q, tuple(jnp.asarray(e, float) for e in offsets))
+
+
+@eqx.filter_jit
+def _offsets_jit(spindle):
+    return spindle.axial_offsets()
 
 
 def rotor_stiffness(spindle: Spindle, q=None, offsets=None) -> Array:

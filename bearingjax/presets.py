@@ -4,7 +4,7 @@ from ._geometry import BallBearing, Material
 from ._rotor import Rotor, Spindle
 
 
-def jang_jeong_2004_bearing(material: Material = Material()) -> BallBearing:
+def jang_jeong_2004_bearing(material: Material | None = None) -> BallBearing:
     """The ball bearing of the paper's Table 2 (Z = 16, D = 22.23 mm, d_m = 125.26 mm,
     r_i = r_o = 11.63 mm, P_d = 0.43 mm); bearing steel assumed (the paper gives no material)."""
     return BallBearing.from_mm(
