@@ -56,3 +56,18 @@ try:
 except importlib.metadata.PackageNotFoundError:  # pragma: no cover
     __version__ = "0.0.0"
 from ._io import save_figure as save_figure, write_json as write_json  # noqa: E402
+from ._dynamics import (  # noqa: E402
+    RotorModel as RotorModel,
+    SimulationResult as SimulationResult,
+    bearing_loads_at as bearing_loads_at,
+    prepare as prepare,
+    simulate as simulate,
+    vector_field as vector_field,
+)
+from ._solvers import RKF45 as RKF45, get_solver as get_solver  # noqa: E402
+from ._waviness import (  # noqa: E402
+    BallWaviness as BallWaviness,
+    RaceWaviness as RaceWaviness,
+    Waviness as Waviness,
+    paper_phase_convention as paper_phase_convention,
+)

@@ -85,18 +85,36 @@ class BallState(eqx.Module):
     x_z: Array
     inner_deflection: Array
     outer_deflection: Array
-    inner_contact_angle: Array
-    outer_contact_angle: Array
+    cos_inner: Array  # cos(alpha_i), Eq 19
+    sin_inner: Array
+    cos_outer: Array
+    sin_outer: Array
     inner_force: Array
     outer_force: Array
     centrifugal_force: Array
     gyroscopic_moment: Array
-    zeta: Array
+    cos_zeta: Array
+    sin_zeta: Array
     cage_speed: Array
     ball_speed: Array  # signed (Eq 17)
     pitch_diameter: Array
     residual: Array  # (..., 2), force balance in N
     converged: Bool[Array, "..."]
+
+    @property
+    def inner_contact_angle(self):
+        """``alpha_i`` (rad), Eq 19."""
+        return jnp.arctan2(self.sin_inner, self.cos_inner)
+
+    @property
+    def outer_contact_angle(self):
+        """``alpha_o`` (rad), Eq 19."""
+        return jnp.arctan2(self.sin_outer, self.cos_outer)
+
+    @property
+    def zeta(self):
+        """Spin-axis angle ``zeta`` (rad), Eq 20."""
+        return jnp.arctan2(self.sin_zeta, self.cos_zeta)
 
     @property
     def loaded(self):
@@ -129,9 +147,11 @@ def _ball_physics(x_r, x_z, inp: BallInputs, ctx: BallContext):
     f_o = ctx.outer_hertz_constant * _pos15(delta_o)
     # Eq 18: d_m = d_m' + 2 X_r - 2 l_o cos(alpha_0) = 2 (R_o + X_r).
     dm = 2.0 * (ctx.outer_groove_centre_radius + x_r)
-    # Eq 20 (outer-race control).
-    zeta = jnp.arctan2(dm * sin_o, dm * cos_o + d)
-    cz, sz = jnp.cos(zeta), jnp.sin(zeta)
+    # Eq 20 (outer-race control): tan(zeta) = d_m sin(alpha_o) / (d_m cos(alpha_o) + D); its
+    # cosine and sine are algebraic, so the Newton loop has no transcendental calls.
+    zn, zd = dm * sin_o, dm * cos_o + d
+    inv_zr = 1.0 / jnp.sqrt(zn * zn + zd * zd)
+    cz, sz = zd * inv_zr, zn * inv_zr
     cos_iz = cos_i * cz + sin_i * sz  # cos(alpha_i - zeta)
     cos_oz = cos_o * cz + sin_o * sz
     inner_lever = dm - d * cos_i
@@ -159,7 +179,8 @@ def _ball_physics(x_r, x_z, inp: BallInputs, ctx: BallContext):
         outer_force=f_o,
         centrifugal_force=fc,
         gyroscopic_moment=mg,
-        zeta=zeta,
+        cos_zeta=cz,
+        sin_zeta=sz,
         cage_speed=wc,
         ball_speed=wb,
         pitch_diameter=dm,
@@ -208,9 +229,9 @@ def initial_guess(inp: BallInputs, ctx: BallContext):
     return inp.delta_r * scale, inp.delta_z * scale
 
 
-def _newton(inp: BallInputs, ctx: BallContext, steps: int):
+def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess=None, unroll=None):
     a = ctx.length_scale
-    x_r, x_z = initial_guess(inp, ctx)
+    x_r, x_z = initial_guess(inp, ctx) if guess is None else guess
     u = (x_r / a, x_z / a)
 
     def step(_, u):
@@ -219,21 +240,21 @@ def _newton(inp: BallInputs, ctx: BallContext, steps: int):
         return u[0] - d_r, u[1] - d_z
 
     # A rolled loop keeps compile times short; unrolling gains little at run time.
-    return jax.lax.fori_loop(0, steps, step, u, unroll=UNROLL)
+    return jax.lax.fori_loop(0, steps, step, u, unroll=UNROLL if unroll is None else unroll)
 
 
 @eqx.filter_custom_jvp
-def _solve_scaled(inp: BallInputs, ctx: BallContext, *, steps: int):
-    return _newton(inp, ctx, steps)
+def _solve_scaled(inp: BallInputs, ctx: BallContext, guess, *, steps: int, unroll: bool):
+    return _newton(inp, ctx, steps, guess, unroll)
 
 
 @_solve_scaled.def_jvp
-def _solve_scaled_jvp(primals, tangents, *, steps):
-    inp, ctx = primals
-    t_inp, t_ctx = tangents
+def _solve_scaled_jvp(primals, tangents, *, steps, unroll):
+    inp, ctx, guess = primals
+    t_inp, t_ctx, _ = tangents  # the initial guess does not move the solution
     # Calling the custom-JVP function itself (not `_newton`) makes higher derivatives (e.g.
     # d stiffness / d geometry) use this rule recursively instead of the iterations.
-    u_r, u_z = _solve_scaled(inp, ctx, steps=steps)
+    u_r, u_z = _solve_scaled(inp, ctx, guess, steps=steps, unroll=unroll)
     # Implicit function theorem: J du = -(dr/dtheta) dtheta at the solution.
     _, j = _jacobian(u_r, u_z, inp, ctx)
 
@@ -255,13 +276,16 @@ def ball_state(x_r, x_z, inp: BallInputs, ctx: BallContext) -> BallState:
         x_z=x_z,
         inner_deflection=e["inner_deflection"],
         outer_deflection=e["outer_deflection"],
-        inner_contact_angle=jnp.arctan2(e["sin_i"], e["cos_i"]),
-        outer_contact_angle=jnp.arctan2(e["sin_o"], e["cos_o"]),
+        cos_inner=e["cos_i"],
+        sin_inner=e["sin_i"],
+        cos_outer=e["cos_o"],
+        sin_outer=e["sin_o"],
         inner_force=e["inner_force"],
         outer_force=e["outer_force"],
         centrifugal_force=e["centrifugal_force"],
         gyroscopic_moment=e["gyroscopic_moment"],
-        zeta=e["zeta"],
+        cos_zeta=e["cos_zeta"],
+        sin_zeta=e["sin_zeta"],
         cage_speed=e["cage_speed"],
         ball_speed=e["ball_speed"],
         pitch_diameter=e["pitch_diameter"],
@@ -270,7 +294,9 @@ def ball_state(x_r, x_z, inp: BallInputs, ctx: BallContext) -> BallState:
     )
 
 
-def solve_balls(inp: BallInputs, ctx: BallContext, steps: int = NEWTON_STEPS) -> BallState:
+def solve_balls(
+    inp: BallInputs, ctx: BallContext, steps: int = NEWTON_STEPS, guess=None, unroll=None
+) -> BallState:
     """Equilibrium of every ball (Eqs 11-20) by Newton iteration with implicit derivatives.
 
     **Arguments:**
@@ -282,8 +308,15 @@ def solve_balls(inp: BallInputs, ctx: BallContext, steps: int = NEWTON_STEPS) ->
     **Returns:** :class:`BallState`. ``converged`` is False where the force balance was not met
     to 1e-9 of the force scale; top-level functions raise on it, the vector field flags it.
     Derivatives with respect to `inp` and `ctx` come from the implicit function theorem.
+    - `guess`: optional ``(x_r, x_z)`` starting point (m), e.g. a linear prediction from a
+      nearby equilibrium; then 3-4 steps reach round-off. It does not affect derivatives.
+    - `unroll`: unroll the Newton loop (faster at run time, slower to compile); default
+      ``UNROLL``.
     """
-    u_r, u_z = _solve_scaled(inp, ctx, steps=steps)
+    if guess is not None:
+        guess = jax.tree_util.tree_map(jax.lax.stop_gradient, guess)
+    unroll = UNROLL if unroll is None else bool(unroll)
+    u_r, u_z = _solve_scaled(inp, ctx, guess, steps=steps, unroll=unroll)
     a = ctx.length_scale
     return ball_state(u_r * a, u_z * a, inp, ctx)
 

@@ -12,7 +12,6 @@ Rotor displacement ``q = (x, y, z, theta_x, theta_y)`` (m, rad). Small rotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
 from ._ball import BallInputs, BallState, context_from_bearing, solve_balls
 from ._custom_types import Array
@@ -119,8 +118,8 @@ def rotor_load(
     big_a = bearing.curvature_centre_distance
     dz0 = big_a * jnp.sin(bearing.free_contact_angle) + axial_offset
     d = bearing.ball_diameter
-    ci, si = jnp.cos(balls.inner_contact_angle), jnp.sin(balls.inner_contact_angle)
-    co, so = jnp.cos(balls.outer_contact_angle), jnp.sin(balls.outer_contact_angle)
+    ci, si = balls.cos_inner, balls.sin_inner
+    co, so = balls.cos_outer, balls.sin_outer
     if rotating == "inner":
         # Force of the balls on the inner ring, local (r, z): -f_i (cos, sin); lambda_i = 0.
         fr, fz = -balls.inner_force * ci, -balls.inner_force * si
@@ -182,10 +181,13 @@ def _centred_balls(bearing, ctx, axial_offset, rotating):
 
 def _axial_load_per_ball(balls: BallState, rotating: str):
     if rotating == "inner":
-        return balls.inner_force * jnp.sin(balls.inner_contact_angle)
+        return balls.inner_force * balls.sin_inner
     # Outer ring: normal force plus race-control friction, axial component.
     friction = 0.0  # computed by the caller through rotor_load when needed
-    return balls.outer_force * jnp.sin(balls.outer_contact_angle) + friction
+    return balls.outer_force * balls.sin_outer + friction
+
+
+PRELOAD_NEWTON_STEPS = 30
 
 
 def preload_offset(
@@ -198,9 +200,16 @@ def preload_offset(
 ):
     """Axial compression ``e`` (m) that makes the bearing carry `axial_load` (N), rotor centred.
 
-    Solved by ``optimistix.root_find`` (Newton) with the implicit adjoint, over the nested
-    implicit ball equilibrium: derivatives with respect to load, speed and geometry are exact.
-    Raises (top level) or returns NaN (under jit) if the load cannot be carried.
+    A scalar Newton solve of ``Z Q_z(e) = P`` over the nested ball equilibrium, differentiated
+    by the implicit function theorem: the iterations run under ``stop_gradient`` and one last
+    Newton step with live inputs carries the exact derivative ``de/dtheta = -g_theta / g_e``
+    (the same rule as ``optimistix.ImplicitAdjoint``, with a much smaller program to compile,
+    which matters for second derivatives such as d stiffness / d geometry). Newton starts from
+    the no-centrifugal estimate, above the root, where the load is convex in ``e``, so it
+    converges monotonically. Returns NaN if it did not converge (top-level callers raise).
+
+    **Arguments:** `bearing`, `axial_load` (N), `speed` of the rotating ring (rad/s),
+    `rotating`, `centrifugal`, `gyroscopic` as in :func:`~bearingjax.operating_point`.
     """
     big_a = bearing.curvature_centre_distance
     a0 = bearing.free_contact_angle
@@ -209,35 +218,33 @@ def preload_offset(
     # Rigid-geometry estimate without centrifugal effects: two equal springs in series.
     q_ball = axial_load / (z * jnp.sin(a0))
     e0 = jax.lax.stop_gradient(2.0 * (q_ball / k) ** (2.0 / 3.0) / jnp.sin(a0))
-    scale = jax.lax.stop_gradient(1.0 / jnp.maximum(axial_load, 1.0))
-
+    e0 = jnp.maximum(e0, jax.lax.stop_gradient(1e-4 * big_a))
     wi, wo = race_speeds(jnp.asarray(speed, float), rotating)
     ctx = context_from_bearing(bearing, wi, wo, centrifugal, gyroscopic)
+    load = jnp.asarray(axial_load, float)
 
-    def fn(u, args):
-        load, ctx = args
+    def g(u, load, ctx, bearing):
         b = _centred_balls(bearing, ctx, u * e0, rotating)
-        total = (
-            z * _axial_load_per_ball(b, rotating)
-            if rotating == "inner"
-            else -rotor_load(
+        if rotating == "inner":
+            total = z * _axial_load_per_ball(b, rotating)
+        else:
+            # The outer ring (on the rotor) is pushed along +z_local by the balls.
+            total = z * rotor_load(
                 bearing, _expand(b), jnp.ones(1), jnp.zeros(1), 0.0, 1.0, u * e0, rotating
             )[2]
-            * z
-        )
-        return (total - load) * scale
+        return total / load - 1.0
 
-    sol = optx.root_find(
-        fn,
-        optx.Newton(rtol=1e-12, atol=1e-12),
-        jnp.ones(()),
-        args=(jnp.asarray(axial_load, float), ctx),
-        adjoint=optx.ImplicitAdjoint(),
-        throw=False,
-        max_steps=100,
+    dg = jax.grad(g)
+    sg = jax.lax.stop_gradient
+    args_sg = (sg(load), jax.tree_util.tree_map(sg, ctx), jax.tree_util.tree_map(sg, bearing))
+    u = jax.lax.fori_loop(
+        0, PRELOAD_NEWTON_STEPS, lambda _, u: u - g(u, *args_sg) / dg(u, *args_sg), jnp.ones(())
     )
-    ok = sol.result == optx.RESULTS.successful
-    return jnp.where(ok, sol.value * e0, jnp.nan)
+    u = sg(u)
+    resid = g(u, *args_sg)
+    u = u - g(u, load, ctx, bearing) / sg(dg(u, *args_sg))
+    ok = jnp.isfinite(u) & (jnp.abs(resid) < 1e-10)
+    return jnp.where(ok, u * e0, jnp.nan)
 
 
 def _expand(b: BallState) -> BallState:

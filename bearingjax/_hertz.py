@@ -35,15 +35,14 @@ def ellipk_ellipe(m: ScalarLike) -> tuple[Scalar, Scalar]:
     (``E = K (1 - sum_n 2^(n-1) c_n^2)``).
     """
     m = jnp.asarray(m, dtype=float)
-    a = jnp.ones_like(m)
-    b = jnp.sqrt(1.0 - m)
-    s = 0.5 * m  # 2^(-1) c_0^2 with c_0^2 = m
-    power = 1.0
-    for _ in range(_AGM_STEPS):
+
+    def step(_, carry):
+        a, b, s, power = carry
         c = 0.5 * (a - b)
-        a, b = 0.5 * (a + b), jnp.sqrt(a * b)
-        s = s + power * c * c
-        power *= 2.0
+        return 0.5 * (a + b), jnp.sqrt(a * b), s + power * c * c, 2.0 * power
+
+    init = (jnp.ones_like(m), jnp.sqrt(1.0 - m), 0.5 * m, jnp.ones_like(m))  # s_0 = c_0^2 / 2
+    a, _, s, _ = jax.lax.fori_loop(0, _AGM_STEPS, step, init)
     k = jnp.pi / (2.0 * a)
     return k, k * (1.0 - s)
 
@@ -71,10 +70,10 @@ def ellipticity(curvature_difference: ScalarLike) -> Scalar:
         return _curvature_difference_of_kappa(jnp.exp(u)) - f
 
     dg = jax.grad(g, argnums=0)
-    u = jax.lax.stop_gradient(u0)
     fs = jax.lax.stop_gradient(f)
-    for _ in range(_KAPPA_NEWTON_STEPS):
-        u = u - g(u, fs) / dg(u, fs)
+    u = jax.lax.fori_loop(
+        0, _KAPPA_NEWTON_STEPS, lambda _, u: u - g(u, fs) / dg(u, fs), jax.lax.stop_gradient(u0)
+    )
     u = jax.lax.stop_gradient(u)
     # One Newton step with live gradients: value unchanged at convergence, derivative
     # equals the implicit-function-theorem derivative -g_f / g_u.
