@@ -71,3 +71,15 @@ from ._waviness import (  # noqa: E402
     Waviness as Waviness,
     paper_phase_convention as paper_phase_convention,
 )
+from ._spectrum import (  # noqa: E402
+    Peak as Peak,
+    Spectrum as Spectrum,
+    amplitude_spectrum as amplitude_spectrum,
+    candidate_lines as candidate_lines,
+    find_peaks as find_peaks,
+    label_peaks as label_peaks,
+    labelled_peaks as labelled_peaks,
+    line_contexts as line_contexts,
+    peak_table as peak_table,
+    plot_spectrum as plot_spectrum,
+)

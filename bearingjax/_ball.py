@@ -169,6 +169,8 @@ def _ball_physics(x_r, x_z, inp: BallInputs, ctx: BallContext):
     r_z = f_i * sin_i - f_o * sin_o + friction * cos_o
     r_r = f_i * cos_i - f_o * cos_o - friction * sin_o + fc
     extras = dict(
+        inner_length=li_len,
+        outer_length=lo_len,
         inner_deflection=delta_i,
         outer_deflection=delta_o,
         cos_i=cos_i,
@@ -205,6 +207,37 @@ def _jacobian(u_r, u_z, inp, ctx):
     return (r_r, r_z), (j_rr + eps, j_rz, j_zr, j_zz + eps)
 
 
+def _contact_jacobian(u_r, u_z, inp, ctx):
+    """Residual and the analytic Jacobian of its Hertz-contact part (scaled units).
+
+    ``dF/dX = -sum_c [k_c n_c n_c^T + (f_c / L_c)(I - n_c n_c^T)]`` over the two contacts, with
+    ``k = 1.5 K delta^0.5``; the dependence of F_c and M_G on the ball position (about 1e-3 of
+    the contact stiffness for the paper's bearing) is left out, so Newton with it converges
+    linearly at that rate after the quadratic phase. One residual evaluation per step instead
+    of three; the implicit derivative rule still uses the exact Jacobian.
+    """
+    a = ctx.length_scale
+    r_r, r_z, e = _ball_physics(u_r * a, u_z * a, inp, ctx)
+    s = 1.0 / ctx.force_scale
+
+    def contact(k_hertz, delta, f, length, c, sn):
+        pos = delta > 0
+        safe = jnp.where(pos, delta, 1.0)
+        k = jnp.where(pos, 1.5 * k_hertz * jnp.sqrt(safe), 0.0)
+        t = f / length
+        return k * c * c + t * sn * sn, (k - t) * c * sn, k * sn * sn + t * c * c
+
+    i_rr, i_rz, i_zz = contact(ctx.inner_hertz_constant, e["inner_deflection"], e["inner_force"],
+                               e["inner_length"], e["cos_i"], e["sin_i"])
+    o_rr, o_rz, o_zz = contact(ctx.outer_hertz_constant, e["outer_deflection"], e["outer_force"],
+                               e["outer_length"], e["cos_o"], e["sin_o"])
+    sa = -s * a
+    eps = _REGULARISATION
+    return (r_r * s, r_z * s), (
+        sa * (i_rr + o_rr) + eps, sa * (i_rz + o_rz), sa * (i_rz + o_rz), sa * (i_zz + o_zz) + eps
+    )
+
+
 def _solve2(j, b_r, b_z):
     j_rr, j_rz, j_zr, j_zz = j
     inv_det = 1.0 / (j_rr * j_zz - j_rz * j_zr)
@@ -229,13 +262,26 @@ def initial_guess(inp: BallInputs, ctx: BallContext):
     return inp.delta_r * scale, inp.delta_z * scale
 
 
-def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess=None, unroll=None):
+def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess=None, unroll=None,
+            jacobian="exact"):
     a = ctx.length_scale
     x_r, x_z = initial_guess(inp, ctx) if guess is None else guess
     u = (x_r / a, x_z / a)
+    if jacobian == "chord":
+        # Exact Jacobian once at the starting point, then residual-only steps: linear
+        # convergence at a rate set by the starting error (fast from a good guess).
+        _, j0 = _jacobian(u[0], u[1], inp, ctx)
+
+        def chord(_, u):
+            r_r, r_z = _scaled_residual(u[0], u[1], inp, ctx)
+            d_r, d_z = _solve2(j0, r_r, r_z)
+            return u[0] - d_r, u[1] - d_z
+
+        return jax.lax.fori_loop(0, steps, chord, u, unroll=UNROLL if unroll is None else unroll)
+    jac = {"exact": _jacobian, "contact": _contact_jacobian}[jacobian]
 
     def step(_, u):
-        (r_r, r_z), j = _jacobian(u[0], u[1], inp, ctx)
+        (r_r, r_z), j = jac(u[0], u[1], inp, ctx)
         d_r, d_z = _solve2(j, r_r, r_z)
         return u[0] - d_r, u[1] - d_z
 
@@ -244,17 +290,18 @@ def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess=None, unroll=No
 
 
 @eqx.filter_custom_jvp
-def _solve_scaled(inp: BallInputs, ctx: BallContext, guess, *, steps: int, unroll: bool):
-    return _newton(inp, ctx, steps, guess, unroll)
+def _solve_scaled(inp: BallInputs, ctx: BallContext, guess, *, steps: int, unroll: bool,
+                  jacobian: str):
+    return _newton(inp, ctx, steps, guess, unroll, jacobian)
 
 
 @_solve_scaled.def_jvp
-def _solve_scaled_jvp(primals, tangents, *, steps, unroll):
+def _solve_scaled_jvp(primals, tangents, *, steps, unroll, jacobian):
     inp, ctx, guess = primals
     t_inp, t_ctx, _ = tangents  # the initial guess does not move the solution
     # Calling the custom-JVP function itself (not `_newton`) makes higher derivatives (e.g.
     # d stiffness / d geometry) use this rule recursively instead of the iterations.
-    u_r, u_z = _solve_scaled(inp, ctx, guess, steps=steps, unroll=unroll)
+    u_r, u_z = _solve_scaled(inp, ctx, guess, steps=steps, unroll=unroll, jacobian=jacobian)
     # Implicit function theorem: J du = -(dr/dtheta) dtheta at the solution.
     _, j = _jacobian(u_r, u_z, inp, ctx)
 
@@ -295,7 +342,8 @@ def ball_state(x_r, x_z, inp: BallInputs, ctx: BallContext) -> BallState:
 
 
 def solve_balls(
-    inp: BallInputs, ctx: BallContext, steps: int = NEWTON_STEPS, guess=None, unroll=None
+    inp: BallInputs, ctx: BallContext, steps: int = NEWTON_STEPS, guess=None, unroll=None,
+    jacobian: str = "exact",
 ) -> BallState:
     """Equilibrium of every ball (Eqs 11-20) by Newton iteration with implicit derivatives.
 
@@ -312,11 +360,17 @@ def solve_balls(
       nearby equilibrium; then 3-4 steps reach round-off. It does not affect derivatives.
     - `unroll`: unroll the Newton loop (faster at run time, slower to compile); default
       ``UNROLL``.
+    - `jacobian`: ``"exact"`` (forward-mode AD of the full residual at every step, quadratic
+      convergence), ``"chord"`` (exact Jacobian once at the start, then one residual per step;
+      for a good starting guess, as in the vector field) or ``"contact"`` (analytic
+      Hertz-contact part only). Derivatives are the same whichever is used.
     """
     if guess is not None:
         guess = jax.tree_util.tree_map(jax.lax.stop_gradient, guess)
     unroll = UNROLL if unroll is None else bool(unroll)
-    u_r, u_z = _solve_scaled(inp, ctx, guess, steps=steps, unroll=unroll)
+    if jacobian not in ("exact", "contact", "chord"):
+        raise ValueError(f"jacobian must be 'exact', 'contact' or 'chord', got {jacobian!r}")
+    u_r, u_z = _solve_scaled(inp, ctx, guess, steps=steps, unroll=unroll, jacobian=jacobian)
     a = ctx.length_scale
     return ball_state(u_r * a, u_z * a, inp, ctx)
 

@@ -27,14 +27,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._ball import context_from_bearing, solve_balls
-from ._bearing import ball_inputs, centred_balls, rotor_load
+from ._bearing import ContactPerturbation, ball_inputs, centred_balls, rotor_load
 from ._config import check_float64
 from ._custom_types import Array
 from ._rotor import Spindle, rotor_stiffness
 from ._solvers import get_solver
 from ._waviness import Waviness
 
-NEWTON_STEPS_DYNAMIC = 4
+NEWTON_STEPS_DYNAMIC = 3  # from the linear guess; 2 already converge (see tests)
 _Q_SCALE = np.array([1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
 _W0 = 2 * np.pi * 1e3
 
@@ -121,39 +121,53 @@ def _prepare(spindle: Spindle, numerical_damping, damping) -> RotorModel:
     )
 
 
-def _bearing_load(model: RotorModel, k: int, t, q, waviness: Waviness | None):
-    sp = model.spindle
-    b = sp.bearings[k]
-    bm = model.bearings[k]
-    z = b.n_balls
+def _azimuths(bm: BearingModel, z: int, t):
     phi = (2.0 * jnp.pi / z) * jnp.arange(z, dtype=float)
     cage = bm.cage_speed * t
     # Angle addition: two scalar trig calls instead of 2 Z.
     cc, sc = jnp.cos(cage), jnp.sin(cage)
-    cos_psi = cc * jnp.cos(phi) - sc * jnp.sin(phi)
-    sin_psi = sc * jnp.cos(phi) + cc * jnp.sin(phi)
+    cp, spp = jnp.cos(phi), jnp.sin(phi)  # constants, folded by XLA
+    return cage + phi, cc * cp - sc * spp, sc * cp + cc * spp
+
+
+def _perturbation(model: RotorModel, k: int, t, psi, waviness):
+    sp = model.spindle
+    z = sp.bearings[k].n_balls
     wi, wo = sp.race_speeds
     if waviness is None:
-        pert = {}
+        p = ContactPerturbation()
     else:
-        pert = {"perturbation": waviness.perturbation(cage + phi, wi * t, wo * t, bm.spin_speed * t)}
-    inp = ball_inputs(b, q, cos_psi, sin_psi, sp.positions[k], sp.contact_signs[k], bm.offset,
-                      rotating=sp.rotating, **pert)
-    ctx = bm.ctx
+        p = waviness.perturbation(psi, wi * t, wo * t, model.bearings[k].spin_speed * t)
+    return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, float), (z,)), p)
+
+
+def _one_bearing(b, bm, position, sign, q, cos_psi, sin_psi, pert, sp: Spindle):
+    inp = ball_inputs(b, q, cos_psi, sin_psi, position, sign, bm.offset, perturbation=pert,
+                      rotating=sp.rotating)
     dd = jnp.stack([inp.delta_r, inp.delta_z, inp.inner_offset, inp.outer_offset]) - bm.d0[:, None]
     guess_xy = bm.x0[:, None] + bm.sens @ dd
-    balls = solve_balls(inp, ctx, NEWTON_STEPS_DYNAMIC, guess=(guess_xy[0], guess_xy[1]),
-                        unroll=True)
-    load = rotor_load(b, balls, cos_psi, sin_psi, sp.positions[k], sp.contact_signs[k], bm.offset,
-                      sp.rotating)
+    balls = solve_balls(inp, bm.ctx, NEWTON_STEPS_DYNAMIC, guess=(guess_xy[0], guess_xy[1]),
+                        unroll=True, jacobian="exact")
+    load = rotor_load(b, balls, cos_psi, sin_psi, position, sign, bm.offset, sp.rotating)
     return load, jnp.all(balls.converged)
 
 
 def bearing_loads_at(model: RotorModel, t, q, wavinesses):
     """Loads ``(bearings, 5)`` on the rotor at time `t` and displacement `q`, and a flag that is
-    True when every ball's equilibrium converged."""
-    out = [_bearing_load(model, k, t, q, None if wavinesses is None else wavinesses[k])
-           for k in range(len(model.spindle.bearings))]
+    True when every ball's equilibrium converged.
+
+    """
+    sp = model.spindle
+    nb = len(sp.bearings)
+    per = []
+    for k in range(nb):
+        psi, c, s = _azimuths(model.bearings[k], sp.bearings[k].n_balls, t)
+        w = None if wavinesses is None else wavinesses[k]
+        per.append((c, s, _perturbation(model, k, t, psi, w)))
+    signs = [jnp.asarray(x, float) for x in sp.contact_signs]
+    # A Python loop over bearings: measured 2x faster than vmapping a stacked batch on CPU.
+    out = [_one_bearing(sp.bearings[k], model.bearings[k], sp.positions[k], signs[k], q,
+                        per[k][0], per[k][1], per[k][2], sp) for k in range(nb)]
     return jnp.stack([o[0] for o in out]), jnp.all(jnp.stack([o[1] for o in out]))
 
 
@@ -234,7 +248,7 @@ def simulate(
     *,
     transient: float = 0.05,
     sample_rate: float = 20_000.0,
-    solver="tsit5",
+    solver="dopri8",
     rtol: float = 1e-7,
     atol: float = 1e-9,
     y0=None,
@@ -255,7 +269,9 @@ def simulate(
     - `transient`: simulated time before that, discarded (s).
     - `sample_rate`: output sampling rate (Hz); outputs come from the solver's dense output
       (``SaveAt(ts=...)``), no linear interpolation.
-    - `solver`: ``"tsit5"`` (default), ``"dopri5"``, ``"dopri8"``, ``"rkf45"`` or a Diffrax solver.
+    - `solver`: ``"dopri8"`` (default: the cheapest per simulated second at these tolerances,
+      see ``experiments/benchmark_simulate.py``), ``"tsit5"``, ``"dopri5"``, ``"rkf45"`` (the
+      paper's) or a Diffrax solver.
     - `rtol`, `atol`: tolerances of the PID step-size controller (`atol` on the scaled state,
       1 unit = 1 um or 1 urad; 1 unit/ms for rates).
     - `y0`: initial ``(q, qdot)`` (SI, shape ``(10,)``); default the static preloaded equilibrium

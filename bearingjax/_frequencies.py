@@ -47,6 +47,19 @@ def principal_lines(op, component: str, order: int, harmonics: int = 3) -> list:
     **Returns:** list of :class:`SpectralLine`; empty if Table 3 lists no line for this order
     (e.g. outer race ``l = 5`` with ``Z = 16``).
     """
+    base = _table3(op, component, order, harmonics)
+    # Harmonics (*) of the principal lines from the load-deflection non-linearity.
+    out = list(base)
+    for ln in base:
+        if ln.harmonic != 1:
+            continue
+        for n in range(2, harmonics + 1):
+            lab = ln.label.split("*")[0] + f"*{n}"
+            out.append(SpectralLine(n * ln.frequency, lab, ln.direction, ln.source, n))
+    return out
+
+
+def _table3(op, component, order, harmonics):
     f, fc, fb, fi, fo = _freqs(op)
     z = op.bearing.n_balls
     lines = []
@@ -57,7 +70,7 @@ def principal_lines(op, component: str, order: int, harmonics: int = 3) -> list:
         if component == "inner" and order == 1:
             lines.append(SpectralLine(f, "f", "radial", "inner l=1"))
         for i in range(1, harmonics + 1):
-            lab = tag if i == 1 else f"{tag}*{i}"
+            lab = tag
             if order == i * z:
                 lines.append(SpectralLine(i * z * base, lab, "axial", f"{component} l={order}", i))
             elif order in (i * z - 1, i * z + 1):
@@ -66,16 +79,16 @@ def principal_lines(op, component: str, order: int, harmonics: int = 3) -> list:
                 lines.append(SpectralLine(fl, lab, "radial", f"{component} l={order}", i))
     elif component == "ball":
         if order % 2 == 0:
-            for i in range(1, harmonics + 1):
-                n = i * order // 2  # l = 2i' gives 2 i' f_b; harmonics multiply it
-                lab = "B" if i == 1 else f"B*{i}"
-                src = f"ball l={order}"
-                lines.append(SpectralLine(2 * n * fb, lab, "axial", src, i))
-                lines.append(SpectralLine(2 * n * fb - fc, lab, "radial", src, i))
-                lines.append(SpectralLine(2 * n * fb + fc, lab, "radial", src, i))
+            n = order // 2  # l = 2i gives 2 i f_b (axial) and 2 i f_b +- f_c (radial)
+            src = f"ball l={order}"
+            lines.append(SpectralLine(2 * n * fb, "B", "axial", src))
+            lines.append(SpectralLine(2 * n * fb - fc, "B", "radial", src))
+            lines.append(SpectralLine(2 * n * fb + fc, "B", "radial", src))
+            # Balls that differ from one another (phases, amplitudes) modulate at the cage
+            # frequency, as an oversized ball does.
+            lines.append(SpectralLine(fc, "C", "radial", src))
     elif component == "oversize":
-        for i in range(1, harmonics + 1):
-            lines.append(SpectralLine(i * fc, "C" if i == 1 else f"C*{i}", "radial", "oversize", i))
+        lines.append(SpectralLine(fc, "C", "radial", "oversize"))
     else:
         raise ValueError(
             f"component must be 'outer', 'inner', 'ball' or 'oversize', got {component!r}"

@@ -17,10 +17,11 @@ class SolverError(RuntimeError):
 
 
 class OperatingPoint(eqx.Module):
-    """One bearing at its operating point. Per-ball arrays have shape ``(balls,)``; SI units.
+    """One bearing at its operating point. Per-ball arrays have shape ``(balls,)`` (or
+    ``(batch..., balls)`` under ``vmap``); SI units.
 
-    The bearing-level properties (``cage_frequency`` etc.) are means over the balls (all balls
-    are alike under a pure axial load).
+    The bearing-level properties (``cage_frequency`` etc.) are means over the balls (the last
+    axis; all balls are alike under a pure axial load).
     """
 
     bearing: BallBearing
@@ -32,22 +33,22 @@ class OperatingPoint(eqx.Module):
     @property
     def inner_contact_angle(self):
         """Mean inner contact angle ``alpha_i`` (rad)."""
-        return jnp.mean(self.balls.inner_contact_angle)
+        return jnp.mean(self.balls.inner_contact_angle, axis=-1)
 
     @property
     def outer_contact_angle(self):
         """Mean outer contact angle ``alpha_o`` (rad)."""
-        return jnp.mean(self.balls.outer_contact_angle)
+        return jnp.mean(self.balls.outer_contact_angle, axis=-1)
 
     @property
     def cage_frequency(self):
         """``f_c = omega_c / (2 pi)`` (Hz), Eq 16."""
-        return jnp.mean(self.balls.cage_speed) / (2 * jnp.pi)
+        return jnp.mean(self.balls.cage_speed, axis=-1) / (2 * jnp.pi)
 
     @property
     def ball_spin_frequency(self):
         """``f_b = |omega_b| / (2 pi)`` (Hz), Eq 17 (the sign of omega_b is in ``balls``)."""
-        return jnp.mean(jnp.abs(self.balls.ball_speed)) / (2 * jnp.pi)
+        return jnp.mean(jnp.abs(self.balls.ball_speed), axis=-1) / (2 * jnp.pi)
 
     @property
     def shaft_frequency(self):
@@ -66,7 +67,7 @@ class OperatingPoint(eqx.Module):
     def axial_load(self):
         """Axial load carried by the inner ring (N)."""
         b = self.balls
-        return jnp.sum(b.inner_force * jnp.sin(b.inner_contact_angle))
+        return jnp.sum(b.inner_force * b.sin_inner, axis=-1)
 
     def summary(self) -> dict:
         """Plain-float summary (Hz, degrees, N, micrometres) for printing or JSON."""
