@@ -263,7 +263,7 @@ def initial_guess(inp: BallInputs, ctx: BallContext):
 
 
 def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess=None, unroll=None,
-            jacobian="exact"):
+            jacobian="exact", correction=None):
     a = ctx.length_scale
     x_r, x_z = initial_guess(inp, ctx) if guess is None else guess
     u = (x_r / a, x_z / a)
@@ -278,7 +278,14 @@ def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess=None, unroll=No
             return u[0] - d_r, u[1] - d_z
 
         return jax.lax.fori_loop(0, steps, chord, u, unroll=UNROLL if unroll is None else unroll)
-    jac = {"exact": _jacobian, "contact": _contact_jacobian}[jacobian]
+    if jacobian == "corrected":
+        corr = correction
+
+        def jac(u_r, u_z, inp, ctx):
+            r, j = _contact_jacobian(u_r, u_z, inp, ctx)
+            return r, tuple(a + b for a, b in zip(j, corr))
+    else:
+        jac = {"exact": _jacobian, "contact": _contact_jacobian}[jacobian]
 
     def step(_, u):
         (r_r, r_z), j = jac(u[0], u[1], inp, ctx)
@@ -290,18 +297,19 @@ def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess=None, unroll=No
 
 
 @eqx.filter_custom_jvp
-def _solve_scaled(inp: BallInputs, ctx: BallContext, guess, *, steps: int, unroll: bool,
-                  jacobian: str):
-    return _newton(inp, ctx, steps, guess, unroll, jacobian)
+def _solve_scaled(inp: BallInputs, ctx: BallContext, guess, correction, *, steps: int,
+                  unroll: bool, jacobian: str):
+    return _newton(inp, ctx, steps, guess, unroll, jacobian, correction)
 
 
 @_solve_scaled.def_jvp
 def _solve_scaled_jvp(primals, tangents, *, steps, unroll, jacobian):
-    inp, ctx, guess = primals
-    t_inp, t_ctx, _ = tangents  # the initial guess does not move the solution
+    inp, ctx, guess, correction = primals
+    t_inp, t_ctx, _, _ = tangents  # the guess and the iteration matrix do not move the solution
     # Calling the custom-JVP function itself (not `_newton`) makes higher derivatives (e.g.
     # d stiffness / d geometry) use this rule recursively instead of the iterations.
-    u_r, u_z = _solve_scaled(inp, ctx, guess, steps=steps, unroll=unroll, jacobian=jacobian)
+    u_r, u_z = _solve_scaled(inp, ctx, guess, correction, steps=steps, unroll=unroll,
+                             jacobian=jacobian)
     # Implicit function theorem: J du = -(dr/dtheta) dtheta at the solution.
     _, j = _jacobian(u_r, u_z, inp, ctx)
 
@@ -343,7 +351,7 @@ def ball_state(x_r, x_z, inp: BallInputs, ctx: BallContext) -> BallState:
 
 def solve_balls(
     inp: BallInputs, ctx: BallContext, steps: int = NEWTON_STEPS, guess=None, unroll=None,
-    jacobian: str = "exact",
+    jacobian: str = "exact", correction=None,
 ) -> BallState:
     """Equilibrium of every ball (Eqs 11-20) by Newton iteration with implicit derivatives.
 
@@ -363,16 +371,35 @@ def solve_balls(
     - `jacobian`: ``"exact"`` (forward-mode AD of the full residual at every step, quadratic
       convergence), ``"chord"`` (exact Jacobian once at the start, then one residual per step;
       for a good starting guess, as in the vector field) or ``"contact"`` (analytic
-      Hertz-contact part only). Derivatives are the same whichever is used.
+      Hertz-contact part only), or ``"corrected"``: the analytic contact part plus a constant
+      `correction` (4 arrays: the rest of the Jacobian taken at a nearby equilibrium, see
+      :func:`jacobian_correction`), ~1 residual per step with fast linear convergence; the
+      vector field's choice. Derivatives are the same whichever is used.
     """
     if guess is not None:
         guess = jax.tree_util.tree_map(jax.lax.stop_gradient, guess)
     unroll = UNROLL if unroll is None else bool(unroll)
-    if jacobian not in ("exact", "contact", "chord"):
-        raise ValueError(f"jacobian must be 'exact', 'contact' or 'chord', got {jacobian!r}")
-    u_r, u_z = _solve_scaled(inp, ctx, guess, steps=steps, unroll=unroll, jacobian=jacobian)
+    if jacobian not in ("exact", "contact", "chord", "corrected"):
+        raise ValueError(
+            f"jacobian must be 'exact', 'contact', 'chord' or 'corrected', got {jacobian!r}"
+        )
+    if (jacobian == "corrected") != (correction is not None):
+        raise ValueError("correction is needed with, and only with, jacobian='corrected'")
+    if correction is not None:
+        correction = tuple(jax.lax.stop_gradient(c) for c in correction)
+    u_r, u_z = _solve_scaled(inp, ctx, guess, correction, steps=steps, unroll=unroll,
+                             jacobian=jacobian)
     a = ctx.length_scale
     return ball_state(u_r * a, u_z * a, inp, ctx)
+
+
+def jacobian_correction(x_r, x_z, inp: BallInputs, ctx: BallContext):
+    """``J_exact - J_contact`` (scaled units, 4 arrays) at ball positions `x_r`, `x_z` (m): the
+    part of the Newton matrix due to F_c, M_G and the kinematics, for ``jacobian="corrected"``."""
+    a = ctx.length_scale
+    _, je = _jacobian(x_r / a, x_z / a, inp, ctx)
+    _, jc = _contact_jacobian(x_r / a, x_z / a, inp, ctx)
+    return tuple(e - c for e, c in zip(je, jc))
 
 
 def solve_balls_optimistix(inp: BallInputs, ctx: BallContext) -> BallState:

@@ -39,11 +39,14 @@ class ContactPerturbation(eqx.Module):
 
 def _rigid_motion(q, radius, axial, cos_psi, sin_psi):
     """Radial and axial displacement of a ring point (radius, axial) at azimuth psi (Eq 10)."""
-    x, y, z, tx, ty = q[0], q[1], q[2], q[3], q[4]
-    tilt = ty * cos_psi - tx * sin_psi
-    u_r = x * cos_psi + y * sin_psi + axial * tilt
-    u_z = z - radius * tilt
-    return u_r, u_z
+    # Written as u = G q with G of shape (balls, 5): picking q's components one by one makes
+    # reverse mode build a large update-slice kernel (measured 2x slower gradients).
+    zero, one = jnp.zeros_like(cos_psi), jnp.ones_like(cos_psi)
+    axial = jnp.broadcast_to(axial, jnp.shape(cos_psi))
+    radius = jnp.broadcast_to(radius, jnp.shape(cos_psi))
+    g_r = jnp.stack([cos_psi, sin_psi, zero, -axial * sin_psi, axial * cos_psi], axis=-1)
+    g_z = jnp.stack([zero, zero, one, radius * sin_psi, -radius * cos_psi], axis=-1)
+    return g_r @ q, g_z @ q
 
 
 def ball_inputs(

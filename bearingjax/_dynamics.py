@@ -34,7 +34,7 @@ from ._rotor import Spindle, rotor_stiffness
 from ._solvers import get_solver
 from ._waviness import Waviness
 
-NEWTON_STEPS_DYNAMIC = 3  # from the linear guess; 2 already converge (see tests)
+NEWTON_STEPS_DYNAMIC = 5  # linear guess + corrected Jacobian: 4 reach ~1e-9 N, 5 give margin
 _Q_SCALE = np.array([1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
 _W0 = 2 * np.pi * 1e3
 
@@ -49,6 +49,7 @@ class BearingModel(eqx.Module):
     d0: Array  # (4,) (delta_r, delta_z, l_i, l_o) at the operating point
     sens: Array  # (2, 4) dX / d(delta_r, delta_z, l_i, l_o)
     ctx: object  # BallContext (Hertz constants etc., computed once)
+    corr: tuple  # Newton-matrix correction (F_c, M_G, kinematics) at the operating point
 
 
 class RotorModel(eqx.Module):
@@ -105,9 +106,12 @@ def _prepare(spindle: Spindle, numerical_damping, damping) -> RotorModel:
             return jnp.stack([s_.x_r, s_.x_z])
 
         sens = jax.jacfwd(sol)(d0)
+        from ._ball import BallInputs, jacobian_correction
+
+        corr = jacobian_correction(st.x_r, st.x_z, BallInputs(d0[0], d0[1], d0[2], d0[3]), ctx)
         bms.append(BearingModel(
             offset=jnp.asarray(e, float), cage_speed=st.cage_speed, spin_speed=jnp.abs(st.ball_speed),
-            x0=jnp.stack([st.x_r, st.x_z]), d0=d0, sens=sens, ctx=ctx,
+            x0=jnp.stack([st.x_r, st.x_z]), d0=d0, sens=sens, ctx=ctx, corr=corr,
         ))
     k = rotor_stiffness(spindle, offsets=offsets)
     c = jnp.asarray(numerical_damping, float)
@@ -141,34 +145,68 @@ def _perturbation(model: RotorModel, k: int, t, psi, waviness):
     return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(jnp.asarray(x, float), (z,)), p)
 
 
-def _one_bearing(b, bm, position, sign, q, cos_psi, sin_psi, pert, sp: Spindle):
+def _inputs_and_guess(b, bm, position, sign, q, cos_psi, sin_psi, pert, sp: Spindle):
     inp = ball_inputs(b, q, cos_psi, sin_psi, position, sign, bm.offset, perturbation=pert,
                       rotating=sp.rotating)
     dd = jnp.stack([inp.delta_r, inp.delta_z, inp.inner_offset, inp.outer_offset]) - bm.d0[:, None]
-    guess_xy = bm.x0[:, None] + bm.sens @ dd
-    balls = solve_balls(inp, bm.ctx, NEWTON_STEPS_DYNAMIC, guess=(guess_xy[0], guess_xy[1]),
-                        unroll=True, jacobian="exact")
-    load = rotor_load(b, balls, cos_psi, sin_psi, position, sign, bm.offset, sp.rotating)
-    return load, jnp.all(balls.converged)
+    guess = bm.x0[:, None] + bm.sens @ dd  # linear prediction about the operating point
+    return inp, (guess[0], guess[1])
+
+
+def _concat(trees, sizes):
+    """Concatenate per-bearing pytrees of per-ball arrays (scalars are repeated per ball)."""
+
+    def cat(*xs):
+        return jnp.concatenate(
+            [jnp.broadcast_to(x, (n,)) if jnp.ndim(x) == 0 else x for x, n in zip(xs, sizes)]
+        )
+
+    return jax.tree_util.tree_map(cat, *trees)
 
 
 def bearing_loads_at(model: RotorModel, t, q, wavinesses):
     """Loads ``(bearings, 5)`` on the rotor at time `t` and displacement `q`, and a flag that is
     True when every ball's equilibrium converged.
 
+    All balls of all bearings are solved as one batch (one set of array operations over, e.g.,
+    32 balls: XLA's per-kernel cost dominates at these sizes), by Newton iteration from a linear
+    prediction about the operating point with the analytic contact Jacobian plus a constant
+    correction (``jacobian="corrected"``), ``NEWTON_STEPS_DYNAMIC`` steps; derivatives are the
+    implicit ones.
     """
     sp = model.spindle
     nb = len(sp.bearings)
-    per = []
-    for k in range(nb):
-        psi, c, s = _azimuths(model.bearings[k], sp.bearings[k].n_balls, t)
-        w = None if wavinesses is None else wavinesses[k]
-        per.append((c, s, _perturbation(model, k, t, psi, w)))
     signs = [jnp.asarray(x, float) for x in sp.contact_signs]
-    # A Python loop over bearings: measured 2x faster than vmapping a stacked batch on CPU.
-    out = [_one_bearing(sp.bearings[k], model.bearings[k], sp.positions[k], signs[k], q,
-                        per[k][0], per[k][1], per[k][2], sp) for k in range(nb)]
-    return jnp.stack([o[0] for o in out]), jnp.all(jnp.stack([o[1] for o in out]))
+    inps, guesses, azim = [], [], []
+    for k in range(nb):
+        b, bm = sp.bearings[k], model.bearings[k]
+        psi, c, s = _azimuths(bm, b.n_balls, t)
+        w = None if wavinesses is None else wavinesses[k]
+        pert = _perturbation(model, k, t, psi, w)
+        inp, guess = _inputs_and_guess(b, bm, sp.positions[k], signs[k], q, c, s, pert, sp)
+        inps.append(inp)
+        guesses.append(guess)
+        azim.append((c, s))
+    sizes = [b.n_balls for b in sp.bearings]
+    ctxs = [bm.ctx for bm in model.bearings]
+    struct = jax.tree_util.tree_structure(ctxs[0])
+    if all(jax.tree_util.tree_structure(x) == struct for x in ctxs):
+        balls_all = solve_balls(
+            _concat(inps, sizes), _concat(ctxs, sizes), NEWTON_STEPS_DYNAMIC,
+            guess=_concat(guesses, sizes), jacobian="corrected",
+            correction=_concat([bm.corr for bm in model.bearings], sizes),
+        )
+        edges = np.cumsum([0] + sizes)
+        balls = [jax.tree_util.tree_map(lambda x, a=a, e=e: x[a:e], balls_all)
+                 for a, e in zip(edges[:-1], edges[1:])]
+    else:
+        balls = [solve_balls(inps[k], ctxs[k], NEWTON_STEPS_DYNAMIC, guess=guesses[k],
+                             jacobian="corrected", correction=model.bearings[k].corr)
+                 for k in range(nb)]
+    loads = [rotor_load(sp.bearings[k], balls[k], azim[k][0], azim[k][1], sp.positions[k],
+                        signs[k], model.bearings[k].offset, sp.rotating) for k in range(nb)]
+    ok = jnp.all(jnp.stack([jnp.all(bl.converged) for bl in balls]))
+    return jnp.stack(loads), ok
 
 
 def _scales():
