@@ -83,3 +83,9 @@ from ._spectrum import (  # noqa: E402
     peak_table as peak_table,
     plot_spectrum as plot_spectrum,
 )
+from ._identify import (  # noqa: E402
+    IdentificationResult as IdentificationResult,
+    MeasuredSpectrum as MeasuredSpectrum,
+    Unknown as Unknown,
+    identify as identify,
+)

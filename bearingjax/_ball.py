@@ -405,8 +405,8 @@ def jacobian_correction(x_r, x_z, inp: BallInputs, ctx: BallContext):
 def solve_balls_optimistix(inp: BallInputs, ctx: BallContext) -> BallState:
     """Reference route: ``optimistix.root_find`` (Newton, ``ImplicitAdjoint``) per ball.
 
-    Same equations and result as :func:`solve_balls`, about 4x slower inside a vector field
-    (see ``experiments/benchmark_equilibrium.py``).
+    Same equations and result as :func:`solve_balls`; 3-4x slower than the statics path and
+    ~15x slower than the vector-field path (see ``experiments/benchmark_equilibrium.py``).
     """
     shape = inp.delta_r.shape
     flat = jax.tree_util.tree_map(lambda x: jnp.reshape(x, (-1,)), inp)

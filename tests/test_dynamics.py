@@ -192,7 +192,7 @@ def _line(model, amp_left, phase_right, duration=0.02, transient=0.005):
     w = jnp.hanning(n)
     c = bj.line_contexts(model)[0]
     f0 = Z * (c.shaft_frequency - c.cage_frequency)
-    t = jnp.arange(n) / RATE
+    t = jnp.arange(n, dtype=float) / RATE
     coef = jnp.sum(x * w * jnp.exp(-2j * jnp.pi * f0 * t)) * 2 / jnp.sum(w)
     return jnp.abs(coef) * 1e9  # nm
 
