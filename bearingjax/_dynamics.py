@@ -32,9 +32,12 @@ from ._config import check_float64
 from ._custom_types import Array
 from ._rotor import Spindle, rotor_stiffness
 from ._solvers import get_solver
-from ._waviness import Waviness
 
 NEWTON_STEPS_DYNAMIC = 5  # linear guess + corrected Jacobian: 4 reach ~1e-9 N, 5 give margin
+# "concat": all balls in one flat batch (per-bearing constants repeated per ball; best for
+# vmapped Monte Carlo batches); "grid": (bearings, balls) with broadcast constants (best for
+# single runs). Measured in experiments/benchmark_simulate.py.
+BATCH_LAYOUT = "concat"
 _Q_SCALE = np.array([1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
 _W0 = 2 * np.pi * 1e3
 
@@ -190,9 +193,10 @@ def bearing_loads_at(model: RotorModel, t, q, wavinesses):
     sizes = [b.n_balls for b in sp.bearings]
     ctxs = [bm.ctx for bm in model.bearings]
     struct = jax.tree_util.tree_structure(ctxs[0])
-    if len(set(sizes)) == 1 and all(jax.tree_util.tree_structure(x) == struct for x in ctxs):
-        # Layout (bearings, balls); per-bearing constants of shape (bearings, 1) broadcast, so
-        # nothing is copied per ball (measured 25 % faster than concatenating copies).
+    if (BATCH_LAYOUT == "grid" and len(set(sizes)) == 1
+            and all(jax.tree_util.tree_structure(x) == struct for x in ctxs)):
+        # Layout (bearings, balls); per-bearing constants of shape (bearings, 1) broadcast:
+        # 10-25 % faster single runs, but vmapped batches gain less (benchmark_simulate.py).
         stack = lambda *xs: jnp.stack(xs)  # noqa: E731
         col = lambda *xs: jnp.stack(xs)[:, None]  # noqa: E731
         balls_all = solve_balls(
@@ -395,7 +399,8 @@ def _simulate_impl(model, waviness, ts, t1, solver, rtol, atol, y0, max_steps, a
 
 def _stages(solver) -> int:
     s = get_solver(solver)
-    return {"Dopri8": 12}.get(type(s).__name__, 6)
+    # New vector-field evaluations per step attempt (FSAL schemes reuse their last stage).
+    return {"Dopri8": 13}.get(type(s).__name__, 6)
 
 
 def _simulate(model, waviness, transient, sample_rate, n, solver, rtol, atol, y0, max_steps,

@@ -48,15 +48,41 @@ def principal_lines(op, component: str, order: int, harmonics: int = 3) -> list:
     (e.g. outer race ``l = 5`` with ``Z = 16``).
     """
     base = _table3(op, component, order, harmonics)
-    # Harmonics (*) of the principal lines from the load-deflection non-linearity.
+    # Harmonics (*) from the load-deflection non-linearity multiply the carrier of a line and
+    # keep its offset: 2 n f_b +- f_c for ball waviness, n Z(f - f_c) +- f for the inner race.
+    f, fc, fb, fi, fo = _freqs(op)
     out = list(base)
     for ln in base:
-        if ln.harmonic != 1:
+        if ln.harmonic != 1 or ln.label in ("f",):
             continue
+        offsets = {"B": fc, "C": 0.0}
+        if ln.label in ("I", "O") and ln.direction == "radial":
+            fr = fi if ln.label == "I" else fo
+            off = fr
+        else:
+            off = offsets.get(ln.label, 0.0) if ln.direction == "radial" else 0.0
+        if ln.label == "C":
+            carrier, sign = ln.frequency, 0.0
+        else:
+            sign = 0.0 if off == 0.0 else float(np.sign(round(ln.frequency - _carrier(ln, op), 9)))
+            carrier = ln.frequency - sign * off
         for n in range(2, harmonics + 1):
-            lab = ln.label.split("*")[0] + f"*{n}"
-            out.append(SpectralLine(n * ln.frequency, lab, ln.direction, ln.source, n))
+            lab = ln.label + f"*{n}"
+            out.append(SpectralLine(abs(n * carrier + sign * off), lab, ln.direction, ln.source, n))
     return out
+
+
+def _carrier(ln, op):
+    """Carrier of a principal line: Z|f_r - f_c| for races, 2 i f_b for balls."""
+    f, fc, fb, fi, fo = _freqs(op)
+    z = op.bearing.n_balls
+    if ln.label == "I":
+        return round(ln.frequency / (z * abs(fi - fc))) * z * abs(fi - fc)
+    if ln.label == "O":
+        return round(ln.frequency / (z * abs(fo - fc))) * z * abs(fo - fc) if fo != fc else 0.0
+    if ln.label == "B":
+        return round(ln.frequency / (2 * fb)) * 2 * fb
+    return ln.frequency
 
 
 def _table3(op, component, order, harmonics):
@@ -146,7 +172,8 @@ def sideband_lines(op, first: tuple, second: tuple, i_max: int = 2, j_max: int =
                     for j in range(1, j_max + 1):
                         for so in ((0.0,) if offset == 0 else (-offset, offset)):
                             for sj in (-1, 1):
-                                fr_ = i * base + so + sj * j * m
+                                # Negative combinations fold to |f| (a real signal's line).
+                                fr_ = abs(i * base + so + sj * j * m)
                                 key = round(fr_, 6)
                                 if fr_ <= 0 or key in seen:
                                     continue

@@ -179,7 +179,7 @@ def _spectrum_np(x):
 
 def _spectrum_jnp(x):
     w = jnp.hanning(x.shape[0])
-    return jnp.fft.rfft((x - jnp.mean(x)) * w) * 2.0 / jnp.sum(w)
+    return jnp.fft.rfft((x - jnp.mean(x)) * w) * (2.0 / jnp.sum(w)).astype(jnp.complex128)
 
 
 def _set(waviness, unknowns, values):
@@ -284,7 +284,6 @@ def _bands(model, template, unknowns, measured, half_width_bins):
     """Bins within +-`half_width_bins` of the lines of the unknowns' components."""
     comps = []
     for u in unknowns:
-        w = template[u.bearing]
         comps.append((u.bearing, _LINE_COMPONENT[u.component], u.order))
     f = measured.frequencies
     df = measured.resolution
@@ -417,6 +416,18 @@ def identify(
             upd, state = opt.update(g, state, theta)
         return optax.apply_updates(theta, upd), state, v
 
+    # optax's L-BFGS mixes int32 and int64 counters, which strict dtype promotion refuses:
+    # run the optimiser under standard promotion (our own code is strict-clean).
+    promotion = jax.numpy_dtype_promotion("standard")
+    promotion.__enter__()
+    try:
+        return _optimise(**locals())
+    finally:
+        promotion.__exit__(None, None, None)
+
+
+def _optimise(*, step, opt, thetas, steps, starts, progress, to_values, tolerance, loss,
+              residuals, unknowns, measured, is_amp, model_spectra, template, t_start, **_):
     step_b = eqx.filter_jit(jax.vmap(step))
     states = jax.vmap(opt.init)(thetas)
     history = []

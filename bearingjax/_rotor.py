@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ball import BallState, context_from_bearing, solve_balls
+from ._ball import context_from_bearing, solve_balls
 from ._bearing import ball_inputs, preload_offset, race_speeds, rotor_load
 from ._custom_types import Array
 from ._geometry import BallBearing, _concrete, _require, as_float, real_field

@@ -5,6 +5,7 @@ from collections.abc import Callable
 from typing import ClassVar
 
 import diffrax
+import jax
 import numpy as np
 
 # Fehlberg's 4(5) pair. The paper integrates with "the Runge-Kutta-Fehlberg method": the
@@ -25,13 +26,23 @@ _RKF45_TABLEAU = diffrax.ButcherTableau(
 )
 
 
+def _hermite(t0, t1, y0, y1, k):
+    # Cubic Hermite dense output. `from_k` would take the last stage as the end derivative, but
+    # Fehlberg's last stage sits at c = 1/2; the stage at c = 1 (index 4) is the right one
+    # (error 2e-6 instead of 5e-4 on y'' = -y at rtol 1e-8, benchmark_simulate.py).
+    return diffrax.ThirdOrderHermitePolynomialInterpolation(
+        t0=t0, t1=t1, y0=y0, y1=y1, k0=jax.tree_util.tree_map(lambda x: x[0], k),
+        k1=jax.tree_util.tree_map(lambda x: x[4], k),
+    )
+
+
 class RKF45(diffrax.AbstractERK):
     """Runge-Kutta-Fehlberg 4(5), the integrator of the paper: 6 stages, 4th-order solution,
     embedded 5th-order error estimate, cubic Hermite dense output."""
 
     tableau: ClassVar[diffrax.ButcherTableau] = _RKF45_TABLEAU
     interpolation_cls: ClassVar[Callable[..., diffrax.AbstractLocalInterpolation]] = (
-        diffrax.ThirdOrderHermitePolynomialInterpolation.from_k
+        staticmethod(lambda *, t0, t1, y0, y1, k: _hermite(t0, t1, y0, y1, k))
     )
 
     def order(self, terms):

@@ -111,7 +111,10 @@ class LineSet:
         best, err = None, tolerance
         for ln in self.lines:
             d = abs(ln.frequency - frequency)
-            # Prefer principal lines, then harmonics, then sidebands, at equal distance.
+            # Forcing lines win over natural frequencies within the tolerance; then principal
+            # lines, harmonics, sidebands at equal distance.
+            if ln.source == "rotor":
+                d = d + 0.5 * tolerance
             rank = (0 if ln.sideband == 0 else 1, ln.harmonic)
             if d < err - 1e-9 or (best is not None and abs(d - err) <= 1e-9 and rank < best[1]):
                 best, err = (ln, rank), d

@@ -7,9 +7,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_rel
 
 import bearingjax as bj
-from helpers import assert_rel
 
 Z = 16
 DURATION, TRANSIENT, RATE = 0.05, 0.03, 10_000.0
@@ -193,8 +193,9 @@ def _line(model, amp_left, phase_right, duration=0.02, transient=0.005):
     c = bj.line_contexts(model)[0]
     f0 = Z * (c.shaft_frequency - c.cage_frequency)
     t = jnp.arange(n, dtype=float) / RATE
-    coef = jnp.sum(x * w * jnp.exp(-2j * jnp.pi * f0 * t)) * 2 / jnp.sum(w)
-    return jnp.abs(coef) * 1e9  # nm
+    ph = 2 * jnp.pi * f0 * t
+    re, im = jnp.sum(x * w * jnp.cos(ph)), -jnp.sum(x * w * jnp.sin(ph))
+    return jnp.sqrt(re**2 + im**2) * 2 / jnp.sum(w) * 1e9  # |DFT at f0| in nm
 
 
 def test_gradient_of_line_amplitude_through_solve(model):

@@ -5,9 +5,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_rel, central_difference
 
 import bearingjax as bj
-from helpers import assert_rel, central_difference
 
 RPM = 10_000.0
 W = RPM * 2 * np.pi / 60

@@ -5,10 +5,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.special as sp
+from helpers import assert_rel, central_difference
 
 import bearingjax as bj
 from bearingjax._hertz import race_curvatures
-from helpers import assert_rel, central_difference
 
 
 @pytest.mark.parametrize("m", [0.0, 0.1, 0.5, 0.9, 0.99, 0.9999])

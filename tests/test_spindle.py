@@ -1,12 +1,11 @@
 """Spindle statics: stiffness by AD, natural frequencies, arrangement, Campbell data."""
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_rel
 
 import bearingjax as bj
-from helpers import assert_rel
 
 PAPER = {"backward rocking": 657.0, "forward rocking": 745.0, "radial": 2361.0, "axial": 3073.0}
 

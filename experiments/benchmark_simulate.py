@@ -1,0 +1,864 @@
+"""Benchmark: time simulation of the paper's case 1 (Jang & Jeong 2004, Section 3.3).
+
+Case 1: left bearing ball waviness of order 2, right bearing inner race order 16, 1 um,
+10000 rpm, 10 kN preload (``bj.presets.jang_jeong_2004()``, ``jang_jeong_2004_case(1)``),
+started from the static preloaded equilibrium (transient 0), sampled at 20 kHz.
+
+What is measured, in one run, on the CPU (float64):
+
+(a) ``bj.simulate`` for several solver settings over ``--span`` (0.05 s) of simulated time:
+    the first call (trace + compile + run) and warm calls (best of ``--repeats``) timed apart;
+    wall seconds per simulated second; accepted + rejected steps; vector-field evaluations
+    (``res.rhs_evaluations`` as reported by the library, and recounted from the solver's
+    actual number of stages).
+(b) A plain numpy/scipy implementation of the SAME equations (:class:`NumpyRotor`, written out
+    below following ``bearingjax._dynamics.vector_field``, ``_bearing.ball_inputs``,
+    ``_ball._ball_physics`` and ``_bearing.rotor_load``): the same scaled state, ball azimuths,
+    waviness, ball equilibrium (Newton vectorised over all balls of both bearings, started from
+    the same linear guess ``x0 + sens (d - d0)``, exact 2x2 Jacobian by complex step), loads and
+    matrices, integrated by ``scipy.integrate.solve_ivp(method="RK45")`` at the same rtol/atol
+    over the shorter ``--numpy-span``. Before timing, the numpy right-hand side is checked
+    against ``bj.vector_field`` at random and on-trajectory states (must agree to < 1e-8), and
+    the two responses are compared over the common span (left axial force).
+(c) Accuracy: amplitude spectrum (Hann) of the left axial force over ``--span`` for every
+    setting against a reference run (dopri8, rtol 1e-10, atol 1e-12):
+    ``20 log10(max |A - A_ref| / max A_ref)`` dB re the strongest line. A line 80 dB below the
+    strongest is resolved to 10 % when this error is below -100 dB.
+(d) Throughput of ``eqx.filter_jit(jax.vmap(...))`` over batches of random-amplitude, random-phase
+    waviness of the case-1 structure, ``--batch-span`` (0.02 s): wall time per sample against a
+    single run of the same length.
+(e) Gradient (``jax.grad``) of the AC power of the left axial force, ``sum (F_z - mean F_z)^2``,
+    with respect to all waviness amplitudes (16 ball + 1 inner race) over ``--grad-span``
+    against the forward evaluation of the same function (compile times apart); checked against
+    a central finite difference along a random direction.
+(f) A sanity check of each solver's dense output (what ``SaveAt(ts)`` samples) on y'' = -y:
+    error at the output times against the error at the step points.
+
+Timing: every route is compiled first (first call = trace + compile + run, reported apart), then
+timed in interleaved rounds (best-of), since the machine may be shared.
+
+Run: ``python experiments/benchmark_simulate.py [--span 0.05] [--numpy-span 0.005] ...``
+Writes ``experiments/out/benchmark_simulate.json`` (atomically: temp file + os.replace).
+The machine may be shared: load averages are printed and stored; warm timings are best-of.
+"""
+
+import argparse
+import hashlib
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import scipy
+from scipy.integrate import solve_ivp
+
+import bearingjax as bj
+from bearingjax import _dynamics
+from bearingjax._solvers import get_solver
+
+OUT = Path(__file__).resolve().parent / "out" / "benchmark_simulate.json"
+
+# Issue targets.
+TARGET_S_PER_SIM_S = 5.0  # one simulated second of case 1 in <= 5 s wall
+TARGET_NUMPY_SPEEDUP = 50.0  # >= 50x faster than numpy/scipy
+TARGET_BATCH_FRACTION = 0.5  # batched cost per sample <= half the single-run cost
+TARGET_GRADIENT_RATIO = 5.0  # gradient <= 5x the forward solve
+
+BASELINE = ("dopri8", 1e-7, 1e-9)  # the library's default
+CONFIGS = [  # (solver, rtol, atol)
+    ("dopri8", 1e-7, 1e-9),
+    ("tsit5", 1e-6, 1e-9),
+    ("tsit5", 1e-7, 1e-9),
+    ("rkf45", 1e-7, 1e-9),
+    ("dopri5", 1e-7, 1e-9),  # extra: the same Dormand-Prince 5(4) pair as scipy's RK45
+]
+REFERENCE = ("dopri8", 1e-10, 1e-12)
+
+
+def label(solver, rtol, atol):
+    return f"{solver} rtol {rtol:.0e} atol {atol:.0e}"
+
+
+def true_stages(solver) -> int:
+    """New vector-field evaluations per step attempt (FSAL tableaus reuse the last stage)."""
+    s = get_solver(solver)
+    tab = s.tableau
+    n = len(tab.c) + 1
+    return n - 1 if tab.fsal else n
+
+
+# ---------------------------------------------------------------------------------------------
+# Plain numpy implementation of bearingjax.vector_field (same equations, same scaled state)
+# ---------------------------------------------------------------------------------------------
+def _f(x):
+    return np.asarray(x, dtype=float)
+
+
+def _np_pos15(d):
+    """max(d, 0)^1.5 (``_ball._pos15``); complex-step safe (the sign is taken on the real part)."""
+    positive = d.real > 0
+    safe = np.where(positive, d, 1.0)
+    return np.where(positive, safe * np.sqrt(safe), 0.0)
+
+
+class NumpyRotor:
+    """``bearingjax.vector_field`` in numpy for inner-ring rotation (the paper's spindle).
+
+    All per-ball constants of all bearings are concatenated into arrays of shape (balls,) so
+    that one numpy expression handles every ball; only what depends on (t, y) is computed per
+    call. Arrays come from ``model.bearings[k]`` (x0, d0, sens, ctx, offset, cage_speed,
+    spin_speed), ``model.spindle`` and ``model.mass_inv/gyro/damping``, converted to numpy.
+    """
+
+    def __init__(self, model, wavinesses, newton_steps):
+        sp = model.spindle
+        if sp.rotating != "inner":
+            raise NotImplementedError("numpy reference: inner-ring rotation only (the paper)")
+        self.steps = int(newton_steps)
+        self.centrifugal, self.gyroscopic = sp.centrifugal, sp.gyroscopic
+        cols = {}
+
+        self.n_balls = []
+        self.waviness = []
+        for k, (b, bm) in enumerate(zip(sp.bearings, model.bearings)):
+            z = b.n_balls
+            self.n_balls.append(z)
+            ctx = bm.ctx
+            phi = (2.0 * np.pi / z) * np.arange(z, dtype=float)
+            a0 = float(b.free_contact_angle)
+            big_a = float(b.curvature_centre_distance)
+            dz0 = big_a * np.sin(a0) + float(bm.offset)
+            per = dict(
+                cp=np.cos(phi), spp=np.sin(phi), phi=phi, cage=float(bm.cage_speed),
+                spin=float(bm.spin_speed), position=float(sp.positions[k]),
+                sign=float(sp.contact_signs[k]), dz0=dz0,
+                R_i=float(b.inner_groove_centre_radius), R_o=float(b.outer_groove_centre_radius),
+                r_ig=float(b.inner_groove_radius), r_og=float(b.outer_groove_radius),
+                D=float(b.ball_diameter),
+                # Ball-equilibrium constants from the BallContext (as the library uses them).
+                cD=float(ctx.ball_diameter), cR_o=float(ctx.outer_groove_centre_radius),
+                K_i=float(ctx.inner_hertz_constant), K_o=float(ctx.outer_hertz_constant),
+                m=float(ctx.ball_mass), ip=float(ctx.ball_polar_inertia),
+                A=float(ctx.length_scale), wi=float(ctx.inner_speed), wo=float(ctx.outer_speed),
+            )
+            for key, v in per.items():
+                cols.setdefault(key, []).append(np.broadcast_to(np.asarray(v, float), (z,)))
+            cols.setdefault("x0", []).append(np.broadcast_to(_f(bm.x0)[:, None], (2, z)))
+            cols.setdefault("d0", []).append(np.broadcast_to(_f(bm.d0)[:, None], (4, z)))
+            cols.setdefault("sens", []).append(np.broadcast_to(_f(bm.sens)[None], (z, 2, 4)))
+            w_k = None if wavinesses is None else wavinesses[k]
+            self.waviness.append(self._np_waviness(w_k, z))
+        for key, v in cols.items():
+            axis = 1 if key in ("x0", "d0") else 0
+            setattr(self, key, np.ascontiguousarray(np.concatenate(v, axis=axis)))
+        wi, wo = (float(w) for w in sp.race_speeds)
+        self.race_wi, self.race_wo = wi, wo
+        self.force_scale = self.K_i * (0.01 * self.A) ** 1.5
+        self.inv_fs = 1.0 / self.force_scale
+        self.ax_load = self.position + self.sign * 0.5 * self.dz0  # rotor_load's axial lever
+        self.starts = np.concatenate([[0], np.cumsum(self.n_balls)[:-1]])
+        self.q_scale = np.asarray(_dynamics._Q_SCALE, float)
+        self.v_scale = self.q_scale * _dynamics._W0
+        self.mass_inv = _f(model.mass_inv)
+        self.gc = _f(model.gyro) + _f(model.damping)
+        self.unconverged_calls = 0
+
+    @staticmethod
+    def _np_waviness(w, z):
+        """Numpy copies of one bearing's Waviness: {field: (orders, amplitudes, phases)}."""
+        if w is None:
+            return None
+        out = {}
+        for name in ("inner_radial", "outer_radial", "inner_axial", "outer_axial"):
+            r = getattr(w, name)
+            if r.orders:
+                out[name] = (np.asarray(r.orders, float), _f(r.amplitudes), _f(r.phases))
+        if w.balls.orders:
+            out["balls"] = (np.asarray(w.balls.orders, float), _f(w.balls.amplitudes),
+                            _f(w.balls.phases))
+        ov = _f(w.oversize)
+        if np.any(ov != 0):
+            out["oversize"] = ov
+        return out
+
+    def perturbation(self, t, psi):
+        """Concatenated ContactPerturbation fields (Waviness.perturbation, Eqs 1-6, 9)."""
+        n = psi.shape[0]
+        p = {k: np.zeros(n) for k in ("inner_radial", "outer_radial", "inner_axial",
+                                      "outer_axial", "ball_inner", "ball_outer", "oversize")}
+        for k, w in enumerate(self.waviness):
+            if not w:
+                continue
+            sl = slice(self.starts[k], self.starts[k] + self.n_balls[k])
+            ps = psi[sl]
+            on = {"inner": ps - self.race_wi * t, "outer": ps - self.race_wo * t}
+            for name in ("inner_radial", "outer_radial", "inner_axial", "outer_axial"):
+                if name in w:
+                    order, amp, ph = w[name]
+                    ang = on[name.split("_")[0]]
+                    p[name][sl] = np.sum(amp * np.cos(order * ang[:, None] + ph), axis=-1)
+            if "balls" in w:
+                order, amp, ph = w["balls"]
+                arg = order * (self.spin[sl][0] * t) + ph
+                p["ball_inner"][sl] = np.sum(amp * np.cos(arg), axis=-1)
+                p["ball_outer"][sl] = np.sum(amp * np.cos(arg + order * np.pi), axis=-1)
+            if "oversize" in w:
+                p["oversize"][sl] = w["oversize"]
+        return p
+
+    def residual(self, x_r, x_z, dr, dz, l_i, l_o):
+        """Eq 12 force balance at ball centre (x_r, x_z): ``_ball._ball_physics`` line by line.
+
+        Works on real or complex arrays. Returns (r_r, r_z, f_i, cos_i, sin_i)."""
+        d = self.cD
+        lo_len = np.sqrt(x_r * x_r + x_z * x_z)
+        inv_lo = 1.0 / lo_len
+        cos_o, sin_o = x_r * inv_lo, x_z * inv_lo
+        delta_o = lo_len - l_o
+        vr, vz = dr - x_r, dz - x_z
+        li_len = np.sqrt(vr * vr + vz * vz)
+        inv_li = 1.0 / li_len
+        cos_i, sin_i = vr * inv_li, vz * inv_li
+        delta_i = li_len - l_i
+        f_i = self.K_i * _np_pos15(delta_i)  # Eq 13
+        f_o = self.K_o * _np_pos15(delta_o)
+        dm = 2.0 * (self.cR_o + x_r)  # Eq 18
+        zn, zd = dm * sin_o, dm * cos_o + d  # Eq 20, algebraic cos/sin of zeta
+        inv_zr = 1.0 / np.sqrt(zn * zn + zd * zd)
+        cz, sz = zd * inv_zr, zn * inv_zr
+        cos_iz = cos_i * cz + sin_i * sz
+        cos_oz = cos_o * cz + sin_o * sz
+        inner_lever = dm - d * cos_i
+        outer_lever = dm + d * cos_o
+        ratio = (outer_lever / inner_lever) * (cos_iz / cos_oz)
+        wc = (self.wi + self.wo * ratio) / (1.0 + ratio)  # Eq 16
+        wb = (self.wo - self.wi) / (d * (cos_iz / inner_lever + cos_oz / outer_lever))  # Eq 17
+        fc = 0.5 * self.m * dm * wc * wc if self.centrifugal else 0.0 * x_r  # Eq 14
+        mg = self.ip * wb * wc * sz if self.gyroscopic else 0.0 * x_r  # Eq 15
+        friction = 2.0 * mg / d  # lambda_o = 2, lambda_i = 0
+        r_z = f_i * sin_i - f_o * sin_o + friction * cos_o
+        r_r = f_i * cos_i - f_o * cos_o - friction * sin_o + fc
+        return r_r, r_z, f_i, cos_i, sin_i
+
+    _H = 1e-30  # complex step in scaled units (u ~ 0.5): exact derivative to round-off
+    _PERT_R = np.array([[1j * 1e-30], [0.0]])
+    _PERT_Z = np.array([[0.0], [1j * 1e-30]])
+
+    def loads(self, t, q):
+        """Loads (bearings, 5) on the rotor and the all-converged flag (bearing_loads_at)."""
+        x, y, z, tx, ty = q
+        cage = self.cage * t
+        cc, sc = np.cos(cage), np.sin(cage)
+        c = cc * self.cp - sc * self.spp  # angle addition, as _dynamics._azimuths
+        s = sc * self.cp + cc * self.spp
+        psi = cage + self.phi
+        p = self.perturbation(t, psi)
+        # Eq 10 (ball_inputs, inner ring on the rotor).
+        r_i = self.R_i + p["inner_radial"]
+        r_o = self.R_o + p["outer_radial"]
+        a_i = self.position + self.sign * (0.5 * self.dz0 + p["inner_axial"])
+        tilt = ty * c - tx * s
+        u_r = x * c + y * s + a_i * tilt
+        u_z = z - r_i * tilt
+        dr = (r_i - r_o) + u_r
+        dz = self.dz0 + p["inner_axial"] + p["outer_axial"] + self.sign * u_z
+        d_eff = self.D + p["oversize"]
+        l_i = self.r_ig - 0.5 * d_eff - p["ball_inner"]
+        l_o = self.r_og - 0.5 * d_eff - p["ball_outer"]
+        # Linear guess about the operating point, then Newton (exact Jacobian) in u = X / A.
+        dd = np.stack([dr, dz, l_i, l_o]) - self.d0
+        guess = self.x0 + np.einsum("bij,jb->ib", self.sens, dd)
+        a = self.A
+        ur, uz = guess[0] / a, guess[1] / a
+        inv_fs = self.inv_fs
+        h = self._H
+        for _ in range(self.steps):
+            # One complex evaluation of shape (2, balls): residual (real part) and both
+            # Jacobian columns (imaginary part / h).
+            r_r, r_z, *_ = self.residual((ur + self._PERT_R) * a, (uz + self._PERT_Z) * a,
+                                         dr, dz, l_i, l_o)
+            rr, rz = r_r[0].real * inv_fs, r_z[0].real * inv_fs
+            j_rr = r_r[0].imag * (inv_fs / h) + 1e-12
+            j_zr = r_z[0].imag * (inv_fs / h)
+            j_rz = r_r[1].imag * (inv_fs / h)
+            j_zz = r_z[1].imag * (inv_fs / h) + 1e-12
+            inv_det = 1.0 / (j_rr * j_zz - j_rz * j_zr)
+            ur = ur - (j_zz * rr - j_rz * rz) * inv_det
+            uz = uz - (j_rr * rz - j_zr * rr) * inv_det
+        r_r, r_z, f_i, cos_i, sin_i = self.residual(ur * a, uz * a, dr, dz, l_i, l_o)
+        tol = 1e-9 * self.force_scale
+        ok = bool(np.all((np.abs(r_r) < tol) & (np.abs(r_z) < tol)))
+        # Eqs 21-22 (rotor_load, inner ring): load of the balls on the rotor.
+        fr, fz = -f_i * cos_i, -f_i * sin_i
+        fx, fy, fzg = fr * c, fr * s, self.sign * fz
+        mx = self.R_i * s * fzg - self.ax_load * fy
+        my = self.ax_load * fx - self.R_i * c * fzg
+        per_ball = np.stack([fx, fy, fzg, mx, my])  # (5, balls)
+        return np.add.reduceat(per_ball, self.starts, axis=1).T, ok
+
+    def rhs(self, t, y):
+        q, v = y[:5] * self.q_scale, y[5:] * self.v_scale
+        loads, ok = self.loads(t, q)
+        if not ok:
+            self.unconverged_calls += 1
+        force = loads.sum(axis=0) - self.gc @ v
+        acc = self.mass_inv @ force
+        return np.concatenate([v / self.q_scale, acc / self.v_scale])
+
+
+# ---------------------------------------------------------------------------------------------
+# Helpers
+# ---------------------------------------------------------------------------------------------
+def git_state():
+    root = Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
+                                text=True, timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "bearingjax"], cwd=root,
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        diff = subprocess.run(["git", "diff", "HEAD", "--", "bearingjax"], cwd=root,
+                              capture_output=True, timeout=10).stdout
+        untracked = subprocess.run(["git", "ls-files", "--others", "--exclude-standard",
+                                    "bearingjax"], cwd=root, capture_output=True, text=True,
+                                   timeout=10).stdout.split()
+        return {"commit": commit, "bearingjax_dirty": bool(dirty),
+                "bearingjax_diff_sha1": hashlib.sha1(diff).hexdigest() if diff else None,
+                "bearingjax_untracked": untracked}
+    except Exception as e:  # noqa: BLE001
+        return {"error": repr(e)}
+
+
+def write_json_atomic(path: Path, obj):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=2)
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def load():
+    return round(os.getloadavg()[0], 2)
+
+
+def timed(fn, *a):
+    t0 = time.perf_counter()
+    out = fn(*a)
+    jax.block_until_ready(out)
+    return out, time.perf_counter() - t0
+
+
+def spectrum_error_db(sig, ref, dt):
+    a = bj.amplitude_spectrum(np.asarray(sig), dt).amplitudes
+    a_ref = bj.amplitude_spectrum(np.asarray(ref), dt).amplitudes
+    return float(20 * np.log10(max(np.max(np.abs(a - a_ref)), 1e-300) / np.max(a_ref)))
+
+
+def dense_output_check(solvers):
+    """Each solver on the harmonic oscillator y'' = -y over 10 s (rtol 1e-8, atol 1e-10): the
+    maximum error of the dense output (SaveAt(ts), what bj.simulate samples) against the
+    maximum error at the solver's own step points. A ratio >> 1 means a broken interpolant."""
+    out = {}
+    f = lambda t, y, a: jnp.stack([y[1], -y[0]])  # noqa: E731
+    ts = jnp.linspace(0.0, 10.0, 1001)
+    for name in solvers:
+        kw = dict(terms=diffrax.ODETerm(f), solver=get_solver(name), t0=0.0, t1=10.0, dt0=0.01,
+                  y0=jnp.array([1.0, 0.0]), max_steps=100_000,
+                  stepsize_controller=diffrax.PIDController(rtol=1e-8, atol=1e-10))
+        dense = diffrax.diffeqsolve(saveat=diffrax.SaveAt(ts=ts), **kw)
+        steps = diffrax.diffeqsolve(saveat=diffrax.SaveAt(steps=True), **kw)
+        n = int(steps.stats["num_accepted_steps"])
+        e_dense = float(jnp.max(jnp.abs(dense.ys[:, 0] - jnp.cos(ts))))
+        e_steps = float(jnp.max(jnp.abs(steps.ys[:n, 0] - jnp.cos(steps.ts[:n]))))
+        out[name] = dict(dense_err=e_dense, step_err=e_steps, ratio=e_dense / e_steps, steps=n)
+    return out
+
+
+def random_case1(rng, z=16, lo=0.5e-6, hi=1.5e-6):
+    """Case-1 structure with random amplitudes (uniform lo..hi) and phases (uniform 0..2 pi)."""
+    left = bj.Waviness(z, balls=bj.BallWaviness(
+        (2,), jnp.asarray(rng.uniform(lo, hi, (z, 1))),
+        jnp.asarray(rng.uniform(0, 2 * np.pi, (z, 1)))))
+    right = bj.Waviness(z, inner_radial=bj.RaceWaviness(
+        (16,), jnp.asarray(rng.uniform(lo, hi, 1)), jnp.asarray(rng.uniform(0, 2 * np.pi, 1))))
+    return (left, right)
+
+
+def stack(trees):
+    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *trees)
+
+
+# ---------------------------------------------------------------------------------------------
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--span", type=float, default=0.05, help="simulated time of (a), (c) (s)")
+    ap.add_argument("--numpy-span", type=float, default=0.005, help="numpy/scipy span (s)")
+    ap.add_argument("--batch-span", type=float, default=0.02, help="span of (d) (s)")
+    ap.add_argument("--grad-span", type=float, default=0.02, help="span of (e) (s)")
+    ap.add_argument("--batch-sizes", type=str, default="8,32")
+    ap.add_argument("--sample-rate", type=float, default=20_000.0)
+    ap.add_argument("--repeats", type=int, default=5, help="warm calls per setting (best-of)")
+    ap.add_argument("--numpy-newton-steps", type=int, default=3,
+                    help="exact-Jacobian Newton steps of the numpy ball solve from the linear "
+                         "guess (quadratic convergence: 2 already converge; every call is "
+                         "checked against the 1e-9 tolerance)")
+    ap.add_argument("--numpy-repeats", type=int, default=3,
+                    help="timed numpy/scipy runs in the rounds (best-of, with the first run)")
+    ap.add_argument("--no-extra-dopri5", action="store_true")
+    ap.add_argument("--skip-numpy", action="store_true")
+    ap.add_argument("--skip-batch", action="store_true")
+    ap.add_argument("--skip-grad", action="store_true")
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+    t_start = time.perf_counter()
+    load_start = load()
+    git_at_start = git_state()  # the library is imported now: this is the code that is timed
+    sr = args.sample_rate
+    print(f"benchmark_simulate: jax {jax.__version__}, diffrax {diffrax.__version__}, "
+          f"{os.cpu_count()} CPUs, load average {os.getloadavg()}; bearingjax at "
+          f"{str(git_at_start.get('commit'))[:7]}"
+          f"{' + uncommitted changes' if git_at_start.get('bearingjax_dirty') else ''}",
+          flush=True)
+
+    spindle = bj.presets.jang_jeong_2004()
+    model = bj.prepare(spindle)
+    wav = bj.presets.jang_jeong_2004_case(1)
+    jax.block_until_ready(model)
+    issues = []  # API problems met on the way (also printed)
+
+    def sim(solver, rtol, atol, duration, w=wav, **kw):
+        return bj.simulate(model, w, duration=duration, transient=0.0, sample_rate=sr,
+                           solver=solver, rtol=rtol, atol=atol, **kw)
+
+    # ---- (b1) numpy right-hand side against bj.vector_field ----------------------------------
+    steps_np = args.numpy_newton_steps
+    nrot = NumpyRotor(model, wav, steps_np)
+    vf = eqx.filter_jit(bj.vector_field)
+    rng = np.random.default_rng(1)
+    # Random states: q ~ 1 (um, urad), rates ~ 1 unit (1 um/ms) in scaled units; times in span.
+    states = [(float(rng.uniform(0, args.span)),
+               np.concatenate([rng.normal(0, 1.0, 5), rng.normal(0, 1.0, 5)])) for _ in range(4)]
+
+    # ---- (a) bearingjax, solver settings ----------------------------------------------------
+    configs = [c for c in CONFIGS if not (args.no_extra_dopri5 and c[0] == "dopri5")]
+    runs = {}
+    n_span = int(round(args.span * sr))
+    t1_span = (n_span - 1) / sr  # integrated span (the last sample time)
+    all_cfgs = configs + [REFERENCE]
+    for cfg in all_cfgs:
+        solver, rtol, atol = cfg
+        name = label(*cfg)
+        res, t_first = timed(lambda: sim(solver, rtol, atol, args.span))
+        acc, rej = int(res.steps), int(res.rejected_steps)
+        evals_true = (acc + rej) * true_stages(solver) + 1
+        runs[name] = dict(
+            solver=solver, rtol=rtol, atol=atol, span_s=t1_span, first_call_s=t_first,
+            steps=acc, rejected_steps=rej, rhs_evaluations_reported=int(res.rhs_evaluations),
+            rhs_evaluations_counted=evals_true, success=bool(res.success),
+            reference=cfg == REFERENCE, warm_all_s=[], _res=res,
+        )
+        print(f"(a) {name}: first call (compile + run) {t_first:.2f} s; {acc}+{rej} steps, "
+              f"{evals_true} RHS evaluations (library reports {int(res.rhs_evaluations)}); "
+              f"load {load()}", flush=True)
+        seen = any(m.startswith(f"SimulationResult.rhs_evaluations for {solver} ") for m in issues)
+        if int(res.rhs_evaluations) != evals_true - 1 + n_span and not seen:
+            issues.append(
+                f"SimulationResult.rhs_evaluations for {solver} = num_steps x "
+                f"{_dynamics._stages(solver)} + samples, but the {solver} tableau takes "
+                f"{true_stages(solver)} new evaluations per step attempt ({true_stages(solver)} x "
+                f"{acc + rej} + 1 = {evals_true} vector-field calls vs {int(res.rhs_evaluations)}"
+                f" - {n_span} samples reported): _dynamics._stages is off for {solver}")
+    base_name = label(*BASELINE)
+    ref_name = label(*REFERENCE)
+    base_res = runs[base_name]["_res"]
+    ref_res = runs[ref_name]["_res"]
+    dt = 1.0 / sr
+
+    # ---- (b1 cont.) RHS check at random and on-trajectory states ------------------------------
+    sq, sv = nrot.q_scale, nrot.v_scale
+    for i in np.linspace(0, n_span - 1, 4).astype(int)[1:]:
+        y = np.concatenate([np.asarray(base_res.q[i]) / sq, np.asarray(base_res.qdot[i]) / sv])
+        states.append((float(base_res.ts[i]), y))
+    rel_el, rel_norm, load_rel = [], [], []
+    for t, y in states:
+        f_np = nrot.rhs(t, y)
+        f_bj = np.asarray(vf(jnp.asarray(t), jnp.asarray(y), (model, wav)))
+        rel_el.append(float(np.max(np.abs(f_np - f_bj) / np.maximum(np.abs(f_bj), 1e-300))))
+        rel_norm.append(float(np.max(np.abs(f_np - f_bj)) / np.max(np.abs(f_bj))))
+        l_np, _ = nrot.loads(t, y[:5] * sq)
+        l_bj, _ = bj.bearing_loads_at(model, jnp.asarray(t), jnp.asarray(y[:5] * sq), wav)
+        l_bj = np.asarray(l_bj)
+        load_rel.append(float(np.max(np.abs(l_np - l_bj) / np.max(np.abs(l_bj), axis=0))))
+    rhs_check = dict(states=len(states), max_elementwise_rel=max(rel_el),
+                     max_normwise_rel=max(rel_norm), loads_max_rel_to_component_scale=max(load_rel),
+                     unconverged_numpy_calls=nrot.unconverged_calls, newton_steps=steps_np)
+    print(f"(b) numpy RHS vs bj.vector_field at {len(states)} states: max elementwise rel diff "
+          f"{max(rel_el):.2e}, normwise {max(rel_norm):.2e}; loads {max(load_rel):.2e} "
+          f"[{'OK' if max(rel_el) < 1e-8 else 'FAIL (> 1e-8)'}]", flush=True)
+
+    # ---- (c) accuracy of the spectra ------------------------------------------------------
+    fz_ref = np.asarray(ref_res.axial_force(0))
+    ptp_ref = float(np.ptp(fz_ref))
+    for name, r in runs.items():
+        fz = np.asarray(r["_res"].axial_force(0))
+        r["spectrum_err_db"] = spectrum_error_db(fz, fz_ref, dt)
+        r["time_err_rel_ptp"] = float(np.max(np.abs(fz - fz_ref)) / ptp_ref)
+    spec_ref = bj.amplitude_spectrum(fz_ref, dt)
+    a_ref = spec_ref.amplitudes
+    strongest = float(spec_ref.frequencies[np.argmax(a_ref)])
+
+    # ---- (b2) numpy/scipy solve -------------------------------------------------------------
+    numpy_run = None
+    if not args.skip_numpy:
+        n_np = int(round(args.numpy_span * sr))
+        t1_np = (n_np - 1) / sr
+        nrot.unconverged_calls = 0
+        cfg_np = BASELINE
+        print(f"(b) numpy/scipy solve_ivp RK45 rtol {cfg_np[1]:.0e} atol {cfg_np[2]:.0e} over "
+              f"{t1_np:.4f} s ...", flush=True)
+        def numpy_solve():
+            return solve_ivp(nrot.rhs, (0.0, t1_np), np.zeros(10), method="RK45",
+                             rtol=cfg_np[1], atol=cfg_np[2], dense_output=True, first_step=1e-7)
+
+        t0 = time.perf_counter()
+        sol = numpy_solve()
+        t_all = [time.perf_counter() - t0]
+        unconverged = nrot.unconverged_calls
+        ts_np = np.arange(n_np) / sr
+        ys = sol.sol(ts_np)
+        fz_np = np.array([nrot.loads(t, ys[:5, i] * sq)[0][0, 2] for i, t in enumerate(ts_np)])
+        accepted = len(sol.t) - 1
+        ts_bj = np.asarray(base_res.ts)
+
+        def agreement(res):
+            fz_bj = np.interp(ts_np, ts_bj, np.asarray(res.axial_force(0)))
+            return float(np.max(np.abs(fz_np - fz_bj)) / np.ptp(fz_bj))
+
+        numpy_run = dict(
+            method="scipy.integrate.solve_ivp RK45", rtol=cfg_np[1], atol=cfg_np[2], span_s=t1_np,
+            nfev=int(sol.nfev), accepted_steps=accepted,
+            rejected_steps_est=max(int(round((sol.nfev - 2) / 6 - accepted)), 0),
+            status=int(sol.status), unconverged_numpy_calls=unconverged, load=load(),
+            fz_left_maxdiff_rel_ptp_vs_baseline=agreement(base_res),
+            fz_left_maxdiff_rel_ptp_vs_reference=agreement(ref_res),
+        )
+        print(f"    first run {t_all[0]:.2f} s; unconverged ball solves {unconverged}; nfev "
+              f"{sol.nfev}, {accepted} accepted steps; left F_z max diff / p-p vs bearingjax "
+              f"{base_name}: {numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.2e}, vs reference: "
+              f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.2e}; load {load()}",
+              flush=True)
+
+    # ---- timing rounds for (a) and (b), interleaved ----------------------------------------
+    # Warm calls in interleaved rounds (every bearingjax setting, then the numpy/scipy solve),
+    # so that load from other processes hits all routes alike; best-of per route.
+    print(f"(a, b) {args.repeats} interleaved timing rounds ...", flush=True)
+    for i in range(args.repeats):
+        for cfg in all_cfgs:
+            if cfg == REFERENCE and i > 0:
+                continue
+            _, t = timed(lambda: sim(*cfg, args.span))
+            runs[label(*cfg)]["warm_all_s"].append(t)
+        if numpy_run and i < args.numpy_repeats:
+            t0 = time.perf_counter()
+            numpy_solve()
+            t_all.append(time.perf_counter() - t0)
+        print(f"    round {i + 1}: load {load()}", flush=True)
+    for name, r in runs.items():
+        w = min(r["warm_all_s"])
+        r.update(warm_s=w, second_call_s=r["warm_all_s"][0], compile_s_est=r["first_call_s"] - w,
+                 s_per_sim_s=w / t1_span, us_per_rhs=1e6 * w / r["rhs_evaluations_counted"])
+        rounds = ", ".join(f"{x:.3f}" for x in r["warm_all_s"])
+        print(f"    {name}: warm {w:.3f} s (rounds {rounds})"
+              f" -> {w / t1_span:.2f} s per simulated s", flush=True)
+    if numpy_run:
+        t_np = min(t_all)
+        numpy_run.update(wall_s=t_np, wall_all_s=t_all, s_per_sim_s=t_np / numpy_run["span_s"],
+                         us_per_rhs=1e6 * t_np / numpy_run["nfev"])
+        rounds = ", ".join(f"{x:.2f}" for x in t_all)
+        print(f"    numpy/scipy: {t_np:.2f} s (runs {rounds}) -> {numpy_run['s_per_sim_s']:.1f} s "
+              f"per simulated s", flush=True)
+
+    # ---- (d) vmapped batch ------------------------------------------------------------------
+    batch = {}
+    single_b = None
+    n_b = int(round(args.batch_span * sr))
+    t1_b = (n_b - 1) / sr
+    if not args.skip_batch:
+        r1, tf = timed(lambda: sim(*BASELINE, args.batch_span))
+        single_b = dict(span_s=t1_b, first_call_s=tf, warm_all_s=[], steps=int(r1.steps),
+                        rejected_steps=int(r1.rejected_steps))
+        print(f"(d) single run of {t1_b:.4f} s ({base_name}): first call {tf:.2f} s", flush=True)
+        brng = np.random.default_rng(2024)
+        fns = {}
+        for bsize in [int(b) for b in args.batch_sizes.split(",") if b]:
+            cases = [random_case1(brng) for _ in range(bsize)]
+            ws = stack(cases)
+            route = "bj.simulate"
+            try:
+                fn = eqx.filter_jit(jax.vmap(lambda w: sim(*BASELINE, args.batch_span, w=w,
+                                                           throw=False)))
+                out, tf = timed(fn, ws)
+            except Exception as e:  # noqa: BLE001
+                msg = f"jax.vmap(bj.simulate(..., throw=False)) failed: {type(e).__name__}: {e}"
+                issues.append(msg[:400])
+                print("    " + msg[:400], flush=True)
+                route = "_dynamics._simulate_impl"
+                ts_b = jnp.arange(n_b, dtype=float) / sr
+                ms = _dynamics.default_max_steps(t1_b)
+                adj = diffrax.RecursiveCheckpointAdjoint(checkpoints=max(ms // 16, 16))
+                fn = eqx.filter_jit(jax.vmap(lambda w: _dynamics._simulate_impl(
+                    model, w, ts_b, ts_b[-1], "dopri8", 1e-7, 1e-9, None, ms, adj, 1e-7)))
+                out, tf = timed(fn, ws)
+            fns[bsize] = (fn, ws)
+            # Member 0 against a single (unbatched) run of the same waviness.
+            r0 = sim(*BASELINE, args.batch_span, w=cases[0])
+            diff0 = float(np.max(np.abs(np.asarray(out.loads[0]) - np.asarray(r0.loads)))
+                          / np.max(np.abs(np.asarray(r0.loads))))
+            steps_b = np.asarray(out.steps)
+            batch[bsize] = dict(
+                route=route, span_s=t1_b, first_call_s=tf, warm_all_s=[],
+                all_success=bool(np.all(np.asarray(out.success))),
+                steps_mean=float(steps_b.mean()), steps_max=int(steps_b.max()),
+                member0_vs_single_max_rel=diff0,
+            )
+            print(f"    batch {bsize} ({route}): first call {tf:.2f} s; steps mean "
+                  f"{steps_b.mean():.0f} max {steps_b.max()}; all success "
+                  f"{batch[bsize]['all_success']}; member 0 vs its single run {diff0:.1e}",
+                  flush=True)
+        for _ in range(args.repeats):  # interleaved rounds
+            single_b["warm_all_s"].append(timed(lambda: sim(*BASELINE, args.batch_span))[1])
+            for bsize, (fn, ws) in fns.items():
+                batch[bsize]["warm_all_s"].append(timed(fn, ws)[1])
+        single_b["warm_s"] = min(single_b["warm_all_s"])
+        single_b["s_per_sim_s"] = single_b["warm_s"] / t1_b
+        print(f"    single: warm {single_b['warm_s']:.3f} s", flush=True)
+        for bsize, r in batch.items():
+            tw = min(r["warm_all_s"])
+            r.update(warm_s=tw, per_sample_s=tw / bsize, per_sample_s_per_sim_s=tw / bsize / t1_b,
+                     per_sample_over_single=(tw / bsize) / single_b["warm_s"], load=load())
+            print(f"    batch {bsize}: warm {tw:.3f} s -> {tw / bsize:.4f} s per sample = "
+                  f"{r['per_sample_over_single']:.2f} x single; load {load()}", flush=True)
+
+    # ---- (e) gradient ---------------------------------------------------------------------
+    grad_run = None
+    if not args.skip_grad:
+        n_g = int(round(args.grad_span * sr))
+        t1_g = (n_g - 1) / sr
+
+        def loss(a_ball, a_inner):
+            w = eqx.tree_at(lambda w: (w[0].balls.amplitudes, w[1].inner_radial.amplitudes),
+                            wav, (a_ball, a_inner))
+            res = sim(*BASELINE, args.grad_span, w=w, throw=False)
+            fz = res.axial_force(0)
+            return jnp.sum((fz - jnp.mean(fz)) ** 2)
+
+        a_b0, a_i0 = wav[0].balls.amplitudes, wav[1].inner_radial.amplitudes
+        f_fwd = eqx.filter_jit(loss)
+        f_grad = eqx.filter_jit(jax.grad(loss, argnums=(0, 1)))
+        print(f"(e) loss = sum (F_z[0] - mean)^2 over {t1_g:.4f} s: forward ...", flush=True)
+        v0, tff = timed(f_fwd, a_b0, a_i0)
+        print(f"    forward first call {tff:.2f} s; gradient first call (compiles) ...", flush=True)
+        g, tgf = timed(f_grad, a_b0, a_i0)
+        tfws, tgws = [], []
+        for _ in range(args.repeats):  # interleaved rounds
+            tfws.append(timed(f_fwd, a_b0, a_i0)[1])
+            tgws.append(timed(f_grad, a_b0, a_i0)[1])
+        tfw, tgw = min(tfws), min(tgws)
+        # Central finite difference along a random direction (relative step 1e-4).
+        drng = np.random.default_rng(7)
+        d_b = jnp.asarray(drng.normal(size=a_b0.shape)) * a_b0
+        d_i = jnp.asarray(drng.normal(size=a_i0.shape)) * a_i0
+        h = 1e-4
+        fp = float(f_fwd(a_b0 + h * d_b, a_i0 + h * d_i))
+        fm = float(f_fwd(a_b0 - h * d_b, a_i0 - h * d_i))
+        fd = (fp - fm) / (2 * h)
+        ad = float(jnp.sum(g[0] * d_b) + jnp.sum(g[1] * d_i))
+        grad_run = dict(
+            span_s=t1_g, loss=float(v0), forward_first_s=tff, forward_warm_s=tfw,
+            grad_first_s=tgf, grad_warm_s=tgw, grad_compile_s_est=tgf - tgw,
+            forward_warm_all_s=tfws, grad_warm_all_s=tgws,
+            grad_over_forward=tgw / tfw, directional_ad=ad, directional_fd=fd,
+            fd_rel_diff=abs(ad - fd) / max(abs(fd), 1e-300), all_finite=bool(
+                np.all(np.isfinite(np.asarray(g[0]))) and np.all(np.isfinite(np.asarray(g[1])))),
+            load=load(),
+        )
+        print(f"    forward warm {tfw:.3f} s; gradient first {tgf:.2f} s, warm {tgw:.3f} s -> "
+              f"{tgw / tfw:.2f} x forward; "
+              f"directional derivative AD {ad:.6e} vs FD {fd:.6e} "
+              f"(rel {grad_run['fd_rel_diff']:.1e});"
+              f" load {load()}", flush=True)
+
+    # ---- (f) dense-output sanity check of each solver ------------------------------------
+    dense = dense_output_check(sorted({c[0] for c in configs}))
+    for k, v in dense.items():
+        if v["ratio"] > 100:  # dopri8's 7th-order interpolant alone gives ~40x here
+            issues.append(
+                f"{k}: dense output (SaveAt(ts), used for every sample of bj.simulate) is "
+                f"{v['ratio']:.0f}x less accurate than the solution at the step points "
+                f"({v['dense_err']:.1e} vs {v['step_err']:.1e} on y''=-y, rtol 1e-8)")
+
+    # ---- report ---------------------------------------------------------------------------
+    np_spss = numpy_run["s_per_sim_s"] if numpy_run else float("nan")
+    rows = []
+    for name, r in runs.items():
+        ref = r["reference"]
+        rows.append((("REF  " if ref else "bj   ") + name, r["span_s"], r["first_call_s"],
+                     r["warm_s"], r["s_per_sim_s"], f"{r['steps']}+{r['rejected_steps']}",
+                     f"{r['rhs_evaluations_counted']} ({r['rhs_evaluations_reported']})",
+                     r["us_per_rhs"], "(ref)" if ref else r["spectrum_err_db"],
+                     "(ref)" if ref else r["time_err_rel_ptp"], np_spss / r["s_per_sim_s"]))
+    if numpy_run:
+        rows.append((f"np   scipy RK45 rtol {numpy_run['rtol']:.0e} atol {numpy_run['atol']:.0e}",
+                     numpy_run["span_s"], None, numpy_run["wall_s"], np_spss,
+                     f"{numpy_run['accepted_steps']}+~{numpy_run['rejected_steps_est']}",
+                     f"{numpy_run['nfev']}", numpy_run["us_per_rhs"], None,
+                     numpy_run["fz_left_maxdiff_rel_ptp_vs_reference"], 1.0))
+    if single_b:
+        rows.append((f"bj   {base_name}, single", t1_b, single_b["first_call_s"],
+                     single_b["warm_s"], single_b["s_per_sim_s"],
+                     f"{single_b['steps']}+{single_b['rejected_steps']}", "", None, None, None,
+                     np_spss / single_b["s_per_sim_s"]))
+    for b, r in batch.items():
+        rows.append((f"bj   vmap batch {b} (random case-1 waviness), per sample", t1_b,
+                     r["first_call_s"], r["per_sample_s"], r["per_sample_s_per_sim_s"],
+                     f"mean {r['steps_mean']:.0f}", "", None, None, None,
+                     np_spss / r["per_sample_s_per_sim_s"]))
+    if grad_run:
+        rows.append(("bj   loss sum (Fz[0]-mean)^2, forward", grad_run["span_s"],
+                     grad_run["forward_first_s"], grad_run["forward_warm_s"],
+                     grad_run["forward_warm_s"] / grad_run["span_s"], "", "", None, None, None,
+                     np_spss / (grad_run["forward_warm_s"] / grad_run["span_s"])))
+        rows.append(("bj   jax.grad of it wrt 17 amplitudes", grad_run["span_s"],
+                     grad_run["grad_first_s"], grad_run["grad_warm_s"],
+                     grad_run["grad_warm_s"] / grad_run["span_s"], "", "", None, None, None, None))
+
+    def fmt(v, spec):
+        return "" if v is None else (v if isinstance(v, str) else format(v, spec))
+
+    head = ["route", "span s", "1st call s", "warm s", "s/sim-s", "steps acc+rej",
+            "RHS evals (lib)", "us/RHS", "spec err dB", "t err/p-p", "ratio vs baseline"]
+    specs = ["", ".4f", ".2f", ".3f", ".2f", "", "", ".1f", ".1f", ".1e", ".1f"]
+    cells = [[fmt(v, s) for v, s in zip(row, specs)] for row in rows]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
+    print()
+    print(f"Case 1 (Jang & Jeong 2004), transient 0, {sr:g} Hz output, CPU x{os.cpu_count()}; "
+          f"warm = best of {args.repeats}; ratio vs baseline = numpy/scipy s-per-sim-s / row's")
+    def joined(cs):
+        return " | ".join(x.ljust(w) if i == 0 else x.rjust(w)
+                          for i, (x, w) in enumerate(zip(cs, widths)))
+
+    line = joined(head)
+    print(line)
+    print("-" * len(line))
+    for c in cells:
+        print(joined(c))
+    print(f"spec err dB: 20 log10(max|A - A_ref| / max A_ref) of the left axial force spectrum "
+          f"(Hann, {1 / args.span:.0f} Hz bins) vs REF; strongest line at {strongest:.0f} Hz. "
+          f"-80 dB lines resolved to 10 % where err < -100 dB: "
+          + ", ".join(f"{n} [{'yes' if r['spectrum_err_db'] < -100 else 'no'}, "
+                      f"{r['spectrum_err_db']:.0f} dB]"
+                      for n, r in runs.items() if not r["reference"]))
+    print("t err/p-p: max |F_z[0] - F_z[0],REF| / peak-to-peak of REF over the span (the numpy "
+          "row: over its shorter span, scipy's dense output at the same sample times).")
+    print("RHS evals: recounted from the tableau (stages per step x attempts + 1); in brackets "
+          "SimulationResult.rhs_evaluations (adds one per output sample).")
+    print("Dense-output check (y'' = -y, 10 s, rtol 1e-8; max error at 1001 output times / at the "
+          "step points): " + ", ".join(f"{k} {v['ratio']:.3g}" for k, v in dense.items()))
+
+    base = runs[base_name]
+    targets = {}
+    targets[f"one simulated second of case 1 <= {TARGET_S_PER_SIM_S:g} s wall ({base_name})"] = (
+        base["s_per_sim_s"], base["s_per_sim_s"] <= TARGET_S_PER_SIM_S, "s")
+    best_name = min((n for n, r in runs.items() if not r["reference"]),
+                    key=lambda n: runs[n]["s_per_sim_s"])
+    targets[f"  ... fastest setting ({best_name}, spec err "
+            f"{runs[best_name]['spectrum_err_db']:.0f} dB)"] = (
+        runs[best_name]["s_per_sim_s"], runs[best_name]["s_per_sim_s"] <= TARGET_S_PER_SIM_S, "s")
+    if numpy_run:
+        sp_ = np_spss / base["s_per_sim_s"]
+        targets[f">= {TARGET_NUMPY_SPEEDUP:g}x faster than numpy/scipy (same rtol/atol)"] = (
+            sp_, sp_ >= TARGET_NUMPY_SPEEDUP, "x")
+        if label("dopri5", 1e-7, 1e-9) in runs:
+            sp5 = np_spss / runs[label("dopri5", 1e-7, 1e-9)]["s_per_sim_s"]
+            targets["  ... same method (bj dopri5 vs scipy RK45)"] = (
+                sp5, sp5 >= TARGET_NUMPY_SPEEDUP, "x")
+    for b, r in batch.items():
+        targets[f"batch {b}: cost per sample <= {TARGET_BATCH_FRACTION:g} x single run"] = (
+            r["per_sample_over_single"], r["per_sample_over_single"] <= TARGET_BATCH_FRACTION, "x")
+    if grad_run:
+        targets[f"gradient <= {TARGET_GRADIENT_RATIO:g}x forward solve"] = (
+            grad_run["grad_over_forward"], grad_run["grad_over_forward"] <= TARGET_GRADIENT_RATIO,
+            "x")
+    print()
+    print("Targets (issue):")
+    for k, (v, ok, unit) in targets.items():
+        print(f"  {'PASS' if ok else 'MISS'}  {k:72s} measured {v:.2f} {unit}")
+    print()
+    print("Checks: numpy RHS vs bj.vector_field max rel diff "
+          f"{rhs_check['max_elementwise_rel']:.1e} "
+          f"({'OK' if rhs_check['max_elementwise_rel'] < 1e-8 else 'FAIL'}, < 1e-8 required)"
+          + (f"; numpy vs bearingjax left F_z over {numpy_run['span_s']:g} s: max diff / p-p "
+             f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e} (baseline), "
+             f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.1e} (REF)" if numpy_run else "")
+          + "".join(f"; batch {b} member 0 vs single {r['member0_vs_single_max_rel']:.1e}"
+                    for b, r in batch.items())
+          + (f"; gradient vs central FD {grad_run['fd_rel_diff']:.1e}" if grad_run else ""))
+    if grad_run:
+        print(f"Gradient: compile ~{grad_run['grad_compile_s_est']:.0f} s (forward "
+              f"~{grad_run['forward_first_s'] - grad_run['forward_warm_s']:.0f} s)")
+    for m in issues:
+        print(f"ISSUE: {m}")
+    load_end = load()
+    total = time.perf_counter() - t_start
+    print(f"load average: start {load_start}, end {load_end} ({os.cpu_count()} CPUs, shared); "
+          f"total {total:.0f} s")
+
+    for r in runs.values():
+        r.pop("_res")
+    result = {
+        "description": "case 1 time simulation: bearingjax solvers, numpy/scipy, vmap, grad; "
+                       "see the docstring of experiments/benchmark_simulate.py",
+        "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
+        "bearingjax_runs": runs,
+        "numpy_scipy": numpy_run,
+        "rhs_check": rhs_check,
+        "dense_output_check": dense,
+        "strongest_line_hz": strongest,
+        "batch_single": single_b,
+        "batch": {str(k): v for k, v in batch.items()},
+        "gradient": grad_run,
+        "targets": {k.strip(" ."): {"measured": v, "pass": bool(ok), "unit": u}
+                    for k, (v, ok, u) in targets.items()},
+        "issues": issues,
+        "environment": {
+            "jax": jax.__version__, "diffrax": diffrax.__version__, "equinox": eqx.__version__,
+            "numpy": np.__version__, "scipy": scipy.__version__,
+            "python": sys.version.split()[0], "platform": platform.platform(),
+            "cpus": os.cpu_count(), "load_average_start": load_start,
+            "load_average_end": load_end, **git_at_start,
+        },
+        "total_s": total,
+    }
+    write_json_atomic(args.out, result)
+    print(f"wrote {args.out}")
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,116 @@
+"""Twin experiments of waviness identification (issue: identify waviness from spectra).
+
+"Measured" spectra come from bearingjax itself with known waviness, plus noise; identification
+starts from a wrong guess and must recover the truth.
+
+1. case 1: left ball l=2 and right inner race l=16 amplitudes, magnitude spectra, 1 % noise,
+   start 50 % off;
+2. four unknowns across both bearings (left inner l=15, 17; right outer l=16, 17);
+3. phase: relative phase with complex (order-tracked) spectra; with magnitude spectra the
+   result must say the phase is not identifiable;
+4. 10 % noise over several seeds: do the standard errors cover the truth?
+
+    python experiments/identify_twin.py [--experiments 1,3] [--duration 0.03]
+"""
+
+import argparse
+import sys
+from pathlib import Path
+
+import jax.numpy as jnp
+import numpy as np
+
+import bearingjax as bj
+
+CHANNELS = ("Fz[0]", "Fx[0]", "Fz[1]", "Fx[1]")
+
+
+def measure(model, truth, args, noise, seed, is_complex=False):
+    res = bj.simulate(model, truth, duration=args.duration, transient=args.transient,
+                      sample_rate=args.sample_rate)
+    ch = res.channels()
+    m = bj.MeasuredSpectrum.from_signals({k: np.asarray(ch[k]) for k in CHANNELS},
+                                         args.sample_rate, is_complex=is_complex)
+    rng = np.random.default_rng(seed)
+    noisy = {k: v * (1 + noise * rng.normal(size=v.shape)) for k, v in m.channels.items()}
+    return bj.MeasuredSpectrum(m.frequencies, noisy, is_complex)
+
+
+def report(name, out, truth_values, tol):
+    print(out.table())
+    rel = np.abs(out.values - truth_values) / np.abs(truth_values)
+    ok = bool(np.all(rel[out.identifiable] <= tol))
+    print(f"  {name}: max error {100 * rel.max():.3f} % (target {100 * tol:.0f} %) -> "
+          f"{'PASS' if ok else 'MISS'}; {out.evaluations} evaluations, {out.wall_seconds:.1f} s")
+    return {"name": name, "values": out.values, "truth": truth_values, "relative_error": rel,
+            "standard_errors": out.standard_errors, "identifiable": out.identifiable,
+            "wall_s": out.wall_seconds, "evaluations": out.evaluations, "pass": ok,
+            "loss_history": out.loss_history, "notes": out.notes}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--experiments", default="1,3")
+    ap.add_argument("--duration", type=float, default=0.03)
+    ap.add_argument("--transient", type=float, default=0.01)
+    ap.add_argument("--sample-rate", type=float, default=10000.0)
+    ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--out", default=str(Path(__file__).parent / "out"))
+    args = ap.parse_args(argv)
+    which = {int(x) for x in args.experiments.split(",")}
+    model = bj.prepare(bj.presets.jang_jeong_2004())
+    results = []
+    kw = dict(transient=args.transient, steps=25)
+    if 1 in which:
+        print("\n== 1: case 1 amplitudes, magnitude spectra, 1 % noise, start 50 % off")
+        truth = bj.presets.jang_jeong_2004_case(1)
+        meas = measure(model, truth, args, 0.01, 0)
+        unk = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
+        out = bj.identify(model, meas, unk, truth, initial=[1.5e-6, 0.5e-6], **kw)
+        results.append(report("experiment 1", out, np.array([1e-6, 1e-6]), 0.02))
+    if 2 in which:
+        print("\n== 2: four unknowns across both bearings, magnitude spectra, 1 % noise")
+        amps = [1.0e-6, 0.6e-6, 0.8e-6, 0.5e-6]
+        truth = (bj.Waviness(16, inner_radial=bj.RaceWaviness((15, 17), jnp.array(amps[:2]), jnp.zeros(2))),
+                 bj.Waviness(16, outer_radial=bj.RaceWaviness((16, 17), jnp.array(amps[2:]), jnp.zeros(2))))
+        meas = measure(model, truth, args, 0.01, 1)
+        unk = [bj.Unknown(0, "inner_radial", 15), bj.Unknown(0, "inner_radial", 17),
+               bj.Unknown(1, "outer_radial", 16), bj.Unknown(1, "outer_radial", 17)]
+        out = bj.identify(model, meas, unk, truth, initial=np.array(amps) * [1.5, 0.5, 1.4, 0.6], **kw)
+        results.append(report("experiment 2", out, np.array(amps), 0.05))
+    if 3 in which:
+        print("\n== 3: phase of the right inner race (l=16), complex vs magnitude spectra")
+        truth = bj.presets.jang_jeong_2004_case(1)
+        truth = (truth[0], bj.Waviness(16, inner_radial=bj.RaceWaviness.single(16, 1e-6, 0.7)))
+        meas = measure(model, truth, args, 0.01, 2, is_complex=True)
+        unk = [bj.Unknown(1, "inner_radial", 16, "phase")]
+        out = bj.identify(model, meas, unk, truth, initial=[0.0], **kw)
+        err = np.degrees(abs(out.values[0] - 0.7))
+        print(out.table())
+        print(f"  complex: phase error {err:.2f} deg (target 5) -> {'PASS' if err < 5 else 'MISS'}")
+        out_m = bj.identify(model, meas.magnitude(), unk, truth, initial=[0.0], transient=args.transient, steps=3)
+        print(out_m.table())
+        ok = not out_m.identifiable[0]
+        print(f"  magnitude: reported {'not identifiable' if ok else 'a value'} -> {'PASS' if ok else 'MISS'}")
+        results.append({"name": "experiment 3", "phase_error_deg": err, "magnitude_flagged": ok})
+    if 4 in which:
+        print(f"\n== 4: 10 % noise, {args.seeds} seeds: coverage of the standard errors")
+        truth = bj.presets.jang_jeong_2004_case(1)
+        unk = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
+        cover = []
+        for s in range(args.seeds):
+            meas = measure(model, truth, args, 0.10, 100 + s)
+            out = bj.identify(model, meas, unk, truth, initial=[1.5e-6, 0.5e-6], progress=False, **kw)
+            z = np.abs(out.values - 1e-6) / out.standard_errors
+            cover.append(z)
+            print(f"  seed {s}: values {out.values * 1e6} um, se {out.standard_errors * 1e6} um, |err|/se {z}")
+        cover = np.array(cover)
+        frac = float(np.mean(cover <= 2.0))
+        print(f"  fraction of estimates within 2 standard errors: {frac:.2f} (expect ~0.95)")
+        results.append({"name": "experiment 4", "z": cover, "coverage_2se": frac})
+    bj.write_json(Path(args.out) / "identify_twin.json", results)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
