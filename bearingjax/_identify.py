@@ -371,7 +371,9 @@ def identify(
         return {k: _spectrum_jnp(ch[k]) for k in names}
 
     def residuals(theta, adjoint=None):
-        s = model_spectra(theta, adjoint)
+        return _residual_vector(model_spectra(theta, adjoint))
+
+    def _residual_vector(s):
         out = []
         for k in names:
             m, sc = meas[k], scale[k]
@@ -427,7 +429,8 @@ def identify(
 
 
 def _optimise(*, step, opt, thetas, steps, starts, progress, to_values, tolerance, loss,
-              residuals, unknowns, measured, is_amp, model_spectra, template, t_start, **_):
+              residuals, unknowns, measured, is_amp, model_spectra, template, t_start,
+              _residual_vector, model, n, rate, transient, rtol, atol, names, **_):
     step_b = eqx.filter_jit(jax.vmap(step))
     states = jax.vmap(opt.init)(thetas)
     history = []
@@ -453,16 +456,49 @@ def _optimise(*, step, opt, thetas, steps, starts, progress, to_values, toleranc
 
     # Gauss-Newton: H = J^T J of the residuals; sigma^2 from the residual at the optimum.
     r = np.asarray(eqx.filter_jit(residuals)(theta))
-    # Forward mode for the few columns of J (Diffrax's ForwardMode adjoint).
-    jac = np.asarray(eqx.filter_jit(jax.jacfwd(lambda t: residuals(t, diffrax.ForwardMode())))(theta))
+    # Forward mode for the few columns of J (Diffrax's ForwardMode adjoint). For every phase
+    # unknown the log-amplitude of the same component is added as an extra column: a phase is
+    # judged against what its own component's amplitude does to the data.
+    twins = [Unknown(u.bearing, u.component, u.order, "amplitude", u.ball) for u in unknowns
+             if u.kind == "phase"]
+    ext = list(unknowns) + twins
+    cur = np.asarray(to_values(theta))
+    w_now = _set(template, unknowns, cur)
+    tw_vals = _values(w_now, twins) if twins else np.zeros(0)
+    theta_ext = jnp.concatenate([theta, jnp.log(jnp.maximum(jnp.asarray(tw_vals), 1e-30))])
+    is_amp_ext = np.concatenate([is_amp, np.ones(len(twins), bool)])
+
+    def residuals_ext(th):
+        vals = jnp.where(jnp.asarray(is_amp_ext), jnp.exp(th), th)
+        w = _set(template, ext, vals)
+        res = simulate(model, w, duration=n / rate, transient=transient, sample_rate=rate,
+                       rtol=rtol, atol=atol, throw=False, adjoint=diffrax.ForwardMode())
+        ch = res.channels()
+        sp = {k: _spectrum_jnp(ch[k]) for k in names}
+        return _residual_vector(sp)
+
+    jac_ext = np.asarray(eqx.filter_jit(jax.jacfwd(residuals_ext))(theta_ext))
+    jac = jac_ext[:, : len(unknowns)]
     m, p = jac.shape
     dof = max(m - p, 1)
     sigma2 = float(r @ r) / dof
     h = jac.T @ jac
     col = np.sqrt(np.diag(h))
     notes, identifiable = [], np.ones(p, bool)
+    # Sensitivity: RMS change of the (normalised) residuals per unit parameter (a log-amplitude
+    # or a radian). A log-amplitude moves its band by ~O(0.1-1); below 1e-4 the data do not see
+    # the parameter (e.g. an absolute phase in a magnitude spectrum).
+    sens = col / np.sqrt(m)
+    col_ext = np.sqrt(np.sum(jac_ext**2, axis=0))
+    twin_of = {}
+    for j, u in enumerate(unknowns):
+        if u.kind == "phase":
+            twin_of[j] = len(unknowns) + len(twin_of)
     for i, u in enumerate(unknowns):
-        if col[i] <= 1e-3 * max(col.max(), 1e-300):
+        # A phase whose effect is below 1 % of its component's amplitude effect (per radian vs
+        # per unit log-amplitude) is not identified by these data.
+        weak = u.kind == "phase" and col_ext[i] < 1e-2 * col_ext[twin_of[i]]
+        if sens[i] < 1e-4 or weak:
             identifiable[i] = False
             why = ("an absolute phase cannot be seen in a magnitude spectrum"
                    if u.kind == "phase" and not measured.is_complex else "the data do not depend on it")

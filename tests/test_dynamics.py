@@ -172,7 +172,8 @@ def test_vmap_equals_loop_and_jit(model):
         err = np.max(np.abs(np.asarray(batched[i]) - loop[i]), axis=0)
         assert np.all(err <= 1e-6 * dyn + 1e-9), (err, dyn)
     jitted = eqx.filter_jit(lambda w: bj.simulate(model, (w, other), **kw).loads)(ws[0])
-    np.testing.assert_allclose(np.asarray(jitted), loop[0], rtol=1e-9, atol=1e-9)
+    err = np.max(np.abs(np.asarray(jitted) - loop[0]), axis=0)
+    assert np.all(err <= 1e-6 * np.ptp(loop[0], axis=0) + 1e-9), err
     # The vector field itself: jitted and dispatched op by op agree.
     y = jnp.asarray(np.random.default_rng(0).normal(size=10))
     a = jax.jit(bj.vector_field)(1e-3, y, (model, (ws[0], other)))

@@ -174,11 +174,17 @@ def test_contact_loss_gives_zero_force_and_finite_gradient(paper_bearing):
     assert abs(float(st.outer_contact_angle[0])) < 1e-6
 
 
-def test_unloaded_bearing_raises(paper_bearing):
-    # Tiny preload at very high speed: centrifugal force lifts the balls off the inner race?
-    # Here a position preload set at rest for 1 N can not hold at 30000 rpm.
-    with pytest.raises((ValueError, bj.SolverError)):
-        bj.operating_point(paper_bearing, 1.0, 30000.0, preload_mode="position")
+def test_unloaded_balls_raise(paper_spindle, paper_bearing):
+    # Under a pure axial load every ball carries P/Z > 0 by construction; a rotor pushed
+    # radially by 60 um (the contact deflections are ~8 um) unloads the balls on one side.
+    # (With F_c the balls stay wedged between the races even at 200 um, a real effect.)
+    still = bj.presets.jang_jeong_2004(centrifugal=False, gyroscopic=False)
+    with pytest.raises(ValueError, match="lost contact with the inner race"):
+        bj.spindle_operating_point(still, q=[60e-6, 0.0, 0.0, 0.0, 0.0])
+    # A position preload set at rest is *tightened* at speed: centrifugal force wedges the
+    # balls between the races (a known effect of rigid preload), so the load rises.
+    op = bj.operating_point(paper_bearing, 1e3, 20000.0, preload_mode="position")
+    assert float(op.axial_load) > 5e3
 
 
 # ---- implicit gradients against central finite differences (1e-5 relative) ------------
