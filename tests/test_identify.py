@@ -34,7 +34,7 @@ def test_twin_case1_amplitudes_from_magnitude_spectra(setup):
     assert out.loss_history[-1] < 1e-2 * out.loss_history[0]
 
 
-def test_phase_from_complex_spectrum_and_not_from_magnitude(setup):
+def test_phase_from_complex_spectrum(setup):
     model, truth, sig = setup
     true_phase = 0.0  # the template's phase of the right bearing's inner race l=16
     meas_c = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
