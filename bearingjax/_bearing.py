@@ -182,14 +182,6 @@ def _centred_balls(bearing, ctx, axial_offset, rotating):
     return solve_balls(inp, ctx)
 
 
-def _axial_load_per_ball(balls: BallState, rotating: str):
-    if rotating == "inner":
-        return balls.inner_force * balls.sin_inner
-    # Outer ring: normal force plus race-control friction, axial component.
-    friction = 0.0  # computed by the caller through rotor_load when needed
-    return balls.outer_force * balls.sin_outer + friction
-
-
 PRELOAD_NEWTON_STEPS = 30
 
 
@@ -229,7 +221,7 @@ def preload_offset(
     def g(u, load, ctx, bearing):
         b = _centred_balls(bearing, ctx, u * e0, rotating)
         if rotating == "inner":
-            total = z * _axial_load_per_ball(b, rotating)
+            total = z * b.inner_force * b.sin_inner
         else:
             # The outer ring (on the rotor) is pushed along +z_local by the balls.
             total = z * rotor_load(

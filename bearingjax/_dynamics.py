@@ -26,7 +26,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ball import context_from_bearing, solve_balls
+from ._ball import BallInputs, context_from_bearing, jacobian_correction, solve_balls
 from ._bearing import ContactPerturbation, ball_inputs, centred_balls, rotor_load
 from ._config import check_float64
 from ._custom_types import Array
@@ -103,14 +103,10 @@ def _prepare(spindle: Spindle, numerical_damping, damping) -> RotorModel:
         d0 = jnp.stack([inp.delta_r, inp.delta_z, inp.inner_offset, inp.outer_offset])
 
         def sol(d, b=b, ctx=ctx):
-            from ._ball import BallInputs
-
             s_ = solve_balls(BallInputs(d[0], d[1], d[2], d[3]), ctx)
             return jnp.stack([s_.x_r, s_.x_z])
 
         sens = jax.jacfwd(sol)(d0)
-        from ._ball import BallInputs, jacobian_correction
-
         corr = jacobian_correction(st.x_r, st.x_z, BallInputs(d0[0], d0[1], d0[2], d0[3]), ctx)
         bms.append(BearingModel(
             offset=jnp.asarray(e, float), cage_speed=st.cage_speed, spin_speed=jnp.abs(st.ball_speed),

@@ -420,12 +420,8 @@ def identify(
 
     # optax's L-BFGS mixes int32 and int64 counters, which strict dtype promotion refuses:
     # run the optimiser under standard promotion (our own code is strict-clean).
-    promotion = jax.numpy_dtype_promotion("standard")
-    promotion.__enter__()
-    try:
+    with jax.numpy_dtype_promotion("standard"):
         return _optimise(**locals())
-    finally:
-        promotion.__exit__(None, None, None)
 
 
 def _optimise(*, step, opt, thetas, steps, starts, progress, to_values, tolerance, loss,

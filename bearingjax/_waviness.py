@@ -27,6 +27,12 @@ def _arr(x):
     return jnp.asarray(x, dtype=float)
 
 
+def _check_orders(orders, what):
+    for o in orders:
+        if not isinstance(o, (int, np.integer)) or o < 1:
+            raise ValueError(f"{what} orders must be integers >= 1, got {orders!r}")
+
+
 class RaceWaviness(eqx.Module):
     """Sinusoidal waviness of one race surface: `orders` (static ints), `amplitudes` (m) and
     `phases` (rad), arrays of shape ``(len(orders),)``."""
@@ -36,9 +42,7 @@ class RaceWaviness(eqx.Module):
     phases: Array = eqx.field(converter=_arr)
 
     def __check_init__(self):
-        for o in self.orders:
-            if not isinstance(o, (int, np.integer)) or o < 1:
-                raise ValueError(f"waviness orders must be integers >= 1, got {self.orders!r}")
+        _check_orders(self.orders, "waviness")
         n = len(self.orders)
         if self.amplitudes.shape != (n,) or self.phases.shape != (n,):
             raise ValueError(
@@ -73,9 +77,7 @@ class BallWaviness(eqx.Module):
     phases: Array = eqx.field(converter=_arr)
 
     def __check_init__(self):
-        for o in self.orders:
-            if not isinstance(o, (int, np.integer)) or o < 1:
-                raise ValueError(f"ball waviness orders must be integers >= 1, got {self.orders!r}")
+        _check_orders(self.orders, "ball waviness")
         if self.amplitudes.shape != self.phases.shape or self.amplitudes.shape[-1:] != (len(self.orders),):
             raise ValueError(
                 f"ball waviness amplitudes {self.amplitudes.shape} and phases {self.phases.shape} "

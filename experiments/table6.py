@@ -18,26 +18,14 @@ import numpy as np
 
 import bearingjax as bj
 
-TABLE6 = {
-    "cage f_c": (71.63, 72.06, 76.72),
-    "ball spin f_b": (460.30, 461.11, 500.91),
-    "outer l=15 (radial)": (1146.10, 1146.52, 1227.60),
-    "outer l=16 (axial)": (1146.10, 1146.10, 1227.60),
-    "outer l=17 (radial)": (1146.10, 1146.10, 1227.60),
-    "inner l=15 (radial)": (1353.90, 1650.47, 1272.40),
-    "inner l=16 (axial)": (1520.57, 1517.15, 1439.10),
-    "inner l=17 (radial)": (1687.24, 1680.81, 1605.73),
-    "ball l=2, 2f_b - f_c (radial)": (848.97, 850.07, 925.09),
-    "ball l=2, 2f_b (axial)": (920.60, 922.23, 1001.82),
-    "ball l=2, 2f_b + f_c (radial)": (992.23, 994.39, 1078.54),
-}
+TABLE6 = bj.presets.JANG_JEONG_2004_TABLE6
 NOTES = {
     "outer l=15 (radial)": "paper: 16 x 72.06 = 1152.96, not 1146.52 (column copies the prior model)",
     "outer l=16 (axial)": "paper: copies the prior model's 1146.10",
     "outer l=17 (radial)": "paper: copies the prior model's 1146.10",
     "inner l=15 (radial)": "paper typo: 1650.47 should read 1350.47 (= 1517.15 - 166.67)",
 }
-PAPER_MODES = {"backward rocking": 657.0, "forward rocking": 745.0, "radial": 2361.0, "axial": 3073.0}
+PAPER_MODES = bj.presets.JANG_JEONG_2004_MODES
 
 
 def prior_rows(bearing, rpm):

@@ -13,19 +13,7 @@ RPM = 10_000.0
 W = RPM * 2 * np.pi / 60
 
 # Table 6 of the paper (Hz): prior model [3], proposed without F_c/M_G, proposed with.
-TABLE6 = {
-    "cage f_c": (71.63, 72.06, 76.72),
-    "ball spin f_b": (460.30, 461.11, 500.91),
-    "outer l=15 (radial)": (1146.10, 1146.52, 1227.60),
-    "outer l=16 (axial)": (1146.10, 1146.10, 1227.60),
-    "outer l=17 (radial)": (1146.10, 1146.10, 1227.60),
-    "inner l=15 (radial)": (1353.90, 1650.47, 1272.40),
-    "inner l=16 (axial)": (1520.57, 1517.15, 1439.10),
-    "inner l=17 (radial)": (1687.24, 1680.81, 1605.73),
-    "ball l=2, 2f_b - f_c (radial)": (848.97, 850.07, 925.09),
-    "ball l=2, 2f_b (axial)": (920.60, 922.23, 1001.82),
-    "ball l=2, 2f_b + f_c (radial)": (992.23, 994.39, 1078.54),
-}
+TABLE6 = bj.presets.JANG_JEONG_2004_TABLE6
 # "inner l=15" without F_c/M_G reads 1650.47: a typo for 1350.47 (= 1517.15 - 166.67).
 TYPO_ROWS_WITHOUT = {"inner l=15 (radial)"}
 

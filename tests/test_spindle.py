@@ -7,7 +7,7 @@ from helpers import assert_rel
 
 import bearingjax as bj
 
-PAPER = {"backward rocking": 657.0, "forward rocking": 745.0, "radial": 2361.0, "axial": 3073.0}
+PAPER = bj.presets.JANG_JEONG_2004_MODES
 
 
 @pytest.fixture(scope="module")
