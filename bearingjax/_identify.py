@@ -11,6 +11,7 @@ a small broadband term. Gradients are reverse mode through Diffrax (checkpointed
 implicit ball equilibria, never finite differences.
 """
 
+import dataclasses
 import os
 import tempfile
 import time
@@ -24,6 +25,7 @@ import numpy as np
 import optax
 
 from ._dynamics import RotorModel, simulate
+from ._operating_point import SolverError
 from ._spectrum import candidate_lines
 
 COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
@@ -233,7 +235,10 @@ class IdentificationResult:
     - `unknowns`, `values` (physical units: m, rad), `standard_errors` (NaN where not
       identifiable), `identifiable` (bool per unknown) and `notes` (why not).
     - `loss_history` (per iteration, best start), `loss`, `starts` (final loss of every start).
+    - `iterations`, `converged`, `message` (of the best start); `evaluations`: calls of the
+      compiled loss-and-gradient (or Jacobian) program, each covering all starts.
     - `measured`, `fitted` (:class:`MeasuredSpectrum` of the model at the optimum), `waviness`.
+    - `lines`: ``(frequency, label)`` of the lines of the unknowns' components (Table 3).
     """
 
     unknowns: list
@@ -249,6 +254,10 @@ class IdentificationResult:
     waviness: tuple
     wall_seconds: float
     evaluations: int
+    iterations: int
+    converged: bool
+    message: str
+    lines: list = field(default_factory=list)
 
     def table(self) -> str:
         rows = []
@@ -258,6 +267,8 @@ class IdentificationResult:
             else:
                 val = f"{np.degrees(v):10.3f} deg +- {np.degrees(s):.3f}" if ok else "not identifiable"
             rows.append(f"{u.name:45s} {val}")
+        rows.append(f"  {self.message}: {self.iterations} iterations, {self.evaluations} "
+                    f"evaluations, loss {self.loss:.4e}, {self.wall_seconds:.1f} s")
         return "\n".join(rows + [f"  {n}" for n in self.notes])
 
     def plot(self, channel=None, fmax=4000.0):
@@ -270,6 +281,12 @@ class IdentificationResult:
         sel = (f > 0) & (f <= fmax)
         ax[0].semilogy(f[sel], np.abs(self.measured.channels[ch])[sel], "k", lw=0.8, label="measured")
         ax[0].semilogy(f[sel], np.abs(self.fitted.channels[ch])[sel], "C1--", lw=0.8, label="fitted")
+        top = np.max(np.abs(self.measured.channels[ch])[sel])
+        for fl, lab in self.lines:
+            if fl <= fmax:
+                ax[0].axvline(fl, color="C2", lw=0.5, alpha=0.5)
+                ax[0].text(fl, top, lab, rotation=90, fontsize=6, va="top", ha="right",
+                           color="C2")
         ax[0].set(xlabel="frequency (Hz)", ylabel=f"|{ch}|", title=f"channel {ch}")
         ax[0].legend(fontsize=8)
         ax[1].semilogy(self.loss_history)
@@ -280,15 +297,48 @@ class IdentificationResult:
         return fig
 
 
-def _bands(model, template, unknowns, measured, half_width_bins):
-    """Bins within +-`half_width_bins` of the lines of the unknowns' components."""
-    comps = []
-    for u in unknowns:
-        comps.append((u.bearing, _LINE_COMPONENT[u.component], u.order))
-    f = measured.frequencies
-    df = measured.resolution
-    mask = np.zeros(f.shape, bool)
-    for k, comp, order in set(comps):
+# Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
+# more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
+# of 1e-6, bins at 1e-5 of the peak, at the edges of the Hann main lobe, dominated the misfit
+# and carried the start-up transient, not the waviness.)
+_FLOOR = 1e-3
+# Lines below this many bins are left out of the bands: the lowest bins hold the start-up
+# transient's drift and the removed mean.
+_MIN_LINE_BINS = 4.0
+_RIGID_CHANNELS = ("x", "y", "z", "theta_x", "theta_y")
+_LOAD_CHANNELS = ("Fx", "Fy", "Fz", "Mx", "My")
+
+
+def _channel_names(model) -> list:
+    return list(_RIGID_CHANNELS) + [f"{n}[{k}]" for k in range(len(model.bearings))
+                                    for n in _LOAD_CHANNELS]
+
+
+def _component_lines(model, template, bearing, component, order, f) -> np.ndarray:
+    """Frequencies (Hz) inside the measured band of the principal lines (Table 3, first two
+    harmonics) of one waviness component (`component` in ``"inner"``/``"outer"``/``"ball"``)."""
+    sub = [None] * len(template)
+
+    class _One:
+        def components(self):
+            return [(component, order)]
+
+    sub[bearing] = _One()
+    df = f[1] - f[0]
+    return np.array([ln.frequency for ln in _lines_of(model, sub)
+                     if _MIN_LINE_BINS * df < ln.frequency < f[-1]])
+
+
+def _lines_of(model, waviness) -> list:
+    return [ln for ln in candidate_lines(model, waviness, harmonics=2, sidebands=0).lines
+            if ln.source != "shaft"]
+
+
+def _labelled_lines(model, template, unknowns, f) -> list:
+    """``(frequency, label)`` of the unknowns' lines inside the band, for plots."""
+    out = []
+    for k, comp, order in sorted({(u.bearing, _LINE_COMPONENT[u.component], u.order)
+                                  for u in unknowns}):
         sub = [None] * len(template)
 
         class _One:
@@ -296,13 +346,146 @@ def _bands(model, template, unknowns, measured, half_width_bins):
                 return [(c, o)]
 
         sub[k] = _One()
-        for ln in candidate_lines(model, sub, harmonics=2, sidebands=0).lines:
-            if ln.source == "shaft" or ln.frequency <= 2 * df or ln.frequency >= f[-1]:
-                continue
-            mask |= np.abs(f - ln.frequency) <= half_width_bins * df
+        out += [(float(ln.frequency), f"b{k} {comp} l={order}: {ln.label}")
+                for ln in _lines_of(model, sub)
+                if _MIN_LINE_BINS * (f[1] - f[0]) < ln.frequency < f[-1]]
+    return out
+
+
+def _active_components(waviness) -> set:
+    """``(bearing, component, order)`` of every waviness component (one of ``COMPONENTS``)
+    with a non-zero amplitude."""
+    out = set()
+    for k, w in enumerate(waviness):
+        if w is None:
+            continue
+        for name in COMPONENTS:
+            comp = getattr(w, name)
+            amps = np.asarray(comp.amplitudes)
+            for i, o in enumerate(comp.orders):
+                if np.any(amps[..., i] != 0):
+                    out.add((k, name, o))
+    return out
+
+
+def _bands(model, template, unknowns, measured, half_width_bins):
+    """Bins within +-`half_width_bins` of the lines of the unknowns' components."""
+    f = measured.frequencies
+    df = measured.resolution
+    mask = np.zeros(f.shape, bool)
+    for k, comp, order in {(u.bearing, _LINE_COMPONENT[u.component], u.order) for u in unknowns}:
+        for fl in _component_lines(model, template, k, comp, order, f):
+            mask |= np.abs(f - fl) <= half_width_bins * df
     if not mask.any():
-        raise ValueError("the unknown components produce no line inside the measured band")
+        raise ValueError("the unknown components produce no line inside the measured band "
+                         f"(0 to {f[-1]:.0f} Hz in {df:.1f} Hz bins)")
     return mask
+
+
+class _Problem(eqx.Module):
+    """Everything the loss needs, as a pytree: arrays are traced, the structure is static, so
+    the compiled loss is reused by every identification of the same structure (e.g. the noise
+    seeds of a Monte Carlo study)."""
+
+    model: RotorModel
+    template: tuple
+    measured: tuple  # one spectrum per channel
+    scale: jax.Array  # per channel: the largest measured amplitude in the bands
+    band: jax.Array  # indices of the band bins
+    broadband_weight: jax.Array
+    unknowns: tuple = eqx.field(static=True)
+    names: tuple = eqx.field(static=True)
+    is_complex: bool = eqx.field(static=True)
+    n: int = eqx.field(static=True)
+    rate: float = eqx.field(static=True)
+    transient: float = eqx.field(static=True)
+    rtol: float = eqx.field(static=True)
+    atol: float = eqx.field(static=True)
+
+    @property
+    def band_size(self) -> int:
+        return int(self.band.shape[0]) * len(self.names) * (2 if self.is_complex else 1)
+
+
+def _is_amp(unknowns) -> np.ndarray:
+    return np.array([u.kind == "amplitude" for u in unknowns])
+
+
+def _to_values(theta, unknowns):
+    return jnp.where(jnp.asarray(_is_amp(unknowns)), jnp.exp(theta), theta)
+
+
+def _model_spectra(theta, pb: _Problem, adjoint):
+    w = _set(pb.template, pb.unknowns, _to_values(theta, pb.unknowns))
+    res = simulate(pb.model, w, duration=pb.n / pb.rate, transient=pb.transient,
+                   sample_rate=pb.rate, rtol=pb.rtol, atol=pb.atol, throw=False, adjoint=adjoint)
+    ch = res.channels()
+    return tuple(_spectrum_jnp(ch[k]) for k in pb.names), jnp.all(res.success)
+
+
+def _residual_parts(spectra, pb: _Problem):
+    """Band residuals (the noise model: log amplitude, or real and imaginary parts, normalised
+    by the channel's scale) and broadband residuals (linear amplitude)."""
+    band, broad = [], []
+    for i, (s, m) in enumerate(zip(spectra, pb.measured)):
+        sc = pb.scale[i]
+        if pb.is_complex:
+            r = (s - m) / sc.astype(s.dtype)
+            band += [jnp.real(r)[pb.band], jnp.imag(r)[pb.band]]
+        else:
+            r = jnp.log(jnp.abs(s) / sc + _FLOOR) - jnp.log(jnp.abs(m) / sc + _FLOOR)
+            band.append(r[pb.band])
+        broad.append((jnp.abs(s) - jnp.abs(m)) / sc)
+    return jnp.concatenate(band), jnp.concatenate(broad)
+
+
+def _residual_vector(spectra, pb):
+    b, r = _residual_parts(spectra, pb)
+    return jnp.concatenate([b, jnp.sqrt(pb.broadband_weight) * r])
+
+
+def _loss(theta, pb):
+    """0.5 * (|band residuals|^2 + w |broadband residuals|^2) / (number of band residuals);
+    +inf where the simulation failed (so a line search steps back)."""
+    spectra, ok = _model_spectra(theta, pb, None)
+    r = _residual_vector(spectra, pb)
+    return jnp.where(ok, 0.5 * jnp.sum(r**2) / pb.band_size, jnp.inf)
+
+
+@eqx.filter_jit
+def _values_and_grads(thetas, pb):
+    """Loss and its gradient (reverse mode through Diffrax and the implicit ball equilibria)
+    for a batch of starts, in one compiled program."""
+    return jax.vmap(jax.value_and_grad(_loss), in_axes=(0, None))(thetas, pb)
+
+
+@eqx.filter_jit
+def _forward(thetas, pb):
+    """Loss and model spectra for a batch of points (no derivatives)."""
+
+    def one(theta):
+        spectra, ok = _model_spectra(theta, pb, None)
+        r = _residual_vector(spectra, pb)
+        return jnp.where(ok, 0.5 * jnp.sum(r**2) / pb.band_size, jnp.inf), spectra
+
+    return jax.vmap(one)(thetas)
+
+
+@eqx.filter_jit
+def _jacobians(thetas, pb):
+    """Residual vectors, their Jacobians (forward mode: Diffrax ``ForwardMode``, one tangent
+    per unknown), the model spectra and the success flags, for a batch of points."""
+
+    def one(theta):
+        def r(t):
+            spectra, ok = _model_spectra(t, pb, diffrax.ForwardMode())
+            vec = _residual_vector(spectra, pb)
+            return vec, (vec, spectra, ok)
+
+        jac, (vec, spectra, ok) = jax.jacfwd(r, has_aux=True)(theta)
+        return vec, jac, spectra, ok
+
+    return jax.vmap(one)(thetas)
 
 
 def identify(
@@ -313,7 +496,7 @@ def identify(
     initial=None,
     *,
     transient: float = 0.02,
-    optimiser: str = "lbfgs",
+    optimiser: str = "levenberg-marquardt",
     steps: int = 40,
     learning_rate: float = 0.05,
     starts: int = 1,
@@ -322,9 +505,10 @@ def identify(
     broadband_weight: float = 1e-3,
     rtol: float = 1e-7,
     atol: float = 1e-9,
-    tolerance: float = 1e-6,
+    tolerance: float = 1e-3,
+    xtol: float = 1e-5,
     progress: bool = True,
-) -> IdentificationResult:
+) -> "IdentificationResult":
     """Identify waviness amplitudes/phases from a measured spectrum.
 
     **Arguments:**
@@ -334,200 +518,421 @@ def identify(
     - `unknowns`: list of :class:`Unknown`.
     - `template`: waviness tuple (one :class:`Waviness` per bearing) holding the known values
       and the structure (orders) of the unknown ones.
-    - `initial`: starting values (physical units), default the template's.
-    - `optimiser`: ``"lbfgs"`` (optax L-BFGS with zoom line search; default) or ``"adam"``
-      (optax Adam, exponentially decaying learning rate).
-    - `starts`: number of starts; extra starts draw phases uniformly at random (multi-start,
-      evaluated together with ``vmap`` in one compiled program).
+    - `initial`: starting values (physical units: m, rad), default the template's.
+    - `optimiser`:
+        - ``"levenberg-marquardt"`` (default): Gauss-Newton steps with Marquardt's damping on
+          the forward-mode Jacobian of the residuals (the same Jacobian gives the standard
+          errors). The misfit is a sum of squares of few unknowns, the case Gauss-Newton is
+          made for: 3-5 iterations on the twin experiments, where L-BFGS can stall in a
+          spurious minimum of the log-amplitude misfit (``experiments/benchmark_identify.py``);
+        - ``"lbfgs"``: optax L-BFGS directions with a backtracking (Armijo) line search and
+          expansion; every trial point is one evaluation of one compiled loss-and-gradient
+          program (reverse mode);
+        - ``"adam"``: optax Adam with an exponentially decaying learning rate `learning_rate`.
+    - `steps`: most iterations.
+    - `starts`: number of starts; extra starts draw the unknown phases uniformly at random
+      (multi-start), all evaluated together with ``vmap`` in one compiled program.
     - `band_bins`: half-width of the bands around the unknowns' lines (bins).
-    - `broadband_weight`: weight of the whole-spectrum term.
-    - `progress`: print iteration, loss and parameters.
+    - `broadband_weight`: weight of the whole-spectrum term (linear amplitude).
+    - `rtol`, `atol`: tolerances of the simulation.
+    - `tolerance`: stop when an iteration lowers the loss by less than this fraction of it (at
+      the optimum the loss is the noise; 1e-3 leaves an error of about 0.03 standard errors).
+    - `xtol`: or when no unknown moves by more than this (log amplitude, or radians).
+    - `progress`: print iteration, loss, parameters and time.
 
     **Returns:** :class:`IdentificationResult`.
+
+    The first call with a given structure (model, unknowns, template orders, channels, grid)
+    compiles the loss and its derivatives (about 20-40 s); later calls of the same structure
+    reuse them.
     """
     t_start = time.perf_counter()
     if not unknowns:
         raise ValueError("unknowns: give at least one parameter to identify")
-    names = list(measured.channels)
-    mask = jnp.asarray(_bands(model, template, unknowns, measured, band_bins))
-    meas = {k: jnp.asarray(measured.channels[k]) for k in names}
-    scale = {k: float(np.max(np.abs(measured.channels[k])[np.asarray(mask)])) for k in names}
-    is_amp = np.array([u.kind == "amplitude" for u in unknowns])
-    x0 = _values(template, unknowns) if initial is None else np.asarray(initial, float)
+    unknowns = tuple(unknowns)
+    template = tuple(template)
+    nb = len(model.bearings)
+    if len(template) != nb:
+        raise ValueError(f"template: one Waviness (or None) per bearing ({nb}), got {len(template)}")
+    for u in unknowns:
+        if not 0 <= u.bearing < nb:
+            raise ValueError(f"{u.name}: bearing must be in 0..{nb - 1}")
+        if template[u.bearing] is None:
+            raise ValueError(f"{u.name}: the template has no waviness for bearing {u.bearing}")
+        comp = getattr(template[u.bearing], u.component)
+        if u.order not in comp.orders:
+            raise ValueError(f"{u.name}: order {u.order} is not in the template {comp.orders}; "
+                             "give the template every unknown component (any starting value)")
+        if u.component == "balls" and u.ball is not None and not 0 <= u.ball < comp.amplitudes.shape[0]:
+            raise ValueError(f"{u.name}: ball must be in 0..{comp.amplitudes.shape[0] - 1}")
+    if len(set(unknowns)) != len(unknowns):
+        raise ValueError("unknowns: each parameter may appear only once")
+    valid = _channel_names(model)
+    bad = [k for k in measured.channels if k not in valid]
+    if bad:
+        raise ValueError(f"measured channels {bad} are not model channels; valid: {valid}")
+    if optimiser not in ("lbfgs", "adam", "levenberg-marquardt"):
+        raise ValueError("optimiser must be 'lbfgs', 'adam' or 'levenberg-marquardt', got "
+                         f"{optimiser!r}")
+    if starts < 1 or steps < 1:
+        raise ValueError(f"starts ({starts}) and steps ({steps}) must be >= 1")
+    if transient < 0:
+        raise ValueError(f"transient must be >= 0 s, got {transient}")
+
+    is_amp = _is_amp(unknowns)
+    x0 = _values(template, unknowns) if initial is None else np.asarray(initial, float).reshape(-1)
+    if x0.shape != (len(unknowns),):
+        raise ValueError(f"initial: {len(unknowns)} values (one per unknown), got {x0.size}")
     if np.any(x0[is_amp] <= 0):
         raise ValueError("initial amplitudes must be > 0 (amplitudes are fitted as logarithms)")
-    n = measured.n_samples
-    rate = measured.sample_rate
-    floor = 1e-6
 
-    def to_values(theta):
-        return jnp.where(jnp.asarray(is_amp), jnp.exp(theta), theta)
+    # Time-shift invariance: the magnitude of a line is blind to the phase of the one component
+    # that makes it. Such phases are held at their initial values, not fitted: what little a
+    # simulated record says about them comes from the start-up transient and window leakage,
+    # not from the waviness.
+    held = {}
+    if not measured.is_complex:
+        start = _set(template, unknowns, jnp.asarray(x0))
+        active = _active_components(start)
+        for i, u in enumerate(unknowns):
+            if u.kind == "phase" and not _shares_lines(model, template, start, u, active,
+                                                       measured.frequencies,
+                                                       band_bins * measured.resolution):
+                held[i] = ("an absolute phase cannot be seen in a magnitude spectrum: no other "
+                           "component shares its lines; held at its initial value; use an "
+                           "order-tracked (complex) spectrum")
+    fit = [i for i in range(len(unknowns)) if i not in held]
+    if held:
+        template = _set(template, [unknowns[i] for i in held], jnp.asarray(x0[list(held)]))
+    sub = tuple(unknowns[i] for i in fit) or unknowns  # (all held: evaluate, fit nothing)
 
-    def model_spectra(theta, adjoint=None):
-        w = _set(template, unknowns, to_values(theta))
-        res = simulate(model, w, duration=n / rate, transient=transient, sample_rate=rate,
-                       rtol=rtol, atol=atol, throw=False, adjoint=adjoint)
-        ch = res.channels()
-        return {k: _spectrum_jnp(ch[k]) for k in names}
+    names = tuple(measured.channels)
+    mask = _bands(model, template, unknowns, measured, band_bins)
+    dtype = complex if measured.is_complex else float
+    pb = _Problem(
+        model=model, template=template,
+        measured=tuple(jnp.asarray(np.asarray(measured.channels[k], dtype)) for k in names),
+        scale=jnp.asarray([np.max(np.abs(measured.channels[k])[mask]) for k in names], float),
+        band=jnp.asarray(np.nonzero(mask)[0]), broadband_weight=jnp.asarray(float(broadband_weight)),
+        unknowns=sub, names=names, is_complex=bool(measured.is_complex),
+        n=measured.n_samples, rate=float(measured.sample_rate), transient=float(transient),
+        rtol=float(rtol), atol=float(atol),
+    )
+    if np.any(np.asarray(pb.scale) <= 0):
+        raise ValueError("a measured channel is zero in every band of the unknowns' lines")
 
-    def residuals(theta, adjoint=None):
-        return _residual_vector(model_spectra(theta, adjoint))
-
-    def _residual_vector(s):
-        out = []
-        for k in names:
-            m, sc = meas[k], scale[k]
-            if measured.is_complex:
-                r = (s[k] - m) / sc
-                band = jnp.concatenate([jnp.real(r)[mask], jnp.imag(r)[mask]])
-            else:
-                band = jnp.log(jnp.abs(s[k]) / sc + floor) - jnp.log(jnp.abs(m) / sc + floor)
-                band = band[mask]
-            broad = jnp.sqrt(broadband_weight) * (jnp.abs(s[k]) - jnp.abs(m)) / sc
-            out += [band, broad]
-        return jnp.concatenate(out)
-
-    def loss(theta):
-        r = residuals(theta)
-        return 0.5 * jnp.mean(r**2)
-
-    theta0 = np.where(is_amp, np.log(np.maximum(x0, 1e-30)), x0)
+    x_sub = x0[fit] if fit else x0
+    sub_amp = _is_amp(sub)
+    theta0 = np.where(sub_amp, np.log(np.where(sub_amp, x_sub, 1.0)), x_sub)
     rng = np.random.default_rng(seed)
     thetas = [theta0]
     for _ in range(starts - 1):
         t = theta0.copy()
-        t[~is_amp] = rng.uniform(0, 2 * np.pi, (~is_amp).sum())
+        t[~sub_amp] = rng.uniform(-np.pi, np.pi, (~sub_amp).sum())
         thetas.append(t)
-    thetas = jnp.asarray(np.stack(thetas))
+    thetas = np.stack(thetas)
 
-    if optimiser == "lbfgs":
-        opt = optax.lbfgs()
-    elif optimiser == "adam":
-        opt = optax.adam(optax.exponential_decay(learning_rate, max(steps // 4, 1), 0.5))
-    else:
-        raise ValueError(f"optimiser must be 'lbfgs' or 'adam', got {optimiser!r}")
-
-    value_and_grad = optax.value_and_grad_from_state(loss) if optimiser == "lbfgs" else jax.value_and_grad(loss)
-
-    def step(theta, state):
-        if optimiser == "lbfgs":
-            v, g = value_and_grad(theta, state=state)
-            upd, state = opt.update(g, state, theta, value=v, grad=g, value_fn=loss)
-        else:
-            v, g = value_and_grad(theta)
-            upd, state = opt.update(g, state, theta)
-        return optax.apply_updates(theta, upd), state, v
-
+    if progress:
+        print(f"  identify: {len(fit)} unknowns fitted ({len(held)} held), {starts} start(s), "
+              f"{optimiser}; {pb.band_size} band residuals in {len(names)} channel(s); the "
+              "first call of a structure compiles (tens of seconds)", flush=True)
     # optax's L-BFGS mixes int32 and int64 counters, which strict dtype promotion refuses:
     # run the optimiser under standard promotion (our own code is strict-clean).
     with jax.numpy_dtype_promotion("standard"):
-        return _optimise(**locals())
+        if fit:
+            run = _lbfgs_or_adam if optimiser != "levenberg-marquardt" else _levenberg_marquardt
+            thetas, losses, history, iters, evals, message = run(
+                pb, thetas, optimiser=optimiser, steps=steps, learning_rate=learning_rate,
+                tolerance=tolerance, xtol=xtol, progress=progress, t_start=t_start)
+    if fit:
+        best = int(np.nanargmin(np.where(np.isfinite(losses), losses, np.nan)))
+        res = _finish(pb, template, measured, thetas[best], losses, history[:, best],
+                      iters[best], evals, message[best], t_start)
+    else:  # every unknown is held: one forward evaluation for the fitted spectrum
+        loss, spectra = _forward(jnp.asarray(thetas[:1]), pb)
+        loss = np.asarray(loss)
+        fitted = {k: np.asarray(v[0]) for k, v in zip(pb.names, spectra)}
+        res = IdentificationResult(
+            unknowns=list(unknowns), values=x0, standard_errors=np.full(len(x0), np.nan),
+            identifiable=np.zeros(len(x0), bool), notes=[], loss_history=loss,
+            loss=float(loss[0]), starts=loss, measured=measured,
+            fitted=MeasuredSpectrum(measured.frequencies, {k: np.abs(v) for k, v in fitted.items()},
+                                    False),
+            waviness=template, wall_seconds=0.0, evaluations=1, iterations=0, converged=True,
+            message="nothing to fit")
+    res = dataclasses.replace(res, lines=_labelled_lines(model, template, unknowns,
+                                                         measured.frequencies),
+                              wall_seconds=time.perf_counter() - t_start)
+    if not held:
+        return res
+    values, se = x0.copy(), np.full(len(unknowns), np.nan)
+    ident = np.zeros(len(unknowns), bool)
+    if fit:
+        values[fit], se[fit], ident[fit] = res.values, res.standard_errors, res.identifiable
+    values = np.where(is_amp, values, np.mod(values + np.pi, 2 * np.pi) - np.pi)
+    notes = [f"{unknowns[i].name}: not identifiable ({why})" for i, why in held.items()]
+    return dataclasses.replace(res, unknowns=list(unknowns), values=values, standard_errors=se,
+                               identifiable=ident, notes=notes + (res.notes if fit else []))
 
 
-def _optimise(*, step, opt, thetas, steps, starts, progress, to_values, tolerance, loss,
-              residuals, unknowns, measured, is_amp, model_spectra, template, t_start,
-              _residual_vector, model, n, rate, transient, rtol, atol, names, **_):
-    step_b = eqx.filter_jit(jax.vmap(step))
-    states = jax.vmap(opt.init)(thetas)
-    history = []
-    evals = 0
-    prev = None
-    for it in range(steps):
-        thetas, states, vals = step_b(thetas, states)
-        vals = np.asarray(vals)
-        evals += starts
-        history.append(vals)
+def _print(it, losses, thetas, unknowns, t_start, extra=""):
+    best = int(np.argmin(losses))
+    shown = ", ".join(f"{v:.5g}" for v in np.asarray(_to_values(thetas[best], unknowns)))
+    print(f"  identify: iteration {it:3d}  loss {losses[best]:.5e}  parameters [{shown}]  "
+          f"{time.perf_counter() - t_start:6.1f} s{extra}", flush=True)
+
+
+def _check_start(vals):
+    if not np.any(np.isfinite(vals)):
+        raise SolverError("identify: the simulation fails at every starting point (max_steps "
+                          "reached or a ball equilibrium failed); check the initial values")
+
+
+def _converged(old, new, step, tolerance, xtol):
+    return (old - new <= tolerance * np.abs(new)) | (np.max(np.abs(step), axis=-1) <= xtol)
+
+
+def _lbfgs_or_adam(pb, thetas, *, optimiser, steps, learning_rate, tolerance, xtol, progress,
+                   t_start):
+    """optax L-BFGS (unit step, Armijo backtracking driven from Python, so that every trial
+    point is a call of the one compiled loss-and-gradient program) or optax Adam."""
+    if optimiser == "lbfgs":
+        opt = optax.lbfgs(linesearch=None)
+    else:
+        opt = optax.adam(optax.exponential_decay(learning_rate, max(steps // 4, 1), 0.5))
+    update = eqx.filter_jit(jax.vmap(opt.update))
+    states = jax.vmap(opt.init)(jnp.asarray(thetas))
+    vals, grads = (np.asarray(a) for a in _values_and_grads(jnp.asarray(thetas), pb))
+    _check_start(vals)
+    n = thetas.shape[0]
+    evals = 1
+    done = ~np.isfinite(vals)
+    message = np.array(["simulation failed at the start" if d else "most iterations reached"
+                        for d in done], dtype=object)
+    history = [vals.copy()]
+    iters = np.zeros(n, int)
+    small = np.zeros(n, int)
+    if progress:
+        _print(0, vals, thetas, pb.unknowns, t_start)
+    for it in range(1, steps + 1):
+        upd, new_states = update(jnp.asarray(grads), states, jnp.asarray(thetas))
+        upd = np.asarray(upd)
+        slope = np.sum(upd * grads, axis=1)
+        if optimiser == "lbfgs":
+            # Not a descent direction (memory spoilt by noise): steepest descent, scaled to a
+            # step of 0.1 in the largest unknown.
+            bad = ~(slope < 0)
+            if np.any(bad):
+                g = grads[bad]
+                upd[bad] = -0.1 * g / np.maximum(np.max(np.abs(g), axis=1, keepdims=True), 1e-300)
+                slope[bad] = np.sum(upd[bad] * grads[bad], axis=1)
+        alpha = np.ones(n)
+        pending = ~done
+        new_t, new_v, new_g = thetas.copy(), vals.copy(), grads.copy()
+        for _ in range(12 if optimiser == "lbfgs" else 1):
+            trial = np.where(pending[:, None], thetas + alpha[:, None] * upd, thetas)
+            tv, tg = (np.asarray(a) for a in _values_and_grads(jnp.asarray(trial), pb))
+            evals += 1
+            ok = pending & np.isfinite(tv) & ((tv <= vals + 1e-4 * alpha * slope)
+                                              | (optimiser == "adam"))
+            new_t[ok], new_v[ok], new_g[ok] = trial[ok], tv[ok], tg[ok]
+            pending &= ~ok
+            if not pending.any():
+                break
+            alpha = np.where(pending, 0.25 * alpha, alpha)
+        if optimiser == "lbfgs":
+            # Expansion: while the accepted point is still steep along the direction (the
+            # curvature condition of Wolfe fails), try a longer step.
+            grow = ~done & ~pending & (alpha == 1.0)
+            for _ in range(3):
+                grow &= np.sum(new_g * upd, axis=1) < 0.9 * slope
+                if not grow.any():
+                    break
+                alpha = np.where(grow, 4.0 * alpha, alpha)
+                trial = np.where(grow[:, None], thetas + alpha[:, None] * upd, thetas)
+                tv, tg = (np.asarray(a) for a in _values_and_grads(jnp.asarray(trial), pb))
+                evals += 1
+                ok = grow & np.isfinite(tv) & (tv < new_v) & (tv <= vals + 1e-4 * alpha * slope)
+                new_t[ok], new_v[ok], new_g[ok] = trial[ok], tv[ok], tg[ok]
+                grow &= ok
+        moved = ~done & ~pending
+        stuck = ~done & pending  # no decrease along the direction: at the noise floor
+        small = np.where(moved & _converged(vals, new_v, new_t - thetas, tolerance, xtol),
+                         small + 1, 0)
+        # Two small iterations in a row (one can be a short step along a poor direction).
+        conv = moved & (small >= 2)
+        keep = jnp.asarray(moved)
+        states = jax.tree.map(
+            lambda a, b: jnp.where(keep.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
+            if hasattr(a, "ndim") and a.ndim >= 1 and a.shape[0] == n else a,
+            new_states, states)
+        thetas, vals, grads = new_t, new_v, new_g
+        iters[~done] = it
+        message[conv] = "converged (loss or step below tolerance)"
+        message[stuck] = "converged (the line search cannot lower the loss: noise floor)"
+        done |= conv | stuck
+        history.append(vals.copy())
         if progress:
-            best = int(np.argmin(vals))
-            shown = ", ".join(f"{v:.4g}" for v in np.asarray(to_values(thetas[best])))
-            print(f"  identify: iteration {it:3d}  loss {vals[best]:.4e}  parameters [{shown}]",
-                  flush=True)
-        if prev is not None and np.all(np.abs(prev - vals) <= tolerance * np.maximum(np.abs(vals), 1e-30)):
+            _print(it, vals, thetas, pb.unknowns, t_start)
+        if done.all():
             break
-        prev = vals
-    final = np.asarray(jax.vmap(eqx.filter_jit(loss))(thetas))
-    best = int(np.argmin(final))
-    theta = thetas[best]
-    history = np.array([h[best] for h in history] + [final[best]])
+    return thetas, vals, np.array(history), iters, evals, message
 
-    # Gauss-Newton: H = J^T J of the residuals; sigma^2 from the residual at the optimum.
-    r = np.asarray(eqx.filter_jit(residuals)(theta))
-    # Forward mode for the few columns of J (Diffrax's ForwardMode adjoint). For every phase
-    # unknown the log-amplitude of the same component is added as an extra column: a phase is
-    # judged against what its own component's amplitude does to the data.
-    twins = [Unknown(u.bearing, u.component, u.order, "amplitude", u.ball) for u in unknowns
-             if u.kind == "phase"]
-    ext = list(unknowns) + twins
-    cur = np.asarray(to_values(theta))
-    w_now = _set(template, unknowns, cur)
-    tw_vals = _values(w_now, twins) if twins else np.zeros(0)
-    theta_ext = jnp.concatenate([theta, jnp.log(jnp.maximum(jnp.asarray(tw_vals), 1e-30))])
-    is_amp_ext = np.concatenate([is_amp, np.ones(len(twins), bool)])
 
-    def residuals_ext(th):
-        vals = jnp.where(jnp.asarray(is_amp_ext), jnp.exp(th), th)
-        w = _set(template, ext, vals)
-        res = simulate(model, w, duration=n / rate, transient=transient, sample_rate=rate,
-                       rtol=rtol, atol=atol, throw=False, adjoint=diffrax.ForwardMode())
-        ch = res.channels()
-        sp = {k: _spectrum_jnp(ch[k]) for k in names}
-        return _residual_vector(sp)
+def _levenberg_marquardt(pb, thetas, *, steps, tolerance, xtol, progress, t_start, **_):
+    """Gauss-Newton with Marquardt's damping; each trial point costs one forward-mode Jacobian,
+    which is kept for the next step when the trial is accepted."""
+    m = pb.band_size
+    r, jac, ok = _np_jac(thetas, pb)
+    vals = np.where(ok, 0.5 * np.sum(r**2, axis=1) / m, np.inf)
+    _check_start(vals)
+    n = thetas.shape[0]
+    lam = np.full(n, 1e-3)
+    evals = 1
+    done = ~np.isfinite(vals)
+    message = np.array(["simulation failed at the start" if d else "most iterations reached"
+                        for d in done], dtype=object)
+    history = [vals.copy()]
+    iters = np.zeros(n, int)
+    if progress:
+        _print(0, vals, thetas, pb.unknowns, t_start)
+    for it in range(1, steps + 1):
+        step = np.zeros_like(thetas)
+        pred = np.zeros(n)
+        for s in np.where(~done)[0]:
+            a = jac[s].T @ jac[s]
+            g = jac[s].T @ r[s]
+            d = np.maximum(np.diag(a), 1e-12 * np.max(np.diag(a)))
+            step[s] = -np.linalg.solve(a + lam[s] * np.diag(d), g)
+            # decrease of the loss that the linearised model promises for the undamped
+            # (Gauss-Newton) step: 0.5 g^T A^-1 g
+            pred[s] = -0.5 * g @ np.linalg.lstsq(a, -g, rcond=None)[0] / m
+        # The linear model promises less than `tolerance` of the loss, or a tiny step: done.
+        conv = ~done & ((pred <= tolerance * vals) | (np.max(np.abs(step), axis=1) <= xtol))
+        message[conv] = "converged (predicted decrease or step below tolerance)"
+        done |= conv
+        if done.all():
+            break
+        trial = thetas + step
+        tr, tj, tok = _np_jac(trial, pb)
+        evals += 1
+        tv = np.where(tok, 0.5 * np.sum(tr**2, axis=1) / m, np.inf)
+        acc = ~done & (tv < vals)
+        thetas = np.where(acc[:, None], trial, thetas)
+        r = np.where(acc[:, None], tr, r)
+        jac = np.where(acc[:, None, None], tj, jac)
+        vals = np.where(acc, tv, vals)
+        lam = np.where(acc, lam / 3.0, lam * 4.0)
+        stuck = ~done & ~acc & (lam > 1e6)
+        iters[~done] = it
+        message[stuck] = "converged (no damped step lowers the loss: noise floor)"
+        done |= stuck
+        history.append(vals.copy())
+        if progress:
+            _print(it, vals, thetas, pb.unknowns, t_start, f"  lambda {lam[int(np.argmin(vals))]:.1e}")
+        if done.all():
+            break
+    return thetas, vals, np.array(history), iters, evals, message
 
-    jac_ext = np.asarray(eqx.filter_jit(jax.jacfwd(residuals_ext))(theta_ext))
-    jac = jac_ext[:, : len(unknowns)]
-    m, p = jac.shape
-    dof = max(m - p, 1)
-    sigma2 = float(r @ r) / dof
-    h = jac.T @ jac
-    col = np.sqrt(np.diag(h))
-    notes, identifiable = [], np.ones(p, bool)
-    # Sensitivity: RMS change of the (normalised) residuals per unit parameter (a log-amplitude
-    # or a radian). A log-amplitude moves its band by ~O(0.1-1); below 1e-4 the data do not see
-    # the parameter (e.g. an absolute phase in a magnitude spectrum).
-    sens = col / np.sqrt(m)
-    col_ext = np.sqrt(np.sum(jac_ext**2, axis=0))
-    twin_of = {}
-    for j, u in enumerate(unknowns):
-        if u.kind == "phase":
-            twin_of[j] = len(unknowns) + len(twin_of)
+
+def _np_jac(thetas, pb):
+    r, jac, _, ok = _jacobians(jnp.asarray(thetas), pb)
+    return np.asarray(r), np.asarray(jac), np.asarray(ok)
+
+
+def _finish(pb, template, measured, theta, losses, history, iterations, evals, message, t_start):
+    """Standard errors (Gauss-Newton on the band residuals), identifiability, fitted spectra."""
+    unknowns = pb.unknowns
+    p = len(unknowns)
+    is_amp = _is_amp(unknowns)
+    values = np.asarray(_to_values(jnp.asarray(theta), unknowns))
+    current = _set(template, unknowns, jnp.asarray(values))
+    # A phase is judged against what its own component's amplitude does to the data: that
+    # amplitude's column, either an unknown already or an extra ("twin") column.
+    amp_col = {(u.bearing, u.component, u.order, u.ball): i for i, u in enumerate(unknowns)
+               if u.kind == "amplitude"}
+    twins, twin_col = [], {}
     for i, u in enumerate(unknowns):
-        # A phase whose effect is below 1 % of its component's amplitude effect (per radian vs
-        # per unit log-amplitude) is not identified by these data.
-        weak = u.kind == "phase" and col_ext[i] < 1e-2 * col_ext[twin_of[i]]
-        if sens[i] < 1e-4 or weak:
-            identifiable[i] = False
-            why = ("an absolute phase cannot be seen in a magnitude spectrum"
-                   if u.kind == "phase" and not measured.is_complex else "the data do not depend on it")
-            notes.append(f"{u.name}: not identifiable ({why})")
+        # (In a complex spectrum a component's line is a e^{i phi} times its response: the
+        # phase and log-amplitude columns have the same norm, no twin is needed.)
+        if u.kind == "phase" and not measured.is_complex:
+            key = (u.bearing, u.component, u.order, u.ball)
+            if key in amp_col:
+                twin_col[i] = amp_col[key]
+            else:
+                twin_col[i] = p + len(twins)
+                twins.append(Unknown(u.bearing, u.component, u.order, "amplitude", u.ball))
+    tw = _values(current, twins) if twins else np.zeros(0)
+    theta_ext = np.concatenate([theta, np.log(np.maximum(tw, 1e-30))])
+    pb_ext = dataclasses.replace(pb, unknowns=unknowns + tuple(twins))
+    r, jac, spectra, ok = _jacobians(jnp.asarray(theta_ext)[None], pb_ext)
+    m = pb.band_size
+    r_b = np.asarray(r[0])[:m]
+    jac_ext = np.asarray(jac[0])[:m]
+    jac_b = jac_ext[:, :p]
+    h = jac_b.T @ jac_b
+    sens = np.sqrt(np.diag(h) / m)  # RMS residual change per unit log-amplitude or radian
+    col_ext = np.sqrt(np.sum(jac_ext**2, axis=0))
+
+    notes, identifiable = [], np.ones(p, bool)
+
+    def flag(i, why):
+        identifiable[i] = False
+        notes.append(f"{unknowns[i].name}: not identifiable ({why})")
+
+    for i, u in enumerate(unknowns):
+        if i in twin_col and twin_col[i] >= p and tw[twin_col[i] - p] <= 0:
+            flag(i, "its component's amplitude is zero")
+        elif i in twin_col and col_ext[i] < 1e-2 * col_ext[twin_col[i]]:
+            flag(i, "the data change less per radian than per 1 % of its amplitude")
+        elif sens[i] < 1e-4:
+            flag(i, "the data do not depend on it")
     idx = np.where(identifiable)[0]
     se_theta = np.full(p, np.nan)
     if idx.size:
         hs = h[np.ix_(idx, idx)]
         d = np.sqrt(np.diag(hs))
-        corr = hs / np.outer(d, d)
-        ev, evec = np.linalg.eigh(corr)
+        ev, evec = np.linalg.eigh(hs / np.outer(d, d))
         if ev[0] < 1e-10 * ev[-1]:
             bad = idx[np.abs(evec[:, 0]) > 0.3]
             for i in bad:
-                identifiable[i] = False
-                notes.append(f"{unknowns[i].name}: not identifiable separately (produces the same "
-                             "lines as " + ", ".join(unknowns[j].name for j in bad if j != i) + ")")
+                flag(i, "not separable: produces the same lines as "
+                     + ", ".join(unknowns[j].name for j in bad if j != i))
             idx = np.where(identifiable)[0]
             hs = h[np.ix_(idx, idx)]
         if idx.size:
-            cov = sigma2 * np.linalg.inv(hs)
-            se_theta[idx] = np.sqrt(np.diag(cov))
-    values = np.asarray(to_values(theta))
+            sigma2 = float(r_b @ r_b) / max(m - idx.size, 1)
+            se_theta[idx] = np.sqrt(np.diag(sigma2 * np.linalg.inv(hs)))
     se = np.where(is_amp, values * se_theta, se_theta)
-    se[~identifiable] = np.nan
     values = np.where(is_amp, values, np.mod(values + np.pi, 2 * np.pi) - np.pi)
-    fitted = {k: np.asarray(v) for k, v in eqx.filter_jit(model_spectra)(theta).items()}
+    fitted = {k: np.asarray(s[0]) for k, s in zip(pb.names, spectra)}
     if not measured.is_complex:
         fitted = {k: np.abs(v) for k, v in fitted.items()}
     return IdentificationResult(
         unknowns=list(unknowns), values=values, standard_errors=se, identifiable=identifiable,
-        notes=notes, loss_history=history, loss=float(final[best]), starts=final,
-        measured=measured, fitted=MeasuredSpectrum(measured.frequencies, fitted, measured.is_complex),
-        waviness=_set(template, unknowns, to_values(theta)),
-        wall_seconds=time.perf_counter() - t_start, evaluations=evals,
+        notes=notes, loss_history=np.asarray(history), loss=float(losses[np.argmin(losses)]),
+        starts=np.asarray(losses), measured=measured,
+        fitted=MeasuredSpectrum(measured.frequencies, fitted, measured.is_complex),
+        waviness=current, wall_seconds=time.perf_counter() - t_start, evaluations=int(evals),
+        iterations=int(iterations), converged=str(message).startswith("converged"),
+        message=str(message),
     )
+
+
+def _shares_lines(model, template, current, u, active, f, width) -> bool:
+    """Whether another component with a non-zero amplitude makes a line within `width` (Hz)
+    of a line of `u`'s component (then the magnitude there depends on their relative phase)."""
+    if u.component == "balls" and u.ball is not None:
+        amps = np.asarray(current[u.bearing].balls.amplitudes)
+        col = amps[:, current[u.bearing].balls.orders.index(u.order)]
+        if np.any(np.delete(col, u.ball) != 0):
+            return True  # the other balls' waviness of this order makes the same lines
+    own = (u.bearing, u.component, u.order)
+    mine = _component_lines(model, template, u.bearing, _LINE_COMPONENT[u.component], u.order, f)
+    for k, comp, order in active:
+        if (k, comp, order) == own or mine.size == 0:
+            continue
+        other = _component_lines(model, template, k, _LINE_COMPONENT[comp], order, f)
+        if other.size and np.min(np.abs(mine[:, None] - other[None, :])) <= width:
+            return True
+    return False

@@ -36,6 +36,27 @@ def measure(model, truth, args, noise, seed, is_complex=False):
     return bj.MeasuredSpectrum(m.frequencies, noisy, is_complex)
 
 
+def experiment_1(model, args, noise=0.01, seed=0):
+    """Case 1: left ball l=2 and right inner race l=16 amplitudes (1 um), magnitude spectra,
+    start 50 % off. Returns (measured, unknowns, template, initial, true values)."""
+    truth = bj.presets.jang_jeong_2004_case(1)
+    meas = measure(model, truth, args, noise, seed)
+    unk = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
+    return meas, unk, truth, np.array([1.5e-6, 0.5e-6]), np.array([1e-6, 1e-6])
+
+
+def experiment_2(model, args, noise=0.01, seed=1):
+    """Four amplitudes across both bearings: left inner race l=15, 17, right outer race l=16,
+    17 (1.0, 0.6, 0.8, 0.5 um), magnitude spectra, starts 40-50 % off."""
+    amps = np.array([1.0e-6, 0.6e-6, 0.8e-6, 0.5e-6])
+    truth = (bj.Waviness(16, inner_radial=bj.RaceWaviness((15, 17), jnp.array(amps[:2]), jnp.zeros(2))),
+             bj.Waviness(16, outer_radial=bj.RaceWaviness((16, 17), jnp.array(amps[2:]), jnp.zeros(2))))
+    meas = measure(model, truth, args, noise, seed)
+    unk = [bj.Unknown(0, "inner_radial", 15), bj.Unknown(0, "inner_radial", 17),
+           bj.Unknown(1, "outer_radial", 16), bj.Unknown(1, "outer_radial", 17)]
+    return meas, unk, truth, amps * [1.5, 0.5, 1.4, 0.6], amps
+
+
 def report(name, out, truth_values, tol):
     print(out.table())
     rel = np.abs(out.values - truth_values) / np.abs(truth_values)
@@ -54,60 +75,67 @@ def main(argv=None):
     ap.add_argument("--duration", type=float, default=0.03)
     ap.add_argument("--transient", type=float, default=0.01)
     ap.add_argument("--sample-rate", type=float, default=10000.0)
-    ap.add_argument("--seeds", type=int, default=4)
+    ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--optimiser", default="levenberg-marquardt",
+                    choices=["levenberg-marquardt", "lbfgs", "adam"])
     ap.add_argument("--out", default=str(Path(__file__).parent / "out"))
     args = ap.parse_args(argv)
     which = {int(x) for x in args.experiments.split(",")}
     model = bj.prepare(bj.presets.jang_jeong_2004())
     results = []
-    kw = dict(transient=args.transient, steps=25)
+    kw = dict(transient=args.transient, steps=25, optimiser=args.optimiser)
     if 1 in which:
         print("\n== 1: case 1 amplitudes, magnitude spectra, 1 % noise, start 50 % off")
-        truth = bj.presets.jang_jeong_2004_case(1)
-        meas = measure(model, truth, args, 0.01, 0)
-        unk = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
-        out = bj.identify(model, meas, unk, truth, initial=[1.5e-6, 0.5e-6], **kw)
-        results.append(report("experiment 1", out, np.array([1e-6, 1e-6]), 0.02))
+        meas, unk, truth, initial, values = experiment_1(model, args)
+        out = bj.identify(model, meas, unk, truth, initial=initial, **kw)
+        results.append(report("experiment 1", out, values, 0.02))
     if 2 in which:
         print("\n== 2: four unknowns across both bearings, magnitude spectra, 1 % noise")
-        amps = [1.0e-6, 0.6e-6, 0.8e-6, 0.5e-6]
-        truth = (bj.Waviness(16, inner_radial=bj.RaceWaviness((15, 17), jnp.array(amps[:2]), jnp.zeros(2))),
-                 bj.Waviness(16, outer_radial=bj.RaceWaviness((16, 17), jnp.array(amps[2:]), jnp.zeros(2))))
-        meas = measure(model, truth, args, 0.01, 1)
-        unk = [bj.Unknown(0, "inner_radial", 15), bj.Unknown(0, "inner_radial", 17),
-               bj.Unknown(1, "outer_radial", 16), bj.Unknown(1, "outer_radial", 17)]
-        out = bj.identify(model, meas, unk, truth, initial=np.array(amps) * [1.5, 0.5, 1.4, 0.6], **kw)
-        results.append(report("experiment 2", out, np.array(amps), 0.05))
+        meas, unk, truth, initial, values = experiment_2(model, args)
+        out = bj.identify(model, meas, unk, truth, initial=initial, **kw)
+        results.append(report("experiment 2", out, values, 0.05))
     if 3 in which:
-        print("\n== 3: phase of the right inner race (l=16), complex vs magnitude spectra")
-        truth = bj.presets.jang_jeong_2004_case(1)
-        truth = (truth[0], bj.Waviness(16, inner_radial=bj.RaceWaviness.single(16, 1e-6, 0.7)))
+        print("\n== 3: phases of the left balls (l=2, common shift) and the right inner race "
+              "(l=16): complex vs magnitude spectra")
+        base = bj.presets.jang_jeong_2004_case(1)
+        truth = (base[0], bj.Waviness(16, inner_radial=bj.RaceWaviness.single(16, 1e-6, 0.7)))
         meas = measure(model, truth, args, 0.01, 2, is_complex=True)
-        unk = [bj.Unknown(1, "inner_radial", 16, "phase")]
-        out = bj.identify(model, meas, unk, truth, initial=[0.0], **kw)
-        err = np.degrees(abs(out.values[0] - 0.7))
+        unk = [bj.Unknown(0, "balls", 2, "phase"), bj.Unknown(1, "inner_radial", 16, "phase")]
+        true_phases = np.array([float(np.mean(np.asarray(base[0].balls.phases)[:, 0])), 0.7])
+        out = bj.identify(model, meas, unk, truth, initial=true_phases + [0.5, -0.6], **kw)
         print(out.table())
-        print(f"  complex: phase error {err:.2f} deg (target 5) -> {'PASS' if err < 5 else 'MISS'}")
-        out_m = bj.identify(model, meas.magnitude(), unk, truth, initial=[0.0], transient=args.transient, steps=3)
+        rel = np.degrees(np.angle(np.exp(1j * ((out.values[1] - out.values[0])
+                                               - (true_phases[1] - true_phases[0])))))
+        ok_c = abs(rel) < 5.0
+        print(f"  complex: relative phase error {rel:.3f} deg (target 5) -> "
+              f"{'PASS' if ok_c else 'MISS'}")
+        out_m = bj.identify(model, meas.magnitude(), unk, truth, initial=true_phases + [0.5, -0.6],
+                            **kw)
         print(out_m.table())
-        ok = not out_m.identifiable[0]
-        print(f"  magnitude: reported {'not identifiable' if ok else 'a value'} -> {'PASS' if ok else 'MISS'}")
-        results.append({"name": "experiment 3", "phase_error_deg": err, "magnitude_flagged": ok})
+        ok = not np.any(out_m.identifiable) and np.all(np.isnan(out_m.standard_errors))
+        print(f"  magnitude: reported {'not identifiable' if ok else 'a value'} -> "
+              f"{'PASS' if ok else 'MISS'}")
+        results.append({"name": "experiment 3", "relative_phase_error_deg": rel,
+                        "phase_values": out.values, "phase_se": out.standard_errors,
+                        "true_phases": true_phases, "magnitude_flagged": ok,
+                        "wall_s": out.wall_seconds + out_m.wall_seconds, "pass": ok and ok_c})
     if 4 in which:
         print(f"\n== 4: 10 % noise, {args.seeds} seeds: coverage of the standard errors")
-        truth = bj.presets.jang_jeong_2004_case(1)
-        unk = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
         cover = []
         for s in range(args.seeds):
-            meas = measure(model, truth, args, 0.10, 100 + s)
-            out = bj.identify(model, meas, unk, truth, initial=[1.5e-6, 0.5e-6], progress=False, **kw)
-            z = np.abs(out.values - 1e-6) / out.standard_errors
+            meas, unk, truth, initial, values = experiment_1(model, args, 0.10, 100 + s)
+            out = bj.identify(model, meas, unk, truth, initial=initial, progress=False, **kw)
+            z = np.abs(out.values - values) / out.standard_errors
             cover.append(z)
-            print(f"  seed {s}: values {out.values * 1e6} um, se {out.standard_errors * 1e6} um, |err|/se {z}")
+            print(f"  seed {s}: values {np.round(out.values * 1e6, 4)} um, se "
+                  f"{np.round(out.standard_errors * 1e6, 4)} um, |err|/se {np.round(z, 2)}, "
+                  f"{out.wall_seconds:.1f} s", flush=True)
         cover = np.array(cover)
-        frac = float(np.mean(cover <= 2.0))
-        print(f"  fraction of estimates within 2 standard errors: {frac:.2f} (expect ~0.95)")
-        results.append({"name": "experiment 4", "z": cover, "coverage_2se": frac})
+        f1, f2 = float(np.mean(cover <= 1.0)), float(np.mean(cover <= 2.0))
+        print(f"  fraction of estimates within 1 standard error: {f1:.2f} (Gaussian: 0.68), "
+              f"within 2: {f2:.2f} (0.95); RMS |err|/se {np.sqrt(np.mean(cover**2)):.2f} (1)")
+        results.append({"name": "experiment 4", "z": cover, "coverage_1se": f1,
+                        "coverage_2se": f2, "pass": f2 >= 0.75})
     bj.write_json(Path(args.out) / "identify_twin.json", results)
     return 0
 

@@ -19,43 +19,101 @@ def setup(paper_spindle):
     return model, truth, sig
 
 
+def _noisy(meas, noise, seed):
+    rng = np.random.default_rng(seed)
+    ch = {k: v * (1 + noise * rng.normal(size=v.shape)) for k, v in meas.channels.items()}
+    return bj.MeasuredSpectrum(meas.frequencies, ch, meas.is_complex)
+
+
 def test_twin_case1_amplitudes_from_magnitude_spectra(setup):
     model, truth, sig = setup
-    rng = np.random.default_rng(0)
-    meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
-    noisy = {k: v * (1 + 0.01 * rng.normal(size=v.shape)) for k, v in meas.channels.items()}
-    meas = bj.MeasuredSpectrum(meas.frequencies, noisy, False)
+    meas = _noisy(bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False), 0.01, 0)
     unk = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
-    out = bj.identify(model, meas, unk, truth, initial=[1.5e-6, 0.5e-6], transient=TR, steps=10,
-                      **FAST)
+    out = bj.identify(model, meas, unk, truth, initial=[1.5e-6, 0.5e-6], transient=TR, **FAST)
     np.testing.assert_allclose(out.values, [1e-6, 1e-6], rtol=0.02)
-    assert np.all(out.identifiable)
+    assert out.converged and np.all(out.identifiable)
     assert np.all(np.isfinite(out.standard_errors)) and np.all(out.standard_errors > 0)
     assert out.loss_history[-1] < 1e-2 * out.loss_history[0]
+    assert out.lines and all(0 < f < meas.frequencies[-1] for f, _ in out.lines)
+
+    # Standard errors follow the noise: the same noise pattern 4x stronger gives 4x the
+    # standard errors (same structure, so the compiled programs are reused).
+    out4 = bj.identify(model, _noisy(bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False),
+                                     0.04, 0), unk, truth, initial=[1.5e-6, 0.5e-6],
+                       transient=TR, **FAST)
+    np.testing.assert_allclose(out4.values, [1e-6, 1e-6], rtol=0.08)
+    np.testing.assert_allclose(out4.standard_errors / out.standard_errors, 4.0, rtol=0.15)
 
 
-def test_phase_from_complex_spectrum(setup):
+def test_relative_phase_from_complex_spectrum(setup):
     model, truth, sig = setup
-    true_phase = 0.0  # the template's phase of the right bearing's inner race l=16
-    meas_c = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
+    meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
+    unk = [bj.Unknown(0, "balls", 2, "phase"), bj.Unknown(1, "inner_radial", 16, "phase")]
+    true = np.array([np.mean(np.asarray(truth[0].balls.phases)[:, 0]), 0.0])
+    out = bj.identify(model, meas, unk, truth, initial=true + [0.4, -0.5], transient=TR, **FAST)
+    rel = np.angle(np.exp(1j * ((out.values[1] - out.values[0]) - (true[1] - true[0]))))
+    assert abs(np.degrees(rel)) < 5.0
+    assert np.all(out.identifiable) and np.all(out.standard_errors < np.radians(5))
+
+
+def test_optax_lbfgs_and_adam(setup):
+    model, truth, sig = setup
+    meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
     unk = [bj.Unknown(1, "inner_radial", 16, "phase")]
-    out = bj.identify(model, meas_c, unk, truth, initial=[0.6], transient=TR, steps=6, **FAST)
-    assert abs(np.degrees(out.values[0] - true_phase)) < 5.0
-    assert out.identifiable[0]
+    lb = bj.identify(model, meas, unk, truth, initial=[0.6], transient=TR, optimiser="lbfgs",
+                     **FAST)
+    assert abs(np.degrees(lb.values[0])) < 5.0 and lb.converged
+    ad = bj.identify(model, meas, unk, truth, initial=[0.6], transient=TR, optimiser="adam",
+                     steps=40, learning_rate=0.1, **FAST)
+    assert abs(np.degrees(ad.values[0])) < 5.0
+    assert ad.loss_history[-1] < 0.05 * ad.loss_history[0]
 
 
-@pytest.mark.xfail(reason="known gap (issue 4 open): in a 16 ms record with a start-up transient "
-                   "and 67 Hz bins the magnitude spectrum still depends on the absolute phase by "
-                   "more than the 1 % threshold, so it is not flagged", strict=False)
 def test_phase_not_identifiable_from_magnitude(setup):
     model, truth, sig = setup
-    meas_c = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
-    unk = [bj.Unknown(1, "inner_radial", 16, "phase")]
-    out_m = bj.identify(model, meas_c.magnitude(), unk, truth, initial=[0.6], transient=TR,
-                        steps=1, **FAST)
-    assert not out_m.identifiable[0]
-    assert np.isnan(out_m.standard_errors[0])
-    assert any("magnitude spectrum" in n for n in out_m.notes)
+    meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
+    unk = [bj.Unknown(1, "inner_radial", 16, "phase"), bj.Unknown(0, "balls", 2)]
+    out = bj.identify(model, meas, unk, truth, initial=[0.6, 1.2e-6], transient=TR, **FAST)
+    assert not out.identifiable[0] and np.isnan(out.standard_errors[0])
+    assert out.values[0] == pytest.approx(0.6)  # held, not fitted
+    assert any("magnitude spectrum" in n for n in out.notes)
+    assert out.identifiable[1] and out.values[1] == pytest.approx(1e-6, rel=0.02)
+
+
+def test_shared_lines_decide_phase_observability(paper_spindle):
+    from bearingjax._identify import _active_components, _shares_lines
+
+    model = bj.prepare(paper_spindle)
+    f = np.arange(2049) * 5.0
+    case1 = bj.presets.jang_jeong_2004_case(1)
+    alone = bj.Unknown(1, "inner_radial", 16, "phase")
+    assert not _shares_lines(model, case1, case1, alone, _active_components(case1), f, 10.0)
+    # one ball's phase: the other balls' waviness of the same order makes the same lines
+    one_ball = bj.Unknown(0, "balls", 2, "phase", ball=3)
+    assert _shares_lines(model, case1, case1, one_ball, _active_components(case1), f, 10.0)
+    # radial and axial waviness of the same order on the same race share their lines
+    both = (case1[0], bj.Waviness(16, inner_radial=bj.RaceWaviness.single(16, 1e-6),
+                                  inner_axial=bj.RaceWaviness.single(16, 0.5e-6)))
+    assert _shares_lines(model, both, both, alone, _active_components(both), f, 10.0)
+
+
+def test_identify_input_errors(setup):
+    model, truth, sig = setup
+    meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
+    unk = [bj.Unknown(0, "balls", 2)]
+    with pytest.raises(ValueError, match="not model channels"):
+        bj.identify(model, bj.MeasuredSpectrum(meas.frequencies, {"Fq[7]": meas.channels["Fz[0]"]},
+                                               False), unk, truth, **FAST)
+    with pytest.raises(ValueError, match="initial: 1 values"):
+        bj.identify(model, meas, unk, truth, initial=[1e-6, 2e-6], **FAST)
+    with pytest.raises(ValueError, match="bearing must be in 0..1"):
+        bj.identify(model, meas, [bj.Unknown(2, "balls", 2)], truth, **FAST)
+    with pytest.raises(ValueError, match="optimiser must be"):
+        bj.identify(model, meas, unk, truth, optimiser="newton", **FAST)
+    with pytest.raises(ValueError, match="order 3 is not in the template"):
+        bj.identify(model, meas, [bj.Unknown(0, "balls", 3)], truth, **FAST)
+    with pytest.raises(ValueError, match="component must be one of"):
+        bj.Unknown(0, "cage", 2)
 
 
 def test_measured_spectrum_validation_and_files(tmp_path):

@@ -1,0 +1,137 @@
+"""Benchmark: waviness identification (``bj.identify``) on twin experiments 1 and 2.
+
+Twin experiments (``experiments/identify_twin.py``): "measured" magnitude spectra of the four
+bearing-force channels ``Fz[0], Fx[0], Fz[1], Fx[1]`` simulated by bearingjax itself with 1 %
+noise, a 0.03 s record at 10 kHz after 0.01 s of transient.
+
+1. paper's case 1: left ball l=2 and right inner race l=16 amplitudes, start 50 % off;
+2. four amplitudes across both bearings (left inner l=15, 17; right outer l=16, 17).
+
+What is measured, in one process, on this machine's CPU (float64):
+
+(a) wall time of each experiment for each optimiser: the first call (trace + compile + run;
+    the first optimiser of the process pays for compiling, later ones may reuse the shared
+    Jacobian program) and a second, warm call of the same structure; iterations, program
+    evaluations, largest relative error against the truth;
+(b) cost of one evaluation of the loss, of the loss and its gradient (reverse mode through
+    Diffrax, checkpointed, and the implicit ball equilibria) and of the residual Jacobian
+    (forward mode, one tangent per unknown; what Levenberg-Marquardt uses per iteration)
+    relative to one forward evaluation, warm, best of ``--repeats``.
+
+Targets (issue 4): experiment 1 converges in under 2 minutes, experiment 2 in under 10
+minutes, the gradient costs at most 5 forward evaluations.
+
+Run: ``python experiments/benchmark_identify.py [--optimisers levenberg-marquardt,lbfgs]``
+Writes ``experiments/out/benchmark_identify.json`` (atomically).
+"""
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import bearingjax as bj
+from bearingjax import _identify as ident
+
+sys.path.insert(0, str(Path(__file__).parent))
+from identify_twin import experiment_1, experiment_2  # noqa: E402
+
+OUT = Path(__file__).parent / "out"
+TARGET_S = {1: 120.0, 2: 600.0}
+
+
+def problem(model, meas, unk, template, transient):
+    """The loss's pytree, exactly as ``identify`` builds it (all unknowns fitted)."""
+    names = tuple(meas.channels)
+    mask = ident._bands(model, template, unk, meas, 2.0)
+    return ident._Problem(
+        model=model, template=tuple(template),
+        measured=tuple(jnp.asarray(np.asarray(meas.channels[k], float)) for k in names),
+        scale=jnp.asarray([np.max(np.abs(meas.channels[k])[mask]) for k in names]),
+        band=jnp.asarray(np.nonzero(mask)[0]), broadband_weight=jnp.asarray(1e-3),
+        unknowns=tuple(unk), names=names, is_complex=False, n=meas.n_samples,
+        rate=float(meas.sample_rate), transient=float(transient), rtol=1e-7, atol=1e-9)
+
+
+def best_of(fn, repeats):
+    out = jax.block_until_ready(fn())  # compile
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        ts.append(time.perf_counter() - t0)
+    return out, min(ts)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--experiments", default="1,2")
+    ap.add_argument("--optimisers", default="levenberg-marquardt,lbfgs")
+    ap.add_argument("--duration", type=float, default=0.03)
+    ap.add_argument("--transient", type=float, default=0.01)
+    ap.add_argument("--sample-rate", type=float, default=10000.0)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+    print(f"benchmark_identify: jax {jax.__version__}, {os.cpu_count()} CPUs, load average "
+          f"{os.getloadavg()[0]:.2f}", flush=True)
+    model = bj.prepare(bj.presets.jang_jeong_2004())
+    setups = {1: experiment_1, 2: experiment_2}
+    rows, costs = [], []
+    for e in [int(x) for x in args.experiments.split(",")]:
+        meas, unk, template, initial, truth = setups[e](model, args)
+        for opt in args.optimisers.split(","):
+            for call in ("first", "warm"):
+                out = bj.identify(model, meas, unk, template, initial=initial,
+                                  transient=args.transient, optimiser=opt, progress=False)
+                err = float(np.max(np.abs(out.values - truth) / truth))
+                rows.append({"experiment": e, "optimiser": opt, "call": call,
+                             "wall_s": out.wall_seconds, "iterations": out.iterations,
+                             "evaluations": out.evaluations, "max_error": err,
+                             "converged": out.converged, "load": os.getloadavg()[0]})
+                print(f"  experiment {e} {opt:20s} {call:5s}: {out.wall_seconds:7.1f} s, "
+                      f"{out.iterations:2d} iterations, {out.evaluations:2d} evaluations, "
+                      f"max error {100 * err:.3f} %", flush=True)
+        # (b) cost of one evaluation of each program at the start point, warm
+        pb = problem(model, meas, unk, template, args.transient)
+        th = jnp.log(jnp.asarray(initial))[None]
+        loss_b = bj.presets  # placeholder to keep names short below
+        del loss_b
+        fwd = jax.jit(jax.vmap(ident._loss, in_axes=(0, None)))
+        _, t_f = best_of(lambda: fwd(th, pb), args.repeats)
+        _, t_g = best_of(lambda: ident._values_and_grads(th, pb), args.repeats)
+        _, t_j = best_of(lambda: ident._jacobians(th, pb)[:2], args.repeats)
+        costs.append({"experiment": e, "unknowns": len(unk), "forward_s": t_f,
+                      "loss_and_gradient_s": t_g, "jacobian_s": t_j,
+                      "gradient_ratio": t_g / t_f, "jacobian_ratio": t_j / t_f})
+        print(f"  experiment {e}: forward {t_f:.3f} s, loss+gradient {t_g:.3f} s "
+              f"({t_g / t_f:.2f}x), Jacobian of {len(unk)} columns {t_j:.3f} s "
+              f"({t_j / t_f:.2f}x)", flush=True)
+
+    print("\n| experiment | optimiser | call | wall (s) | iterations | evaluations | max error |"
+          " target |\n|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        tgt = TARGET_S[r["experiment"]]
+        verdict = "" if r["call"] == "warm" else (
+            f"< {tgt:.0f} s: {'PASS' if r['wall_s'] < tgt and r['converged'] else 'MISS'}")
+        print(f"| {r['experiment']} | {r['optimiser']} | {r['call']} | {r['wall_s']:.1f} | "
+              f"{r['iterations']} | {r['evaluations']} | {100 * r['max_error']:.3f} % | "
+              f"{verdict} |")
+    print("\n| experiment | unknowns | forward (s) | loss + gradient | Jacobian (forward mode) |"
+          " target gradient <= 5x |\n|---|---|---|---|---|---|")
+    for c in costs:
+        print(f"| {c['experiment']} | {c['unknowns']} | {c['forward_s']:.3f} | "
+              f"{c['gradient_ratio']:.2f}x | {c['jacobian_ratio']:.2f}x | "
+              f"{'PASS' if c['gradient_ratio'] <= 5 else 'MISS'} |")
+    bj.write_json(args.out / "benchmark_identify.json",
+                  {"runs": rows, "costs": costs, "args": vars(args) | {"out": str(args.out)}})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
