@@ -12,8 +12,7 @@ implicit ball equilibria, never finite differences.
 """
 
 import dataclasses
-import os
-import tempfile
+import io
 import time
 from dataclasses import dataclass, field
 
@@ -25,6 +24,7 @@ import numpy as np
 import optax
 
 from ._dynamics import RotorModel, simulate
+from ._io import atomic_write_bytes
 from ._operating_point import SolverError
 from ._spectrum import candidate_lines
 
@@ -121,15 +121,29 @@ class MeasuredSpectrum:
         return cls(f, ch, is_complex, dict(units or {}))
 
     def save_npz(self, path):
-        """Write atomically to an ``.npz`` file."""
+        """Write atomically to an ``.npz`` file (read back by :meth:`load_npz`)."""
         d = {"frequencies": self.frequencies, "is_complex": np.array(self.is_complex)}
         d.update({f"channel:{k}": v for k, v in self.channels.items()})
         d.update({f"unit:{k}": np.array(u) for k, u in self.units.items()})
-        path = os.fspath(path)
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(path)), suffix=".npz")
-        os.close(fd)
-        np.savez(tmp, **d)
-        os.replace(tmp, path)
+        buf = io.BytesIO()
+        np.savez(buf, **d)
+        return atomic_write_bytes(path, buf.getvalue())
+
+    def save_csv(self, path):
+        """Write atomically to a CSV file (read back by :meth:`load_csv`): a header
+        ``frequency_hz,<chan>[,<chan>_imag]...``, one row per frequency."""
+        cols, names = [np.asarray(self.frequencies, float)], ["frequency_hz"]
+        for k, v in self.channels.items():
+            v = np.asarray(v)
+            cols.append(np.real(v).astype(float))
+            names.append(k)
+            if self.is_complex:
+                cols.append(np.imag(v).astype(float))
+                names.append(f"{k}_imag")
+        buf = io.StringIO()
+        np.savetxt(buf, np.column_stack(cols), delimiter=",", header=",".join(names),
+                   comments="", fmt="%.17g")
+        return atomic_write_bytes(path, buf.getvalue().encode())
 
     @classmethod
     def load_npz(cls, path, channels=None, units=None) -> "MeasuredSpectrum":
@@ -239,6 +253,7 @@ class IdentificationResult:
       compiled loss-and-gradient (or Jacobian) program, each covering all starts.
     - `measured`, `fitted` (:class:`MeasuredSpectrum` of the model at the optimum), `waviness`.
     - `lines`: ``(frequency, label)`` of the lines of the unknowns' components (Table 3).
+    - `start_values`: final values of every start (starts x fitted unknowns).
     """
 
     unknowns: list
@@ -258,6 +273,7 @@ class IdentificationResult:
     converged: bool
     message: str
     lines: list = field(default_factory=list)
+    start_values: np.ndarray | None = None
 
     def table(self) -> str:
         rows = []
@@ -281,14 +297,22 @@ class IdentificationResult:
         sel = (f > 0) & (f <= fmax)
         ax[0].semilogy(f[sel], np.abs(self.measured.channels[ch])[sel], "k", lw=0.8, label="measured")
         ax[0].semilogy(f[sel], np.abs(self.fitted.channels[ch])[sel], "C1--", lw=0.8, label="fitted")
+        # the unknowns' lines, one colour per component, each labelled with its family
+        groups = list(dict.fromkeys(lab.split(":")[0] for _, lab in self.lines))
         top = np.max(np.abs(self.measured.channels[ch])[sel])
         for fl, lab in self.lines:
             if fl <= fmax:
-                ax[0].axvline(fl, color="C2", lw=0.5, alpha=0.5)
-                ax[0].text(fl, top, lab, rotation=90, fontsize=6, va="top", ha="right",
-                           color="C2")
+                g = lab.split(":")[0]
+                c = f"C{2 + groups.index(g) % 8}"
+                ax[0].axvline(fl, color=c, lw=0.6, alpha=0.6, ls=":")
+                ax[0].text(fl, top * 1.5, lab.split(": ")[-1], rotation=90, fontsize=6,
+                           va="bottom", ha="center", color=c)
+        for i, g in enumerate(groups):
+            ax[0].plot([], [], color=f"C{2 + i % 8}", ls=":", label=g)
+        if self.lines:
+            ax[0].set_ylim(top=top * 3e3)  # room for the labels
         ax[0].set(xlabel="frequency (Hz)", ylabel=f"|{ch}|", title=f"channel {ch}")
-        ax[0].legend(fontsize=8)
+        ax[0].legend(fontsize=7, loc="lower left")
         ax[1].semilogy(self.loss_history)
         ax[1].set(xlabel="iteration", ylabel="loss")
         for a in ax:
@@ -346,7 +370,8 @@ def _labelled_lines(model, template, unknowns, f) -> list:
                 return [(c, o)]
 
         sub[k] = _One()
-        out += [(float(ln.frequency), f"b{k} {comp} l={order}: {ln.label}")
+        out += [(float(ln.frequency), f"b{k} {comp} l={order}: {ln.label} {ln.frequency:.0f} Hz "
+                 f"{ln.direction}")
                 for ln in _lines_of(model, sub)
                 if _MIN_LINE_BINS * (f[1] - f[0]) < ln.frequency < f[-1]]
     return out
@@ -391,6 +416,7 @@ class _Problem(eqx.Module):
     template: tuple
     measured: tuple  # one spectrum per channel
     scale: jax.Array  # per channel: the largest measured amplitude in the bands
+    broad_scale: jax.Array  # per channel: the largest measured amplitude above the lowest bins
     band: jax.Array  # indices of the band bins
     broadband_weight: jax.Array
     unknowns: tuple = eqx.field(static=True)
@@ -405,6 +431,28 @@ class _Problem(eqx.Module):
     @property
     def band_size(self) -> int:
         return int(self.band.shape[0]) * len(self.names) * (2 if self.is_complex else 1)
+
+
+def _make_problem(model, measured, template, unknowns, fitted, transient, band_bins,
+                  broadband_weight, rtol, atol) -> _Problem:
+    """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`."""
+    names = tuple(measured.channels)
+    mask = _bands(model, template, unknowns, measured, band_bins)
+    dtype = complex if measured.is_complex else float
+    pb = _Problem(
+        model=model, template=tuple(template),
+        measured=tuple(jnp.asarray(np.asarray(measured.channels[k], dtype)) for k in names),
+        scale=jnp.asarray([np.max(np.abs(measured.channels[k])[mask]) for k in names], float),
+        broad_scale=jnp.asarray([np.max(np.abs(measured.channels[k])[int(_MIN_LINE_BINS):])
+                                 for k in names], float),
+        band=jnp.asarray(np.nonzero(mask)[0]), broadband_weight=jnp.asarray(float(broadband_weight)),
+        unknowns=tuple(fitted), names=names, is_complex=bool(measured.is_complex),
+        n=measured.n_samples, rate=float(measured.sample_rate), transient=float(transient),
+        rtol=float(rtol), atol=float(atol),
+    )
+    if np.any(np.asarray(pb.scale) <= 0):
+        raise ValueError("a measured channel is zero in every band of the unknowns' lines")
+    return pb
 
 
 def _is_amp(unknowns) -> np.ndarray:
@@ -425,7 +473,9 @@ def _model_spectra(theta, pb: _Problem, adjoint):
 
 def _residual_parts(spectra, pb: _Problem):
     """Band residuals (the noise model: log amplitude, or real and imaginary parts, normalised
-    by the channel's scale) and broadband residuals (linear amplitude)."""
+    by the channel's largest band amplitude) and broadband residuals (linear amplitude,
+    normalised by the channel's largest amplitude, so that a strong line of a known component
+    elsewhere in the spectrum does not swamp the bands)."""
     band, broad = [], []
     for i, (s, m) in enumerate(zip(spectra, pb.measured)):
         sc = pb.scale[i]
@@ -435,7 +485,7 @@ def _residual_parts(spectra, pb: _Problem):
         else:
             r = jnp.log(jnp.abs(s) / sc + _FLOOR) - jnp.log(jnp.abs(m) / sc + _FLOOR)
             band.append(r[pb.band])
-        broad.append((jnp.abs(s) - jnp.abs(m)) / sc)
+        broad.append((jnp.abs(s) - jnp.abs(m)) / pb.broad_scale[i])
     return jnp.concatenate(band), jnp.concatenate(broad)
 
 
@@ -523,15 +573,16 @@ def identify(
         - ``"levenberg-marquardt"`` (default): Gauss-Newton steps with Marquardt's damping on
           the forward-mode Jacobian of the residuals (the same Jacobian gives the standard
           errors). The misfit is a sum of squares of few unknowns, the case Gauss-Newton is
-          made for: 3-5 iterations on the twin experiments, where L-BFGS can stall in a
-          spurious minimum of the log-amplitude misfit (``experiments/benchmark_identify.py``);
+          made for: 3 iterations on twin experiments 1 and 2 against 8-12 for L-BFGS, and
+          the fastest in wall time (``experiments/benchmark_identify.py``);
         - ``"lbfgs"``: optax L-BFGS directions with a backtracking (Armijo) line search and
           expansion; every trial point is one evaluation of one compiled loss-and-gradient
           program (reverse mode);
         - ``"adam"``: optax Adam with an exponentially decaying learning rate `learning_rate`.
     - `steps`: most iterations.
-    - `starts`: number of starts; extra starts draw the unknown phases uniformly at random
-      (multi-start), all evaluated together with ``vmap`` in one compiled program.
+    - `starts`: number of starts; extra starts draw the unknown phases uniformly at random and
+      scale the starting amplitudes by random factors in [1/2, 2] (multi-start), all evaluated
+      together with ``vmap`` in one compiled program; the best is returned.
     - `band_bins`: half-width of the bands around the unknowns' lines (bins).
     - `broadband_weight`: weight of the whole-spectrum term (linear amplitude).
     - `rtol`, `atol`: tolerances of the simulation.
@@ -606,20 +657,9 @@ def identify(
         template = _set(template, [unknowns[i] for i in held], jnp.asarray(x0[list(held)]))
     sub = tuple(unknowns[i] for i in fit) or unknowns  # (all held: evaluate, fit nothing)
 
-    names = tuple(measured.channels)
-    mask = _bands(model, template, unknowns, measured, band_bins)
-    dtype = complex if measured.is_complex else float
-    pb = _Problem(
-        model=model, template=template,
-        measured=tuple(jnp.asarray(np.asarray(measured.channels[k], dtype)) for k in names),
-        scale=jnp.asarray([np.max(np.abs(measured.channels[k])[mask]) for k in names], float),
-        band=jnp.asarray(np.nonzero(mask)[0]), broadband_weight=jnp.asarray(float(broadband_weight)),
-        unknowns=sub, names=names, is_complex=bool(measured.is_complex),
-        n=measured.n_samples, rate=float(measured.sample_rate), transient=float(transient),
-        rtol=float(rtol), atol=float(atol),
-    )
-    if np.any(np.asarray(pb.scale) <= 0):
-        raise ValueError("a measured channel is zero in every band of the unknowns' lines")
+    pb = _make_problem(model, measured, template, unknowns, sub, transient, band_bins,
+                       broadband_weight, rtol, atol)
+    names = pb.names
 
     x_sub = x0[fit] if fit else x0
     sub_amp = _is_amp(sub)
@@ -629,6 +669,7 @@ def identify(
     for _ in range(starts - 1):
         t = theta0.copy()
         t[~sub_amp] = rng.uniform(-np.pi, np.pi, (~sub_amp).sum())
+        t[sub_amp] += rng.uniform(-np.log(2.0), np.log(2.0), sub_amp.sum())
         thetas.append(t)
     thetas = np.stack(thetas)
 
@@ -648,6 +689,9 @@ def identify(
         best = int(np.nanargmin(np.where(np.isfinite(losses), losses, np.nan)))
         res = _finish(pb, template, measured, thetas[best], losses, history[:, best],
                       iters[best], evals, message[best], t_start)
+        sv = np.array(jax.vmap(lambda t: _to_values(t, sub))(jnp.asarray(thetas)))
+        sv[:, ~sub_amp] = np.mod(sv[:, ~sub_amp] + np.pi, 2 * np.pi) - np.pi
+        res = dataclasses.replace(res, start_values=sv)
     else:  # every unknown is held: one forward evaluation for the fitted spectrum
         loss, spectra = _forward(jnp.asarray(thetas[:1]), pb)
         loss = np.asarray(loss)

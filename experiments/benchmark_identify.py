@@ -47,15 +47,7 @@ TARGET_S = {1: 120.0, 2: 600.0}
 
 def problem(model, meas, unk, template, transient):
     """The loss's pytree, exactly as ``identify`` builds it (all unknowns fitted)."""
-    names = tuple(meas.channels)
-    mask = ident._bands(model, template, unk, meas, 2.0)
-    return ident._Problem(
-        model=model, template=tuple(template),
-        measured=tuple(jnp.asarray(np.asarray(meas.channels[k], float)) for k in names),
-        scale=jnp.asarray([np.max(np.abs(meas.channels[k])[mask]) for k in names]),
-        band=jnp.asarray(np.nonzero(mask)[0]), broadband_weight=jnp.asarray(1e-3),
-        unknowns=tuple(unk), names=names, is_complex=False, n=meas.n_samples,
-        rate=float(meas.sample_rate), transient=float(transient), rtol=1e-7, atol=1e-9)
+    return ident._make_problem(model, meas, template, unk, unk, transient, 2.0, 1e-3, 1e-7, 1e-9)
 
 
 def best_of(fn, repeats):
@@ -100,8 +92,6 @@ def main(argv=None):
         # (b) cost of one evaluation of each program at the start point, warm
         pb = problem(model, meas, unk, template, args.transient)
         th = jnp.log(jnp.asarray(initial))[None]
-        loss_b = bj.presets  # placeholder to keep names short below
-        del loss_b
         fwd = jax.jit(jax.vmap(ident._loss, in_axes=(0, None)))
         _, t_f = best_of(lambda: fwd(th, pb), args.repeats)
         _, t_g = best_of(lambda: ident._values_and_grads(th, pb), args.repeats)

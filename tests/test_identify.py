@@ -136,6 +136,12 @@ def test_measured_spectrum_validation_and_files(tmp_path):
     csv.write_text("frequency_hz,x,x_imag\n" + "\n".join(f"{v},{i},{-i}" for i, v in enumerate(f)))
     c = bj.MeasuredSpectrum.load_csv(csv)
     assert c.is_complex and c.channels["x"][3] == 3 - 3j
+    m.save_csv(tmp_path / "round.csv")
+    back = bj.MeasuredSpectrum.load_csv(tmp_path / "round.csv")
+    assert back.is_complex and np.array_equal(back.channels["Fz[0]"], m.channels["Fz[0]"])
+    np.testing.assert_array_equal(back.frequencies, m.frequencies)
+    m.magnitude().save_csv(tmp_path / "mag.csv")
+    assert not bj.MeasuredSpectrum.load_csv(tmp_path / "mag.csv").is_complex
     with pytest.raises(ValueError, match="first column"):
         (tmp_path / "bad.csv").write_text("f,x\n0,1\n")
         bj.MeasuredSpectrum.load_csv(tmp_path / "bad.csv")
