@@ -733,7 +733,9 @@ def _check_start(vals):
 
 
 def _converged(old, new, step, tolerance, xtol):
-    return (old - new <= tolerance * np.abs(new)) | (np.max(np.abs(step), axis=-1) <= xtol)
+    """A small decrease (an increase, which only Adam accepts, does not count) or a tiny step."""
+    return ((old >= new) & (old - new <= tolerance * np.abs(new))) | (
+        np.max(np.abs(step), axis=-1) <= xtol)
 
 
 def _lbfgs_or_adam(pb, thetas, *, optimiser, steps, learning_rate, tolerance, xtol, progress,

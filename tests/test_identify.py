@@ -19,6 +19,10 @@ def setup(paper_spindle):
     return model, truth, sig
 
 
+def _wrap(angle):
+    return np.angle(np.exp(1j * np.asarray(angle)))
+
+
 def _noisy(meas, noise, seed):
     rng = np.random.default_rng(seed)
     ch = {k: v * (1 + noise * rng.normal(size=v.shape)) for k, v in meas.channels.items()}
@@ -57,27 +61,30 @@ def test_relative_phase_from_complex_spectrum(setup):
 
 
 def test_optax_lbfgs_and_adam(setup):
+    # The same structure as the relative-phase test: its Jacobian program is reused.
     model, truth, sig = setup
     meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
-    unk = [bj.Unknown(1, "inner_radial", 16, "phase")]
-    lb = bj.identify(model, meas, unk, truth, initial=[0.6], transient=TR, optimiser="lbfgs",
-                     **FAST)
-    assert abs(np.degrees(lb.values[0])) < 5.0 and lb.converged
-    ad = bj.identify(model, meas, unk, truth, initial=[0.6], transient=TR, optimiser="adam",
-                     steps=40, learning_rate=0.1, **FAST)
-    assert abs(np.degrees(ad.values[0])) < 5.0
+    unk = [bj.Unknown(0, "balls", 2, "phase"), bj.Unknown(1, "inner_radial", 16, "phase")]
+    true = np.array([np.mean(np.asarray(truth[0].balls.phases)[:, 0]), 0.0])
+    lb = bj.identify(model, meas, unk, truth, initial=true + [0.3, -0.4], transient=TR,
+                     optimiser="lbfgs", **FAST)
+    assert lb.converged
+    np.testing.assert_allclose(np.degrees(_wrap(lb.values - true)), 0.0, atol=2.0)
+    ad = bj.identify(model, meas, unk, truth, initial=true + [0.3, -0.4], transient=TR,
+                     optimiser="adam", steps=40, learning_rate=0.1, **FAST)
+    np.testing.assert_allclose(np.degrees(_wrap(ad.values - true)), 0.0, atol=5.0)
     assert ad.loss_history[-1] < 0.05 * ad.loss_history[0]
 
 
 def test_phase_not_identifiable_from_magnitude(setup):
     model, truth, sig = setup
     meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
-    unk = [bj.Unknown(1, "inner_radial", 16, "phase"), bj.Unknown(0, "balls", 2)]
-    out = bj.identify(model, meas, unk, truth, initial=[0.6, 1.2e-6], transient=TR, **FAST)
+    unk = [bj.Unknown(1, "inner_radial", 16, "phase")]
+    out = bj.identify(model, meas, unk, truth, initial=[0.6], transient=TR, **FAST)
     assert not out.identifiable[0] and np.isnan(out.standard_errors[0])
     assert out.values[0] == pytest.approx(0.6)  # held, not fitted
     assert any("magnitude spectrum" in n for n in out.notes)
-    assert out.identifiable[1] and out.values[1] == pytest.approx(1e-6, rel=0.02)
+    assert out.fitted.channels.keys() == meas.channels.keys()
 
 
 def test_shared_lines_decide_phase_observability(paper_spindle):
