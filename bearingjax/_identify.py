@@ -422,6 +422,7 @@ class _Problem(eqx.Module):
     unknowns: tuple = eqx.field(static=True)
     names: tuple = eqx.field(static=True)
     is_complex: bool = eqx.field(static=True)
+    log_amplitude: bool = eqx.field(static=True)
     n: int = eqx.field(static=True)
     rate: float = eqx.field(static=True)
     transient: float = eqx.field(static=True)
@@ -434,7 +435,7 @@ class _Problem(eqx.Module):
 
 
 def _make_problem(model, measured, template, unknowns, fitted, transient, band_bins,
-                  broadband_weight, rtol, atol) -> _Problem:
+                  broadband_weight, rtol, atol, amplitude="log") -> _Problem:
     """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`."""
     names = tuple(measured.channels)
     mask = _bands(model, template, unknowns, measured, band_bins)
@@ -447,6 +448,7 @@ def _make_problem(model, measured, template, unknowns, fitted, transient, band_b
                                  for k in names], float),
         band=jnp.asarray(np.nonzero(mask)[0]), broadband_weight=jnp.asarray(float(broadband_weight)),
         unknowns=tuple(fitted), names=names, is_complex=bool(measured.is_complex),
+        log_amplitude=amplitude == "log",
         n=measured.n_samples, rate=float(measured.sample_rate), transient=float(transient),
         rtol=float(rtol), atol=float(atol),
     )
@@ -482,9 +484,11 @@ def _residual_parts(spectra, pb: _Problem):
         if pb.is_complex:
             r = (s - m) / sc.astype(s.dtype)
             band += [jnp.real(r)[pb.band], jnp.imag(r)[pb.band]]
-        else:
+        elif pb.log_amplitude:
             r = jnp.log(jnp.abs(s) / sc + _FLOOR) - jnp.log(jnp.abs(m) / sc + _FLOOR)
             band.append(r[pb.band])
+        else:
+            band.append(((jnp.abs(s) - jnp.abs(m)) / sc)[pb.band])
         broad.append((jnp.abs(s) - jnp.abs(m)) / pb.broad_scale[i])
     return jnp.concatenate(band), jnp.concatenate(broad)
 
@@ -552,6 +556,7 @@ def identify(
     starts: int = 1,
     seed: int = 0,
     band_bins: float = 2.0,
+    amplitude: str = "log",
     broadband_weight: float = 1e-3,
     rtol: float = 1e-7,
     atol: float = 1e-9,
@@ -584,6 +589,10 @@ def identify(
       scale the starting amplitudes by random factors in [1/2, 2] (multi-start), all evaluated
       together with ``vmap`` in one compiled program; the best is returned.
     - `band_bins`: half-width of the bands around the unknowns' lines (bins).
+    - `amplitude`: misfit of a magnitude spectrum in the bands: ``"log"`` (default; relative
+      errors, every line counts, floor 60 dB below the strongest band bin) or ``"linear"``
+      (absolute errors, normalised by the strongest band bin: the strong lines dominate).
+      Complex spectra are always compared on their real and imaginary parts.
     - `broadband_weight`: weight of the whole-spectrum term (linear amplitude).
     - `rtol`, `atol`: tolerances of the simulation.
     - `tolerance`: stop when an iteration lowers the loss by less than this fraction of it (at
@@ -629,6 +638,8 @@ def identify(
         raise ValueError(f"starts ({starts}) and steps ({steps}) must be >= 1")
     if transient < 0:
         raise ValueError(f"transient must be >= 0 s, got {transient}")
+    if amplitude not in ("log", "linear"):
+        raise ValueError(f"amplitude must be 'log' or 'linear', got {amplitude!r}")
 
     is_amp = _is_amp(unknowns)
     x0 = _values(template, unknowns) if initial is None else np.asarray(initial, float).reshape(-1)
@@ -658,7 +669,7 @@ def identify(
     sub = tuple(unknowns[i] for i in fit) or unknowns  # (all held: evaluate, fit nothing)
 
     pb = _make_problem(model, measured, template, unknowns, sub, transient, band_bins,
-                       broadband_weight, rtol, atol)
+                       broadband_weight, rtol, atol, amplitude)
     names = pb.names
 
     x_sub = x0[fit] if fit else x0

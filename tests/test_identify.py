@@ -1,5 +1,6 @@
 """Identification of waviness from spectra: small twin experiments."""
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -152,3 +153,36 @@ def test_measured_spectrum_validation_and_files(tmp_path):
     with pytest.raises(ValueError, match="first column"):
         (tmp_path / "bad.csv").write_text("f,x\n0,1\n")
         bj.MeasuredSpectrum.load_csv(tmp_path / "bad.csv")
+
+
+def test_misfit_forms(setup):
+    """The band residuals of each misfit form, on synthetic spectra (no simulation)."""
+    from bearingjax._identify import _make_problem, _residual_parts
+
+    model, truth, sig = setup
+    unk = [bj.Unknown(0, "balls", 2)]
+    meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
+    for form in ("log", "linear", "complex"):
+        m = meas if form == "complex" else meas.magnitude()
+        pb = _make_problem(model, m, truth, unk, unk, TR, 2.0, 1e-3, 1e-6, 1e-8,
+                           "log" if form == "complex" else form)
+        data = [np.asarray(m.channels[k]) for k in pb.names]
+        model_sp = tuple(jnp.asarray(1.1 * d) for d in data)  # 10 % too strong everywhere
+        band, broad = (np.asarray(a) for a in _residual_parts(model_sp, pb))
+        idx = np.asarray(pb.band)
+        rel = np.concatenate([np.abs(d[idx]) / float(sc) for d, sc in zip(data, pb.scale)])
+        if form == "log":
+            strong = rel > 0.1  # far above the -60 dB floor
+            np.testing.assert_allclose(band[strong], np.log(1.1), rtol=2e-2)
+            assert np.all(band >= 0) and np.all(band <= np.log(1.1) + 1e-12)
+        elif form == "linear":
+            np.testing.assert_allclose(band, 0.1 * rel, rtol=1e-12)
+        else:
+            re_im = np.concatenate([np.concatenate([np.real(d[idx]), np.imag(d[idx])]) / float(sc)
+                                    for d, sc in zip(data, pb.scale)])
+            np.testing.assert_allclose(band, 0.1 * re_im, rtol=1e-10, atol=1e-14)
+        assert band.size == pb.band_size
+        full = np.concatenate([np.abs(d) / float(s) for d, s in zip(data, pb.broad_scale)])
+        np.testing.assert_allclose(broad, 0.1 * full, rtol=1e-12)
+    with pytest.raises(ValueError, match="amplitude must be"):
+        bj.identify(model, meas.magnitude(), unk, truth, amplitude="dB", **FAST)
