@@ -1,5 +1,6 @@
 """Spindle statics: stiffness by AD, natural frequencies, arrangement, Campbell data."""
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -45,11 +46,11 @@ def test_stiffness_ad_matches_finite_differences(paper_spindle):
     k_ad = np.asarray(bj.rotor_stiffness(paper_spindle, offsets=offsets))
     h = np.array([1e-8, 1e-8, 1e-8, 1e-7, 1e-7])
     k_fd = np.zeros((5, 5))
+    # one compiled load function for the ten evaluations (op-by-op dispatch took a minute)
+    load = eqx.filter_jit(lambda sp, dq: bj.bearing_loads(sp, dq, offsets)[0].sum(0))
     for j in range(5):
         dq = jnp.zeros(5).at[j].set(h[j])
-        fp = bj.bearing_loads(paper_spindle, dq, offsets)[0].sum(0)
-        fm = bj.bearing_loads(paper_spindle, -dq, offsets)[0].sum(0)
-        k_fd[:, j] = -np.asarray(fp - fm) / (2 * h[j])
+        k_fd[:, j] = -np.asarray(load(paper_spindle, dq) - load(paper_spindle, -dq)) / (2 * h[j])
     scale = np.abs(np.diag(k_ad))
     err = np.abs(k_ad - k_fd) / np.sqrt(np.outer(scale, scale))
     assert err.max() < 1e-5, err
