@@ -947,16 +947,12 @@ def _finish(pb, template, measured, theta, losses, history, iterations, evals, m
     idx = np.where(identifiable)[0]
     se_theta = np.full(p, np.nan)
     if idx.size:
+        bad = idx[_inseparable(h[np.ix_(idx, idx)])]
+        for i in bad:
+            flag(i, "not separable: produces the same lines as "
+                 + ", ".join(unknowns[j].name for j in bad if j != i))
+        idx = np.where(identifiable)[0]
         hs = h[np.ix_(idx, idx)]
-        d = np.sqrt(np.diag(hs))
-        ev, evec = np.linalg.eigh(hs / np.outer(d, d))
-        if ev[0] < 1e-10 * ev[-1]:
-            bad = idx[np.abs(evec[:, 0]) > 0.3]
-            for i in bad:
-                flag(i, "not separable: produces the same lines as "
-                     + ", ".join(unknowns[j].name for j in bad if j != i))
-            idx = np.where(identifiable)[0]
-            hs = h[np.ix_(idx, idx)]
         if idx.size:
             sigma2 = float(r_b @ r_b) / max(m - idx.size, 1)
             se_theta[idx] = np.sqrt(np.diag(sigma2 * np.linalg.inv(hs)))
@@ -974,6 +970,17 @@ def _finish(pb, template, measured, theta, losses, history, iterations, evals, m
         iterations=int(iterations), converged=str(message).startswith("converged"),
         message=str(message),
     )
+
+
+def _inseparable(h, rcond=1e-10) -> np.ndarray:
+    """Indices of the parameters in the (near-)null direction of the Gauss-Newton Hessian `h`,
+    judged on its correlation form: parameters whose effects on the data are (nearly) the same
+    combination, so that only that combination is identified."""
+    d = np.sqrt(np.diag(h))
+    ev, evec = np.linalg.eigh(h / np.outer(d, d))
+    if ev[0] >= rcond * ev[-1]:
+        return np.zeros(0, int)
+    return np.where(np.abs(evec[:, 0]) > 0.3)[0]
 
 
 def _shares_lines(model, template, current, u, active, f, width) -> bool:

@@ -186,3 +186,14 @@ def test_misfit_forms(setup):
         np.testing.assert_allclose(broad, 0.1 * full, rtol=1e-12)
     with pytest.raises(ValueError, match="amplitude must be"):
         bj.identify(model, meas.magnitude(), unk, truth, amplitude="dB", **FAST)
+
+
+def test_inseparable_parameters_are_named():
+    from bearingjax._identify import _inseparable
+
+    rng = np.random.default_rng(0)
+    a, b, c = rng.normal(size=(3, 50))
+    # columns 0 and 2 act on the data in the same way (2x apart): only their sum is identified
+    jac = np.stack([a, b, 2.0 * a, c], axis=1)
+    assert list(_inseparable(jac.T @ jac)) == [0, 2]
+    assert _inseparable(np.stack([a, b, c], axis=1).T @ np.stack([a, b, c], axis=1)).size == 0
