@@ -24,9 +24,10 @@ import numpy as np
 import optax
 
 from ._dynamics import RotorModel, simulate
+from ._frequencies import principal_lines
 from ._io import atomic_write_bytes
 from ._operating_point import SolverError
-from ._spectrum import candidate_lines
+from ._spectrum import line_contexts
 
 COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
 _LINE_COMPONENT = {"inner_radial": "inner", "inner_axial": "inner", "outer_radial": "outer",
@@ -338,43 +339,26 @@ def _channel_names(model) -> list:
                                     for n in _LOAD_CHANNELS]
 
 
-def _component_lines(model, template, bearing, component, order, f) -> np.ndarray:
-    """Frequencies (Hz) inside the measured band of the principal lines (Table 3, first two
-    harmonics) of one waviness component (`component` in ``"inner"``/``"outer"``/``"ball"``)."""
-    sub = [None] * len(template)
-
-    class _One:
-        def components(self):
-            return [(component, order)]
-
-    sub[bearing] = _One()
+def _component_lines(model, bearing, component, order, f) -> list:
+    """Principal lines (Table 3, first two harmonics) of one waviness component (`component` in
+    ``"inner"``/``"outer"``/``"ball"``) inside the measured band ``f``; lines below
+    ``_MIN_LINE_BINS`` bins are left out."""
     df = f[1] - f[0]
-    return np.array([ln.frequency for ln in _lines_of(model, sub)
-                     if _MIN_LINE_BINS * df < ln.frequency < f[-1]])
+    return [ln for ln in principal_lines(line_contexts(model)[bearing], component, order, 2)
+            if _MIN_LINE_BINS * df < ln.frequency < f[-1]]
 
 
-def _lines_of(model, waviness) -> list:
-    return [ln for ln in candidate_lines(model, waviness, harmonics=2, sidebands=0).lines
-            if ln.source != "shaft"]
+def _line_frequencies(model, bearing, component, order, f) -> np.ndarray:
+    return np.array([ln.frequency for ln in _component_lines(model, bearing, component, order, f)])
 
 
-def _labelled_lines(model, template, unknowns, f) -> list:
+def _labelled_lines(model, unknowns, f) -> list:
     """``(frequency, label)`` of the unknowns' lines inside the band, for plots."""
-    out = []
-    for k, comp, order in sorted({(u.bearing, _LINE_COMPONENT[u.component], u.order)
-                                  for u in unknowns}):
-        sub = [None] * len(template)
-
-        class _One:
-            def components(self, c=comp, o=order):
-                return [(c, o)]
-
-        sub[k] = _One()
-        out += [(float(ln.frequency), f"b{k} {comp} l={order}: {ln.label} {ln.frequency:.0f} Hz "
-                 f"{ln.direction}")
-                for ln in _lines_of(model, sub)
-                if _MIN_LINE_BINS * (f[1] - f[0]) < ln.frequency < f[-1]]
-    return out
+    return [(float(ln.frequency), f"b{k} {comp} l={order}: {ln.label} {ln.frequency:.0f} Hz "
+             f"{ln.direction}")
+            for k, comp, order in sorted({(u.bearing, _LINE_COMPONENT[u.component], u.order)
+                                          for u in unknowns})
+            for ln in _component_lines(model, k, comp, order, f)]
 
 
 def _active_components(waviness) -> set:
@@ -393,13 +377,13 @@ def _active_components(waviness) -> set:
     return out
 
 
-def _bands(model, template, unknowns, measured, half_width_bins):
+def _bands(model, unknowns, measured, half_width_bins):
     """Bins within +-`half_width_bins` of the lines of the unknowns' components."""
     f = measured.frequencies
     df = measured.resolution
     mask = np.zeros(f.shape, bool)
     for k, comp, order in {(u.bearing, _LINE_COMPONENT[u.component], u.order) for u in unknowns}:
-        for fl in _component_lines(model, template, k, comp, order, f):
+        for fl in _line_frequencies(model, k, comp, order, f):
             mask |= np.abs(f - fl) <= half_width_bins * df
     if not mask.any():
         raise ValueError("the unknown components produce no line inside the measured band "
@@ -438,7 +422,7 @@ def _make_problem(model, measured, template, unknowns, fitted, transient, band_b
                   broadband_weight, rtol, atol, amplitude="log") -> _Problem:
     """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`."""
     names = tuple(measured.channels)
-    mask = _bands(model, template, unknowns, measured, band_bins)
+    mask = _bands(model, unknowns, measured, band_bins)
     dtype = complex if measured.is_complex else float
     pb = _Problem(
         model=model, template=tuple(template),
@@ -498,12 +482,15 @@ def _residual_vector(spectra, pb):
     return jnp.concatenate([b, jnp.sqrt(pb.broadband_weight) * r])
 
 
-def _loss(theta, pb):
-    """0.5 * (|band residuals|^2 + w |broadband residuals|^2) / (number of band residuals);
-    +inf where the simulation failed (so a line search steps back)."""
-    spectra, ok = _model_spectra(theta, pb, None)
-    r = _residual_vector(spectra, pb)
+def _loss_of(r, ok, pb):
+    """0.5 * (|band residuals|^2 + w |broadband residuals|^2) / (number of band residuals)
+    from the residual vector `r`; +inf where the simulation failed (so a step is refused)."""
     return jnp.where(ok, 0.5 * jnp.sum(r**2) / pb.band_size, jnp.inf)
+
+
+def _loss(theta, pb):
+    spectra, ok = _model_spectra(theta, pb, None)
+    return _loss_of(_residual_vector(spectra, pb), ok, pb)
 
 
 @eqx.filter_jit
@@ -519,8 +506,7 @@ def _forward(thetas, pb):
 
     def one(theta):
         spectra, ok = _model_spectra(theta, pb, None)
-        r = _residual_vector(spectra, pb)
-        return jnp.where(ok, 0.5 * jnp.sum(r**2) / pb.band_size, jnp.inf), spectra
+        return _loss_of(_residual_vector(spectra, pb), ok, pb), spectra
 
     return jax.vmap(one)(thetas)
 
@@ -528,7 +514,7 @@ def _forward(thetas, pb):
 @eqx.filter_jit
 def _jacobians(thetas, pb):
     """Residual vectors, their Jacobians (forward mode: Diffrax ``ForwardMode``, one tangent
-    per unknown), the model spectra and the success flags, for a batch of points."""
+    per unknown), the model spectra and the losses, for a batch of points."""
 
     def one(theta):
         def r(t):
@@ -537,7 +523,7 @@ def _jacobians(thetas, pb):
             return vec, (vec, spectra, ok)
 
         jac, (vec, spectra, ok) = jax.jacfwd(r, has_aux=True)(theta)
-        return vec, jac, spectra, ok
+        return vec, jac, spectra, _loss_of(vec, ok, pb)
 
     return jax.vmap(one)(thetas)
 
@@ -657,7 +643,7 @@ def identify(
         start = _set(template, unknowns, jnp.asarray(x0))
         active = _active_components(start)
         for i, u in enumerate(unknowns):
-            if u.kind == "phase" and not _shares_lines(model, template, start, u, active,
+            if u.kind == "phase" and not _shares_lines(model, start, u, active,
                                                        measured.frequencies,
                                                        band_bins * measured.resolution):
                 held[i] = ("an absolute phase cannot be seen in a magnitude spectrum: no other "
@@ -715,8 +701,7 @@ def identify(
                                     False),
             waviness=template, wall_seconds=0.0, evaluations=1, iterations=0, converged=True,
             message="nothing to fit")
-    res = dataclasses.replace(res, lines=_labelled_lines(model, template, unknowns,
-                                                         measured.frequencies),
+    res = dataclasses.replace(res, lines=_labelled_lines(model, unknowns, measured.frequencies),
                               wall_seconds=time.perf_counter() - t_start)
     if not held:
         return res
@@ -737,10 +722,18 @@ def _print(it, losses, thetas, unknowns, t_start, extra=""):
           f"{time.perf_counter() - t_start:6.1f} s{extra}", flush=True)
 
 
-def _check_start(vals):
+def _start(vals, thetas, pb, progress, t_start):
+    """Check the starting losses; the per-start bookkeeping of an optimiser: done flags,
+    messages, loss history, iteration counts."""
     if not np.any(np.isfinite(vals)):
         raise SolverError("identify: the simulation fails at every starting point (max_steps "
                           "reached or a ball equilibrium failed); check the initial values")
+    done = ~np.isfinite(vals)
+    message = np.array(["simulation failed at the start" if d else "most iterations reached"
+                        for d in done], dtype=object)
+    if progress:
+        _print(0, vals, thetas, pb.unknowns, t_start)
+    return done, message, [vals.copy()], np.zeros(len(vals), int)
 
 
 def _converged(old, new, step, tolerance, xtol):
@@ -760,17 +753,10 @@ def _lbfgs_or_adam(pb, thetas, *, optimiser, steps, learning_rate, tolerance, xt
     update = eqx.filter_jit(jax.vmap(opt.update))
     states = jax.vmap(opt.init)(jnp.asarray(thetas))
     vals, grads = (np.asarray(a) for a in _values_and_grads(jnp.asarray(thetas), pb))
-    _check_start(vals)
+    done, message, history, iters = _start(vals, thetas, pb, progress, t_start)
     n = thetas.shape[0]
     evals = 1
-    done = ~np.isfinite(vals)
-    message = np.array(["simulation failed at the start" if d else "most iterations reached"
-                        for d in done], dtype=object)
-    history = [vals.copy()]
-    iters = np.zeros(n, int)
     small = np.zeros(n, int)
-    if progress:
-        _print(0, vals, thetas, pb.unknowns, t_start)
     for it in range(1, steps + 1):
         upd, new_states = update(jnp.asarray(grads), states, jnp.asarray(thetas))
         upd = np.asarray(upd)
@@ -840,19 +826,11 @@ def _levenberg_marquardt(pb, thetas, *, steps, tolerance, xtol, progress, t_star
     """Gauss-Newton with Marquardt's damping; each trial point costs one forward-mode Jacobian,
     which is kept for the next step when the trial is accepted."""
     m = pb.band_size
-    r, jac, ok = _np_jac(thetas, pb)
-    vals = np.where(ok, 0.5 * np.sum(r**2, axis=1) / m, np.inf)
-    _check_start(vals)
+    r, jac, vals = _np_jac(thetas, pb)
+    done, message, history, iters = _start(vals, thetas, pb, progress, t_start)
     n = thetas.shape[0]
     lam = np.full(n, 1e-3)
     evals = 1
-    done = ~np.isfinite(vals)
-    message = np.array(["simulation failed at the start" if d else "most iterations reached"
-                        for d in done], dtype=object)
-    history = [vals.copy()]
-    iters = np.zeros(n, int)
-    if progress:
-        _print(0, vals, thetas, pb.unknowns, t_start)
     for it in range(1, steps + 1):
         step = np.zeros_like(thetas)
         pred = np.zeros(n)
@@ -871,9 +849,8 @@ def _levenberg_marquardt(pb, thetas, *, steps, tolerance, xtol, progress, t_star
         if done.all():
             break
         trial = thetas + step
-        tr, tj, tok = _np_jac(trial, pb)
+        tr, tj, tv = _np_jac(trial, pb)
         evals += 1
-        tv = np.where(tok, 0.5 * np.sum(tr**2, axis=1) / m, np.inf)
         acc = ~done & (tv < vals)
         thetas = np.where(acc[:, None], trial, thetas)
         r = np.where(acc[:, None], tr, r)
@@ -893,8 +870,8 @@ def _levenberg_marquardt(pb, thetas, *, steps, tolerance, xtol, progress, t_star
 
 
 def _np_jac(thetas, pb):
-    r, jac, _, ok = _jacobians(jnp.asarray(thetas), pb)
-    return np.asarray(r), np.asarray(jac), np.asarray(ok)
+    r, jac, _, loss = _jacobians(jnp.asarray(thetas), pb)
+    return np.asarray(r), np.asarray(jac), np.asarray(loss)
 
 
 def _finish(pb, template, measured, theta, losses, history, iterations, evals, message, t_start):
@@ -922,7 +899,7 @@ def _finish(pb, template, measured, theta, losses, history, iterations, evals, m
     tw = _values(current, twins) if twins else np.zeros(0)
     theta_ext = np.concatenate([theta, np.log(np.maximum(tw, 1e-30))])
     pb_ext = dataclasses.replace(pb, unknowns=unknowns + tuple(twins))
-    r, jac, spectra, ok = _jacobians(jnp.asarray(theta_ext)[None], pb_ext)
+    r, jac, spectra, _ = _jacobians(jnp.asarray(theta_ext)[None], pb_ext)
     m = pb.band_size
     r_b = np.asarray(r[0])[:m]
     jac_ext = np.asarray(jac[0])[:m]
@@ -983,7 +960,7 @@ def _inseparable(h, rcond=1e-10) -> np.ndarray:
     return np.where(np.abs(evec[:, 0]) > 0.3)[0]
 
 
-def _shares_lines(model, template, current, u, active, f, width) -> bool:
+def _shares_lines(model, current, u, active, f, width) -> bool:
     """Whether another component with a non-zero amplitude makes a line within `width` (Hz)
     of a line of `u`'s component (then the magnitude there depends on their relative phase)."""
     if u.component == "balls" and u.ball is not None:
@@ -992,11 +969,11 @@ def _shares_lines(model, template, current, u, active, f, width) -> bool:
         if np.any(np.delete(col, u.ball) != 0):
             return True  # the other balls' waviness of this order makes the same lines
     own = (u.bearing, u.component, u.order)
-    mine = _component_lines(model, template, u.bearing, _LINE_COMPONENT[u.component], u.order, f)
+    mine = _line_frequencies(model, u.bearing, _LINE_COMPONENT[u.component], u.order, f)
     for k, comp, order in active:
         if (k, comp, order) == own or mine.size == 0:
             continue
-        other = _component_lines(model, template, k, _LINE_COMPONENT[comp], order, f)
+        other = _line_frequencies(model, k, _LINE_COMPONENT[comp], order, f)
         if other.size and np.min(np.abs(mine[:, None] - other[None, :])) <= width:
             return True
     return False

@@ -95,14 +95,14 @@ def test_shared_lines_decide_phase_observability(paper_spindle):
     f = np.arange(2049) * 5.0
     case1 = bj.presets.jang_jeong_2004_case(1)
     alone = bj.Unknown(1, "inner_radial", 16, "phase")
-    assert not _shares_lines(model, case1, case1, alone, _active_components(case1), f, 10.0)
+    assert not _shares_lines(model, case1, alone, _active_components(case1), f, 10.0)
     # one ball's phase: the other balls' waviness of the same order makes the same lines
     one_ball = bj.Unknown(0, "balls", 2, "phase", ball=3)
-    assert _shares_lines(model, case1, case1, one_ball, _active_components(case1), f, 10.0)
+    assert _shares_lines(model, case1, one_ball, _active_components(case1), f, 10.0)
     # radial and axial waviness of the same order on the same race share their lines
     both = (case1[0], bj.Waviness(16, inner_radial=bj.RaceWaviness.single(16, 1e-6),
                                   inner_axial=bj.RaceWaviness.single(16, 0.5e-6)))
-    assert _shares_lines(model, both, both, alone, _active_components(both), f, 10.0)
+    assert _shares_lines(model, both, alone, _active_components(both), f, 10.0)
 
 
 def test_identify_input_errors(setup):
