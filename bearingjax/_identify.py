@@ -116,7 +116,8 @@ class MeasuredSpectrum:
         if n % 2:
             raise ValueError(f"signals need an even number of samples, got {n}")
         f = np.fft.rfftfreq(n, 1.0 / sample_rate)
-        ch = {k: np.asarray(_spectrum_np(np.asarray(v, float))) for k, v in signals.items()}
+        ch = {k: np.asarray(_spectrum_jnp(jnp.asarray(np.asarray(v, float))))
+              for k, v in signals.items()}
         if not is_complex:
             ch = {k: np.abs(v) for k, v in ch.items()}
         return cls(f, ch, is_complex, dict(units or {}))
@@ -188,13 +189,9 @@ class MeasuredSpectrum:
         return cls(np.asarray(f, float), ch, is_complex, u)
 
 
-def _spectrum_np(x):
-    w = np.hanning(len(x))
-    s = np.fft.rfft((x - x.mean()) * w) * 2.0 / w.sum()
-    return s
-
-
 def _spectrum_jnp(x):
+    """Single-sided complex spectrum (Hann, mean removed): the one definition for measured
+    signals and for the model, so that both are compared like for like."""
     w = jnp.hanning(x.shape[0])
     return jnp.fft.rfft((x - jnp.mean(x)) * w) * (2.0 / jnp.sum(w)).astype(jnp.complex128)
 
