@@ -21,11 +21,13 @@ from ._geometry import BallBearing
 class ContactPerturbation(eqx.Module):
     """Waviness and oversize seen by each ball at one instant (m), arrays ``(balls,)``.
 
-    Local-frame signs: positive ``inner_radial``/``inner_axial`` move the inner groove centre
-    outward/axially away from the outer one (more compression); positive ``outer_radial`` /
-    ``outer_axial`` move the outer groove centre toward the inner one... with the opposite sign
-    (Eq 10: ``p_i - p_o``, ``q_i - q_o``). ``ball_inner``/``ball_outer`` are the ball waviness
-    ``w_ij``, ``w_oj`` at the two contacts and ``oversize`` the ``h_j`` of Eq 9.
+    Signs follow Eq 10: each race's waviness ``(p, q)`` displaces that race's groove-curvature
+    centre along the bearing's local ``+r`` (outward) and ``+z`` axes, so the groove-centre
+    distance changes by ``p_i - p_o`` radially and ``q_i - q_o`` axially. Positive inner
+    waviness therefore compresses the balls more; positive outer waviness (the outer groove
+    centre moving outward, or along ``+z`` towards the inner one) compresses them less.
+    ``ball_inner``/``ball_outer`` are the ball waviness ``w_ij``, ``w_oj`` at the two contacts
+    and ``oversize`` the ``h_j`` of Eq 9.
     """
 
     inner_radial: Array = 0.0
@@ -79,9 +81,11 @@ def ball_inputs(
     dz0 = big_a * jnp.sin(a0) + axial_offset
     r_i = bearing.inner_groove_centre_radius + p.inner_radial
     r_o = bearing.outer_groove_centre_radius + p.outer_radial
-    # Global axial positions of the groove centres (bearing centred at z_k).
+    # Global axial positions of the groove centres (bearing centred at z_k). Eq 10: the race
+    # waviness (p, q) displaces each groove centre along the local +r and +z axes, so both
+    # races enter the distance as differences, p_i - p_o and q_i - q_o.
     a_i = position + sign * (0.5 * dz0 + p.inner_axial)
-    a_o = position - sign * (0.5 * dz0 + p.outer_axial)
+    a_o = position - sign * (0.5 * dz0 - p.outer_axial)
     if rotating == "inner":
         u_r, u_z = _rigid_motion(q, r_i, a_i, cos_psi, sin_psi)
     elif rotating == "outer":
@@ -90,7 +94,7 @@ def ball_inputs(
     else:
         raise ValueError(f"rotating must be 'inner' or 'outer', got {rotating!r}")
     delta_r = (r_i - r_o) + u_r
-    delta_z = dz0 + p.inner_axial + p.outer_axial + sign * u_z
+    delta_z = dz0 + p.inner_axial - p.outer_axial + sign * u_z
     d_eff = bearing.ball_diameter + p.oversize
     l_i = bearing.inner_groove_radius - 0.5 * d_eff - p.ball_inner
     l_o = bearing.outer_groove_radius - 0.5 * d_eff - p.ball_outer

@@ -10,9 +10,10 @@ Ball waviness spins with the ball; the outer contact is half a ball turn ahead (
 ``w_ij = sum_l C_jl cos(l omega_b t + gamma_jl)``, ``w_oj = sum_l C_jl cos(l omega_b (t + pi/omega_b)
 + gamma_jl)``. Amplitudes and phases are differentiable leaves; orders are static.
 
-Sign conventions (the bearing's local frame): positive race waviness makes the race surface
-stand proud toward the balls (more compression), the same for both races; Eq 10 enters it as
-``p_i - p_o`` in the groove-centre distance because the outer groove centre moves the other way.
+Sign conventions (the bearing's local frame), as Eq 10 states them: race waviness ``(p, q)``
+displaces the race's groove-curvature centre along local ``+r`` and ``+z``, and enters the
+groove-centre distance as ``p_i - p_o`` and ``q_i - q_o``. Positive inner waviness stands proud
+toward the balls (more compression); positive outer waviness recedes from them (less).
 """
 
 import equinox as eqx
