@@ -12,17 +12,18 @@ follows from classical Hertz theory (Harris & Kotzalas, *Rolling Bearing Analysi
 
 Everything is JAX and differentiable. The elliptic integrals use the arithmetic-geometric mean
 (quadratic convergence, a fixed 8 steps reach float64 round-off for ``m < 0.9999``); the
-ellipticity is a Newton solve differentiated by the implicit function theorem (one Newton
-step on a stop-gradient solution, which carries the exact implicit derivative).
+ellipticity is a safeguarded Newton solve differentiated to every order by the implicit
+function theorem (:mod:`bearingjax._implicit`).
 """
 
 import jax
 import jax.numpy as jnp
 
 from ._custom_types import Scalar, ScalarLike
+from ._implicit import scalar_root
 
 _AGM_STEPS = 8
-_KAPPA_NEWTON_STEPS = 12
+_KAPPA_NEWTON_STEPS = 40
 
 
 def ellipk_ellipe(m: ScalarLike) -> tuple[Scalar, Scalar]:
@@ -53,31 +54,27 @@ def _curvature_difference_of_kappa(kappa: Scalar) -> Scalar:
     return ((kappa**2 + 1.0) * e - 2.0 * k) / ((kappa**2 - 1.0) * e)
 
 
+def _ellipticity_residual(u, f):
+    return _curvature_difference_of_kappa(jnp.exp(u)) - f
+
+
 def ellipticity(curvature_difference: ScalarLike) -> Scalar:
     """Hertz ellipticity ``kappa = a/b`` of the contact ellipse for a given ``F(rho)``.
 
     **Arguments:**
     - `curvature_difference`: ``F(rho)`` in ``(0, 1)``.
 
-    **Returns:** ``kappa > 1``, exact to round-off (Newton on ``log kappa`` from the
-    Hamrock-Brewe estimate; implicit derivative).
+    **Returns:** ``kappa > 1``, exact to round-off: safeguarded Newton on ``u = log kappa``
+    from the Hamrock-Brewe estimate, differentiated to every order by the implicit function
+    theorem (:func:`bearingjax._implicit.scalar_root`).
     """
     f = jnp.asarray(curvature_difference, dtype=float)
     # Hamrock-Brewe: kappa ~ 1.0339 (Ry/Rx)^0.636 with Ry/Rx = (1+F)/(1-F).
     u0 = jnp.log(1.0339) + 0.636 * jnp.log((1.0 + f) / (1.0 - f))
-
-    def g(u, f):
-        return _curvature_difference_of_kappa(jnp.exp(u)) - f
-
-    dg = jax.grad(g, argnums=0)
-    fs = jax.lax.stop_gradient(f)
-    u = jax.lax.fori_loop(
-        0, _KAPPA_NEWTON_STEPS, lambda _, u: u - g(u, fs) / dg(u, fs), jax.lax.stop_gradient(u0)
-    )
-    u = jax.lax.stop_gradient(u)
-    # One Newton step with live gradients: value unchanged at convergence, derivative
-    # equals the implicit-function-theorem derivative -g_f / g_u.
-    u = u - g(u, f) / jax.lax.stop_gradient(dg(u, fs))
+    # F(kappa) rises from 0 at kappa = 1 towards 1; the bracket [1e-9, 2 u0] is expanded
+    # upward by the solver if needed.
+    u = scalar_root(_ellipticity_residual, f, u0, 1e-9, jnp.maximum(2.0 * u0, 1e-3),
+                    steps=_KAPPA_NEWTON_STEPS)
     return jnp.exp(u)
 
 

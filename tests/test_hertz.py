@@ -88,3 +88,14 @@ def test_hertz_constant_differentiable_in_geometry(paper_bearing):
     d0 = paper_bearing.ball_diameter
     assert_rel(jax.grad(k_of_d)(d0), central_difference(k_of_d, d0, 1e-8), 1e-6, "dK/dD")
     assert jnp.isfinite(jax.grad(k_of_d)(d0))
+
+
+@pytest.mark.parametrize("f_rho", [0.05, 0.5, 0.92, 0.99])
+def test_ellipticity_second_derivative_against_central_difference(f_rho):
+    """d2 kappa / dF2 by the recursive implicit rule equals a central difference of the first
+    derivative (the one-live-Newton-step idiom was 42-59 % off here)."""
+    d1 = jax.grad(bj.ellipticity)
+    d2 = float(jax.grad(d1)(f_rho))
+    h = 1e-5 * f_rho
+    fd = (float(d1(f_rho + h)) - float(d1(f_rho - h))) / (2 * h)
+    assert abs(d2 - fd) <= 1e-5 * abs(fd), (d2, fd)
