@@ -15,6 +15,9 @@ from ._bearing import ball_inputs as ball_inputs
 from ._bearing import preload_offset as preload_offset
 from ._bearing import rotor_load as rotor_load
 from ._config import PrecisionError as PrecisionError
+from ._results import RESULTS as RESULTS
+from ._results import code_counts as code_counts
+from ._results import code_names as code_names
 from ._frequencies import SpectralLine as SpectralLine
 from ._frequencies import classic_frequencies as classic_frequencies
 from ._frequencies import principal_lines as principal_lines
@@ -44,7 +47,8 @@ try:
     __version__ = importlib.metadata.version("bearingjax")
 except importlib.metadata.PackageNotFoundError:  # pragma: no cover
     __version__ = "0.0.0"
-from ._dynamics import RotorModel as RotorModel  # noqa: E402
+from ._dynamics import AliasingWarning as AliasingWarning  # noqa: E402
+from ._dynamics import RotorModel as RotorModel
 from ._dynamics import SimulationResult as SimulationResult
 from ._dynamics import bearing_loads_at as bearing_loads_at
 from ._dynamics import prepare as prepare

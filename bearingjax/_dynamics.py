@@ -19,6 +19,7 @@ for every component; outputs are in SI.
 """
 
 import math
+import warnings
 
 import diffrax
 import equinox as eqx
@@ -30,14 +31,13 @@ from ._ball import BallInputs, context_from_bearing, jacobian_correction, solve_
 from ._bearing import ContactPerturbation, ball_inputs, centred_balls, rotor_load
 from ._config import check_float64
 from ._custom_types import Array
+from ._geometry import _concrete, _require
+from ._results import RESULTS, first_failure, is_successful, raise_if_failed
 from ._rotor import Spindle, rotor_stiffness
 from ._solvers import get_solver
+from ._waviness import Waviness
 
-NEWTON_STEPS_DYNAMIC = 5  # linear guess + corrected Jacobian: 4 reach ~1e-9 N, 5 give margin
-# "concat": all balls in one flat batch (per-bearing constants repeated per ball; best for
-# vmapped Monte Carlo batches); "grid": (bearings, balls) with broadcast constants (best for
-# single runs). Measured in experiments/benchmark_simulate.py.
-BATCH_LAYOUT = "concat"
+LAYOUTS = ("concat", "grid")
 _Q_SCALE = np.array([1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
 _W0 = 2 * np.pi * 1e3
 
@@ -68,32 +68,135 @@ class RotorModel(eqx.Module):
     numerical_damping: Array  # c of C = c diag(K) on translations (s)
     mass_inv: Array
     gyro: Array
+    result: RESULTS
+    # Newton steps per ball solve in the vector field (linear guess + corrected Jacobian: 4
+    # reach ~1e-9 N, 5 give margin) and the ball batch layout: "concat", all balls in one flat
+    # batch (per-bearing constants repeated per ball; best for vmapped batches), or "grid",
+    # (bearings, balls) with broadcast constants (best for single runs); both measured in
+    # experiments/benchmark_simulate.py.
+    newton_steps: int = eqx.field(static=True, default=5)
+    layout: str = eqx.field(static=True, default="concat")
 
     @property
     def speed(self):
         return self.spindle.speed
 
+    @property
+    def success(self):
+        return is_successful(self.result)
 
-def prepare(spindle: Spindle, numerical_damping: float = 1e-5, damping=None) -> RotorModel:
+
+def prepare(
+    spindle: Spindle,
+    numerical_damping: float = 1e-5,
+    damping=None,
+    *,
+    newton_steps: int = 5,
+    layout: str = "concat",
+    throw: bool = True,
+) -> RotorModel:
     """Operating point and linearisation of `spindle` for :func:`simulate`.
 
     **Arguments:**
     - `spindle`: :class:`~bearingjax.Spindle`.
     - `numerical_damping`: ``c`` (s) of the paper's damping ``C = c diag(K)`` on the three
-      translations (1e-5 as in the paper; 0 to switch off).
-    - `damping`: optional extra 5x5 damping matrix (N s/m, N m s/rad), e.g. physical damping.
+      translations (1e-5 as in the paper; 0 to switch off), ``>= 0``.
+    - `damping`: optional extra 5x5 damping matrix (N s/m, N m s/rad), e.g. physical damping;
+      symmetric positive semi-definite. ``None`` is a zero matrix (one compiled structure).
+    - `newton_steps`: Newton steps per ball solve in the vector field (>= 1).
+    - `layout`: ``"concat"`` or ``"grid"`` ball batch layout (see :class:`RotorModel`).
+    - `throw`: raise :class:`~bearingjax.SolverError` if the spindle has no equilibrium
+      (the preload cannot be carried, a ball loses contact, a ball solve fails); with False
+      the model carries the code in ``result``.
+
+    **Returns:** :class:`RotorModel`.
     """
     check_float64()
-    return _prepare(spindle, jnp.asarray(numerical_damping, float),
-                    None if damping is None else jnp.asarray(damping, float))
+    if not isinstance(spindle, Spindle):
+        raise TypeError(
+            f"prepare: spindle must be a bearingjax.Spindle, got {type(spindle).__name__}"
+            + (" (build one with Spindle.two_bearing(rotor, bearing, ...))"
+               if type(spindle).__name__ == "BallBearing" else "")
+        )
+    c = jnp.asarray(_real("numerical_damping (s)", numerical_damping, low=0.0, low_open=False),
+                    dtype=float)
+    if damping is None:
+        dmat = jnp.zeros((5, 5))
+    else:
+        dmat = jnp.asarray(damping, dtype=float)
+        if dmat.shape != (5, 5):
+            raise ValueError(
+                f"damping must be a 5x5 matrix over (x, y, z, theta_x, theta_y), got shape "
+                f"{dmat.shape}"
+            )
+        d = _concrete_array(dmat)
+        if d is not None:
+            if not np.all(np.isfinite(d)):
+                raise ValueError("damping contains NaN or inf")
+            if np.max(np.abs(d - d.T)) > 1e-9 * max(np.max(np.abs(d)), 1e-300):
+                raise ValueError("damping must be symmetric")
+            if np.min(np.linalg.eigvalsh(0.5 * (d + d.T))) < -1e-9 * np.max(np.abs(d)):
+                raise ValueError("damping must be positive semi-definite (it would feed energy in)")
+    if isinstance(newton_steps, bool) or not isinstance(newton_steps, (int, np.integer)) \
+            or newton_steps < 1:
+        raise ValueError(f"newton_steps = {newton_steps!r} must be an integer >= 1")
+    if layout not in LAYOUTS:
+        raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
+    model = _prepare(spindle, c, dmat, int(newton_steps), layout)
+    if throw:
+        token = raise_if_failed(model.result, "prepare", token=model.stiffness)
+        if model.result.is_traced():
+            model = eqx.tree_at(lambda m: m.stiffness, model, token)
+    return model
+
+
+def _real(name, value, low=None, high=None, low_open=True, high_open=True):
+    """A real scalar argument, checked: refuses strings, bools, NaN/inf and values outside the
+    range. Python and numpy numbers come back as float; JAX arrays as they are (checked when
+    concrete, passed through when traced)."""
+    if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
+        raise TypeError(f"{name} must be a real number, got {value!r}")
+    if isinstance(value, (int, float, np.integer, np.floating)):
+        v = float(value)
+    else:
+        try:
+            arr = jnp.asarray(value)
+        except (TypeError, ValueError):
+            raise TypeError(f"{name} must be a real number, got {value!r}") from None
+        if arr.shape != () or not jnp.issubdtype(arr.dtype, jnp.number):
+            raise ValueError(f"{name} must be a real scalar, got {value!r}")
+        v = _concrete(arr)
+        if v is None:
+            return arr
+        value = arr
+    if not math.isfinite(v):
+        raise ValueError(f"{name} = {v} must be finite")
+    _require(name, v, low, high, low_open, high_open)
+    return v if isinstance(value, float | int | np.integer | np.floating) else value
+
+
+def _static_real(name, value, **kw):
+    """:func:`_real` for arguments that fix shapes or solver settings: must be concrete."""
+    v = _real(name, value, **kw)
+    if isinstance(v, jax.core.Tracer):
+        raise TypeError(f"{name} must be a concrete number (it sets sizes/solver settings), "
+                        "not a traced value: pass it as a Python float")
+    return float(v)
+
+
+def _concrete_array(x):
+    try:
+        return np.asarray(x, dtype=float)
+    except Exception:  # noqa: BLE001 - tracers
+        return None
 
 
 @eqx.filter_jit
-def _prepare(spindle: Spindle, numerical_damping, damping) -> RotorModel:
+def _prepare(spindle: Spindle, numerical_damping, damping, newton_steps, layout) -> RotorModel:
     """Jitted body of :func:`prepare`."""
     offsets = spindle.axial_offsets()
     wi, wo = spindle.race_speeds
-    bms = []
+    bms, fails = [], []
     for b, e in zip(spindle.bearings, offsets):
         ctx = context_from_bearing(b, wi, wo, spindle.centrifugal, spindle.gyroscopic)
         st = centred_balls(b, spindle.speed, e, spindle.rotating, spindle.centrifugal,
@@ -107,6 +210,7 @@ def _prepare(spindle: Spindle, numerical_damping, damping) -> RotorModel:
             return jnp.stack([s_.x_r, s_.x_z])
 
         sens = jax.jacfwd(sol)(d0)
+        fails.append(_balls_failure(st, e))
         corr = jacobian_correction(st.x_r, st.x_z, BallInputs(d0[0], d0[1], d0[2], d0[3]), ctx)
         bms.append(BearingModel(
             offset=jnp.asarray(e, float), cage_speed=st.cage_speed, spin_speed=jnp.abs(st.ball_speed),
@@ -114,13 +218,25 @@ def _prepare(spindle: Spindle, numerical_damping, damping) -> RotorModel:
         ))
     k = rotor_stiffness(spindle, offsets=offsets)
     c = jnp.asarray(numerical_damping, float)
-    cmat = jnp.diag(jnp.concatenate([c * jnp.diag(k)[:3], jnp.zeros(2)]))
-    if damping is not None:
-        cmat = cmat + jnp.asarray(damping, float)
+    cmat = jnp.diag(jnp.concatenate([c * jnp.diag(k)[:3], jnp.zeros(2)])) + damping
     m = spindle.rotor.mass_matrix
+    result = first_failure(*[f for fs in zip(*fails) for f in fs])
     return RotorModel(
         spindle=spindle, bearings=tuple(bms), stiffness=k, damping=cmat, numerical_damping=c,
         mass_inv=jnp.linalg.inv(m), gyro=spindle.rotor.gyroscopic_matrix(spindle.speed),
+        result=result, newton_steps=newton_steps, layout=layout,
+    )
+
+
+def _balls_failure(st, offset):
+    """``(failed, code)`` checks of a centred bearing's ball state, in order of priority.
+
+    Interim: the one equilibrium judgement shared with ``operating_point`` replaces this when
+    the statics land (see ``bearingjax._operating_point``)."""
+    return (
+        (~jnp.isfinite(offset), RESULTS.preload_not_carried),
+        (~jnp.all(st.converged), RESULTS.ball_equilibrium_not_converged),
+        (~jnp.all((st.inner_deflection > 0) & (st.outer_deflection > 0)), RESULTS.contact_lost),
     )
 
 
@@ -170,9 +286,16 @@ def bearing_loads_at(model: RotorModel, t, q, wavinesses):
     All balls of all bearings are solved as one batch (one set of array operations over, e.g.,
     32 balls: XLA's per-kernel cost dominates at these sizes), by Newton iteration from a linear
     prediction about the operating point with the analytic contact Jacobian plus a constant
-    correction (``jacobian="corrected"``), ``NEWTON_STEPS_DYNAMIC`` steps; derivatives are the
+    correction (``jacobian="corrected"``), ``model.newton_steps`` steps; derivatives are the
     implicit ones.
     """
+    loads, ok, _ = _loads_and_contacts(model, t, q, wavinesses)
+    return loads, ok
+
+
+def _loads_and_contacts(model: RotorModel, t, q, wavinesses):
+    """:func:`bearing_loads_at` plus the smallest contact load of each bearing's balls (N,
+    shape ``(bearings,)``; 0 where a ball has lost a contact)."""
     sp = model.spindle
     nb = len(sp.bearings)
     signs = [jnp.asarray(x, float) for x in sp.contact_signs]
@@ -188,8 +311,9 @@ def bearing_loads_at(model: RotorModel, t, q, wavinesses):
         azim.append((c, s))
     sizes = [b.n_balls for b in sp.bearings]
     ctxs = [bm.ctx for bm in model.bearings]
+    steps = model.newton_steps
     struct = jax.tree_util.tree_structure(ctxs[0])
-    if (BATCH_LAYOUT == "grid" and len(set(sizes)) == 1
+    if (model.layout == "grid" and len(set(sizes)) == 1
             and all(jax.tree_util.tree_structure(x) == struct for x in ctxs)):
         # Layout (bearings, balls); per-bearing constants of shape (bearings, 1) broadcast:
         # 10-25 % faster single runs, but vmapped batches gain less (benchmark_simulate.py).
@@ -197,14 +321,14 @@ def bearing_loads_at(model: RotorModel, t, q, wavinesses):
         col = lambda *xs: jnp.stack(xs)[:, None]  # noqa: E731
         balls_all = solve_balls(
             jax.tree_util.tree_map(stack, *inps), jax.tree_util.tree_map(col, *ctxs),
-            NEWTON_STEPS_DYNAMIC, guess=jax.tree_util.tree_map(stack, *guesses),
+            steps, guess=jax.tree_util.tree_map(stack, *guesses),
             jacobian="corrected",
             correction=jax.tree_util.tree_map(col, *[bm.corr for bm in model.bearings]),
         )
         balls = [jax.tree_util.tree_map(lambda x, k=k: x[k], balls_all) for k in range(nb)]
     elif all(jax.tree_util.tree_structure(x) == struct for x in ctxs):
         balls_all = solve_balls(
-            _concat(inps, sizes), _concat(ctxs, sizes), NEWTON_STEPS_DYNAMIC,
+            _concat(inps, sizes), _concat(ctxs, sizes), steps,
             guess=_concat(guesses, sizes), jacobian="corrected",
             correction=_concat([bm.corr for bm in model.bearings], sizes),
         )
@@ -212,13 +336,41 @@ def bearing_loads_at(model: RotorModel, t, q, wavinesses):
         balls = [jax.tree_util.tree_map(lambda x, a=a, e=e: x[a:e], balls_all)
                  for a, e in zip(edges[:-1], edges[1:])]
     else:
-        balls = [solve_balls(inps[k], ctxs[k], NEWTON_STEPS_DYNAMIC, guess=guesses[k],
+        balls = [solve_balls(inps[k], ctxs[k], steps, guess=guesses[k],
                              jacobian="corrected", correction=model.bearings[k].corr)
                  for k in range(nb)]
     loads = [rotor_load(sp.bearings[k], balls[k], azim[k][0], azim[k][1], sp.positions[k],
                         signs[k], model.bearings[k].offset, sp.rotating) for k in range(nb)]
     ok = jnp.all(jnp.stack([jnp.all(bl.converged) for bl in balls]))
-    return jnp.stack(loads), ok
+    contact = jnp.stack([
+        jnp.min(jnp.minimum(bl.inner_force, bl.outer_force)) for bl in balls
+    ])
+    return jnp.stack(loads), ok, contact
+
+
+def _contact_lost_near(model: RotorModel, t, q, wavinesses):
+    """True if a ball has no loaded equilibrium at `t` (or within the next 1e-4 s, with `q`
+    held): a static ball solve from scratch (the operating-point solver, no linear prediction),
+    for telling a lost contact from a failed vector-field solve after the fact."""
+    sp = model.spindle
+
+    def lost_at(t_):
+        out = []
+        for k, (b, bm) in enumerate(zip(sp.bearings, model.bearings)):
+            psi, c, s = _azimuths(bm, b.n_balls, t_)
+            w = None if wavinesses is None else wavinesses[k]
+            pert = _perturbation(model, k, t_, psi, w)
+            inp = ball_inputs(b, q, c, s, sp.positions[k],
+                              jnp.asarray(sp.contact_signs[k], float), bm.offset,
+                              perturbation=pert, rotating=sp.rotating)
+            st = solve_balls(inp, bm.ctx, 30)
+            # No loaded equilibrium: the static solve (which converges wherever one exists)
+            # fails, or finds a contact open.
+            out.append(jnp.any(~st.converged | (st.inner_deflection <= 0)
+                               | (st.outer_deflection <= 0)))
+        return jnp.any(jnp.stack(out))
+
+    return jnp.any(jax.vmap(lost_at)(t + jnp.linspace(0.0, 1e-4, 9)))
 
 
 def _scales():
@@ -245,20 +397,31 @@ class SimulationResult(eqx.Module):
     - `ts`: times (s), shape ``(n,)``; `dt`: sample interval (s).
     - `q`, `qdot`: rotor displacement ``(x, y, z, theta_x, theta_y)`` and its rate, ``(n, 5)``.
     - `loads`: per bearing ``(F_x, F_y, F_z, M_x, M_y)`` on the rotor, ``(n, bearings, 5)``.
+    - `min_contact_load`: smallest ball contact load of each bearing over the record (N,
+      ``(bearings,)``): how close the bearing came to unloading a ball (0: a ball lost contact).
     - `model`: the :class:`RotorModel` (operating point) it was run at.
     - `steps`, `rejected_steps`: integrator statistics; `rhs_evaluations`: vector-field calls
-      (stages x steps + one per output sample); `success`: False if the solve failed.
+      (stages x steps + one per output sample).
+    - `result`: a :class:`~bearingjax.RESULTS` code (``successful``; Diffrax's, e.g.
+      ``max_steps_reached``; ``contact_lost`` when a ball lost a contact during the record;
+      ``ball_equilibrium_not_converged``); `success` is ``result == successful``. After a
+      failure the samples from the failure on are ``inf`` (Diffrax's convention).
     """
 
     ts: Array
     q: Array
     qdot: Array
     loads: Array
+    min_contact_load: Array
     model: RotorModel
     steps: Array
     rejected_steps: Array
     rhs_evaluations: Array
-    success: Array
+    result: RESULTS
+
+    @property
+    def success(self):
+        return is_successful(self.result)
 
     @property
     def dt(self):
@@ -285,10 +448,87 @@ class SimulationResult(eqx.Module):
         return out
 
 
+class AliasingWarning(UserWarning):
+    """The sample rate is below twice the frequency of a line the waviness excites."""
+
+
 def default_max_steps(duration: float, model_speed_hint=None) -> int:
     """Steps budget for a span: a mean step of 0.5 us (the stiff axial mode needs ~ 3-10 us
     at rtol 1e-8), so long runs do not fail with Diffrax's default of 4096."""
     return int(math.ceil(duration / 0.5e-6)) + 1000
+
+
+# Wall time per simulated second on one core of a 2-core machine (paper case, Dopri8, rtol
+# 1e-7; experiments/benchmark_simulate.py), for the long-run estimate.
+_SECONDS_PER_SIMULATED_SECOND = 5.0
+
+
+def _check_waviness(model: RotorModel, waviness):
+    """Refuse waviness of the wrong shape or implausible size, by name."""
+    nb = len(model.spindle.bearings)
+    if waviness is None:
+        return None
+    if isinstance(waviness, Waviness):
+        raise TypeError(
+            f"waviness must be a tuple with one Waviness (or None) per bearing ({nb} bearings); "
+            "got a single Waviness: pass e.g. (w, None)"
+        )
+    if not isinstance(waviness, (tuple, list)):
+        raise TypeError(f"waviness must be a tuple of Waviness/None, got {type(waviness).__name__}")
+    if len(waviness) != nb:
+        raise ValueError(
+            f"waviness has {len(waviness)} entries but the spindle has {nb} bearings: give one "
+            "Waviness (or None) per bearing"
+        )
+    for k, (w, b) in enumerate(zip(waviness, model.spindle.bearings)):
+        if w is None:
+            continue
+        if not isinstance(w, Waviness):
+            raise TypeError(f"waviness[{k}] must be a Waviness or None, got {type(w).__name__}")
+        if w.n_balls != b.n_balls:
+            raise ValueError(
+                f"waviness[{k}] is for {w.n_balls} balls but bearing {k} has {b.n_balls}"
+            )
+        big_a = _concrete_array(b.curvature_centre_distance)
+        for name, amps in w.amplitude_arrays().items():
+            a = _concrete_array(amps)
+            if a is None or a.size == 0 or big_a is None:
+                continue
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"waviness[{k}].{name}: amplitudes contain NaN or inf")
+            limit = 0.1 * float(big_a)
+            worst = float(np.max(np.sum(np.abs(a), axis=-1))) if a.ndim else abs(float(a))
+            if worst >= limit:
+                raise ValueError(
+                    f"waviness[{k}].{name}: amplitudes sum to {worst:.3g} m, beyond 10 % of the "
+                    f"groove-centre distance A = {float(big_a):.3g} m (valid: < {limit:.3g} m); "
+                    "amplitudes are in metres (1 um = 1e-6)"
+                )
+    return tuple(waviness)
+
+
+def _check_aliasing(model, waviness, sample_rate):
+    """Warn when a principal line (Table 3, first harmonic) lies above Nyquist."""
+    if waviness is None:
+        return
+    from ._spectrum import candidate_lines
+
+    try:
+        lines = candidate_lines(model, waviness, harmonics=1, sidebands=0).lines
+    except (TypeError, jax.errors.ConcretizationTypeError):  # traced model: cannot tell
+        return
+    forcing = [ln for ln in lines if ln.source not in ("shaft", "rotor")]
+    if not forcing:
+        return
+    top = max(forcing, key=lambda ln: ln.frequency)
+    if top.frequency >= 0.5 * sample_rate:
+        warnings.warn(
+            f"simulate: sample_rate = {sample_rate:g} Hz is below twice the {top.label} line at "
+            f"{top.frequency:.1f} Hz ({top.source}); it will alias. Use sample_rate > "
+            f"{2 * top.frequency:.0f} Hz.",
+            AliasingWarning,
+            stacklevel=3,
+        )
 
 
 def simulate(
@@ -305,6 +545,9 @@ def simulate(
     max_steps: int | None = None,
     adjoint=None,
     dt0: float = 1e-7,
+    progress: bool = False,
+    max_simulated_time: float = 20.0,
+    max_output_bytes: float = 2.0e9,
     throw: bool = True,
 ) -> SimulationResult:
     """Simulate the rotor excited by bearing waviness (Eqs 1-23), by Diffrax.
@@ -314,82 +557,158 @@ def simulate(
       the defaults).
     - `waviness`: tuple with one :class:`~bearingjax.Waviness` (or None) per bearing; None for
       perfect bearings.
-    - `duration`: simulated time kept for output (s); the frequency resolution of a spectrum of
-      it is ``1/duration`` Hz.
-    - `transient`: simulated time before that, discarded (s).
+    - `duration`: simulated time kept for output (s), > 0; the frequency resolution of a
+      spectrum of it is ``1/duration`` Hz.
+    - `transient`: simulated time before that, discarded (s), >= 0.
     - `sample_rate`: output sampling rate (Hz); outputs come from the solver's dense output
-      (``SaveAt(ts=...)``), no linear interpolation.
+      (``SaveAt(ts=...)``), no linear interpolation. An :class:`AliasingWarning` names any
+      principal line above Nyquist.
     - `solver`: ``"dopri8"`` (default: the cheapest per simulated second at these tolerances,
       see ``experiments/benchmark_simulate.py``), ``"tsit5"``, ``"dopri5"``, ``"rkf45"`` (the
       paper's) or a Diffrax solver.
-    - `rtol`, `atol`: tolerances of the PID step-size controller (`atol` on the scaled state,
-      1 unit = 1 um or 1 urad; 1 unit/ms for rates).
+    - `rtol`, `atol`: tolerances of the PID step-size controller, in (0, 1) and > 0 (`atol` on
+      the scaled state, 1 unit = 1 um or 1 urad; 1 unit/ms for rates).
     - `y0`: initial ``(q, qdot)`` (SI, shape ``(10,)``); default the static preloaded equilibrium
       (the centred rotor, where the bearing loads balance).
     - `max_steps`: default from the span (:func:`default_max_steps`).
     - `adjoint`: Diffrax adjoint for gradients (default
       ``RecursiveCheckpointAdjoint(checkpoints=...)`` with one checkpoint per ~16 steps).
-    - `throw`: raise if the solve fails (set False under ``vmap`` to get the result code).
+    - `progress`: show a progress bar from inside the compiled solve (Diffrax's
+      ``TqdmProgressMeter`` if tqdm is installed, else ``TextProgressMeter``); results are
+      unchanged.
+    - `max_simulated_time`, `max_output_bytes`: a run longer than this (s of simulated time,
+      transient included) or with larger outputs is refused up front with its time and memory
+      estimate; raise them to run it anyway.
+    - `throw`: raise :class:`~bearingjax.SolverError` if the solve fails, with the reason;
+      with False the result carries the code in ``result`` (per sample under ``vmap``).
 
     **Returns:** :class:`SimulationResult`.
 
     Differentiable (``jax.grad``) with respect to waviness amplitudes/phases, geometry, speed;
-    ``jit``- and ``vmap``-able; the ball equilibria are differentiated implicitly.
+    ``jit``- and ``vmap``-able; the ball equilibria are differentiated implicitly. A ball
+    solve that fails makes the step fail; the step size then falls below ``1e-12`` s within
+    a few dozen rejected steps and the solve stops with a code, instead of burning max_steps.
     """
     check_float64()
     if not isinstance(model, RotorModel):
         model = prepare(model)
-    if duration <= 0 or transient < 0 or sample_rate <= 0:
-        raise ValueError(
-            f"duration ({duration}) and sample_rate ({sample_rate}) must be > 0, transient "
-            f"({transient}) >= 0"
-        )
+    duration = _static_real("duration (s)", duration, low=0.0)
+    transient = _static_real("transient (s)", transient, low=0.0, low_open=False)
+    sample_rate = _static_real("sample_rate (Hz)", sample_rate, low=0.0)
+    rtol = _static_real("rtol", rtol, low=0.0, high=1.0)
+    atol = _static_real("atol", atol, low=0.0)
+    dt0 = _static_real("dt0 (s)", dt0, low=0.0)
     n = int(round(duration * sample_rate))
     if n < 4:
         raise ValueError(f"duration x sample_rate = {n} samples; need at least 4")
     t1 = transient + n / sample_rate
-    max_steps = default_max_steps(t1) if max_steps is None else int(max_steps)
+    out_bytes = n * (10 + 5 * len(model.spindle.bearings)) * 8
+    if t1 > max_simulated_time or out_bytes > max_output_bytes:
+        hours = t1 * _SECONDS_PER_SIMULATED_SECOND / 3600
+        raise ValueError(
+            f"simulate: {t1:g} s of simulated time with {n} output samples would take about "
+            f"{hours:.2g} h and {out_bytes / 1e9:.2g} GB of outputs; the limits are "
+            f"max_simulated_time = {max_simulated_time:g} s and max_output_bytes = "
+            f"{max_output_bytes:.3g}. Raise them to run it anyway."
+        )
+    waviness = _check_waviness(model, waviness)
+    _check_aliasing(model, waviness, sample_rate)
+    if y0 is not None:
+        y0 = jnp.asarray(y0, dtype=float)
+        if y0.shape != (10,):
+            raise ValueError(f"y0 must have shape (10,) = (q, qdot), got {y0.shape}")
+        y0c = _concrete_array(y0)
+        if y0c is not None and not np.all(np.isfinite(y0c)):
+            raise ValueError("y0 contains NaN or inf")
+    if max_steps is None:
+        max_steps = default_max_steps(t1)
+    elif isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) \
+            or max_steps < 1:
+        raise ValueError(f"max_steps = {max_steps!r} must be an integer >= 1")
+    max_steps = int(max_steps)
     if adjoint is None:
         adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=max(max_steps // 16, 16))
-    return _simulate(model, waviness, float(transient), float(sample_rate), n, solver,
-                     float(rtol), float(atol), y0, max_steps, adjoint, float(dt0), throw)
+    meter = _progress_meter(progress)
+    res = _simulate_impl(model, waviness, transient + jnp.arange(n, dtype=float) / sample_rate,
+                         solver, rtol, atol, y0, max_steps, adjoint, dt0, meter)
+    if throw:
+        detail = ""
+        if not res.result.is_traced():
+            detail = (f"(after {int(np.max(np.asarray(res.steps)))} steps; max_steps = "
+                      f"{max_steps})")
+        token = raise_if_failed(res.result, "simulate", token=res.q, detail=detail)
+        if res.result.is_traced():
+            res = eqx.tree_at(lambda r: r.q, res, token)
+    return res
+
+
+def _progress_meter(progress: bool):
+    if not progress:
+        return diffrax.NoProgressMeter()
+    try:
+        import tqdm  # noqa: F401
+
+        return diffrax.TqdmProgressMeter()
+    except ImportError:
+        return diffrax.TextProgressMeter()
+
+
+_DT_MIN = 1e-12  # s; the paper's initial step. Below it a failed ball solve ends the solve.
 
 
 @eqx.filter_jit
-def _simulate_impl(model, waviness, ts, t1, solver, rtol, atol, y0, max_steps, adjoint, dt0):
+def _simulate_impl(model, waviness, ts, solver, rtol, atol, y0, max_steps, adjoint, dt0, meter):
     sq, sv = _scales()
     if y0 is None:
         y0s = jnp.zeros(10)
     else:
-        y0 = jnp.asarray(y0, float)
         y0s = jnp.concatenate([y0[:5] / sq, y0[5:] / sv])
 
     def save(t, y, args):
         q, v = y[:5] * sq, y[5:] * sv
-        loads, _ = bearing_loads_at(model, t, q, waviness)
-        return q, v, loads
+        loads, _, contact = _loads_and_contacts(model, t, q, waviness)
+        return q, v, loads, contact
 
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
         get_solver(solver),
         t0=0.0,
-        t1=t1,
+        t1=ts[-1],
         dt0=dt0,
         y0=y0s,
         args=(model, waviness),
         saveat=diffrax.SaveAt(ts=ts, fn=save),
-        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol),
+        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol, dtmin=_DT_MIN,
+                                                  force_dtmin=False),
         max_steps=max_steps,
         adjoint=adjoint,
+        progress_meter=meter,
         throw=False,
     )
-    q, v, loads = sol.ys
+    q, v, loads, contact = sol.ys
     st = sol.stats
+    finite = jnp.isfinite(contact[:, 0])
+    min_contact = jnp.min(jnp.where(finite[:, None], contact, jnp.inf), axis=0)
+    # A step-size collapse is how a failed ball solve ends the integration (NaN vector field).
+    # Tell a lost contact from a failed solve by solving the balls from scratch at the last
+    # good sample (or the initial state) and just after it.
+    collapsed = sol.result == diffrax.RESULTS.dt_min_reached
+    last = jnp.maximum(jnp.sum(finite) - 1, 0)
+    any_saved = jnp.any(finite)
+    t_last = jnp.where(any_saved, ts[last], 0.0)
+    q_last = jnp.where(any_saved, q[last], y0s[:5] * sq)
+    unloading = jax.lax.cond(collapsed, lambda: _contact_lost_near(model, t_last, q_last, waviness),
+                             lambda: jnp.zeros((), bool))
+    result = first_failure(
+        (collapsed & unloading, RESULTS.contact_lost),
+        (collapsed, RESULTS.ball_equilibrium_not_converged),
+        (sol.result != diffrax.RESULTS.successful, RESULTS.promote(sol.result)),
+        (jnp.any(min_contact <= 0.0), RESULTS.contact_lost),
+    )
     return SimulationResult(
-        ts=ts, q=q, qdot=v, loads=loads, model=model, steps=st["num_accepted_steps"],
-        rejected_steps=st["num_rejected_steps"],
-        rhs_evaluations=st["num_steps"] * _stages(solver) + ts.shape[0],
-        success=sol.result == diffrax.RESULTS.successful,
+        ts=ts, q=q, qdot=v, loads=loads, min_contact_load=min_contact, model=model,
+        steps=st["num_accepted_steps"], rejected_steps=st["num_rejected_steps"],
+        rhs_evaluations=st["num_steps"] * _stages(solver) + ts.shape[0], result=result,
     )
 
 
@@ -397,27 +716,3 @@ def _stages(solver) -> int:
     s = get_solver(solver)
     # New vector-field evaluations per step attempt (FSAL schemes reuse their last stage).
     return {"Dopri8": 13}.get(type(s).__name__, 6)
-
-
-def _simulate(model, waviness, transient, sample_rate, n, solver, rtol, atol, y0, max_steps,
-              adjoint, dt0, throw):
-    ts = transient + jnp.arange(n, dtype=float) / sample_rate
-    t1 = ts[-1]
-    res = _simulate_impl(model, waviness, ts, t1, solver, rtol, atol, y0, max_steps, adjoint, dt0)
-    if throw and isinstance(res.success, jax.core.Tracer):
-        # Under an outer jit/vmap: a runtime error through equinox (or pass throw=False and
-        # read `success`).
-        q = eqx.error_if(res.q, ~jnp.all(res.success),
-                         "simulate: the time integration failed (max_steps reached or a ball "
-                         "equilibrium failed); pass a larger max_steps or throw=False")
-        return eqx.tree_at(lambda r: r.q, res, q)
-    if throw:
-        ok = np.asarray(res.success)
-        if not bool(np.all(ok)):
-            raise RuntimeError(
-                f"simulate: the time integration failed after {np.max(res.steps)} steps. "
-                f"If steps reached max_steps={max_steps}, pass a larger max_steps; a failed ball "
-                "equilibrium (contact loss, waviness larger than the preload deflection) also "
-                "ends here."
-            )
-    return res

@@ -9,11 +9,10 @@ from ._ball import BallState
 from ._bearing import centred_balls, preload_offset
 from ._config import check_float64
 from ._geometry import BallBearing, _require
+from ._results import SolverError
 from ._rotor import Spindle, bearing_loads
 
 
-class SolverError(RuntimeError):
-    """A Newton solve (ball equilibrium or preload) did not converge."""
 
 
 class OperatingPoint(eqx.Module):

@@ -29,9 +29,45 @@ def _arr(x):
 
 
 def _check_orders(orders, what):
+    if not isinstance(orders, tuple):
+        raise TypeError(f"{what} orders must be a tuple of integers, got {orders!r}")
     for o in orders:
-        if not isinstance(o, (int, np.integer)) or o < 1:
+        if isinstance(o, (bool, np.bool_)) or not isinstance(o, (int, np.integer)) or o < 1:
             raise ValueError(f"{what} orders must be integers >= 1, got {orders!r}")
+    if len(set(orders)) != len(orders):
+        raise ValueError(f"{what} orders must be distinct, got {orders!r}")
+
+
+def _order(order, what):
+    """An integer waviness order from an int or an integral float; 16.5 is refused."""
+    if isinstance(order, (bool, np.bool_)) or not isinstance(order, (int, float, np.integer,
+                                                                     np.floating)):
+        raise ValueError(f"{what} order must be an integer >= 1, got {order!r}")
+    if float(order) != int(order) or order < 1:
+        raise ValueError(f"{what} order must be an integer >= 1, got {order!r}")
+    return int(order)
+
+
+def _check_values(amplitudes, phases, what):
+    """Concrete amplitudes must be finite and >= 0 (a sign is a phase of pi), phases finite."""
+    a, p = _concrete(amplitudes), _concrete(phases)
+    if a is not None:
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{what} amplitudes contain NaN or inf: {a}")
+        if np.any(a < 0):
+            raise ValueError(
+                f"{what} amplitudes must be >= 0 (m), got {a}; a negative amplitude is a phase "
+                "shift of pi"
+            )
+    if p is not None and not np.all(np.isfinite(p)):
+        raise ValueError(f"{what} phases contain NaN or inf: {p}")
+
+
+def _concrete(x):
+    try:
+        return np.asarray(x, dtype=float)
+    except Exception:  # noqa: BLE001 - tracers under jit/vmap/grad are not checked
+        return None
 
 
 class RaceWaviness(eqx.Module):
@@ -50,6 +86,7 @@ class RaceWaviness(eqx.Module):
                 f"amplitudes {self.amplitudes.shape} and phases {self.phases.shape} must have shape "
                 f"({n},), one per order {self.orders}"
             )
+        _check_values(self.amplitudes, self.phases, "race waviness")
 
     @classmethod
     def none(cls) -> "RaceWaviness":
@@ -58,7 +95,9 @@ class RaceWaviness(eqx.Module):
     @classmethod
     def single(cls, order: int, amplitude: float, phase: float = 0.0) -> "RaceWaviness":
         """One order with amplitude (m) and phase (rad)."""
-        return cls((int(order),), jnp.array([amplitude], float), jnp.array([phase], float))
+        order = _order(order, "race waviness")
+        return cls((order,), jnp.reshape(jnp.asarray(amplitude, float), (1,)),
+                   jnp.reshape(jnp.asarray(phase, float), (1,)))
 
     def at(self, ball_angle_on_race: Array) -> Array:
         """Waviness (m) under balls whose position on the race is `ball_angle_on_race` (rad)."""
@@ -84,6 +123,7 @@ class BallWaviness(eqx.Module):
                 f"ball waviness amplitudes {self.amplitudes.shape} and phases {self.phases.shape} "
                 f"must both have shape (balls, {len(self.orders)})"
             )
+        _check_values(self.amplitudes, self.phases, "ball waviness")
 
     @classmethod
     def none(cls, n_balls: int) -> "BallWaviness":
@@ -111,7 +151,8 @@ class BallWaviness(eqx.Module):
             mask = np.zeros(n_balls, bool)
             mask[list(balls)] = True
             amp = np.where(mask, amp, 0.0)
-        return cls((int(order),), jnp.asarray(amp[:, None]), jnp.asarray(ph[:, None]))
+        return cls((_order(order, "ball waviness"),), jnp.asarray(amp[:, None]),
+                   jnp.asarray(ph[:, None]))
 
     def at(self, spin_angle: Array) -> tuple[Array, Array]:
         """``(w_i, w_o)`` (m) of every ball for a ball spin angle ``omega_b t`` (Eqs 5-6)."""
@@ -149,8 +190,22 @@ class Waviness(eqx.Module):
         self.outer_axial = outer_axial or RaceWaviness.none()
         self.balls = balls or BallWaviness.none(n_balls)
         self.oversize = jnp.zeros(n_balls) if oversize is None else jnp.asarray(oversize, float)
+        if isinstance(n_balls, bool) or not isinstance(n_balls, (int, np.integer)) or n_balls < 3:
+            raise ValueError(f"n_balls = {n_balls!r} must be an integer >= 3")
+        for name in ("inner_radial", "outer_radial", "inner_axial", "outer_axial"):
+            if not isinstance(getattr(self, name), RaceWaviness):
+                raise TypeError(f"{name} must be a RaceWaviness, got "
+                                f"{type(getattr(self, name)).__name__}")
+        if not isinstance(self.balls, BallWaviness):
+            raise TypeError(f"balls must be a BallWaviness, got {type(self.balls).__name__}")
         if self.balls.amplitudes.shape[0] != n_balls or self.oversize.shape != (n_balls,):
-            raise ValueError(f"ball waviness and oversize must have {n_balls} rows (n_balls)")
+            raise ValueError(
+                f"ball waviness ({self.balls.amplitudes.shape[0]} rows) and oversize (shape "
+                f"{self.oversize.shape}) must have one row per ball (n_balls = {n_balls})"
+            )
+        ov = _concrete(self.oversize)
+        if ov is not None and not np.all(np.isfinite(ov)):
+            raise ValueError(f"oversize contains NaN or inf: {ov}")
 
     @classmethod
     def none(cls, n_balls: int) -> "Waviness":
@@ -159,6 +214,17 @@ class Waviness(eqx.Module):
     @property
     def n_balls(self) -> int:
         return self.oversize.shape[0]
+
+    def amplitude_arrays(self) -> dict:
+        """``{component: amplitudes (m)}`` of every component, for checks and summaries."""
+        return {
+            "inner_radial": self.inner_radial.amplitudes,
+            "outer_radial": self.outer_radial.amplitudes,
+            "inner_axial": self.inner_axial.amplitudes,
+            "outer_axial": self.outer_axial.amplitudes,
+            "balls": self.balls.amplitudes,
+            "oversize": jnp.abs(self.oversize),
+        }
 
     def components(self) -> list:
         """``(component, order)`` pairs present, for labelling spectra."""
