@@ -56,18 +56,23 @@ from ._identify import Unknown as Unknown
 from ._identify import identify as identify
 from ._io import save_figure as save_figure  # noqa: E402
 from ._io import write_json as write_json
+from ._peaks import Peak as Peak  # noqa: E402
+from ._peaks import candidate_lines as candidate_lines
+from ._peaks import find_peaks as find_peaks
+from ._peaks import label_peaks as label_peaks
+from ._peaks import labelled_peaks as labelled_peaks
+from ._peaks import line_contexts as line_contexts
+from ._peaks import peak_table as peak_table
+from ._peaks import plot_spectrum as plot_spectrum
 from ._solvers import RKF45 as RKF45  # noqa: E402
 from ._solvers import get_solver as get_solver
-from ._spectrum import Peak as Peak  # noqa: E402
+from ._spectrum import Band as Band  # noqa: E402
 from ._spectrum import Spectrum as Spectrum
+from ._spectrum import amplitude_core as amplitude_core
 from ._spectrum import amplitude_spectrum as amplitude_spectrum
-from ._spectrum import candidate_lines as candidate_lines
-from ._spectrum import find_peaks as find_peaks
-from ._spectrum import label_peaks as label_peaks
-from ._spectrum import labelled_peaks as labelled_peaks
-from ._spectrum import line_contexts as line_contexts
-from ._spectrum import peak_table as peak_table
-from ._spectrum import plot_spectrum as plot_spectrum
+from ._spectrum import band_rms as band_rms
+from ._spectrum import iso15242_bands as iso15242_bands
+from ._spectrum import spectrum_core as spectrum_core
 from ._waviness import BallWaviness as BallWaviness  # noqa: E402
 from ._waviness import RaceWaviness as RaceWaviness
 from ._waviness import Waviness as Waviness
