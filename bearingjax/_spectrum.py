@@ -139,8 +139,8 @@ def fit_lines(values, bins, window: str, n: int):
 
     **Returns:** ``(position, amplitude)`` arrays: the line's position ``m + delta`` in bins and its
     amplitude. Fits the model of the module docstring to the three bins ``m-1, m, m+1`` by least
-    squares (linear in the complex amplitude, a refined grid search in ``delta`` in
-    ``[-0.75, 0.75]``); exact for one isolated sinusoid up to the far leakage of other lines
+    squares (linear in the complex amplitude; in ``delta``, a grid on ``[-0.75, 0.75]`` then a
+    golden-section search); exact for one isolated sinusoid up to the far leakage of other lines
     (and, within a few bins of 0 Hz, of the removed mean).
     """
     _require_window(window)
@@ -174,20 +174,31 @@ def fit_lines(values, bins, window: str, n: int):
         a11, a12, a22 = dot(b1, b1), dot(b1, b2), dot(b2, b2)
         r1, r2 = dot(b1, obs), dot(b2, obs)
         det = a11 * a22 - a12 * a12
+        det = np.where(det > 1e-300, det, np.inf)  # (a line at 0 Hz: no phase to fit)
         u = (a22 * r1 - a12 * r2) / det
         v = (a11 * r2 - a12 * r1) / det
         return dot(obs, obs) - (u * r1 + v * r2), np.hypot(u, v)
 
-    step = 0.025
-    centre = np.zeros(m.size)
-    for level in range(6):
-        half = 30 if level == 0 else 10
-        delta = centre[:, None] + step * np.arange(-half, half + 1)[None, :]
-        delta = np.clip(delta, -0.75, 0.75)
-        res, amp = solve(delta)
-        best = np.argmin(res, axis=1)
-        centre = delta[np.arange(m.size), best]
-        step /= 10
+    # A coarse grid, then a golden-section search in the best cell (1e-6 bin).
+    grid = np.linspace(-0.75, 0.75, 13)
+    res, _ = solve(np.broadcast_to(grid, (m.size, grid.size)))
+    best = grid[np.argmin(res, axis=1)]
+    lo, hi = np.maximum(best - 0.125, -0.75), np.minimum(best + 0.125, 0.75)
+    r = 0.5 * (np.sqrt(5.0) - 1.0)
+    x1, x2 = hi - r * (hi - lo), lo + r * (hi - lo)
+    f1, f2 = solve(x1[:, None])[0][:, 0], solve(x2[:, None])[0][:, 0]
+    for _ in range(26):
+        left = f1 < f2  # the minimum lies in [lo, x2]
+        hi, lo = np.where(left, x2, hi), np.where(left, lo, x1)
+        x_new = np.where(left, hi - r * (hi - lo), lo + r * (hi - lo))
+        f_new = solve(x_new[:, None])[0][:, 0]
+        x1, x2, f1, f2 = (
+            np.where(left, x_new, x2),
+            np.where(left, x1, x_new),
+            np.where(left, f_new, f2),
+            np.where(left, f1, f_new),
+        )
+    centre = 0.5 * (lo + hi)
     _, amp = solve(centre[:, None])
     return m + centre, amp[:, 0]
 
