@@ -56,6 +56,19 @@ def test_core_matches_numpy_reference(n):
         )
 
 
+def test_amplitude_core_derivatives():
+    x0 = jnp.asarray(sinusoid(1.0, 300.0, phase=0.0))
+
+    @jax.jit
+    @jax.jacfwd
+    def d(a):  # the line's bin, and every bin together
+        amp = bj.amplitude_core(a * x0)
+        return jnp.stack([amp[300], jnp.sum(amp)])
+
+    assert float(d(jnp.asarray(1.3))[0]) == pytest.approx(1.0, rel=1e-8)
+    assert np.all(np.isfinite(d(jnp.asarray(0.0))))  # every bin is exactly zero there
+
+
 def test_core_refuses_bad_input():
     with pytest.raises(ValueError, match="window"):
         bj.amplitude_spectrum(np.ones(16), DT, window="kaiser")
