@@ -511,7 +511,7 @@ def _check_aliasing(model, waviness, sample_rate):
     """Warn when a principal line (Table 3, first harmonic) lies above Nyquist."""
     if waviness is None:
         return
-    from ._spectrum import candidate_lines
+    from ._peaks import candidate_lines
 
     try:
         lines = candidate_lines(model, waviness, harmonics=1, sidebands=0).lines
