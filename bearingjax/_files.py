@@ -447,7 +447,8 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
     _check_keys(src, "output", out, ["folder"])
     folder = (base / out.get("folder", "out")).resolve()
     return Study(spindle, waviness, sim, ident, measured, folder,
-                 None if source == "<config>" else Path(source), str(data.get("title", "")))
+                 None if source == "<config>" else Path(source).resolve(),
+                 str(data.get("title", "")))
 
 
 def _unknowns_from(src, entries, spindle):

@@ -1,0 +1,552 @@
+"""The ``bearingjax`` command line: a study from a TOML file, results into a folder.
+
+Exit codes: 0 success; 1 the physics failed (``SolverError``: an equilibrium, preload or time
+solve that did not converge); 2 bad input or usage (``ValueError``, a bad configuration file, a
+missing file). Results are written atomically (temporary file + rename).
+
+JAX compiles every new structure (ball count, waviness orders, solver, channel set) once; the
+command line keeps the compiled programs in a persistent cache (``$BEARINGJAX_CACHE_DIR`` or
+``~/.cache/bearingjax/jax``; ``--no-cache`` turns it off), so the second run of a structure
+skips XLA compilation (tracing still runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import os
+import sys
+import time
+from pathlib import Path
+
+EXIT_OK, EXIT_PHYSICS, EXIT_INPUT = 0, 1, 2
+
+_EXAMPLE = "examples/jang_jeong_2004_case1.toml"
+
+
+def cache_dir() -> Path:
+    """The persistent compilation cache folder of the command line."""
+    env = os.environ.get("BEARINGJAX_CACHE_DIR")
+    return Path(env) if env else Path.home() / ".cache" / "bearingjax" / "jax"
+
+
+def enable_compilation_cache(path=None) -> Path:
+    """Turn on JAX's persistent compilation cache in `path` (default :func:`cache_dir`) for
+    every compile (no minimum compile time or size). Call before the first jitted call."""
+    import jax
+
+    path = Path(path) if path is not None else cache_dir()
+    path.mkdir(parents=True, exist_ok=True)
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return path
+
+
+class _Ctx:
+    def __init__(self, args):
+        self.args = args
+        self.quiet = getattr(args, "quiet", False)
+        self.cache = None
+        self._said = False
+
+    def say(self, *a):
+        if not self.quiet:
+            print(*a, flush=True)
+
+    def compiling(self, what):
+        """Announce the first jitted call (stderr, so stdout stays a summary)."""
+        if self._said or self.quiet:
+            return
+        self._said = True
+        where = f"cached in {self.cache}" if self.cache else "cache off (--no-cache)"
+        print(f"compiling {what} ... (first run of this structure is slow; {where} for next "
+              "time)", file=sys.stderr, flush=True)
+
+
+# ---- helpers ------------------------------------------------------------------------------------
+
+
+def _load(ctx):
+    from ._files import load_config
+
+    study = load_config(ctx.args.config)
+    a = ctx.args
+    if getattr(a, "speed_rpm", None) is not None:
+        study.spindle = study.spindle.with_speed_rpm(float(a.speed_rpm))
+    if getattr(a, "out", None) is not None:
+        study.output = Path(a.out).resolve()
+    for flag, key in (("duration", "duration"), ("transient", "transient"),
+                      ("sample_rate", "sample_rate"), ("solver", "solver")):
+        v = getattr(a, flag, None)
+        if v is not None:
+            study.simulation[key] = v
+    return study
+
+
+def _speed_rpm(spindle):
+    import numpy as np
+
+    return float(np.asarray(spindle.speed)) * 60.0 / (2.0 * np.pi)
+
+
+def _write_csv(path, header, rows):
+    from ._io import atomic_write_bytes
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(header)
+    w.writerows(rows)
+    return atomic_write_bytes(path, buf.getvalue().encode())
+
+
+def _write_npz(path, **arrays):
+    import numpy as np
+
+    from ._io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    np.savez(buf, **arrays)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def _grid(text, what):
+    """``"a:b:n"`` (n points from a to b) or ``"a,b,c"``."""
+    import numpy as np
+
+    try:
+        if ":" in text:
+            a, b, n = text.split(":")
+            return np.linspace(float(a), float(b), int(n))
+        return np.asarray([float(x) for x in text.split(",")])
+    except ValueError as e:
+        raise ValueError(f"{what}: {text!r} is not 'start:stop:count' or a comma list") from e
+
+
+def _safe(name):
+    return "".join(c if c.isalnum() else "_" for c in name).strip("_")
+
+
+# ---- commands -----------------------------------------------------------------------------------
+
+
+def cmd_operating_point(ctx):
+    import bearingjax as bj
+
+    study = _load(ctx)
+    sp = study.spindle
+    rpm = _speed_rpm(sp)
+    ctx.compiling("the preload and ball equilibrium solves")
+    rows = []
+    for k, b in enumerate(sp.bearings):
+        op = bj.operating_point(b, float(sp.preload), rpm, centrifugal=sp.centrifugal,
+                                gyroscopic=sp.gyroscopic, rotating=sp.rotating,
+                                preload_mode=sp.preload_mode)
+        s = op.summary()
+        s["bearing"] = k
+        s["axial_load_n"] = float(sp.preload)
+        rows.append(s)
+    out = bj.write_json(study.output / "operating_point.json",
+                        {"config": str(study.path), "bearings": rows})
+    ctx.say(f"operating point at {rpm:.1f} rpm, preload {float(sp.preload):.1f} N")
+    for s in rows:
+        ctx.say(f"  bearing {s['bearing']}: cage {s['cage_frequency_hz']:.2f} Hz, ball spin "
+                f"{s['ball_spin_frequency_hz']:.2f} Hz, contact angles inner "
+                f"{s['inner_contact_angle_deg']:.2f} / outer {s['outer_contact_angle_deg']:.2f} "
+                "deg")
+    ctx.say(f"wrote {out}")
+    return EXIT_OK
+
+
+def cmd_modes(ctx):
+    import numpy as np
+
+    import bearingjax as bj
+
+    study = _load(ctx)
+    sp = study.spindle
+    ctx.compiling("the operating point and stiffness")
+    modes = bj.natural_frequencies(sp)
+    table = [{"name": m.name, "kind": m.kind, "whirl": m.whirl, "multiplicity": m.multiplicity,
+              "frequency_hz": m.frequency} for m in modes]
+    files = [bj.write_json(study.output / "modes.json",
+                           {"config": str(study.path), "speed_rpm": _speed_rpm(sp),
+                            "modes": table})]
+    ctx.say(f"natural frequencies at {_speed_rpm(sp):.1f} rpm:")
+    for m in table:
+        ctx.say(f"  {m['name']:18s} {m['frequency_hz']:10.2f} Hz"
+                + (f" (x{m['multiplicity']})" if m["multiplicity"] > 1 else ""))
+    if ctx.args.campbell:
+        speeds = _grid(ctx.args.campbell, "--campbell")
+        if np.any(speeds < 0):
+            raise ValueError(f"--campbell: speeds must be >= 0 rpm, got {speeds.min()}")
+        data = bj.campbell(sp, speeds)
+        names = [k for k in data if k != "speed_rpm"]
+        lens = {len(data[k]) for k in names}
+        if lens != {len(speeds)}:  # a mode changes its name/kind across the grid
+            raise bj.SolverError(f"--campbell: the modes do not keep one name over the grid "
+                                 f"({names}); use a narrower grid", None)
+        files.append(bj.write_json(study.output / "campbell.json",
+                                   {k: np.asarray(v) for k, v in data.items()}))
+        files.append(_write_csv(study.output / "campbell.csv", ["speed_rpm"] + names,
+                                np.column_stack([speeds] + [data[k] for k in names]).tolist()))
+        if not ctx.args.no_plots:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+
+            fig, ax = plt.subplots(figsize=(6, 4))
+            for k in names:
+                ax.plot(speeds, data[k], label=k)
+            ax.plot(speeds, speeds / 60.0, "k:", label="1x shaft")
+            ax.set(xlabel="speed (rpm)", ylabel="frequency (Hz)", title="Campbell diagram")
+            ax.legend(fontsize=8)
+            files.append(bj.save_figure(fig, study.output / "campbell.png", dpi=120))
+            plt.close(fig)
+        ctx.say(f"Campbell diagram over {len(speeds)} speeds, {speeds[0]:.0f}-{speeds[-1]:.0f} rpm")
+    for f in files:
+        ctx.say(f"wrote {f}")
+    return EXIT_OK
+
+
+def cmd_simulate(ctx):
+    import numpy as np
+
+    import bearingjax as bj
+
+    study = _load(ctx)
+    s = dict(study.simulation)
+    channels = ctx.args.channels.split(",") if ctx.args.channels else s.pop("channels", None)
+    s.pop("channels", None)
+    nd = s.pop("numerical_damping", 1e-5)
+    duration = s.pop("duration", 0.25)
+    ctx.compiling("the time simulation")
+    t0 = time.perf_counter()
+    model = bj.prepare(study.spindle, numerical_damping=nd)
+    res = bj.simulate(model, study.waviness, duration, **s)
+    wall = time.perf_counter() - t0
+    chans = res.channels()
+    if channels is None:
+        channels = [f"{n}[{k}]" for k in range(len(study.spindle.bearings)) for n in ("Fz", "Fx")]
+    missing = [c for c in channels if c not in chans]
+    if missing:
+        raise ValueError(f"channels {missing} not in the simulation's channels {list(chans)}")
+    dt = float(res.dt)
+    out = study.output
+    files = [_write_npz(out / "signals.npz", time_s=np.asarray(res.ts),
+                        **{c: np.asarray(chans[c]) for c in channels})]
+    spectra, peaks, rows = {}, {}, []
+    for c in channels:
+        spec = bj.amplitude_spectrum(np.asarray(chans[c]), dt, name=c)
+        spectra[c] = spec
+        pk = bj.labelled_peaks(spec, res.model, study.waviness)
+        peaks[c] = bj.peak_table(pk)
+        rows += [[c, p["frequency_hz"], p["amplitude"], p["level_db"], p["label"],
+                  p["direction"], p["source"]] for p in peaks[c]]
+        if not ctx.args.no_plots:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+
+            ax = bj.plot_spectrum(spec, pk, title=f"{c}: {study.title}")
+            files.append(bj.save_figure(ax.figure, out / f"spectrum_{_safe(c)}.png", dpi=110))
+            plt.close(ax.figure)
+    f0 = next(iter(spectra.values())).frequencies
+    files.append(_write_csv(out / "spectra.csv", ["frequency_hz"] + channels,
+                            np.column_stack([f0] + [spectra[c].amplitudes for c in channels])
+                            .tolist()))
+    files.append(_write_npz(out / "spectra.npz", frequency_hz=f0,
+                            **{c: spectra[c].amplitudes for c in channels}))
+    files.append(bj.write_json(out / "peaks.json", peaks))
+    files.append(_write_csv(out / "peaks.csv", ["channel", "frequency_hz", "amplitude",
+                                                "level_db", "label", "direction", "source"],
+                            rows))
+    summary = {"config": str(study.path), "speed_rpm": _speed_rpm(study.spindle),
+               "duration_s": duration, "dt_s": dt, "samples": int(res.ts.shape[0]),
+               "steps": int(res.steps), "rejected_steps": int(res.rejected_steps),
+               "wall_s": wall, "channels": channels, **{k: v for k, v in s.items()}}
+    files.append(bj.write_json(out / "summary.json", summary))
+    ctx.say(f"simulated {duration} s ({summary['samples']} samples, {summary['steps']} steps) "
+            f"in {wall:.1f} s")
+    for c in channels:
+        top = ", ".join(f"{p['frequency_hz']:.0f} Hz {p['label'] or '?'}" for p in peaks[c][:3])
+        ctx.say(f"  {c}: {len(peaks[c])} peaks; strongest: {top}")
+    ctx.say(f"wrote {len(files)} files to {out}")
+    return EXIT_OK
+
+
+def cmd_identify(ctx):
+    import numpy as np
+
+    import bearingjax as bj
+
+    from ._identify import MeasuredSpectrum
+
+    study = _load(ctx)
+    idn = study.identification
+    if idn is None:
+        raise ValueError(f"{study.path}: no [identification] table")
+    if not idn["unknowns"]:
+        raise ValueError(f"{study.path}: [identification] has no [[identification.unknowns]]")
+    if idn.get("measured"):
+        p = Path(idn["measured"])
+        if p.suffix.lower() == ".npz":
+            measured = MeasuredSpectrum.load_npz(p)
+        elif p.suffix.lower() == ".csv":
+            measured = MeasuredSpectrum.load_csv(p)
+        else:
+            from ._formats import read_measured
+
+            measured = read_measured(p).spectrum()
+    elif study.measured:
+        from ._formats import read_measured_table
+
+        measured = read_measured_table(study.measured)
+    else:
+        raise ValueError(f"{study.path}: [identification] measured = <file> or a [measured] "
+                         "table is needed")
+    unknowns = [u for u, _ in idn["unknowns"]]
+    inits = [v for _, v in idn["unknowns"]]
+    initial = None if all(v is None for v in inits) else inits
+    if initial is not None and any(v is None for v in initial):
+        raise ValueError("give initial_um/initial_deg for every unknown or for none")
+    kw = {k: v for k, v in idn.items() if k not in ("measured", "unknowns")}
+    nd = study.simulation.get("numerical_damping", 1e-5)
+    ctx.compiling("the identification's simulation and Jacobian")
+    model = bj.prepare(study.spindle, numerical_damping=nd)
+    fit = bj.identify(model, measured, unknowns, template=study.waviness, initial=initial,
+                      progress=not ctx.quiet, **kw)
+    out = study.output
+    rows = [{"unknown": u.name, "bearing": u.bearing, "component": u.component,
+             "order": u.order, "kind": u.kind, "ball": u.ball, "value_si": float(v),
+             "standard_error_si": float(e), "identifiable": bool(ok)}
+            for u, v, e, ok in zip(fit.unknowns, fit.values, fit.standard_errors,
+                                   fit.identifiable)]
+    files = [bj.write_json(out / "identification.json", {
+        "config": str(study.path), "unknowns": rows, "loss": float(fit.loss),
+        "converged": bool(fit.converged), "iterations": int(fit.iterations),
+        "message": fit.message, "notes": list(fit.notes), "wall_s": float(fit.wall_seconds),
+        "loss_history": np.asarray(fit.loss_history)})]
+    files.append(fit.fitted.save_npz(out / "fitted_spectrum.npz"))
+    if not ctx.args.no_plots:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig = fit.plot()
+        fig = getattr(fig, "figure", fig)
+        if isinstance(fig, tuple):
+            fig = fig[0]
+        files.append(bj.save_figure(fig, out / "identification.png", dpi=110))
+        plt.close("all")
+    ctx.say(fit.table())
+    for f in files:
+        ctx.say(f"wrote {f}")
+    return EXIT_OK if fit.converged else EXIT_PHYSICS
+
+
+def cmd_export_ross(ctx):
+    import numpy as np
+
+    import bearingjax as bj
+
+    from ._coefficients import bearing_coefficients
+
+    study = _load(ctx)
+    sp = study.spindle
+    rpm = _speed_rpm(sp)
+    speeds = (_grid(ctx.args.speeds_rpm, "--speeds-rpm") if ctx.args.speeds_rpm
+              else np.linspace(0.0, 1.5 * rpm, 16))
+    ctx.compiling("the operating point and stiffness")
+    coefs = bearing_coefficients(sp, speeds, numerical_damping=study.simulation.get(
+        "numerical_damping", 1e-5))
+    out = study.output
+    files = [bj.write_json(out / "bearing_coefficients.json",
+                           {"config": str(study.path), "bearings": [c.as_dict() for c in coefs]})]
+    files.append(_write_npz(out / "bearing_coefficients.npz", speeds_rpm=speeds,
+                            **{f"stiffness[{k}]": c.stiffness for k, c in enumerate(coefs)},
+                            **{f"damping[{k}]": c.damping for k, c in enumerate(coefs)}))
+    try:
+        from ._ross import to_ross
+
+        import_ok = True
+    except ImportError:  # pragma: no cover
+        import_ok = False
+    if import_ok and not ctx.args.no_ross:
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            for k, c in enumerate(coefs):
+                try:
+                    el = to_ross(c, n=k, tag=f"bearing {k}")
+                except ImportError as e:
+                    ctx.say(f"ROSS not installed ({e}); wrote the coefficients only")
+                    break
+                p = out / f"ross_bearing_{k}.toml"
+                tmp = p.with_name(f".{p.name}.tmp")
+                el.save(tmp)
+                os.replace(tmp, p)
+                files.append(p)
+    ctx.say(f"bearing coefficients over {len(speeds)} speeds ({speeds[0]:.0f}-{speeds[-1]:.0f} "
+            "rpm); ROSS carries kxx, kyy, kxy, kyx, kzz and damping; the tilt (moment) rows "
+            "are dropped")
+    i = int(np.argmin(abs(speeds - rpm)))
+    for k, c in enumerate(coefs):
+        ctx.say(f"  bearing {k} at {speeds[i]:.0f} rpm: kxx {c.kxx[i]:.4g} N/m, kzz "
+                f"{c.kzz[i]:.4g} N/m")
+    for f in files:
+        ctx.say(f"wrote {f}")
+    return EXIT_OK
+
+
+def cmd_monte_carlo(ctx):
+    print("bearingjax monte-carlo: not available yet (Monte Carlo studies come in a later "
+          "release; the [monte_carlo] table name is reserved)", file=sys.stderr)
+    return EXIT_INPUT
+
+
+# ---- parser -------------------------------------------------------------------------------------
+
+_COMMANDS = {
+    "operating-point": (
+        cmd_operating_point,
+        "operating point of every bearing (contact angles, cage and ball spin frequencies)",
+        "Reads [bearings.*] and [spindle] (speed_rpm, preload_n, ...). Writes\n"
+        "<out>/operating_point.json (per bearing: frequencies in Hz, angles in degrees, loads\n"
+        "in N, deflections in um).",
+        f"bearingjax operating-point {_EXAMPLE}\n  bearingjax operating-point {_EXAMPLE} "
+        "--speed-rpm 5000 --out results",
+    ),
+    "modes": (
+        cmd_modes,
+        "natural frequencies about the preloaded operating point (and a Campbell diagram)",
+        "Reads [bearings.*], [rotor], [spindle]. Writes <out>/modes.json; with --campbell also\n"
+        "campbell.json, campbell.csv (speed_rpm and one column per mode, Hz) and campbell.png.",
+        f"bearingjax modes {_EXAMPLE}\n  bearingjax modes {_EXAMPLE} --campbell 2000:12000:6",
+    ),
+    "simulate": (
+        cmd_simulate,
+        "time simulation excited by the waviness; spectra and labelled peaks",
+        "Reads the spindle, [[waviness]], [[oversize]] and [simulation] (duration_s,\n"
+        "transient_s, sample_rate_hz, solver, rtol, atol, channels). Writes to <out>:\n"
+        "signals.npz (time_s and each channel, SI), spectra.csv/.npz (single-sided amplitude,\n"
+        "Hann), peaks.json/.csv (frequency, amplitude, level dB, label of the Table 3-5\n"
+        "family), spectrum_<channel>.png and summary.json (steps, wall time).\n"
+        "Channels: x y z theta_x theta_y (rotor displacements, m/rad) and Fx[k] Fy[k] Fz[k]\n"
+        "Mx[k] My[k] (loads of bearing k on the rotor, N / N m).",
+        f"bearingjax simulate {_EXAMPLE} --duration 0.05\n  bearingjax simulate {_EXAMPLE} "
+        "--channels Fz[0],x --out results --no-plots",
+    ),
+    "identify": (
+        cmd_identify,
+        "identify waviness amplitudes/phases from a measured spectrum",
+        "Reads the spindle, the waviness as template (known values and the orders of the\n"
+        "unknowns), [identification] (measured = CSV/NPZ spectrum, or a [measured] table for\n"
+        "UFF58/WAV/TDMS/CSV signals; [[identification.unknowns]] with initial_um/initial_deg).\n"
+        "Writes identification.json (values in SI with standard errors), fitted_spectrum.npz,\n"
+        "identification.png. Exit 1 if the fit does not converge.",
+        "bearingjax identify study.toml",
+    ),
+    "export-ross": (
+        cmd_export_ross,
+        "linearised bearing coefficients over speed, and ROSS bearing elements",
+        "Reads the spindle. Writes bearing_coefficients.json/.npz (speeds, the full 5x5\n"
+        "stiffness and damping of each bearing about its own centre) and, if ross-rotordynamics\n"
+        "is installed, ross_bearing_<k>.toml (ross.BearingElement.load). ROSS bearing elements\n"
+        "have no tilt stiffness: the moment rows are dropped. ROSS extrapolates outside the\n"
+        "speed table: cover every speed you will analyse.",
+        f"bearingjax export-ross {_EXAMPLE} --speeds-rpm 0:15000:16",
+    ),
+    "monte-carlo": (
+        cmd_monte_carlo,
+        "Monte Carlo over waviness (not available yet)",
+        "Reserved: prints 'not available yet' and exits 2.",
+        f"bearingjax monte-carlo {_EXAMPLE}",
+    ),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    p = argparse.ArgumentParser(
+        prog="bearingjax",
+        description="Vibration of a rigid rotor on wavy ball bearings (Jang & Jeong 2004), from "
+        "a TOML study file. Every command reads CONFIG, writes its results atomically into the "
+        "output folder ([output] folder, default <config folder>/out; --out overrides) and "
+        "prints a short summary. Exit codes: 0 ok, 1 the physics failed (a solve did not "
+        "converge), 2 bad input.",
+        epilog=f"example:\n  bearingjax simulate {_EXAMPLE} --duration 0.02\n"
+        "  bearingjax <command> --help",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--version", action="version", version=f"bearingjax {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="command")
+    for name, (fn, short, desc, example) in _COMMANDS.items():
+        sp = sub.add_parser(name, help=short, description=f"{short}.\n\n{desc}",
+                            epilog=f"example:\n  {example}",
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+        sp.set_defaults(func=fn)
+        sp.add_argument("config", help="study file (TOML), e.g. " + _EXAMPLE)
+        sp.add_argument("--out", help="output folder (overrides [output] folder)")
+        sp.add_argument("--no-cache", action="store_true",
+                        help="do not use the persistent compilation cache "
+                        "($BEARINGJAX_CACHE_DIR or ~/.cache/bearingjax/jax)")
+        sp.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+        if name in ("operating-point", "modes", "simulate", "identify", "export-ross"):
+            sp.add_argument("--speed-rpm", type=float, help="rotor speed (rev/min), overrides "
+                            "[spindle] speed_rpm")
+        if name == "modes":
+            sp.add_argument("--campbell", metavar="GRID",
+                            help="speed grid (rpm) 'start:stop:count' or 'a,b,c'")
+        if name == "simulate":
+            sp.add_argument("--duration", type=float, help="kept simulated time (s)")
+            sp.add_argument("--transient", type=float, help="discarded time first (s)")
+            sp.add_argument("--sample-rate", type=float, help="output sample rate (Hz)")
+            sp.add_argument("--solver", help="dopri8 (default), tsit5, dopri5, rkf45")
+            sp.add_argument("--channels", help="comma list, e.g. Fz[0],Fx[0],x")
+        if name == "export-ross":
+            sp.add_argument("--speeds-rpm", metavar="GRID",
+                            help="speed table (rpm) 'start:stop:count' or 'a,b,c' (default "
+                            "0 to 1.5x the spindle speed, 16 points)")
+            sp.add_argument("--no-ross", action="store_true",
+                            help="write the coefficients only (no ROSS elements)")
+        if name in ("modes", "simulate", "identify"):
+            sp.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    return p
+
+
+def main(argv=None) -> int:
+    """Entry point of the ``bearingjax`` console script. **Returns:** the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return EXIT_INPUT
+    ctx = _Ctx(args)
+    from ._operating_point import SolverError
+
+    try:
+        if not args.no_cache and args.command != "monte-carlo":
+            ctx.cache = enable_compilation_cache()
+        return args.func(ctx)
+    except SolverError as e:
+        print(f"bearingjax {args.command}: failed: {e}", file=sys.stderr)
+        return EXIT_PHYSICS
+    except (ValueError, FileNotFoundError, IsADirectoryError, PermissionError) as e:
+        print(f"bearingjax {args.command}: error: {e}", file=sys.stderr)
+        return EXIT_INPUT
+    except RuntimeError as e:  # eqx.error_if under jit (a failed solve inside a program)
+        msg = str(e).strip().splitlines()
+        print(f"bearingjax {args.command}: failed: {msg[0] if msg else type(e).__name__}",
+              file=sys.stderr)
+        return EXIT_PHYSICS
+
+
+if __name__ == "__main__":
+    sys.exit(main())
