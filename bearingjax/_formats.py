@@ -358,7 +358,7 @@ _READERS = {"wav": _read_wav, "uff": _read_uff, "unv": _read_uff, "tdms": _read_
 
 def _format_of(path, fmt):
     f = (fmt or Path(path).suffix.lstrip(".")).lower()
-    f = {"58": "uff", "uf": "uff"}.get(f, f)
+    f = {"58": "uff", "uf": "uff", "unv": "uff"}.get(f, f)
     if f not in _READERS:
         raise ValueError(f"{path}: unknown format {f!r}; one of {', '.join(sorted(_READERS))} "
                          "(format=...)")
@@ -384,7 +384,9 @@ def read_measured(path, channels=None, *, format=None, sample_rate=None,
       :class:`ChannelMap` or a dict of its fields; None keeps the file's names (which must then
       be model channel names). WAV channels are ``"0", "1", ...``, normalised to +-1 full
       scale: give `calibration` (physical value of full scale) and `unit`.
-    - `sample_rate` (Hz): required when the file has none; if the file has one, it must agree.
+    - `sample_rate` (Hz): required when the file has none; if the file has one, it must agree
+      (to 1e-6, or 1e-5 for UFF58, whose header keeps 6 digits of the increment) and the exact
+      value given here is used.
     - `highpass_hz`: lower limit of the integration (see :func:`convert_quantity`).
     - `clip_run`: refuse this many consecutive samples at the end of the range (0: off);
       `full_scale`: that end, when the file does not give it (in file units).
@@ -405,11 +407,13 @@ def read_measured(path, channels=None, *, format=None, sample_rate=None,
     if raw is None:
         return _uff_spectrum(path, rate, channels)
     src = str(path)
+    # UFF58 headers store the abscissa increment with 6 significant digits (E13.5)
+    rel = 1e-5 if fmt == "uff" else 1e-6
     if rate is not None and sample_rate is not None:
-        if not math.isclose(rate, float(sample_rate), rel_tol=1e-6):
+        if not math.isclose(rate, float(sample_rate), rel_tol=rel):
             raise ValueError(f"{src}: sample_rate = {sample_rate} Hz disagrees with the file's "
                              f"{rate:.9g} Hz")
-    rate = float(sample_rate) if rate is None and sample_rate is not None else rate
+    rate = float(sample_rate) if sample_rate is not None else rate
     _require_rate(rate, src)
     maps = _maps(channels, raw, src)
     signals, units, notes = {}, {}, []
