@@ -9,9 +9,9 @@ bearings' radial stiffness times their distance from the mass centre. For short 
 difference is large: for the paper's spindle (80 mm span, face-to-face) the local
 translation-tilt coupling of the bearings softens the rocking, so ROSS's rocking modes come out
 at 807/895 Hz against bearingjax's 626/714 Hz at 10000 rpm; the radial and axial modes are
-unaffected (1989 and 2534 Hz in both). To see the effect, compare with bearingjax's modes with those rows zeroed
-(:func:`natural_frequencies_without_tilt`); to keep the tilt stiffness in ROSS, add it by hand
-(e.g. a short stiff shaft stub with rotational springs).
+unaffected (1989 and 2534 Hz in both). To see the effect, compare with bearingjax's modes with
+those rows zeroed (:func:`natural_frequencies_without_tilt`); to keep the tilt stiffness in
+ROSS, add it by hand (e.g. a short stiff shaft stub with rotational springs).
 
 Speed tables. ROSS interpolates every coefficient over ``frequency`` (rad/s) with
 ``scipy.interpolate.UnivariateSpline`` (cubic; ``interp1d`` for 2-3 points), which *extrapolates*

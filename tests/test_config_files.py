@@ -2,12 +2,12 @@
 the messages for bad files (file, table, key, closest valid name)."""
 
 import math
-import tomllib
 from pathlib import Path
 
 import jax
 import numpy as np
 import pytest
+import tomllib
 
 import bearingjax as bj
 from bearingjax._files import ConfigError, load_config, parse_config, save_config, to_toml
