@@ -1,0 +1,130 @@
+"""The ``bearingjax`` command line, run as a real process (``python -m bearingjax``) on the
+example files: exit codes, the numbers in its outputs, failure messages, ``--help``.
+
+Each subprocess pays the JAX start-up (~3-5 s); they share one temporary compilation cache."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bearingjax as bj
+from bearingjax._cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+CASE1 = str(ROOT / "examples" / "jang_jeong_2004_case1.toml")
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("jaxcache")
+
+
+def run(args, cache, timeout=600):
+    env = dict(os.environ, BEARINGJAX_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT))
+    return subprocess.run([sys.executable, "-m", "bearingjax", *args], capture_output=True,
+                          text=True, cwd=ROOT, env=env, timeout=timeout)
+
+
+def test_operating_point_of_the_paper(tmp_path, cache):
+    r = run(["operating-point", CASE1, "--out", str(tmp_path)], cache)
+    assert r.returncode == 0, r.stderr
+    assert "compiling" in r.stderr and str(cache) in r.stderr
+    out = json.loads((tmp_path / "operating_point.json").read_text())
+    for b in out["bearings"]:  # README quickstart: 78.43 and 515.62 Hz, 50.6 / 22.9 deg
+        assert b["cage_frequency_hz"] == pytest.approx(78.43, abs=0.005)
+        assert b["ball_spin_frequency_hz"] == pytest.approx(515.62, abs=0.005)
+        assert b["inner_contact_angle_deg"] == pytest.approx(50.59, abs=0.01)
+    assert "cage 78.43 Hz" in r.stdout
+    assert any(cache.iterdir())  # the persistent cache was written
+
+
+def test_simulate_end_to_end(tmp_path, cache):
+    r = run(["simulate", CASE1, "--duration", "0.01", "--transient", "0.002",
+             "--channels", "Fz[0],x", "--out", str(tmp_path), "--no-plots"], cache)
+    assert r.returncode == 0, r.stderr
+    sig = np.load(tmp_path / "signals.npz")
+    assert sig["time_s"].shape == (200,) and set(sig.files) == {"time_s", "Fz[0]", "x"}
+    # the left bearing carries the 10 kN preload (its axial load on the rotor, +z)
+    assert np.mean(sig["Fz[0]"]) == pytest.approx(1e4, rel=1e-3)
+    assert np.max(np.abs(sig["x"])) < 1e-6  # micrometre-scale vibration
+    spec = np.loadtxt(tmp_path / "spectra.csv", delimiter=",", skiprows=1)
+    assert spec[1, 0] == pytest.approx(100.0)  # 1/duration resolution
+    peaks = json.loads((tmp_path / "peaks.json").read_text())
+    assert set(peaks) == {"Fz[0]", "x"} and all("label" in p for p in peaks["Fz[0]"])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["samples"] == 200 and summary["steps"] > 0
+    assert "simulated 0.01 s" in r.stdout
+
+
+@pytest.mark.slow
+def test_second_run_uses_the_cache(tmp_path, cache):
+    import time
+
+    times = []
+    for i in range(2):
+        t0 = time.perf_counter()
+        r = run(["simulate", CASE1, "--duration", "0.01", "--out", str(tmp_path / str(i)),
+                 "--no-plots", "--channels", "Fz[0]"], cache)
+        times.append(time.perf_counter() - t0)
+        assert r.returncode == 0, r.stderr
+    assert times[1] < times[0]
+
+
+def test_failures_exit_with_the_reason(tmp_path, cache):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(Path(CASE1).read_text().replace("preload_n", "preload_N"))
+    r = run(["modes", str(bad)], cache)
+    assert r.returncode == 2
+    assert "unknown key 'preload_N'; did you mean 'preload_n'" in r.stderr
+    # physics: at 300000 rpm the centrifugal force leaves no preload equilibrium
+    r = run(["operating-point", CASE1, "--speed-rpm", "300000", "--out", str(tmp_path)], cache)
+    assert r.returncode == 1 and "the preload solve failed" in r.stderr
+
+
+def test_version_and_help(capsys):
+    r = subprocess.run([sys.executable, "-m", "bearingjax", "--version"], capture_output=True,
+                       text=True, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    assert r.returncode == 0 and r.stdout.strip() == f"bearingjax {bj.__version__}"
+    for cmd, words in (("simulate", ["signals.npz", "peaks.json", "--duration", "example:"]),
+                       ("modes", ["--campbell", "campbell.csv"]),
+                       ("identify", ["[identification]", "Exit 1"]),
+                       ("export-ross", ["tilt", "extrapolates"]),
+                       ("operating-point", ["operating_point.json", "--speed-rpm"])):
+        with pytest.raises(SystemExit) as e:
+            main([cmd, "--help"])
+        assert e.value.code == 0
+        text = capsys.readouterr().out
+        for w in words:
+            assert w in text, (cmd, w)
+
+
+def test_monte_carlo_is_not_available_yet(capsys):
+    assert main(["monte-carlo", CASE1]) == 2
+    assert "not available yet" in capsys.readouterr().err
+
+
+def test_missing_file_and_bad_grid(tmp_path, capsys):
+    assert main(["modes", str(tmp_path / "nope.toml"), "--no-cache"]) == 2
+    assert "No such file" in capsys.readouterr().err
+    assert main(["export-ross", CASE1, "--no-cache", "--speeds-rpm", "1:2", "--out",
+                 str(tmp_path)]) == 2
+    assert "not 'start:stop:count'" in capsys.readouterr().err
+
+
+def test_export_ross(tmp_path, capsys):
+    pytest.importorskip("ross")
+    assert main(["export-ross", CASE1, "--no-cache", "--speeds-rpm", "9000,10000,11000,12000",
+                 "--out", str(tmp_path)]) == 0
+    d = json.loads((tmp_path / "bearing_coefficients.json").read_text())
+    k = np.asarray(bj.bearing_stiffness(bj.presets.jang_jeong_2004()))
+    assert d["bearings"][0]["kxx"][1] == pytest.approx(k[0, 0, 0], rel=1e-12)
+    assert d["bearings"][1]["kzz"][1] == pytest.approx(k[1, 2, 2], rel=1e-12)
+    import ross
+
+    el = ross.BearingElement.load(tmp_path / "ross_bearing_0.toml")
+    assert el.K(10000 * np.pi / 30)[0, 0] == pytest.approx(k[0, 0, 0], rel=1e-6)
