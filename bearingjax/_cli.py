@@ -61,8 +61,11 @@ class _Ctx:
             return
         self._said = True
         where = f"cached in {self.cache}" if self.cache else "cache off (--no-cache)"
-        print(f"compiling {what} ... (first run of this structure is slow; {where} for next "
-              "time)", file=sys.stderr, flush=True)
+        print(
+            f"compiling {what} ... (first run of this structure is slow; {where} for next time)",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 # ---- helpers ------------------------------------------------------------------------------------
@@ -77,8 +80,12 @@ def _load(ctx):
         study.spindle = study.spindle.with_speed_rpm(float(a.speed_rpm))
     if getattr(a, "out", None) is not None:
         study.output = Path(a.out).resolve()
-    for flag, key in (("duration", "duration"), ("transient", "transient"),
-                      ("sample_rate", "sample_rate"), ("solver", "solver")):
+    for flag, key in (
+        ("duration", "duration"),
+        ("transient", "transient"),
+        ("sample_rate", "sample_rate"),
+        ("solver", "solver"),
+    ):
         v = getattr(a, flag, None)
         if v is not None:
             study.simulation[key] = v
@@ -140,21 +147,30 @@ def cmd_operating_point(ctx):
     ctx.compiling("the preload and ball equilibrium solves")
     rows = []
     for k, b in enumerate(sp.bearings):
-        op = bj.operating_point(b, float(sp.preload), rpm, centrifugal=sp.centrifugal,
-                                gyroscopic=sp.gyroscopic, rotating=sp.rotating,
-                                preload_mode=sp.preload_mode)
+        op = bj.operating_point(
+            b,
+            float(sp.preload),
+            rpm,
+            centrifugal=sp.centrifugal,
+            gyroscopic=sp.gyroscopic,
+            rotating=sp.rotating,
+            preload_mode=sp.preload_mode,
+        )
         s = op.summary()
         s["bearing"] = k
         s["axial_load_n"] = float(sp.preload)
         rows.append(s)
-    out = bj.write_json(study.output / "operating_point.json",
-                        {"config": str(study.path), "bearings": rows})
+    out = bj.write_json(
+        study.output / "operating_point.json", {"config": str(study.path), "bearings": rows}
+    )
     ctx.say(f"operating point at {rpm:.1f} rpm, preload {float(sp.preload):.1f} N")
     for s in rows:
-        ctx.say(f"  bearing {s['bearing']}: cage {s['cage_frequency_hz']:.2f} Hz, ball spin "
-                f"{s['ball_spin_frequency_hz']:.2f} Hz, contact angles inner "
-                f"{s['inner_contact_angle_deg']:.2f} / outer {s['outer_contact_angle_deg']:.2f} "
-                "deg")
+        ctx.say(
+            f"  bearing {s['bearing']}: cage {s['cage_frequency_hz']:.2f} Hz, ball spin "
+            f"{s['ball_spin_frequency_hz']:.2f} Hz, contact angles inner "
+            f"{s['inner_contact_angle_deg']:.2f} / outer {s['outer_contact_angle_deg']:.2f} "
+            "deg"
+        )
     ctx.say(f"wrote {out}")
     return EXIT_OK
 
@@ -168,15 +184,28 @@ def cmd_modes(ctx):
     sp = study.spindle
     ctx.compiling("the operating point and stiffness")
     modes = bj.natural_frequencies(sp)
-    table = [{"name": m.name, "kind": m.kind, "whirl": m.whirl, "multiplicity": m.multiplicity,
-              "frequency_hz": m.frequency} for m in modes]
-    files = [bj.write_json(study.output / "modes.json",
-                           {"config": str(study.path), "speed_rpm": _speed_rpm(sp),
-                            "modes": table})]
+    table = [
+        {
+            "name": m.name,
+            "kind": m.kind,
+            "whirl": m.whirl,
+            "multiplicity": m.multiplicity,
+            "frequency_hz": m.frequency,
+        }
+        for m in modes
+    ]
+    files = [
+        bj.write_json(
+            study.output / "modes.json",
+            {"config": str(study.path), "speed_rpm": _speed_rpm(sp), "modes": table},
+        )
+    ]
     ctx.say(f"natural frequencies at {_speed_rpm(sp):.1f} rpm:")
     for m in table:
-        ctx.say(f"  {m['name']:18s} {m['frequency_hz']:10.2f} Hz"
-                + (f" (x{m['multiplicity']})" if m["multiplicity"] > 1 else ""))
+        ctx.say(
+            f"  {m['name']:18s} {m['frequency_hz']:10.2f} Hz"
+            + (f" (x{m['multiplicity']})" if m["multiplicity"] > 1 else "")
+        )
     if ctx.args.campbell:
         speeds = _grid(ctx.args.campbell, "--campbell")
         if np.any(speeds < 0):
@@ -185,12 +214,23 @@ def cmd_modes(ctx):
         names = [k for k in data if k != "speed_rpm"]
         lens = {len(data[k]) for k in names}
         if lens != {len(speeds)}:  # a mode changes its name/kind across the grid
-            raise bj.SolverError(f"--campbell: the modes do not keep one name over the grid "
-                                 f"({names}); use a narrower grid", None)
-        files.append(bj.write_json(study.output / "campbell.json",
-                                   {k: np.asarray(v) for k, v in data.items()}))
-        files.append(_write_csv(study.output / "campbell.csv", ["speed_rpm"] + names,
-                                np.column_stack([speeds] + [data[k] for k in names]).tolist()))
+            raise bj.SolverError(
+                f"--campbell: the modes do not keep one name over the grid "
+                f"({names}); use a narrower grid",
+                None,
+            )
+        files.append(
+            bj.write_json(
+                study.output / "campbell.json", {k: np.asarray(v) for k, v in data.items()}
+            )
+        )
+        files.append(
+            _write_csv(
+                study.output / "campbell.csv",
+                ["speed_rpm"] + names,
+                np.column_stack([speeds] + [data[k] for k in names]).tolist(),
+            )
+        )
         if not ctx.args.no_plots:
             import matplotlib
 
@@ -235,16 +275,31 @@ def cmd_simulate(ctx):
         raise ValueError(f"channels {missing} not in the simulation's channels {list(chans)}")
     dt = float(res.dt)
     out = study.output
-    files = [_write_npz(out / "signals.npz", time_s=np.asarray(res.ts),
-                        **{c: np.asarray(chans[c]) for c in channels})]
+    files = [
+        _write_npz(
+            out / "signals.npz",
+            time_s=np.asarray(res.ts),
+            **{c: np.asarray(chans[c]) for c in channels},
+        )
+    ]
     spectra, peaks, rows = {}, {}, []
     for c in channels:
         spec = bj.amplitude_spectrum(np.asarray(chans[c]), dt, name=c)
         spectra[c] = spec
         pk = bj.labelled_peaks(spec, res.model, study.waviness)
         peaks[c] = bj.peak_table(pk)
-        rows += [[c, p["frequency_hz"], p["amplitude"], p["level_db"], p["label"],
-                  p["direction"], p["source"]] for p in peaks[c]]
+        rows += [
+            [
+                c,
+                p["frequency_hz"],
+                p["amplitude"],
+                p["level_db"],
+                p["label"],
+                p["direction"],
+                p["source"],
+            ]
+            for p in peaks[c]
+        ]
         if not ctx.args.no_plots:
             import matplotlib
 
@@ -255,22 +310,43 @@ def cmd_simulate(ctx):
             files.append(bj.save_figure(ax.figure, out / f"spectrum_{_safe(c)}.png", dpi=110))
             plt.close(ax.figure)
     f0 = next(iter(spectra.values())).frequencies
-    files.append(_write_csv(out / "spectra.csv", ["frequency_hz"] + channels,
-                            np.column_stack([f0] + [spectra[c].amplitudes for c in channels])
-                            .tolist()))
-    files.append(_write_npz(out / "spectra.npz", frequency_hz=f0,
-                            **{c: spectra[c].amplitudes for c in channels}))
+    files.append(
+        _write_csv(
+            out / "spectra.csv",
+            ["frequency_hz"] + channels,
+            np.column_stack([f0] + [spectra[c].amplitudes for c in channels]).tolist(),
+        )
+    )
+    files.append(
+        _write_npz(
+            out / "spectra.npz", frequency_hz=f0, **{c: spectra[c].amplitudes for c in channels}
+        )
+    )
     files.append(bj.write_json(out / "peaks.json", peaks))
-    files.append(_write_csv(out / "peaks.csv", ["channel", "frequency_hz", "amplitude",
-                                                "level_db", "label", "direction", "source"],
-                            rows))
-    summary = {"config": str(study.path), "speed_rpm": _speed_rpm(study.spindle),
-               "duration_s": duration, "dt_s": dt, "samples": int(res.ts.shape[0]),
-               "steps": int(res.steps), "rejected_steps": int(res.rejected_steps),
-               "wall_s": wall, "channels": channels, **{k: v for k, v in s.items()}}
+    files.append(
+        _write_csv(
+            out / "peaks.csv",
+            ["channel", "frequency_hz", "amplitude", "level_db", "label", "direction", "source"],
+            rows,
+        )
+    )
+    summary = {
+        "config": str(study.path),
+        "speed_rpm": _speed_rpm(study.spindle),
+        "duration_s": duration,
+        "dt_s": dt,
+        "samples": int(res.ts.shape[0]),
+        "steps": int(res.steps),
+        "rejected_steps": int(res.rejected_steps),
+        "wall_s": wall,
+        "channels": channels,
+        **{k: v for k, v in s.items()},
+    }
     files.append(bj.write_json(out / "summary.json", summary))
-    ctx.say(f"simulated {duration} s ({summary['samples']} samples, {summary['steps']} steps) "
-            f"in {wall:.1f} s")
+    ctx.say(
+        f"simulated {duration} s ({summary['samples']} samples, {summary['steps']} steps) "
+        f"in {wall:.1f} s"
+    )
     for c in channels:
         top = ", ".join(f"{p['frequency_hz']:.0f} Hz {p['label'] or '?'}" for p in peaks[c][:3])
         ctx.say(f"  {c}: {len(peaks[c])} peaks; strongest: {top}")
@@ -306,8 +382,9 @@ def cmd_identify(ctx):
 
         measured = read_measured_table(study.measured)
     else:
-        raise ValueError(f"{study.path}: [identification] measured = <file> or a [measured] "
-                         "table is needed")
+        raise ValueError(
+            f"{study.path}: [identification] measured = <file> or a [measured] table is needed"
+        )
     unknowns = [u for u, _ in idn["unknowns"]]
     inits = [v for _, v in idn["unknowns"]]
     initial = None if all(v is None for v in inits) else inits
@@ -317,19 +394,46 @@ def cmd_identify(ctx):
     nd = study.simulation.get("numerical_damping", 1e-5)
     ctx.compiling("the identification's simulation and Jacobian")
     model = bj.prepare(study.spindle, numerical_damping=nd)
-    fit = bj.identify(model, measured, unknowns, template=study.waviness, initial=initial,
-                      progress=not ctx.quiet, **kw)
+    fit = bj.identify(
+        model,
+        measured,
+        unknowns,
+        template=study.waviness,
+        initial=initial,
+        progress=not ctx.quiet,
+        **kw,
+    )
     out = study.output
-    rows = [{"unknown": u.name, "bearing": u.bearing, "component": u.component,
-             "order": u.order, "kind": u.kind, "ball": u.ball, "value_si": float(v),
-             "standard_error_si": float(e), "identifiable": bool(ok)}
-            for u, v, e, ok in zip(fit.unknowns, fit.values, fit.standard_errors,
-                                   fit.identifiable)]
-    files = [bj.write_json(out / "identification.json", {
-        "config": str(study.path), "unknowns": rows, "loss": float(fit.loss),
-        "converged": bool(fit.converged), "iterations": int(fit.iterations),
-        "message": fit.message, "notes": list(fit.notes), "wall_s": float(fit.wall_seconds),
-        "loss_history": np.asarray(fit.loss_history)})]
+    rows = [
+        {
+            "unknown": u.name,
+            "bearing": u.bearing,
+            "component": u.component,
+            "order": u.order,
+            "kind": u.kind,
+            "ball": u.ball,
+            "value_si": float(v),
+            "standard_error_si": float(e),
+            "identifiable": bool(ok),
+        }
+        for u, v, e, ok in zip(fit.unknowns, fit.values, fit.standard_errors, fit.identifiable)
+    ]
+    files = [
+        bj.write_json(
+            out / "identification.json",
+            {
+                "config": str(study.path),
+                "unknowns": rows,
+                "loss": float(fit.loss),
+                "converged": bool(fit.converged),
+                "iterations": int(fit.iterations),
+                "message": fit.message,
+                "notes": list(fit.notes),
+                "wall_s": float(fit.wall_seconds),
+                "loss_history": np.asarray(fit.loss_history),
+            },
+        )
+    ]
     files.append(fit.fitted.save_npz(out / "fitted_spectrum.npz"))
     if not ctx.args.no_plots:
         import matplotlib
@@ -359,17 +463,30 @@ def cmd_export_ross(ctx):
     study = _load(ctx)
     sp = study.spindle
     rpm = _speed_rpm(sp)
-    speeds = (_grid(ctx.args.speeds_rpm, "--speeds-rpm") if ctx.args.speeds_rpm
-              else np.linspace(0.0, 1.5 * rpm, 16))
+    speeds = (
+        _grid(ctx.args.speeds_rpm, "--speeds-rpm")
+        if ctx.args.speeds_rpm
+        else np.linspace(0.0, 1.5 * rpm, 16)
+    )
     ctx.compiling("the operating point and stiffness")
-    coefs = bearing_coefficients(sp, speeds, numerical_damping=study.simulation.get(
-        "numerical_damping", 1e-5))
+    coefs = bearing_coefficients(
+        sp, speeds, numerical_damping=study.simulation.get("numerical_damping", 1e-5)
+    )
     out = study.output
-    files = [bj.write_json(out / "bearing_coefficients.json",
-                           {"config": str(study.path), "bearings": [c.as_dict() for c in coefs]})]
-    files.append(_write_npz(out / "bearing_coefficients.npz", speeds_rpm=speeds,
-                            **{f"stiffness[{k}]": c.stiffness for k, c in enumerate(coefs)},
-                            **{f"damping[{k}]": c.damping for k, c in enumerate(coefs)}))
+    files = [
+        bj.write_json(
+            out / "bearing_coefficients.json",
+            {"config": str(study.path), "bearings": [c.as_dict() for c in coefs]},
+        )
+    ]
+    files.append(
+        _write_npz(
+            out / "bearing_coefficients.npz",
+            speeds_rpm=speeds,
+            **{f"stiffness[{k}]": c.stiffness for k, c in enumerate(coefs)},
+            **{f"damping[{k}]": c.damping for k, c in enumerate(coefs)},
+        )
+    )
     try:
         from ._ross import to_ross
 
@@ -392,21 +509,27 @@ def cmd_export_ross(ctx):
                 el.save(tmp)
                 os.replace(tmp, p)
                 files.append(p)
-    ctx.say(f"bearing coefficients over {len(speeds)} speeds ({speeds[0]:.0f}-{speeds[-1]:.0f} "
-            "rpm); ROSS carries kxx, kyy, kxy, kyx, kzz and damping; the tilt (moment) rows "
-            "are dropped")
+    ctx.say(
+        f"bearing coefficients over {len(speeds)} speeds ({speeds[0]:.0f}-{speeds[-1]:.0f} "
+        "rpm); ROSS carries kxx, kyy, kxy, kyx, kzz and damping; the tilt (moment) rows "
+        "are dropped"
+    )
     i = int(np.argmin(abs(speeds - rpm)))
     for k, c in enumerate(coefs):
-        ctx.say(f"  bearing {k} at {speeds[i]:.0f} rpm: kxx {c.kxx[i]:.4g} N/m, kzz "
-                f"{c.kzz[i]:.4g} N/m")
+        ctx.say(
+            f"  bearing {k} at {speeds[i]:.0f} rpm: kxx {c.kxx[i]:.4g} N/m, kzz {c.kzz[i]:.4g} N/m"
+        )
     for f in files:
         ctx.say(f"wrote {f}")
     return EXIT_OK
 
 
 def cmd_monte_carlo(ctx):
-    print("bearingjax monte-carlo: not available yet (Monte Carlo studies come in a later "
-          "release; the [monte_carlo] table name is reserved)", file=sys.stderr)
+    print(
+        "bearingjax monte-carlo: not available yet (Monte Carlo studies come in a later "
+        "release; the [monte_carlo] table name is reserved)",
+        file=sys.stderr,
+    )
     return EXIT_INPUT
 
 
@@ -488,22 +611,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"bearingjax {__version__}")
     sub = p.add_subparsers(dest="command", metavar="command")
     for name, (fn, short, desc, example) in _COMMANDS.items():
-        sp = sub.add_parser(name, help=short, description=f"{short}.\n\n{desc}",
-                            epilog=f"example:\n  {example}",
-                            formatter_class=argparse.RawDescriptionHelpFormatter)
+        sp = sub.add_parser(
+            name,
+            help=short,
+            description=f"{short}.\n\n{desc}",
+            epilog=f"example:\n  {example}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         sp.set_defaults(func=fn)
         sp.add_argument("config", help="study file (TOML), e.g. " + _EXAMPLE)
         sp.add_argument("--out", help="output folder (overrides [output] folder)")
-        sp.add_argument("--no-cache", action="store_true",
-                        help="do not use the persistent compilation cache "
-                        "($BEARINGJAX_CACHE_DIR or ~/.cache/bearingjax/jax)")
+        sp.add_argument(
+            "--no-cache",
+            action="store_true",
+            help="do not use the persistent compilation cache "
+            "($BEARINGJAX_CACHE_DIR or ~/.cache/bearingjax/jax)",
+        )
         sp.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
         if name in ("operating-point", "modes", "simulate", "identify", "export-ross"):
-            sp.add_argument("--speed-rpm", type=float, help="rotor speed (rev/min), overrides "
-                            "[spindle] speed_rpm")
+            sp.add_argument(
+                "--speed-rpm",
+                type=float,
+                help="rotor speed (rev/min), overrides [spindle] speed_rpm",
+            )
         if name == "modes":
-            sp.add_argument("--campbell", metavar="GRID",
-                            help="speed grid (rpm) 'start:stop:count' or 'a,b,c'")
+            sp.add_argument(
+                "--campbell", metavar="GRID", help="speed grid (rpm) 'start:stop:count' or 'a,b,c'"
+            )
         if name == "simulate":
             sp.add_argument("--duration", type=float, help="kept simulated time (s)")
             sp.add_argument("--transient", type=float, help="discarded time first (s)")
@@ -511,11 +645,17 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument("--solver", help="dopri8 (default), tsit5, dopri5, rkf45")
             sp.add_argument("--channels", help="comma list, e.g. Fz[0],Fx[0],x")
         if name == "export-ross":
-            sp.add_argument("--speeds-rpm", metavar="GRID",
-                            help="speed table (rpm) 'start:stop:count' or 'a,b,c' (default "
-                            "0 to 1.5x the spindle speed, 16 points)")
-            sp.add_argument("--no-ross", action="store_true",
-                            help="write the coefficients only (no ROSS elements)")
+            sp.add_argument(
+                "--speeds-rpm",
+                metavar="GRID",
+                help="speed table (rpm) 'start:stop:count' or 'a,b,c' (default "
+                "0 to 1.5x the spindle speed, 16 points)",
+            )
+            sp.add_argument(
+                "--no-ross",
+                action="store_true",
+                help="write the coefficients only (no ROSS elements)",
+            )
         if name in ("modes", "simulate", "identify"):
             sp.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     return p
@@ -543,8 +683,10 @@ def main(argv=None) -> int:
         return EXIT_INPUT
     except RuntimeError as e:  # eqx.error_if under jit (a failed solve inside a program)
         msg = str(e).strip().splitlines()
-        print(f"bearingjax {args.command}: failed: {msg[0] if msg else type(e).__name__}",
-              file=sys.stderr)
+        print(
+            f"bearingjax {args.command}: failed: {msg[0] if msg else type(e).__name__}",
+            file=sys.stderr,
+        )
         return EXIT_PHYSICS
 
 

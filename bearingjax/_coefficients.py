@@ -82,10 +82,14 @@ class BearingCoefficients:
 
     def as_dict(self) -> dict:
         """Plain lists for JSON."""
-        d = {"index": self.index, "position_m": self.position,
-             "speeds_rpm": np.asarray(self.speeds_rpm).tolist(),
-             "stiffness_5x5": self.stiffness.tolist(), "damping_5x5": self.damping.tolist(),
-             "dofs": ["x", "y", "z", "theta_x", "theta_y"]}
+        d = {
+            "index": self.index,
+            "position_m": self.position,
+            "speeds_rpm": np.asarray(self.speeds_rpm).tolist(),
+            "stiffness_5x5": self.stiffness.tolist(),
+            "damping_5x5": self.damping.tolist(),
+            "dofs": ["x", "y", "z", "theta_x", "theta_y"],
+        }
         for k in ("kxx", "kyy", "kxy", "kyx", "kzz", "cxx", "cyy", "cxy", "cyx", "czz"):
             d[k] = getattr(self, k).tolist()
         return d
@@ -107,10 +111,15 @@ def bearing_coefficients(spindle: Spindle, speeds_rpm, numerical_damping: float 
     **Raises:** ``ValueError`` for negative or non-finite speeds; the stiffness's own errors.
     """
     speeds = np.atleast_1d(np.asarray(speeds_rpm, float))
-    if speeds.ndim != 1 or speeds.size == 0 or not np.all(np.isfinite(speeds)) \
-            or np.any(speeds < 0):
-        raise ValueError(f"speeds_rpm must be a non-empty 1-D grid of finite speeds >= 0, got "
-                         f"{speeds_rpm!r}")
+    if (
+        speeds.ndim != 1
+        or speeds.size == 0
+        or not np.all(np.isfinite(speeds))
+        or np.any(speeds < 0)
+    ):
+        raise ValueError(
+            f"speeds_rpm must be a non-empty 1-D grid of finite speeds >= 0, got {speeds_rpm!r}"
+        )
     if not np.isfinite(numerical_damping) or numerical_damping < 0:
         raise ValueError(f"numerical_damping = {numerical_damping} must be >= 0 (s)")
     nb = len(spindle.bearings)
@@ -121,8 +130,11 @@ def bearing_coefficients(spindle: Spindle, speeds_rpm, numerical_damping: float 
         if not np.all(np.isfinite(kc)):
             from ._operating_point import SolverError
 
-            raise SolverError(f"bearing_coefficients: stiffness not finite at {n:.6g} rpm (the "
-                              "operating point did not converge)", None)
+            raise SolverError(
+                f"bearing_coefficients: stiffness not finite at {n:.6g} rpm (the "
+                "operating point did not converge)",
+                None,
+            )
         for k in range(nb):
             ti = np.linalg.inv(transfer(pos[k]))
             ks[k, i] = ti.T @ kc[k] @ ti

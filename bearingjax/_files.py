@@ -98,8 +98,18 @@ _ROTOR_KEYS = {
     "transverse_inertia_kg_m2": ("transverse_inertia", 1.0),
     "polar_inertia_kg_m2": ("polar_inertia", 1.0),
 }
-_SPINDLE_KEYS = ("bearings", "positions_mm", "arrangement", "contact_signs", "speed_rpm",
-                 "preload_n", "rotating", "preload_mode", "centrifugal", "gyroscopic")
+_SPINDLE_KEYS = (
+    "bearings",
+    "positions_mm",
+    "arrangement",
+    "contact_signs",
+    "speed_rpm",
+    "preload_n",
+    "rotating",
+    "preload_mode",
+    "centrifugal",
+    "gyroscopic",
+)
 _WAVINESS_KEYS = ("bearing", "component", "orders", "amplitude_um", "phase_deg", "seed", "balls")
 _OVERSIZE_KEYS = ("bearing", "oversize_um")
 SIMULATION_KEYS = {
@@ -124,10 +134,29 @@ IDENTIFICATION_KEYS = {
     "unknowns": "unknowns",
 }
 _UNKNOWN_KEYS = ("bearing", "component", "order", "kind", "ball", "initial_um", "initial_deg")
-MEASURED_KEYS = ("file", "format", "sample_rate_hz", "highpass_hz", "channels", "clip_run",
-                 "full_scale", "spectrum")
-_TOP = ("bearings", "rotor", "spindle", "waviness", "oversize", "simulation", "identification",
-        "measured", "output", "monte_carlo", "title")
+MEASURED_KEYS = (
+    "file",
+    "format",
+    "sample_rate_hz",
+    "highpass_hz",
+    "channels",
+    "clip_run",
+    "full_scale",
+    "spectrum",
+)
+_TOP = (
+    "bearings",
+    "rotor",
+    "spindle",
+    "waviness",
+    "oversize",
+    "simulation",
+    "identification",
+    "measured",
+    "output",
+    "monte_carlo",
+    "title",
+)
 
 
 class ConfigError(ValueError):
@@ -233,11 +262,13 @@ def _bearing_from(src, name, d):
         kw[f] = v if k == "n_balls" else float(v) * s
     mat = d.get("material", {})
     _check_keys(src, f"{table}.material", mat, list(_MATERIAL_KEYS))
-    mkw = {f: float(_num(src, f"{table}.material", k, mat[k])) * s
-           for k, (f, s) in _MATERIAL_KEYS.items() if k in mat}
+    mkw = {
+        f: float(_num(src, f"{table}.material", k, mat[k])) * s
+        for k, (f, s) in _MATERIAL_KEYS.items()
+        if k in mat
+    }
     material = _build(src, f"{table}.material", _MATERIAL_KEYS, lambda: Material(**mkw), mat)
-    return _build(src, table, _BEARING_KEYS,
-                  lambda: BallBearing(material=material, **kw), d)
+    return _build(src, table, _BEARING_KEYS, lambda: BallBearing(material=material, **kw), d)
 
 
 def _spindle_from(src, data):
@@ -263,8 +294,10 @@ def _spindle_from(src, data):
     names = s.get("bearings")
     if names is None:
         if len(built) != 1:
-            raise ConfigError(f"{_where(src, 'spindle')} bearings: several bearing types "
-                              f"({', '.join(built)}); list one per position")
+            raise ConfigError(
+                f"{_where(src, 'spindle')} bearings: several bearing types "
+                f"({', '.join(built)}); list one per position"
+            )
         names = [next(iter(built))] * len(pos)
     if not isinstance(names, list):
         raise ConfigError(f"{_where(src, 'spindle')} bearings: expected a list of names")
@@ -275,11 +308,14 @@ def _spindle_from(src, data):
     if "contact_signs" in s:
         signs = _num_list(src, "spindle", "contact_signs", s["contact_signs"])
     else:
-        arr = _choice(src, "spindle", "arrangement", s.get("arrangement", "face_to_face"),
-                      list(ARRANGEMENTS))
+        arr = _choice(
+            src, "spindle", "arrangement", s.get("arrangement", "face_to_face"), list(ARRANGEMENTS)
+        )
         if len(pos) != 2:
-            raise ConfigError(f"{_where(src, 'spindle')} arrangement: names a pair of bearings; "
-                              f"with {len(pos)} positions give contact_signs")
+            raise ConfigError(
+                f"{_where(src, 'spindle')} arrangement: names a pair of bearings; "
+                f"with {len(pos)} positions give contact_signs"
+            )
         signs = ARRANGEMENTS[arr]
         if s.get("arrangement") is not None and pos[0] > pos[1]:
             signs = signs[::-1]
@@ -294,13 +330,28 @@ def _spindle_from(src, data):
             kw[k] = _choice(src, "spindle", k, s[k], ch)
     speed = float(_num(src, "spindle", "speed_rpm", s["speed_rpm"])) * 2.0 * math.pi / 60.0
     preload = float(_num(src, "spindle", "preload_n", s["preload_n"]))
-    keymap = {"speed_rpm": ("speed", 1), "preload_n": ("preload", 1),
-              "positions_mm": ("positions", 1), "contact_signs": ("contact_signs", 1),
-              "bearings": ("bearings", 1)}
-    return _build(src, "spindle", keymap, lambda: Spindle(
-        rotor=rotor, bearings=tuple(built[n] for n in names),
-        positions=tuple(p * 1e-3 for p in pos), contact_signs=tuple(signs), speed=speed,
-        preload=preload, **kw), s)
+    keymap = {
+        "speed_rpm": ("speed", 1),
+        "preload_n": ("preload", 1),
+        "positions_mm": ("positions", 1),
+        "contact_signs": ("contact_signs", 1),
+        "bearings": ("bearings", 1),
+    }
+    return _build(
+        src,
+        "spindle",
+        keymap,
+        lambda: Spindle(
+            rotor=rotor,
+            bearings=tuple(built[n] for n in names),
+            positions=tuple(p * 1e-3 for p in pos),
+            contact_signs=tuple(signs),
+            speed=speed,
+            preload=preload,
+            **kw,
+        ),
+        s,
+    )
 
 
 def _waviness_from(src, data, spindle):
@@ -316,12 +367,15 @@ def _waviness_from(src, data, spindle):
         _require_keys(src, table, w, ["bearing", "component", "orders", "amplitude_um"])
         b = _num(src, table, "bearing", w["bearing"], integer=True)
         if not 0 <= b < nb:
-            raise ConfigError(f"{_where(src, table)} bearing: {b} is not a bearing index "
-                              f"(0..{nb - 1})")
+            raise ConfigError(
+                f"{_where(src, table)} bearing: {b} is not a bearing index (0..{nb - 1})"
+            )
         comp = _choice(src, table, "component", w["component"], COMPONENTS)
         if comp in parts[b]:
-            raise ConfigError(f"{_where(src, table)}: bearing {b} {comp} given twice; list all "
-                              "its orders in one table")
+            raise ConfigError(
+                f"{_where(src, table)}: bearing {b} {comp} given twice; list all "
+                "its orders in one table"
+            )
         orders = tuple(_num_list(src, table, "orders", w["orders"], integer=True))
         z = spindle.bearings[b].n_balls
         if comp != "balls":
@@ -329,15 +383,24 @@ def _waviness_from(src, data, spindle):
                 if k in w:
                     raise ConfigError(f"{_where(src, table)} {k}: only for component 'balls'")
             amp = np.asarray(_num_list(src, table, "amplitude_um", w["amplitude_um"])) * 1e-6
-            ph = np.radians(_num_list(src, table, "phase_deg", w.get("phase_deg",
-                                                                     [0.0] * len(orders))))
-            parts[b][comp] = _build(src, table, {"amplitude_um": ("amplitudes", 1),
-                                                 "orders": ("waviness orders", 1)},
-                                    lambda: RaceWaviness(orders, amp, ph), w)
+            ph = np.radians(
+                _num_list(src, table, "phase_deg", w.get("phase_deg", [0.0] * len(orders)))
+            )
+            parts[b][comp] = _build(
+                src,
+                table,
+                {"amplitude_um": ("amplitudes", 1), "orders": ("waviness orders", 1)},
+                lambda: RaceWaviness(orders, amp, ph),
+                w,
+            )
         else:
-            parts[b][comp] = _build(src, table, {"amplitude_um": ("ball waviness amp", 1),
-                                                 "orders": ("ball waviness orders", 1)},
-                                    lambda: _balls_from(src, table, w, orders, z), w)
+            parts[b][comp] = _build(
+                src,
+                table,
+                {"amplitude_um": ("ball waviness amp", 1), "orders": ("ball waviness orders", 1)},
+                lambda: _balls_from(src, table, w, orders, z),
+                w,
+            )
     for i, o in enumerate(data.get("oversize", [])):
         table = f"oversize #{i + 1}"
         _check_keys(src, table, o, _OVERSIZE_KEYS)
@@ -347,8 +410,10 @@ def _waviness_from(src, data, spindle):
             raise ConfigError(f"{_where(src, table)} bearing: {b} is not a bearing index")
         v = _num_list(src, table, "oversize_um", o["oversize_um"])
         if len(v) != spindle.bearings[b].n_balls:
-            raise ConfigError(f"{_where(src, table)} oversize_um: {len(v)} values for "
-                              f"{spindle.bearings[b].n_balls} balls")
+            raise ConfigError(
+                f"{_where(src, table)} oversize_um: {len(v)} values for "
+                f"{spindle.bearings[b].n_balls} balls"
+            )
         over[b] = np.asarray(v) * 1e-6
     return tuple(
         Waviness(spindle.bearings[k].n_balls, oversize=over[k], **parts[k]) for k in range(nb)
@@ -362,12 +427,13 @@ def _balls_from(src, table, w, orders, z):
     a = np.asarray(amp, float) * 1e-6
     if a.ndim == 1:
         if a.shape != (n,):
-            raise ConfigError(f"{_where(src, table)} amplitude_um: {a.size} values for "
-                              f"{n} orders")
+            raise ConfigError(f"{_where(src, table)} amplitude_um: {a.size} values for {n} orders")
         a = np.broadcast_to(a, (z, n)).copy()
     if a.shape != (z, n):
-        raise ConfigError(f"{_where(src, table)} amplitude_um: shape {a.shape}, need ({n},) or "
-                          f"one row per ball ({z}, {n})")
+        raise ConfigError(
+            f"{_where(src, table)} amplitude_um: shape {a.shape}, need ({n},) or "
+            f"one row per ball ({z}, {n})"
+        )
     if "balls" in w:
         sel = _num_list(src, table, "balls", w["balls"], integer=True)
         bad = [j for j in sel if not 0 <= j < z]
@@ -381,17 +447,28 @@ def _balls_from(src, table, w, orders, z):
         if ph == "random":
             seed = _num(src, table, "seed", w.get("seed", 0), integer=True)
             # one draw per order, as BallWaviness.uniform does for one order
-            p = np.stack([BallWaviness.uniform(z, o, 1.0, "random", seed + i).phases[:, 0]
-                          for i, o in enumerate(orders)], axis=1) if n else np.zeros((z, 0))
+            p = (
+                np.stack(
+                    [
+                        BallWaviness.uniform(z, o, 1.0, "random", seed + i).phases[:, 0]
+                        for i, o in enumerate(orders)
+                    ],
+                    axis=1,
+                )
+                if n
+                else np.zeros((z, 0))
+            )
         else:
             p = np.zeros((z, n))
     else:
         if "seed" in w:
-            raise ConfigError(f"{_where(src, table)} seed: only with phase_deg = \"random\"")
+            raise ConfigError(f'{_where(src, table)} seed: only with phase_deg = "random"')
         p = np.radians(np.asarray(ph, float))
         if p.shape != (z, n):
-            raise ConfigError(f"{_where(src, table)} phase_deg: shape {p.shape}, need one row "
-                              f"per ball ({z}, {n}), or \"random\"/\"identical\"")
+            raise ConfigError(
+                f"{_where(src, table)} phase_deg: shape {p.shape}, need one row "
+                f'per ball ({z}, {n}), or "random"/"identical"'
+            )
     return BallWaviness(orders, a, p)
 
 
@@ -420,12 +497,15 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
     base = Path.cwd() if base is None else Path(base)
     _check_keys(src, "top level", data, _TOP)
     if "monte_carlo" in data:
-        raise ConfigError(f"{src}: [monte_carlo]: Monte Carlo studies are not available yet "
-                          "(the table name is reserved); remove the table")
+        raise ConfigError(
+            f"{src}: [monte_carlo]: Monte Carlo studies are not available yet "
+            "(the table name is reserved); remove the table"
+        )
     spindle = _spindle_from(src, data)
     waviness = _waviness_from(src, data, spindle)
-    sim = _si(src, "simulation", _section(src, data, "simulation", list(SIMULATION_KEYS)),
-              SIMULATION_KEYS)
+    sim = _si(
+        src, "simulation", _section(src, data, "simulation", list(SIMULATION_KEYS)), SIMULATION_KEYS
+    )
     for k in ("duration", "transient", "sample_rate", "rtol", "atol", "numerical_damping"):
         if k in sim:
             inv = {v: kk for kk, v in SIMULATION_KEYS.items()}
@@ -446,9 +526,16 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
     out = data.get("output", {})
     _check_keys(src, "output", out, ["folder"])
     folder = (base / out.get("folder", "out")).resolve()
-    return Study(spindle, waviness, sim, ident, measured, folder,
-                 None if source == "<config>" else Path(source).resolve(),
-                 str(data.get("title", "")))
+    return Study(
+        spindle,
+        waviness,
+        sim,
+        ident,
+        measured,
+        folder,
+        None if source == "<config>" else Path(source).resolve(),
+        str(data.get("title", "")),
+    )
 
 
 def _unknowns_from(src, entries, spindle):
@@ -465,8 +552,13 @@ def _unknowns_from(src, entries, spindle):
             raise ConfigError(f"{_where(src, table)} bearing: {b} is not a bearing index")
         comp = _choice(src, table, "component", u["component"], COMPONENTS)
         ball = u.get("ball")
-        unk = Unknown(b, comp, _num(src, table, "order", u["order"], integer=True), kind,
-                      None if ball is None else _num(src, table, "ball", ball, integer=True))
+        unk = Unknown(
+            b,
+            comp,
+            _num(src, table, "order", u["order"], integer=True),
+            kind,
+            None if ball is None else _num(src, table, "ball", ball, integer=True),
+        )
         wrong = "initial_deg" if kind == "amplitude" else "initial_um"
         if wrong in u:
             raise ConfigError(f"{_where(src, table)} {wrong}: not for kind = {kind!r}")
@@ -562,39 +654,64 @@ def to_toml(spindle: Spindle, waviness=None, simulation=None, output=None, title
             names.append(f"b{len(types) - 1}")
     for i, b in enumerate(types):
         d = {"n_balls": b.n_balls}
-        d.update({k: _f(getattr(b, f)) / s for k, (f, s) in _BEARING_KEYS.items()
-                  if k != "n_balls"})
+        d.update(
+            {k: _f(getattr(b, f)) / s for k, (f, s) in _BEARING_KEYS.items() if k != "n_balls"}
+        )
         _table(lines, f"[bearings.b{i}]", d)
-        _table(lines, f"[bearings.b{i}.material]",
-               {k: _f(getattr(b.material, f)) / s for k, (f, s) in _MATERIAL_KEYS.items()})
-    _table(lines, "[rotor]", {k: _f(getattr(spindle.rotor, f)) / s
-                              for k, (f, s) in _ROTOR_KEYS.items()})
-    _table(lines, "[spindle]", {
-        "bearings": names,
-        "positions_mm": [_f(p) * 1e3 for p in spindle.positions],
-        "contact_signs": [int(s) for s in spindle.contact_signs],
-        "speed_rpm": _f(spindle.speed) * 60.0 / (2.0 * math.pi),
-        "preload_n": _f(spindle.preload),
-        "rotating": spindle.rotating,
-        "preload_mode": spindle.preload_mode,
-        "centrifugal": spindle.centrifugal,
-        "gyroscopic": spindle.gyroscopic,
-    })
+        _table(
+            lines,
+            f"[bearings.b{i}.material]",
+            {k: _f(getattr(b.material, f)) / s for k, (f, s) in _MATERIAL_KEYS.items()},
+        )
+    _table(
+        lines,
+        "[rotor]",
+        {k: _f(getattr(spindle.rotor, f)) / s for k, (f, s) in _ROTOR_KEYS.items()},
+    )
+    _table(
+        lines,
+        "[spindle]",
+        {
+            "bearings": names,
+            "positions_mm": [_f(p) * 1e3 for p in spindle.positions],
+            "contact_signs": [int(s) for s in spindle.contact_signs],
+            "speed_rpm": _f(spindle.speed) * 60.0 / (2.0 * math.pi),
+            "preload_n": _f(spindle.preload),
+            "rotating": spindle.rotating,
+            "preload_mode": spindle.preload_mode,
+            "centrifugal": spindle.centrifugal,
+            "gyroscopic": spindle.gyroscopic,
+        },
+    )
     for k, w in enumerate(waviness or ()):
         if w is None:
             continue
         for comp in RACE_COMPONENTS:
             r = getattr(w, comp)
             if r.orders:
-                _table(lines, "[[waviness]]", {
-                    "bearing": k, "component": comp, "orders": list(r.orders),
-                    "amplitude_um": [float(a) * 1e6 for a in np.asarray(r.amplitudes)],
-                    "phase_deg": [float(p) for p in np.degrees(np.asarray(r.phases))]})
+                _table(
+                    lines,
+                    "[[waviness]]",
+                    {
+                        "bearing": k,
+                        "component": comp,
+                        "orders": list(r.orders),
+                        "amplitude_um": [float(a) * 1e6 for a in np.asarray(r.amplitudes)],
+                        "phase_deg": [float(p) for p in np.degrees(np.asarray(r.phases))],
+                    },
+                )
         if w.balls.orders:
-            _table(lines, "[[waviness]]", {
-                "bearing": k, "component": "balls", "orders": list(w.balls.orders),
-                "amplitude_um": (np.asarray(w.balls.amplitudes) * 1e6).tolist(),
-                "phase_deg": np.degrees(np.asarray(w.balls.phases)).tolist()})
+            _table(
+                lines,
+                "[[waviness]]",
+                {
+                    "bearing": k,
+                    "component": "balls",
+                    "orders": list(w.balls.orders),
+                    "amplitude_um": (np.asarray(w.balls.amplitudes) * 1e6).tolist(),
+                    "phase_deg": np.degrees(np.asarray(w.balls.phases)).tolist(),
+                },
+            )
         ov = np.asarray(w.oversize)
         if np.any(ov != 0):
             _table(lines, "[[oversize]]", {"bearing": k, "oversize_um": (ov * 1e6).tolist()})
@@ -606,11 +723,11 @@ def to_toml(spindle: Spindle, waviness=None, simulation=None, output=None, title
     return "\n".join(lines) + "\n"
 
 
-def save_config(path, spindle: Spindle, waviness=None, simulation=None, output=None,
-                title="") -> Path:
+def save_config(
+    path, spindle: Spindle, waviness=None, simulation=None, output=None, title=""
+) -> Path:
     """Write :func:`to_toml` to `path` atomically. **Returns:** the path."""
-    return atomic_write_bytes(path, to_toml(spindle, waviness, simulation, output,
-                                            title).encode())
+    return atomic_write_bytes(path, to_toml(spindle, waviness, simulation, output, title).encode())
 
 
 def example_path(name: str) -> Path:

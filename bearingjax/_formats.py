@@ -29,16 +29,32 @@ import numpy as np
 QUANTITIES = ("displacement", "velocity", "acceleration", "force", "moment", "angle")
 # unit -> (quantity, factor to SI)
 UNITS = {
-    "m": ("displacement", 1.0), "mm": ("displacement", 1e-3), "um": ("displacement", 1e-6),
-    "m/s": ("velocity", 1.0), "mm/s": ("velocity", 1e-3), "um/s": ("velocity", 1e-6),
-    "m/s^2": ("acceleration", 1.0), "mm/s^2": ("acceleration", 1e-3),
+    "m": ("displacement", 1.0),
+    "mm": ("displacement", 1e-3),
+    "um": ("displacement", 1e-6),
+    "m/s": ("velocity", 1.0),
+    "mm/s": ("velocity", 1e-3),
+    "um/s": ("velocity", 1e-6),
+    "m/s^2": ("acceleration", 1.0),
+    "mm/s^2": ("acceleration", 1e-3),
     "g": ("acceleration", 9.80665),
-    "N": ("force", 1.0), "kN": ("force", 1e3),
-    "N m": ("moment", 1.0), "N*m": ("moment", 1.0), "Nm": ("moment", 1.0),
-    "rad": ("angle", 1.0), "mrad": ("angle", 1e-3), "urad": ("angle", 1e-6),
+    "N": ("force", 1.0),
+    "kN": ("force", 1e3),
+    "N m": ("moment", 1.0),
+    "N*m": ("moment", 1.0),
+    "Nm": ("moment", 1.0),
+    "rad": ("angle", 1.0),
+    "mrad": ("angle", 1e-3),
+    "urad": ("angle", 1e-6),
 }
-_SI = {"displacement": "m", "velocity": "m/s", "acceleration": "m/s^2", "force": "N",
-       "moment": "N m", "angle": "rad"}
+_SI = {
+    "displacement": "m",
+    "velocity": "m/s",
+    "acceleration": "m/s^2",
+    "force": "N",
+    "moment": "N m",
+    "angle": "rad",
+}
 # UFF dataset 58 "specific data type" codes of the ordinate
 _UFF_TYPES = {8: "displacement", 11: "velocity", 12: "acceleration", 9: "force", 13: "force"}
 _ORDER = {"displacement": 0, "velocity": 1, "acceleration": 2}
@@ -55,8 +71,10 @@ def model_quantity(channel: str) -> str:
         return "force"
     if channel[:2] in ("Mx", "My") and channel[2:3] == "[":
         return "moment"
-    raise ValueError(f"{channel!r} is not a model channel (x, y, z, theta_x, theta_y, "
-                     "Fx[k], Fy[k], Fz[k], Mx[k], My[k])")
+    raise ValueError(
+        f"{channel!r} is not a model channel (x, y, z, theta_x, theta_y, "
+        "Fx[k], Fy[k], Fz[k], Mx[k], My[k])"
+    )
 
 
 @dataclass(frozen=True)
@@ -85,16 +103,20 @@ class ChannelMap:
             raise ValueError(f"quantity {self.quantity!r} is not one of {QUANTITIES}")
         if self.unit is not None and self.quantity is not None:
             if UNITS[self.unit][0] != self.quantity:
-                raise ValueError(f"unit {self.unit!r} is a {UNITS[self.unit][0]}, not a "
-                                 f"{self.quantity}")
+                raise ValueError(
+                    f"unit {self.unit!r} is a {UNITS[self.unit][0]}, not a {self.quantity}"
+                )
         q = self.quantity or (UNITS[self.unit][0] if self.unit else None)
         if q is not None and q != mq and not (q in _ORDER and mq in _ORDER):
-            raise ValueError(f"a measured {q} cannot be compared with model channel "
-                             f"{self.model!r} (a {mq})")
-        if not (isinstance(self.calibration, (int, float)) and math.isfinite(self.calibration)
-                and self.calibration != 0):
-            raise ValueError(f"calibration = {self.calibration!r} must be a finite non-zero "
-                             "number")
+            raise ValueError(
+                f"a measured {q} cannot be compared with model channel {self.model!r} (a {mq})"
+            )
+        if not (
+            isinstance(self.calibration, (int, float))
+            and math.isfinite(self.calibration)
+            and self.calibration != 0
+        ):
+            raise ValueError(f"calibration = {self.calibration!r} must be a finite non-zero number")
 
 
 @dataclass
@@ -118,15 +140,21 @@ class MeasuredSignals:
 
         n = min(len(v) for v in self.signals.values())
         sig = {k: np.asarray(v)[: n - n % 2] for k, v in self.signals.items()}
-        return MeasuredSpectrum.from_signals(sig, sample_rate=self.sample_rate,
-                                             is_complex=is_complex, units=self.units)
+        return MeasuredSpectrum.from_signals(
+            sig, sample_rate=self.sample_rate, is_complex=is_complex, units=self.units
+        )
 
 
 # ---- conversions --------------------------------------------------------------------------------
 
 
-def convert_quantity(signal, sample_rate: float, from_quantity: str, to_quantity: str,
-                     highpass_hz: float | None = None):
+def convert_quantity(
+    signal,
+    sample_rate: float,
+    from_quantity: str,
+    to_quantity: str,
+    highpass_hz: float | None = None,
+):
     """Displacement, velocity and acceleration into each other, in the frequency domain:
     integrate by dividing by ``i w`` (differentiate by multiplying), with every bin below
     `highpass_hz` set to zero (needed when integrating: default ``10 df`` or 1 Hz, whichever is
@@ -135,8 +163,9 @@ def convert_quantity(signal, sample_rate: float, from_quantity: str, to_quantity
         return np.asarray(signal, float)
     for q in (from_quantity, to_quantity):
         if q not in _ORDER:
-            raise ValueError(f"convert_quantity: {q!r} is not displacement, velocity or "
-                             "acceleration")
+            raise ValueError(
+                f"convert_quantity: {q!r} is not displacement, velocity or acceleration"
+            )
     x = np.asarray(signal, float)
     n = x.size
     _require_rate(sample_rate, "convert_quantity")
@@ -163,8 +192,9 @@ def rotor_signal(result, channel: str, quantity: str = "displacement"):
     if channel not in names:
         raise ValueError(f"rotor_signal: channel {channel!r} is not one of {names}")
     if quantity not in _ORDER:
-        raise ValueError(f"rotor_signal: quantity {quantity!r} is not displacement, velocity "
-                         "or acceleration")
+        raise ValueError(
+            f"rotor_signal: quantity {quantity!r} is not displacement, velocity or acceleration"
+        )
     i = names.index(channel)
     if quantity == "displacement":
         return np.asarray(result.q[:, i])
@@ -179,10 +209,12 @@ def rotor_signal(result, channel: str, quantity: str = "displacement"):
 
 def _require_rate(rate, where):
     if rate is None:
-        raise ValueError(f"{where}: no sample rate: the file does not give one; pass "
-                         "sample_rate=... (Hz)")
-    if not (isinstance(rate, (int, float, np.floating, np.integer)) and math.isfinite(rate)
-            and rate > 0):
+        raise ValueError(
+            f"{where}: no sample rate: the file does not give one; pass sample_rate=... (Hz)"
+        )
+    if not (
+        isinstance(rate, (int, float, np.floating, np.integer)) and math.isfinite(rate) and rate > 0
+    ):
         raise ValueError(f"{where}: sample rate {rate!r} must be a finite number > 0 (Hz)")
 
 
@@ -194,8 +226,9 @@ def check_signal(x, name: str, source: str, full_scale=None, clip_run: int = 4):
     bad = ~np.isfinite(x)
     if bad.any():
         i = int(np.argmax(bad))
-        raise ValueError(f"{source}: channel {name!r} has {int(bad.sum())} NaN/inf samples "
-                         f"(first at index {i})")
+        raise ValueError(
+            f"{source}: channel {name!r} has {int(bad.sum())} NaN/inf samples (first at index {i})"
+        )
     if x.size == 0:
         raise ValueError(f"{source}: channel {name!r} is empty")
     if clip_run and clip_run > 0:
@@ -253,8 +286,10 @@ def _read_wav(path):
     else:
         x = data.astype(float)
         fs_codes, clip_scale = None, None
-    out = {str(i): (x[:, i], {"full_scale": clip_scale if fs_codes else None})
-           for i in range(x.shape[1])}
+    out = {
+        str(i): (x[:, i], {"full_scale": clip_scale if fs_codes else None})
+        for i in range(x.shape[1])
+    }
     return out, float(rate)
 
 
@@ -281,8 +316,9 @@ def _read_uff(path):
         data = np.asarray(s["data"])
         if ft == 1:  # time response
             if inc <= 0:
-                raise ValueError(f"{path}: dataset {i} ({name!r}) has abscissa increment "
-                                 f"{inc}; no sample rate")
+                raise ValueError(
+                    f"{path}: dataset {i} ({name!r}) has abscissa increment {inc}; no sample rate"
+                )
             rates.add(round(1.0 / inc, 9))
             out[name] = (data.astype(float), {"quantity": q})
         else:  # spectra and response functions
@@ -300,8 +336,7 @@ def _read_tdms(path):
     try:
         from nptdms import TdmsFile
     except ImportError as e:
-        raise ImportError("reading TDMS files needs npTDMS: pip install 'bearingjax[files]'") \
-            from e
+        raise ImportError("reading TDMS files needs npTDMS: pip install 'bearingjax[files]'") from e
     f = TdmsFile.read(str(path))
     out, rates = {}, set()
     for g in f.groups():
@@ -335,8 +370,10 @@ def _rate_from_time(t, path):
         raise ValueError(f"{path}: the time column needs >= 2 finite values")
     dt = np.diff(t)
     if dt.min() <= 0 or not np.allclose(dt, dt.mean(), rtol=1e-6, atol=0):
-        raise ValueError(f"{path}: the time column is not uniformly increasing "
-                         f"(steps {dt.min():.6g}..{dt.max():.6g} s)")
+        raise ValueError(
+            f"{path}: the time column is not uniformly increasing "
+            f"(steps {dt.min():.6g}..{dt.max():.6g} s)"
+        )
     return float(1.0 / dt.mean())
 
 
@@ -347,21 +384,31 @@ def _read_npz(path):
         rate = float(z["sample_rate"])
     elif "time_s" in z.files:
         rate = _rate_from_time(z["time_s"], path)
-    chans = {k: (np.asarray(z[k], float), {}) for k in z.files
-             if k not in ("sample_rate", "time_s") and z[k].ndim == 1}
+    chans = {
+        k: (np.asarray(z[k], float), {})
+        for k in z.files
+        if k not in ("sample_rate", "time_s") and z[k].ndim == 1
+    }
     return chans, rate
 
 
-_READERS = {"wav": _read_wav, "uff": _read_uff, "unv": _read_uff, "tdms": _read_tdms,
-            "csv": _read_csv, "npz": _read_npz}
+_READERS = {
+    "wav": _read_wav,
+    "uff": _read_uff,
+    "unv": _read_uff,
+    "tdms": _read_tdms,
+    "csv": _read_csv,
+    "npz": _read_npz,
+}
 
 
 def _format_of(path, fmt):
     f = (fmt or Path(path).suffix.lstrip(".")).lower()
     f = {"58": "uff", "uf": "uff", "unv": "uff"}.get(f, f)
     if f not in _READERS:
-        raise ValueError(f"{path}: unknown format {f!r}; one of {', '.join(sorted(_READERS))} "
-                         "(format=...)")
+        raise ValueError(
+            f"{path}: unknown format {f!r}; one of {', '.join(sorted(_READERS))} (format=...)"
+        )
     return f
 
 
@@ -372,8 +419,16 @@ def list_channels(path, format=None) -> list:
     return list(raw) if raw is not None else list(_)
 
 
-def read_measured(path, channels=None, *, format=None, sample_rate=None,
-                  highpass_hz=None, clip_run: int = 4, full_scale=None):
+def read_measured(
+    path,
+    channels=None,
+    *,
+    format=None,
+    sample_rate=None,
+    highpass_hz=None,
+    clip_run: int = 4,
+    full_scale=None,
+):
     """Read measured time signals (or spectra) from a file and map them onto model channels.
 
     **Arguments:**
@@ -411,8 +466,9 @@ def read_measured(path, channels=None, *, format=None, sample_rate=None,
     rel = 1e-5 if fmt == "uff" else 1e-6
     if rate is not None and sample_rate is not None:
         if not math.isclose(rate, float(sample_rate), rel_tol=rel):
-            raise ValueError(f"{src}: sample_rate = {sample_rate} Hz disagrees with the file's "
-                             f"{rate:.9g} Hz")
+            raise ValueError(
+                f"{src}: sample_rate = {sample_rate} Hz disagrees with the file's {rate:.9g} Hz"
+            )
     rate = float(sample_rate) if sample_rate is not None else rate
     _require_rate(rate, src)
     maps = _maps(channels, raw, src)
@@ -429,13 +485,16 @@ def read_measured(path, channels=None, *, format=None, sample_rate=None,
         if UNITS[unit][0] != q:
             raise ValueError(f"{src}: channel {fname!r}: unit {unit!r} is not a {q}")
         if q != q_model and not (q in _ORDER and q_model in _ORDER):
-            raise ValueError(f"{src}: channel {fname!r} holds {q}; it cannot be compared with "
-                             f"model channel {cm.model!r} ({q_model})")
+            raise ValueError(
+                f"{src}: channel {fname!r} holds {q}; it cannot be compared with "
+                f"model channel {cm.model!r} ({q_model})"
+            )
         y = np.asarray(x, float) * cm.calibration * UNITS[unit][1]
         if q != q_model:
             y = convert_quantity(y, rate, q, q_model, highpass_hz)
-            notes.append(f"{fname} -> {cm.model}: {q} converted to {q_model} in the frequency "
-                         "domain")
+            notes.append(
+                f"{fname} -> {cm.model}: {q} converted to {q_model} in the frequency domain"
+            )
         if cm.model in signals:
             raise ValueError(f"{src}: two file channels map onto model channel {cm.model!r}")
         signals[cm.model] = y
@@ -459,8 +518,10 @@ def _maps(channels, raw, src):
         elif isinstance(spec, dict):
             bad = set(spec) - {"model", "quantity", "unit", "calibration"}
             if bad:
-                raise ValueError(f"{src}: channel {fname!r}: unknown keys {sorted(bad)} "
-                                 "(model, quantity, unit, calibration)")
+                raise ValueError(
+                    f"{src}: channel {fname!r}: unknown keys {sorted(bad)} "
+                    "(model, quantity, unit, calibration)"
+                )
             out[fname] = ChannelMap(**spec)
         else:
             raise ValueError(f"{src}: channel {fname!r}: give a model channel name or a table")
@@ -502,7 +563,13 @@ def read_measured_table(table: dict, is_complex: bool = False):
     ``sample_rate_hz``, ``highpass_hz``, ``channels``, ``clip_run``, ``full_scale``) ->
     :class:`~bearingjax.MeasuredSpectrum`."""
     t = dict(table)
-    r = read_measured(t["file"], t.get("channels"), format=t.get("format"),
-                      sample_rate=t.get("sample_rate_hz"), highpass_hz=t.get("highpass_hz"),
-                      clip_run=t.get("clip_run", 4), full_scale=t.get("full_scale"))
+    r = read_measured(
+        t["file"],
+        t.get("channels"),
+        format=t.get("format"),
+        sample_rate=t.get("sample_rate_hz"),
+        highpass_hz=t.get("highpass_hz"),
+        clip_run=t.get("clip_run", 4),
+        full_scale=t.get("full_scale"),
+    )
     return r.spectrum(is_complex) if isinstance(r, MeasuredSignals) else r

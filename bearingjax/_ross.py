@@ -38,8 +38,9 @@ def _import_ross():
             warnings.simplefilter("ignore")
             import ross
     except ImportError as e:
-        raise ImportError("the ROSS export needs ross-rotordynamics: "
-                          "pip install 'bearingjax[ross]'") from e
+        raise ImportError(
+            "the ROSS export needs ross-rotordynamics: pip install 'bearingjax[ross]'"
+        ) from e
     return ross
 
 
@@ -60,9 +61,11 @@ def _guarded_class(ross):
             f = np.asarray(frequency, float)
             tol = 1e-9 * max(hi, 1.0)
             if np.any(f < lo - tol) or np.any(f > hi + tol):
-                msg = (f"ROSS bearing {self.tag!r} evaluated at {np.min(f):.6g}-{np.max(f):.6g} "
-                       f"rad/s, outside its speed table {lo:.6g}-{hi:.6g} rad/s (ROSS would "
-                       "extrapolate the spline)")
+                msg = (
+                    f"ROSS bearing {self.tag!r} evaluated at {np.min(f):.6g}-{np.max(f):.6g} "
+                    f"rad/s, outside its speed table {lo:.6g}-{hi:.6g} rad/s (ROSS would "
+                    "extrapolate the spline)"
+                )
                 if self._outside == "raise":
                     raise ValueError(msg)
                 warnings.warn(msg, OutsideSpeedTableWarning, stacklevel=3)
@@ -79,8 +82,16 @@ def _guarded_class(ross):
     return GuardedBearingElement
 
 
-def to_ross(coefficients: BearingCoefficients, n: int, *, tag=None, outside: str = "warn",
-            guard: bool = True, warn_tilt: bool = True, **kwargs):
+def to_ross(
+    coefficients: BearingCoefficients,
+    n: int,
+    *,
+    tag=None,
+    outside: str = "warn",
+    guard: bool = True,
+    warn_tilt: bool = True,
+    **kwargs,
+):
     """A ``ross.BearingElement`` at node `n` with the speed-dependent coefficients.
 
     **Arguments:**
@@ -103,16 +114,28 @@ def to_ross(coefficients: BearingCoefficients, n: int, *, tag=None, outside: str
     if warn_tilt:
         k = np.asarray(c.stiffness)
         dropped = np.max(np.abs(k[:, 3:, :])) if k.size else 0.0
-        warnings.warn(f"bearing {c.index}: ROSS bearing elements have no tilt stiffness; the "
-                      f"moment rows are dropped (largest {dropped:.4g} N m/rad or N); the "
-                      "rocking modes in ROSS are restrained by the radial stiffness only",
-                      UserWarning, stacklevel=2)
+        warnings.warn(
+            f"bearing {c.index}: ROSS bearing elements have no tilt stiffness; the "
+            f"moment rows are dropped (largest {dropped:.4g} N m/rad or N); the "
+            "rocking modes in ROSS are restrained by the radial stiffness only",
+            UserWarning,
+            stacklevel=2,
+        )
     one = len(c.speeds_rpm) == 1
     pick = (lambda a: float(a[0])) if one else (lambda a: np.asarray(a, float))
-    args = dict(kxx=pick(c.kxx), kyy=pick(c.kyy), kxy=pick(c.kxy), kyx=pick(c.kyx),
-                kzz=pick(c.kzz), cxx=pick(c.cxx), cyy=pick(c.cyy), cxy=pick(c.cxy),
-                cyx=pick(c.cyx), czz=pick(c.czz),
-                frequency=None if one else np.asarray(c.speeds, float))
+    args = dict(
+        kxx=pick(c.kxx),
+        kyy=pick(c.kyy),
+        kxy=pick(c.kxy),
+        kyx=pick(c.kyx),
+        kzz=pick(c.kzz),
+        cxx=pick(c.cxx),
+        cyy=pick(c.cyy),
+        cxy=pick(c.cxy),
+        cyx=pick(c.cyx),
+        czz=pick(c.czz),
+        frequency=None if one else np.asarray(c.speeds, float),
+    )
     tag = tag if tag is not None else f"bearingjax bearing {c.index}"
     if not guard:
         return ross.BearingElement(n=n, tag=tag, **args, **kwargs)

@@ -26,8 +26,14 @@ def cache(tmp_path_factory):
 
 def run(args, cache, timeout=600):
     env = dict(os.environ, BEARINGJAX_CACHE_DIR=str(cache), PYTHONPATH=str(ROOT))
-    return subprocess.run([sys.executable, "-m", "bearingjax", *args], capture_output=True,
-                          text=True, cwd=ROOT, env=env, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "bearingjax", *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=env,
+        timeout=timeout,
+    )
 
 
 def test_operating_point_of_the_paper(tmp_path, cache):
@@ -44,8 +50,22 @@ def test_operating_point_of_the_paper(tmp_path, cache):
 
 
 def test_simulate_end_to_end(tmp_path, cache):
-    r = run(["simulate", CASE1, "--duration", "0.01", "--transient", "0.002",
-             "--channels", "Fz[0],x", "--out", str(tmp_path), "--no-plots"], cache)
+    r = run(
+        [
+            "simulate",
+            CASE1,
+            "--duration",
+            "0.01",
+            "--transient",
+            "0.002",
+            "--channels",
+            "Fz[0],x",
+            "--out",
+            str(tmp_path),
+            "--no-plots",
+        ],
+        cache,
+    )
     assert r.returncode == 0, r.stderr
     sig = np.load(tmp_path / "signals.npz")
     assert sig["time_s"].shape == (200,) and set(sig.files) == {"time_s", "Fz[0]", "x"}
@@ -68,8 +88,20 @@ def test_second_run_uses_the_cache(tmp_path, cache):
     times = []
     for i in range(2):
         t0 = time.perf_counter()
-        r = run(["simulate", CASE1, "--duration", "0.01", "--out", str(tmp_path / str(i)),
-                 "--no-plots", "--channels", "Fz[0]"], cache)
+        r = run(
+            [
+                "simulate",
+                CASE1,
+                "--duration",
+                "0.01",
+                "--out",
+                str(tmp_path / str(i)),
+                "--no-plots",
+                "--channels",
+                "Fz[0]",
+            ],
+            cache,
+        )
         times.append(time.perf_counter() - t0)
         assert r.returncode == 0, r.stderr
     assert times[1] < times[0]
@@ -81,20 +113,32 @@ def test_failures_exit_with_the_reason(tmp_path, cache):
     r = run(["modes", str(bad)], cache)
     assert r.returncode == 2
     assert "unknown key 'preload_N'; did you mean 'preload_n'" in r.stderr
-    # physics: at 300000 rpm the centrifugal force leaves no preload equilibrium
-    r = run(["operating-point", CASE1, "--speed-rpm", "300000", "--out", str(tmp_path)], cache)
-    assert r.returncode == 1 and "the preload solve failed" in r.stderr
+
+
+def test_physics_failure_exits_1(tmp_path, capsys):
+    # at 300000 rpm the centrifugal force leaves no preload equilibrium
+    code = main(
+        ["operating-point", CASE1, "--speed-rpm", "300000", "--no-cache", "--out", str(tmp_path)]
+    )
+    assert code == 1 and "the preload solve failed" in capsys.readouterr().err
 
 
 def test_version_and_help(capsys):
-    r = subprocess.run([sys.executable, "-m", "bearingjax", "--version"], capture_output=True,
-                       text=True, cwd=ROOT, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    r = subprocess.run(
+        [sys.executable, "-m", "bearingjax", "--version"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+    )
     assert r.returncode == 0 and r.stdout.strip() == f"bearingjax {bj.__version__}"
-    for cmd, words in (("simulate", ["signals.npz", "peaks.json", "--duration", "example:"]),
-                       ("modes", ["--campbell", "campbell.csv"]),
-                       ("identify", ["[identification]", "Exit 1"]),
-                       ("export-ross", ["tilt", "extrapolates"]),
-                       ("operating-point", ["operating_point.json", "--speed-rpm"])):
+    for cmd, words in (
+        ("simulate", ["signals.npz", "peaks.json", "--duration", "example:"]),
+        ("modes", ["--campbell", "campbell.csv"]),
+        ("identify", ["[identification]", "Exit 1"]),
+        ("export-ross", ["tilt", "extrapolates"]),
+        ("operating-point", ["operating_point.json", "--speed-rpm"]),
+    ):
         with pytest.raises(SystemExit) as e:
             main([cmd, "--help"])
         assert e.value.code == 0
@@ -111,15 +155,29 @@ def test_monte_carlo_is_not_available_yet(capsys):
 def test_missing_file_and_bad_grid(tmp_path, capsys):
     assert main(["modes", str(tmp_path / "nope.toml"), "--no-cache"]) == 2
     assert "No such file" in capsys.readouterr().err
-    assert main(["export-ross", CASE1, "--no-cache", "--speeds-rpm", "1:2", "--out",
-                 str(tmp_path)]) == 2
+    assert (
+        main(["export-ross", CASE1, "--no-cache", "--speeds-rpm", "1:2", "--out", str(tmp_path)])
+        == 2
+    )
     assert "not 'start:stop:count'" in capsys.readouterr().err
 
 
 def test_export_ross(tmp_path, capsys):
     pytest.importorskip("ross")
-    assert main(["export-ross", CASE1, "--no-cache", "--speeds-rpm", "9000,10000,11000,12000",
-                 "--out", str(tmp_path)]) == 0
+    assert (
+        main(
+            [
+                "export-ross",
+                CASE1,
+                "--no-cache",
+                "--speeds-rpm",
+                "9000,10000,11000,12000",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
     d = json.loads((tmp_path / "bearing_coefficients.json").read_text())
     k = np.asarray(bj.bearing_stiffness(bj.presets.jang_jeong_2004()))
     assert d["bearings"][0]["kxx"][1] == pytest.approx(k[0, 0, 0], rel=1e-12)

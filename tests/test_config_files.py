@@ -34,20 +34,42 @@ def test_example_files_are_the_paper_cases(case):
 
 def test_round_trip_objects_toml_objects(tmp_path):
     sp = bj.presets.jang_jeong_2004(speed_rpm=7300.0, arrangement="back_to_back", preload=8e3)
-    b2 = bj.BallBearing.from_mm(12, 10.0, 60.0, 5.2, 5.3, 0.05,
-                                material=bj.Material(200e9, 0.29, 7800.0))
-    sp = bj.Spindle(rotor=sp.rotor, bearings=(sp.bearings[0], b2), positions=(-0.03, 0.05),
-                    contact_signs=(1.0, -1.0), speed=sp.speed, preload=sp.preload,
-                    preload_mode="position", gyroscopic=False)
+    b2 = bj.BallBearing.from_mm(
+        12, 10.0, 60.0, 5.2, 5.3, 0.05, material=bj.Material(200e9, 0.29, 7800.0)
+    )
+    sp = bj.Spindle(
+        rotor=sp.rotor,
+        bearings=(sp.bearings[0], b2),
+        positions=(-0.03, 0.05),
+        contact_signs=(1.0, -1.0),
+        speed=sp.speed,
+        preload=sp.preload,
+        preload_mode="position",
+        gyroscopic=False,
+    )
     rng = np.random.default_rng(3)
-    w = (bj.Waviness(16, inner_radial=bj.RaceWaviness((15, 16), [1e-6, 0.3e-6], [0.1, 2.0]),
-                     outer_axial=bj.RaceWaviness.single(3, 2e-7, -1.0),
-                     balls=bj.BallWaviness((2, 4), rng.uniform(0, 1e-6, (16, 2)),
-                                           rng.uniform(0, 6, (16, 2))),
-                     oversize=rng.uniform(-1e-6, 1e-6, 16)),
-         bj.Waviness(12, outer_radial=bj.RaceWaviness.single(12, 1e-6)))
-    sim = {"duration": 0.1, "transient": 0.02, "sample_rate": 10000.0, "solver": "tsit5",
-           "rtol": 1e-8, "atol": 1e-10, "numerical_damping": 0.0, "channels": ["x", "Fz[1]"]}
+    w = (
+        bj.Waviness(
+            16,
+            inner_radial=bj.RaceWaviness((15, 16), [1e-6, 0.3e-6], [0.1, 2.0]),
+            outer_axial=bj.RaceWaviness.single(3, 2e-7, -1.0),
+            balls=bj.BallWaviness(
+                (2, 4), rng.uniform(0, 1e-6, (16, 2)), rng.uniform(0, 6, (16, 2))
+            ),
+            oversize=rng.uniform(-1e-6, 1e-6, 16),
+        ),
+        bj.Waviness(12, outer_radial=bj.RaceWaviness.single(12, 1e-6)),
+    )
+    sim = {
+        "duration": 0.1,
+        "transient": 0.02,
+        "sample_rate": 10000.0,
+        "solver": "tsit5",
+        "rtol": 1e-8,
+        "atol": 1e-10,
+        "numerical_damping": 0.0,
+        "channels": ["x", "Fz[1]"],
+    }
     path = save_config(tmp_path / "study.toml", sp, w, sim, output="res", title="round trip")
     back = load_config(path)
     _leaves_equal(back.spindle, sp)  # mm -> m and rpm -> rad/s: exact here
@@ -67,27 +89,40 @@ def _parse(text):
 
 
 def test_unknown_key_names_the_closest_valid_one():
-    with pytest.raises(ConfigError, match=r"t.toml: \[bearings.table2\]: unknown key "
-                       r"'ball_diameter'; did you mean 'ball_diameter_mm'"):
+    with pytest.raises(
+        ConfigError,
+        match=r"t.toml: \[bearings.table2\]: unknown key "
+        r"'ball_diameter'; did you mean 'ball_diameter_mm'",
+    ):
         _parse(BASE.replace("ball_diameter_mm", "ball_diameter"))
     with pytest.raises(ConfigError, match=r"\[spindle\].*'sped_rpm'; did you mean 'speed_rpm'"):
         _parse(BASE.replace("speed_rpm = 10000.0", "sped_rpm = 10000.0"))
-    with pytest.raises(ConfigError, match=r"component: 'inner_radail' is not one of .*did you "
-                       r"mean 'inner_radial'"):
+    with pytest.raises(
+        ConfigError,
+        match=r"component: 'inner_radail' is not one of .*did you "
+        r"mean 'inner_radial'",
+    ):
         _parse(BASE.replace('"inner_radial"', '"inner_radail"'))
 
 
 def test_bad_value_gets_the_constructor_message_with_table_and_key():
-    with pytest.raises(ConfigError, match=r"\[bearings.table2\] diametral_clearance_mm: "
-                       r"diametral_clearance \(m\) = 0.01 is outside the valid range"):
+    with pytest.raises(
+        ConfigError,
+        match=r"\[bearings.table2\] diametral_clearance_mm: "
+        r"diametral_clearance \(m\) = 0.01 is outside the valid range",
+    ):
         _parse(BASE.replace("diametral_clearance_mm = 0.43", "diametral_clearance_mm = 10.0"))
     with pytest.raises(ConfigError, match=r"\[rotor\] mass_kg: mass \(kg\) = -1"):
         _parse(BASE.replace("mass_kg = 0.86", "mass_kg = -1.0"))
     with pytest.raises(ConfigError, match=r"\[spindle\] speed_rpm: expected a number"):
         _parse(BASE.replace("speed_rpm = 10000.0", 'speed_rpm = "fast"'))
     with pytest.raises(ConfigError, match=r"\[waviness #1\] amplitude_um: 2 values for 1 orders"):
-        _parse(BASE.replace("amplitude_um = [1.0]\nphase_deg = \"random\"",
-                            "amplitude_um = [1.0, 2.0]\nphase_deg = \"random\""))
+        _parse(
+            BASE.replace(
+                'amplitude_um = [1.0]\nphase_deg = "random"',
+                'amplitude_um = [1.0, 2.0]\nphase_deg = "random"',
+            )
+        )
 
 
 def test_monte_carlo_table_is_reserved():
@@ -100,11 +135,13 @@ def test_units_are_converted_at_the_edge():
     assert math.isclose(float(s.waviness[1].inner_radial.phases[0]), math.pi / 2, rel_tol=1e-15)
     assert float(s.spindle.bearings[0].ball_diameter) == 22.23e-3
     assert math.isclose(float(s.spindle.speed), 10000 * 2 * math.pi / 60, rel_tol=1e-15)
-    ident = _parse(BASE + '\n[identification]\nmeasured = "m.csv"\ntransient_s = 0.01\n'
-                   '[[identification.unknowns]]\nbearing = 0\ncomponent = "balls"\norder = 2\n'
-                   'initial_um = 1.5\n[[identification.unknowns]]\nbearing = 1\n'
-                   'component = "inner_radial"\norder = 16\nkind = "phase"\n'
-                   'initial_deg = 45.0\n').identification
+    ident = _parse(
+        BASE + '\n[identification]\nmeasured = "m.csv"\ntransient_s = 0.01\n'
+        '[[identification.unknowns]]\nbearing = 0\ncomponent = "balls"\norder = 2\n'
+        "initial_um = 1.5\n[[identification.unknowns]]\nbearing = 1\n"
+        'component = "inner_radial"\norder = 16\nkind = "phase"\n'
+        "initial_deg = 45.0\n"
+    ).identification
     (u0, v0), (u1, v1) = ident["unknowns"]
     assert u0 == bj.Unknown(0, "balls", 2) and v0 == 1.5e-6
     assert u1.kind == "phase" and math.isclose(v1, math.pi / 4)

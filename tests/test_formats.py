@@ -32,11 +32,25 @@ def test_uff58_round_trip_with_integration(tmp_path):
     path = tmp_path / "meas.uff"
     uff = pyuff.UFF(str(path))
     for name, data, code in (("accel x", acc, 12), ("force z", force, 13)):
-        uff.write_sets(pyuff.prepare_58(
-            func_type=1, rsp_node=1, rsp_dir=1, ref_dir=1, ref_node=1, data=data, x=T,
-            id1=name, rsp_ent_name="rotor", ref_ent_name="rotor", abscissa_spacing=1,
-            abscissa_spec_data_type=17, ordinate_spec_data_type=code, orddenom_spec_data_type=0,
-        ), mode="add")
+        uff.write_sets(
+            pyuff.prepare_58(
+                func_type=1,
+                rsp_node=1,
+                rsp_dir=1,
+                ref_dir=1,
+                ref_node=1,
+                data=data,
+                x=T,
+                id1=name,
+                rsp_ent_name="rotor",
+                ref_ent_name="rotor",
+                abscissa_spacing=1,
+                abscissa_spec_data_type=17,
+                ordinate_spec_data_type=code,
+                orddenom_spec_data_type=0,
+            ),
+            mode="add",
+        )
     assert list_channels(path) == ["accel x", "force z"]
     # the header keeps 6 digits of the increment: the file alone gives FS to 1e-5
     assert read_measured(path, {"force z": "Fz[0]"}).sample_rate == pytest.approx(FS, rel=1e-5)
@@ -70,17 +84,23 @@ def test_wav_calibration_units_and_clipping(tmp_path):
     path = tmp_path / "rec.wav"
     _write_wav(path, np.stack([a, b], axis=1))
     # channel 0: a velocity probe, full scale = 20 mm/s; channel 1: a force sensor, 4 kN FS
-    m = read_measured(path, {
-        "0": ChannelMap("y", quantity="velocity", unit="mm/s", calibration=20.0),
-        "1": {"model": "Fx[1]", "unit": "kN", "calibration": 4.0},
-    })
+    m = read_measured(
+        path,
+        {
+            "0": ChannelMap("y", quantity="velocity", unit="mm/s", calibration=20.0),
+            "1": {"model": "Fx[1]", "unit": "kN", "calibration": 4.0},
+        },
+    )
     assert m.sample_rate == FS
     np.testing.assert_allclose(m.signals["Fx[1]"], b / 32768 * 4e3, rtol=1e-12)
     w = 2 * np.pi * F1
     vel = a / 32768 * 20e-3
     # displacement of a velocity sin(wt) is -cos(wt)/w
-    np.testing.assert_allclose(m.signals["y"], -0.5 * 32767 / 32768 * 20e-3 * np.cos(w * T) / w,
-                               atol=1e-4 * np.max(np.abs(vel)) / w)
+    np.testing.assert_allclose(
+        m.signals["y"],
+        -0.5 * 32767 / 32768 * 20e-3 * np.cos(w * T) / w,
+        atol=1e-4 * np.max(np.abs(vel)) / w,
+    )
     clipped = a.copy()
     clipped[100:110] = 32767
     _write_wav(tmp_path / "clip.wav", np.stack([clipped, b], axis=1))
@@ -95,9 +115,13 @@ def test_tdms_round_trip(tmp_path):
     path = tmp_path / "m.tdms"
     fz = 1e4 + _sine(10.0)
     with nptdms.TdmsWriter(str(path)) as w:
-        w.write_segment([nptdms.ChannelObject("bearing0", "Fz", fz,
-                                              properties={"wf_increment": 1.0 / FS,
-                                                          "unit_string": "N"})])
+        w.write_segment(
+            [
+                nptdms.ChannelObject(
+                    "bearing0", "Fz", fz, properties={"wf_increment": 1.0 / FS, "unit_string": "N"}
+                )
+            ]
+        )
     m = read_measured(path, {"bearing0/Fz": "Fz[0]"})
     assert m.sample_rate == pytest.approx(FS, rel=1e-12)
     np.testing.assert_allclose(m.signals["Fz[0]"], fz)
@@ -127,7 +151,9 @@ def test_integration_is_the_inverse_of_differentiation():
     d = _sine(1e-6, 250.0) + _sine(3e-7, 1250.0)
     a = convert_quantity(d, FS, "displacement", "acceleration")
     w1, w2 = 2 * np.pi * 250.0, 2 * np.pi * 1250.0
-    np.testing.assert_allclose(a, -(w1**2) * _sine(1e-6, 250.0) - w2**2 * _sine(3e-7, 1250.0),
-                               atol=1e-9 * w2**2)
-    np.testing.assert_allclose(convert_quantity(a, FS, "acceleration", "displacement"), d,
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        a, -(w1**2) * _sine(1e-6, 250.0) - w2**2 * _sine(3e-7, 1250.0), atol=1e-9 * w2**2
+    )
+    np.testing.assert_allclose(
+        convert_quantity(a, FS, "acceleration", "displacement"), d, atol=1e-15
+    )

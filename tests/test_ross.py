@@ -24,8 +24,12 @@ def coefficients(paper_spindle):
 def test_local_coefficients_are_the_spindle_stiffness(paper_spindle, coefficients):
     k = np.asarray(bj.bearing_stiffness(paper_spindle))  # 10000 rpm, about the mass centre
     for c in coefficients:
-        np.testing.assert_allclose(to_centre(c.stiffness[1], c.position), k[c.index],
-                                   rtol=1e-12, atol=1e-6 * np.abs(k).max())
+        np.testing.assert_allclose(
+            to_centre(c.stiffness[1], c.position),
+            k[c.index],
+            rtol=1e-12,
+            atol=1e-6 * np.abs(k).max(),
+        )
         assert c.kxx[1] == pytest.approx(k[c.index, 0, 0], rel=1e-12)
     # about its own centre, the translation-tilt coupling is the bearing's own (its contact
     # lines are inclined): mirror-symmetric for the face-to-face pair
@@ -47,8 +51,18 @@ def test_ross_rotor_matches_bearingjax_without_tilt(paper_spindle, coefficients)
         brg0 = to_ross(coefficients[0], n=0)
     brg1 = to_ross(coefficients[1], n=2, warn_tilt=False, outside="raise")
     mat = rs.Material(name="stiff", rho=1e-6, E=2e15, Poisson=0.3)
-    shaft = [rs.ShaftElement(L=0.04, idl=0.0, odl=0.2, material=mat, shear_effects=False,
-                             rotary_inertia=False, gyroscopic=False) for _ in range(2)]
+    shaft = [
+        rs.ShaftElement(
+            L=0.04,
+            idl=0.0,
+            odl=0.2,
+            material=mat,
+            shear_effects=False,
+            rotary_inertia=False,
+            gyroscopic=False,
+        )
+        for _ in range(2)
+    ]
     disk = rs.DiskElement(n=1, m=0.86, Id=7.534e-3, Ip=3.985e-3)  # at the mass centre
     rotor = rs.Rotor(shaft, [disk], [brg0, brg1])
     for rpm in (10000.0, 14000.0):
@@ -61,8 +75,10 @@ def test_ross_rotor_matches_bearingjax_without_tilt(paper_spindle, coefficients)
         assert len(ours) == 4 and ross_f[4] == pytest.approx(ours[3].frequency, rel=1e-6)
     # the radial and axial modes do not involve the tilt rows: equal to the full model's
     full = {m.name: m.frequency for m in bj.natural_frequencies(paper_spindle)}
-    cut = {m.name: m.frequency for m in
-           natural_frequencies_without_tilt(paper_spindle, coefficients, 10000.0)}
+    cut = {
+        m.name: m.frequency
+        for m in natural_frequencies_without_tilt(paper_spindle, coefficients, 10000.0)
+    }
     assert cut["radial"] == pytest.approx(full["radial"], rel=1e-9)
     assert cut["axial"] == pytest.approx(full["axial"], rel=1e-9)
     assert cut["backward rocking"] > 1.2 * full["backward rocking"]  # documented consequence
