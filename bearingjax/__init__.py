@@ -44,18 +44,31 @@ try:
     __version__ = importlib.metadata.version("bearingjax")
 except importlib.metadata.PackageNotFoundError:  # pragma: no cover
     __version__ = "0.0.0"
+from ._coefficients import BearingCoefficients as BearingCoefficients  # noqa: E402
+from ._coefficients import bearing_coefficients as bearing_coefficients
 from ._dynamics import RotorModel as RotorModel  # noqa: E402
 from ._dynamics import SimulationResult as SimulationResult
 from ._dynamics import bearing_loads_at as bearing_loads_at
 from ._dynamics import prepare as prepare
 from ._dynamics import simulate as simulate
 from ._dynamics import vector_field as vector_field
+from ._files import ConfigError as ConfigError  # noqa: E402
+from ._files import Study as Study
+from ._files import load_config as load_config
+from ._files import save_config as save_config
+from ._files import to_toml as to_toml
+from ._formats import ChannelMap as ChannelMap  # noqa: E402
+from ._formats import MeasuredSignals as MeasuredSignals
+from ._formats import convert_quantity as convert_quantity
+from ._formats import read_measured as read_measured
+from ._formats import rotor_signal as rotor_signal
 from ._identify import IdentificationResult as IdentificationResult  # noqa: E402
 from ._identify import MeasuredSpectrum as MeasuredSpectrum
 from ._identify import Unknown as Unknown
 from ._identify import identify as identify
 from ._io import save_figure as save_figure  # noqa: E402
 from ._io import write_json as write_json
+from ._ross import to_ross as to_ross  # noqa: E402  (imports ross only when called)
 from ._solvers import RKF45 as RKF45  # noqa: E402
 from ._solvers import get_solver as get_solver
 from ._spectrum import Peak as Peak  # noqa: E402
