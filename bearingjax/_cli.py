@@ -60,12 +60,19 @@ class _Ctx:
         if self._said or self.quiet:
             return
         self._said = True
-        where = f"cached in {self.cache}" if self.cache else "cache off (--no-cache)"
-        print(
-            f"compiling {what} ... (first run of this structure is slow; {where} for next time)",
-            file=sys.stderr,
-            flush=True,
-        )
+        if self.cache is None:
+            msg = f"compiling {what} ... (first run of this structure is slow; cache off)"
+        elif any(self.cache.iterdir()):
+            msg = (
+                f"preparing {what} ... (programs compiled before are loaded from {self.cache};"
+                " a new structure compiles once)"
+            )
+        else:
+            msg = (
+                f"compiling {what} ... (first run of this structure is slow; cached in "
+                f"{self.cache} for next time)"
+            )
+        print(msg, file=sys.stderr, flush=True)
 
 
 # ---- helpers ------------------------------------------------------------------------------------

@@ -39,7 +39,7 @@ def run(args, cache, timeout=600):
 def test_operating_point_of_the_paper(tmp_path, cache):
     r = run(["operating-point", CASE1, "--out", str(tmp_path)], cache)
     assert r.returncode == 0, r.stderr
-    assert "compiling" in r.stderr and str(cache) in r.stderr
+    assert ("compiling" in r.stderr or "preparing" in r.stderr) and str(cache) in r.stderr
     out = json.loads((tmp_path / "operating_point.json").read_text())
     for b in out["bearings"]:  # README quickstart: 78.43 and 515.62 Hz, 50.6 / 22.9 deg
         assert b["cage_frequency_hz"] == pytest.approx(78.43, abs=0.005)
