@@ -186,3 +186,53 @@ def test_export_ross(tmp_path, capsys):
 
     el = ross.BearingElement.load(tmp_path / "ross_bearing_0.toml")
     assert el.K(10000 * np.pi / 30)[0, 0] == pytest.approx(k[0, 0, 0], rel=1e-6)
+
+
+def test_modes_and_campbell(tmp_path, capsys):
+    code = main(
+        [
+            "modes",
+            CASE1,
+            "--no-cache",
+            "--campbell",
+            "9000,10000",
+            "--no-plots",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    modes = {
+        m["name"]: m["frequency_hz"]
+        for m in json.loads((tmp_path / "modes.json").read_text())["modes"]
+    }
+    # README: rocking 626/714 Hz, radial 1989 Hz (x2), axial 2534 Hz at 10000 rpm
+    assert modes["backward rocking"] == pytest.approx(626.33, abs=0.01)
+    assert modes["forward rocking"] == pytest.approx(714.49, abs=0.01)
+    assert modes["axial"] == pytest.approx(2534.33, abs=0.01)
+    camp = np.genfromtxt(tmp_path / "campbell.csv", delimiter=",", names=True)
+    assert camp["speed_rpm"].tolist() == [9000.0, 10000.0]
+    assert camp["forward_rocking"][1] == pytest.approx(modes["forward rocking"], rel=1e-12)
+    # the rocking pair splits by I_p Omega / (2 pi I_t) to first order: more with speed
+    split = camp["forward_rocking"] - camp["backward_rocking"]
+    assert split[1] > split[0]
+
+
+@pytest.mark.slow
+def test_identify_twin(tmp_path, cache):
+    # examples/twin_case1_measured.csv: case 1 "measured" by bearingjax (0.03 s at 10 kHz)
+    r = run(
+        [
+            "identify",
+            str(ROOT / "examples" / "identify_twin_case1.toml"),
+            "--out",
+            str(tmp_path),
+            "--no-plots",
+        ],
+        cache,
+    )
+    assert r.returncode == 0, r.stderr
+    d = json.loads((tmp_path / "identification.json").read_text())
+    assert d["converged"]
+    for u in d["unknowns"]:
+        assert u["value_si"] == pytest.approx(1e-6, rel=1e-4)

@@ -157,3 +157,46 @@ def test_integration_is_the_inverse_of_differentiation():
     np.testing.assert_allclose(
         convert_quantity(a, FS, "acceleration", "displacement"), d, atol=1e-15
     )
+
+
+def test_measured_table_of_a_config_file(tmp_path):
+    import tomllib
+
+    from bearingjax._files import parse_config
+    from bearingjax._formats import read_measured_table
+
+    a = np.round(0.5 * 32767 * np.sin(2 * np.pi * F1 * T)).astype(np.int16)
+    _write_wav(tmp_path / "acc.wav", a[:, None])
+    text = "\n".join(
+        [
+            "[bearings.b]",
+            "n_balls = 16",
+            "ball_diameter_mm = 22.23",
+            "pitch_diameter_mm = 125.26",
+            "inner_groove_radius_mm = 11.63",
+            "outer_groove_radius_mm = 11.63",
+            "diametral_clearance_mm = 0.43",
+            "[rotor]",
+            "mass_kg = 0.86",
+            "transverse_inertia_kg_m2 = 7.534e-3",
+            "polar_inertia_kg_m2 = 3.985e-3",
+            "[spindle]",
+            "positions_mm = [-40.0, 40.0]",
+            "speed_rpm = 10000.0",
+            "preload_n = 10000.0",
+            "[measured]",
+            'file = "acc.wav"',
+            "highpass_hz = 20.0",
+            '[measured.channels."0"]',
+            'model = "z"',
+            'unit = "g"',
+            "calibration = 10.0",
+        ]
+    )
+    study = parse_config(tomllib.loads(text), "t.toml", base=tmp_path)
+    spec = read_measured_table(study.measured)
+    k = int(F1 * N / FS)
+    w = 2 * np.pi * F1
+    amp = 0.5 * 32767 / 32768 * 10.0 * 9.80665 / w**2  # 5 g peak at 500 Hz, as displacement
+    assert spec.channels["z"][k] == pytest.approx(amp, rel=1e-3)
+    assert spec.units == {"z": "m"} and not spec.is_complex
