@@ -200,3 +200,17 @@ def test_measured_table_of_a_config_file(tmp_path):
     amp = 0.5 * 32767 / 32768 * 10.0 * 9.80665 / w**2  # 5 g peak at 500 Hz, as displacement
     assert spec.channels["z"][k] == pytest.approx(amp, rel=1e-3)
     assert spec.units == {"z": "m"} and not spec.is_complex
+
+
+def test_npz_signals(tmp_path):
+    fz = 1e4 + _sine(5.0)
+    np.savez(tmp_path / "s.npz", sample_rate=FS, force=fz)
+    m = read_measured(
+        tmp_path / "s.npz", {"force": {"model": "Fz[1]", "unit": "kN", "calibration": 1e-3}}
+    )
+    np.testing.assert_allclose(m.signals["Fz[1]"], fz, rtol=1e-15)
+    with pytest.raises(ValueError, match="unit 'kN' is a force, not a acceleration|unit 'kN'"):
+        read_measured(
+            tmp_path / "s.npz",
+            {"force": {"model": "Fz[1]", "unit": "kN", "quantity": "acceleration"}},
+        )

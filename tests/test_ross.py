@@ -83,7 +83,8 @@ def test_ross_rotor_matches_bearingjax_without_tilt(paper_spindle, coefficients)
     assert cut["axial"] == pytest.approx(full["axial"], rel=1e-9)
     assert cut["backward rocking"] > 1.2 * full["backward rocking"]  # documented consequence
     # outside the table: ROSS would extrapolate; the guard warns or refuses
-    with pytest.raises(ValueError, match="outside its speed table"):
+    with pytest.raises(ValueError, match="outside its speed table"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", OutsideSpeedTableWarning)  # brg0 warns, brg1 raises
         rotor.run_modal(16000 * 2 * np.pi / 60)
     with pytest.warns(OutsideSpeedTableWarning):
         brg0.K(500.0)
