@@ -138,6 +138,23 @@ def _grid(text, what):
         raise ValueError(f"{what}: {text!r} is not 'start:stop:count' or a comma list") from e
 
 
+def _campbell(bj, spindle, speeds):
+    """Natural frequencies over a speed grid, one column per mode name (NaN where a mode is
+    absent). At rest the rocking pair is one degenerate mode (no whirl direction): it fills
+    both the backward and the forward column, so the curves start together."""
+    import numpy as np
+
+    cols: dict = {}
+    for i, n in enumerate(speeds):
+        for m in bj.natural_frequencies(spindle.with_speed_rpm(float(n))):
+            names = [m.name]
+            if not m.whirl and m.multiplicity == 2 and m.kind == "rocking":
+                names = ["backward rocking", "forward rocking"]
+            for name in names:
+                cols.setdefault(name, np.full(len(speeds), np.nan))[i] = m.frequency
+    return {"speed_rpm": np.asarray(speeds, float), **cols}
+
+
 def _safe(name):
     return "".join(c if c.isalnum() else "_" for c in name).strip("_")
 
@@ -217,18 +234,12 @@ def cmd_modes(ctx):
         speeds = _grid(ctx.args.campbell, "--campbell")
         if np.any(speeds < 0):
             raise ValueError(f"--campbell: speeds must be >= 0 rpm, got {speeds.min()}")
-        data = bj.campbell(sp, speeds)
+        data = _campbell(bj, sp, speeds)
         names = [k for k in data if k != "speed_rpm"]
-        lens = {len(data[k]) for k in names}
-        if lens != {len(speeds)}:  # a mode changes its name/kind across the grid
-            raise bj.SolverError(
-                f"--campbell: the modes do not keep one name over the grid "
-                f"({names}); use a narrower grid",
-                None,
-            )
         files.append(
             bj.write_json(
-                study.output / "campbell.json", {k: np.asarray(v) for k, v in data.items()}
+                study.output / "campbell.json",
+                {k: [None if x != x else float(x) for x in v] for k, v in data.items()},
             )
         )
         files.append(
@@ -676,7 +687,10 @@ def main(argv=None) -> int:
         parser.print_help()
         return EXIT_INPUT
     ctx = _Ctx(args)
-    from ._operating_point import SolverError
+    from . import SolverError as _PublicSolverError
+    from ._results import SolverError as _SolverError
+
+    SolverError = (_PublicSolverError, _SolverError)
 
     try:
         if not args.no_cache and args.command != "monte-carlo":

@@ -128,7 +128,7 @@ def bearing_coefficients(spindle: Spindle, speeds_rpm, numerical_damping: float 
     for i, n in enumerate(speeds):
         kc = np.asarray(bearing_stiffness(spindle.with_speed_rpm(float(n))))
         if not np.all(np.isfinite(kc)):
-            from ._operating_point import SolverError
+            from ._results import SolverError
 
             raise SolverError(
                 f"bearing_coefficients: stiffness not finite at {n:.6g} rpm (the "

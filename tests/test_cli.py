@@ -195,7 +195,7 @@ def test_modes_and_campbell(tmp_path, capsys):
             CASE1,
             "--no-cache",
             "--campbell",
-            "9000,10000",
+            "0,10000",
             "--no-plots",
             "--out",
             str(tmp_path),
@@ -211,11 +211,11 @@ def test_modes_and_campbell(tmp_path, capsys):
     assert modes["forward rocking"] == pytest.approx(714.49, abs=0.01)
     assert modes["axial"] == pytest.approx(2534.33, abs=0.01)
     camp = np.genfromtxt(tmp_path / "campbell.csv", delimiter=",", names=True)
-    assert camp["speed_rpm"].tolist() == [9000.0, 10000.0]
+    assert camp["speed_rpm"].tolist() == [0.0, 10000.0]
     assert camp["forward_rocking"][1] == pytest.approx(modes["forward rocking"], rel=1e-12)
-    # the rocking pair splits by I_p Omega / (2 pi I_t) to first order: more with speed
+    # at rest the rocking pair is one degenerate mode; at speed it splits (gyroscopic)
     split = camp["forward_rocking"] - camp["backward_rocking"]
-    assert split[1] > split[0]
+    assert split[0] == 0.0 and split[1] > 80.0
 
 
 @pytest.mark.slow

@@ -7,10 +7,9 @@ from pathlib import Path
 import jax
 import numpy as np
 import pytest
-import tomllib
 
 import bearingjax as bj
-from bearingjax._files import ConfigError, load_config, parse_config, save_config, to_toml
+from bearingjax._files import ConfigError, load_config, parse_config, save_config, to_toml, tomllib
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

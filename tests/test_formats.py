@@ -160,9 +160,7 @@ def test_integration_is_the_inverse_of_differentiation():
 
 
 def test_measured_table_of_a_config_file(tmp_path):
-    import tomllib
-
-    from bearingjax._files import parse_config
+    from bearingjax._files import parse_config, tomllib
     from bearingjax._formats import read_measured_table
 
     a = np.round(0.5 * 32767 * np.sin(2 * np.pi * F1 * T)).astype(np.int16)
