@@ -728,14 +728,3 @@ def save_config(
 ) -> Path:
     """Write :func:`to_toml` to `path` atomically. **Returns:** the path."""
     return atomic_write_bytes(path, to_toml(spindle, waviness, simulation, output, title).encode())
-
-
-def example_path(name: str) -> Path:
-    """Path of an example configuration shipped with bearingjax (e.g.
-    ``"jang_jeong_2004_case1"``), from the package data or the source tree's ``examples/``."""
-    stem = name[:-5] if name.endswith(".toml") else name
-    here = Path(__file__).resolve().parent
-    for p in (here / "examples" / f"{stem}.toml", here.parent / "examples" / f"{stem}.toml"):
-        if p.exists():
-            return p
-    raise FileNotFoundError(f"no example configuration {name!r}")
