@@ -45,6 +45,9 @@ def main(argv=None):
     ap.add_argument("--out", default=str(Path(__file__).parent / "out"))
     ap.add_argument("--speeds", type=int, default=16, help="points of the speed sweep")
     args = ap.parse_args(argv)
+    if args.speeds < 2:
+        # An empty or one-point sweep would overwrite good results with nothing to plot.
+        ap.error(f"--speeds must be >= 2 (points of the sweep), got {args.speeds}")
     out = Path(args.out)
     t0 = time.perf_counter()
     rpm = 10_000.0
