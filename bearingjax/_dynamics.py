@@ -18,6 +18,7 @@ for tilts) and ``w0 = 2 pi 1 kHz``, so that one scalar absolute tolerance means 
 for every component; outputs are in SI.
 """
 
+import collections
 import math
 import warnings
 
@@ -38,6 +39,9 @@ from ._solvers import get_solver
 from ._waviness import Waviness
 
 LAYOUTS = ("concat", "grid")
+# Times each compiled body was traced, per name: tests assert that calls of one structure with
+# other values (waviness amplitudes, damping, preload) reuse the compiled program.
+TRACE_COUNTS: collections.Counter = collections.Counter()
 _Q_SCALE = np.array([1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
 _W0 = 2 * np.pi * 1e3
 
@@ -194,6 +198,7 @@ def _concrete_array(x):
 @eqx.filter_jit
 def _prepare(spindle: Spindle, numerical_damping, damping, newton_steps, layout) -> RotorModel:
     """Jitted body of :func:`prepare`."""
+    TRACE_COUNTS["prepare"] += 1
     offsets = spindle.axial_offsets()
     wi, wo = spindle.race_speeds
     bms, fails = [], []
@@ -658,6 +663,7 @@ _DT_MIN = 1e-12  # s; the paper's initial step. Below it a failed ball solve end
 
 @eqx.filter_jit
 def _simulate_impl(model, waviness, ts, solver, rtol, atol, y0, max_steps, adjoint, dt0, meter):
+    TRACE_COUNTS["simulate"] += 1
     sq, sv = _scales()
     if y0 is None:
         y0s = jnp.zeros(10)

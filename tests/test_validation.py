@@ -154,3 +154,22 @@ def test_codes_per_sample_under_vmap(slow_model):
                                np.asarray(alone.min_contact_load), rtol=1e-6)
     # Larger waviness, smaller smallest contact load (bearing 0 carries it).
     assert 0 < float(batch.min_contact_load[2, 0]) < float(batch.min_contact_load[0, 0])
+
+
+def test_one_structure_compiles_once():
+    """Other values of one structure reuse the compiled programs: damping None vs a matrix,
+    other preloads and speeds, other waviness amplitudes and phases."""
+    from bearingjax._dynamics import TRACE_COUNTS
+
+    b = bj.BallBearing.from_mm(9, 12.0, 60.0, 6.2, 6.3, 0.1)  # a structure no other test uses
+    rotor = bj.Rotor(1.0, 2e-3, 1e-3)
+    before = dict(TRACE_COUNTS)
+    models = [
+        bj.prepare(bj.Spindle.two_bearing(rotor, b, 0.06, pre, rpm), damping=d)
+        for pre, rpm, d in ((2e3, 6000.0, None), (3e3, 8000.0, jnp.eye(5)), (2.5e3, 7000.0, None))
+    ]
+    assert TRACE_COUNTS["prepare"] - before.get("prepare", 0) == 1
+    for a, ph in ((1e-6, 0.0), (0.3e-6, 1.0)):
+        w = bj.Waviness(9, inner_radial=bj.RaceWaviness.single(7, a, ph))
+        bj.simulate(models[0], (w, None), duration=0.002, transient=0.0, sample_rate=40_000)
+    assert TRACE_COUNTS["simulate"] - before.get("simulate", 0) == 1
