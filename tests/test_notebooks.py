@@ -5,6 +5,7 @@ committed notebook, with its saved outputs, is never touched). ``BEARINGJAX_NOTE
 set in the kernel's environment; notebooks may read it to use fewer points.
 """
 
+import re
 import shutil
 from pathlib import Path
 
@@ -28,6 +29,7 @@ def test_notebook_executes(path, tmp_path, monkeypatch):
     work = tmp_path / path.name
     shutil.copy(path, work)
     nb = nbformat.read(work, as_version=4)
+    committed = key_numbers(nb)
     for cell in nb.cells:  # start from a clean notebook so that stale outputs cannot pass
         if cell.cell_type == "code":
             cell.outputs = []
@@ -55,3 +57,27 @@ def test_notebook_executes(path, tmp_path, monkeypatch):
             assert out.output_type != "error", f"{path.name}: code cell {i} raised {out.ename}"
             if out.output_type == "stream" and out.name == "stderr":
                 assert "Traceback" not in out.text, f"{path.name}: code cell {i}:\n{out.text}"
+    # The committed notebook's key numbers are what the code produces now.
+    fresh = key_numbers(nb)
+    assert committed, f"{path.name}: the committed notebook prints no 'KEY name = value' line"
+    assert set(committed) == set(fresh), (sorted(committed), sorted(fresh))
+    for name, value in committed.items():
+        # Printed with 6 significant digits ("{:.6g}"): agree to the last one.
+        assert abs(fresh[name] - value) <= 1e-5 * abs(value) + 1e-300, (
+            f"{path.name}: {name} = {fresh[name]!r} now, {value!r} in the committed notebook; "
+            "re-execute the notebook"
+        )
+
+
+KEY = re.compile(r"^KEY (\S+) = (\S+)", re.M)
+
+
+def key_numbers(nb) -> dict:
+    """``{name: value}`` of the lines ``KEY name = value`` a notebook printed (numbers that do
+    not depend on BEARINGJAX_NOTEBOOK_FAST)."""
+    out = {}
+    for cell in nb.cells:
+        for o in cell.get("outputs", []) if cell.cell_type == "code" else []:
+            if o.get("output_type") == "stream":
+                out.update({k: float(v) for k, v in KEY.findall(o.get("text", ""))})
+    return out
