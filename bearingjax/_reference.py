@@ -328,7 +328,8 @@ class ReferenceRotor:
 
     Attributes: `offsets` (m), `cage_speeds`, `spin_speeds` (rad/s), `stiffness` (5x5),
     `damping`, `mass`, `gyro`; `unconverged_calls` counts load evaluations whose ball solve
-    missed the tolerance.
+    missed the tolerance; `last_residual` is the largest force-balance residual of the last
+    ball solve (``|r_r| + |r_z|``, in units of the force scale).
     """
 
     def __init__(
@@ -429,8 +430,10 @@ class ReferenceRotor:
             "ball_outer",
             "oversize",
         )
-        p = {k: np.zeros(psi.shape) for k in keys}
-        if waviness:
+        p = dict.fromkeys(keys, 0.0)
+        if waviness and any(w.races or w.balls is not None or np.any(w.oversize != 0)
+                            for w in self.waviness):
+            p = {k: np.zeros(psi.shape) for k in keys}
             for k, w in enumerate(self.waviness):
                 sl = slice(self._starts[k], self._starts[k] + self.sizes[k])
                 for key, v in w.at(psi[sl], t, self.wi, self.wo, self.spin_speeds[k]).items():
@@ -470,6 +473,8 @@ class ReferenceRotor:
         steps = self.newton_steps if steps == "default" else steps
         corr = self._corr if jacobian == "corrected" else None
         x_r, x_z, parts, ok = solve_balls(inp, self.c, guess, steps, jacobian, corr)
+        self.last_residual = float(np.max(np.abs(np.real(parts["r_r"])) + np.abs(
+            np.real(parts["r_z"]))) / np.min(self.c.force_scale))
         return x_r, x_z, parts, ok, inp, cs
 
     def loads(self, t, q, waviness=True, **kw):

@@ -12,10 +12,12 @@ of Eqs 11-20, Eqs 21-22) for N = 1000 random small rotor states q inside ONE com
 3. bearingjax statics path: ``bj.bearing_loads(spindle, q, offsets)``, per bearing, cold start
    (``initial_guess``), exact Newton (forward-mode Jacobian), ``NEWTON_STEPS`` steps.
 4. optimistix reference: route 3 with ``solve_balls_optimistix`` (``optx.root_find``, Newton).
-5. numpy, vectorised over the 32 balls, in a Python loop over the same states (sequential, as
-   the right-hand sides of an ODE solver are), two variants:
-   (a) the SAME ALGORITHM as route 1 (same warm start, taken from ``model``, same Jacobian and
-   correction, same number of steps): the like-for-like baseline of the ">= 30x" target;
+5. numpy (``bearingjax._reference.ReferenceRotor``, the independent reference model),
+   vectorised over the 32 balls, in a Python loop over the same states (sequential, as the
+   right-hand sides of an ODE solver are), two variants:
+   (a) the SAME ALGORITHM as route 1 (linear warm start about the operating point, contact
+   Jacobian + constant correction, same number of steps; the reference computes its own warm
+   start and correction): the like-for-like baseline of the ">= 30x" target;
    (b) cold start + exact Newton by complex step, ``NEWTON_STEPS`` steps, as route 3.
 6. One PROTOTYPE row (not library code): route 1 with ONE shared scalar ``BallContext`` and
    correction instead of the per-ball copies that ``bearing_loads_at`` concatenates (valid for
@@ -45,6 +47,7 @@ import bearingjax as bj
 from bearingjax import _ball, _dynamics
 from bearingjax._ball import context_from_bearing, solve_balls, solve_balls_optimistix
 from bearingjax._bearing import ball_inputs, rotor_load
+from bearingjax._reference import ReferenceRotor
 from bearingjax._rotor import ball_azimuths
 
 TARGET_US, TARGET_GRAD_RATIO, TARGET_NUMPY_SPEEDUP = 10.0, 3.0, 30.0
@@ -54,7 +57,6 @@ R1, R1G, R3, R4 = ("1 bearingjax vector-field path", "2 gradient of route 1 (rev
                    "4 optimistix reference (statics path)")
 NPW, NPC = ("5a numpy, same algorithm as route 1 (warm, corrected J)",
             "5b numpy, cold start + exact Newton (as route 3)")
-RZ = {"rr": (0, 0), "rz": (0, 1), "zr": (1, 0), "zz": (1, 1)}  # 2x2 (radial, axial) entries
 PROTO, OVERHEAD = "PROTO: route 1 with one shared scalar BallContext", "loop overhead (q -> 2q)"
 
 
@@ -77,126 +79,19 @@ def compile_scan(body, qs, *args):
     return lowered.compile(), t1 - t0, time.perf_counter() - t1
 
 
-# ---- numpy implementation (follows bearingjax._ball._ball_physics and _contact_jacobian) ---------
-class NumpySpindle:
-    """Per-ball constants of the spindle, float64 arrays of shape (32,), computed once (as a
-    numpy user would), with the warm-start data of route 1 taken from the prepared model."""
+# ---- numpy: the reference model (bearingjax._reference), two Newton settings -------------------
+def np_loads(q, ref, warm):
+    """Loads (bearings, 5) on the rotor and the max final scaled residual, for one state.
 
-    def __init__(self, model):
-        sp = model.spindle
-        if sp.rotating != "inner" or not (sp.centrifugal and sp.gyroscopic):
-            raise NotImplementedError("numpy reference: the paper's case only")
-        f = lambda x: np.asarray(x, dtype=float)
-        self.wi, self.wo = (float(w) for w in sp.race_speeds)
-        cols = {}
-        for k, (b, bm) in enumerate(zip(sp.bearings, model.bearings)):
-            n, d, a = b.n_balls, f(b.ball_diameter), f(b.curvature_centre_distance)
-            psi = 2.0 * np.pi * np.arange(n) / n
-            dz0 = a * np.sin(f(b.free_contact_angle)) + f(bm.offset)
-            sign = float(sp.contact_signs[k])
-            vals = dict(
-                cos_psi=np.cos(psi), sin_psi=np.sin(psi), sign=sign, dz0=dz0, d=d, a=a,
-                r_i=f(b.inner_groove_centre_radius), r_o=f(b.outer_groove_centre_radius),
-                axial=f(sp.positions[k]) + sign * 0.5 * dz0,  # inner groove centre, global z
-                l_i=f(b.inner_groove_radius) - 0.5 * d, l_o=f(b.outer_groove_radius) - 0.5 * d,
-                k_i=f(b.inner_hertz_constant), k_o=f(b.outer_hertz_constant),
-                mass=f(b.ball_mass), ip=f(b.ball_polar_inertia),
-                # route 1's warm start and Newton-matrix correction (no waviness: l_i, l_o fixed)
-                x0r=f(bm.x0[0]), x0z=f(bm.x0[1]), d0r=f(bm.d0[0]), d0z=f(bm.d0[1]),
-                **{f"s_{n}": f(bm.sens[i, j]) for n, (i, j) in RZ.items()},  # dX/d(Delta)
-                **{f"c_{n}": f(bm.corr[2 * i + j]) for n, (i, j) in RZ.items()},
-            )
-            for key, v in vals.items():
-                cols.setdefault(key, []).append(np.broadcast_to(v, (n,)))
-        for key, v in cols.items():
-            setattr(self, key, np.concatenate(v))
-        self.inv_fs = 1.0 / (self.k_i * (0.01 * self.a) ** 1.5)  # 1 / BallContext.force_scale
-        self.share = 1.0 / (1.0 + (self.k_o / self.k_i) ** (2.0 / 3.0))
-        wc0 = 0.5 * (self.wi + self.wo)
-        self.delta_o_min = (0.5 * self.mass * 2.0 * self.r_o * wc0**2 / self.k_o) ** (2.0 / 3.0)
-        self.splits = np.cumsum([b.n_balls for b in sp.bearings])[:-1]
-
-
-def _np_pos15(d):
-    positive = d.real > 0  # works on complex arrays (complex step): sign of the real part
-    safe = np.where(positive, d, 1.0)
-    return np.where(positive, safe * np.sqrt(safe), 0.0)
-
-
-def np_physics(x_r, x_z, dr, dz, p):
-    """Force balance (Eq 12) at ball centre (x_r, x_z), real or complex; returns (r_r, r_z, e)."""
-    d = p.d
-    lo = np.sqrt(x_r * x_r + x_z * x_z)
-    cos_o, sin_o = x_r / lo, x_z / lo
-    vr, vz = dr - x_r, dz - x_z
-    li = np.sqrt(vr * vr + vz * vz)
-    cos_i, sin_i = vr / li, vz / li
-    del_i, del_o = li - p.l_i, lo - p.l_o
-    f_i, f_o = p.k_i * _np_pos15(del_i), p.k_o * _np_pos15(del_o)  # Eq 13
-    dm = 2.0 * (p.r_o + x_r)  # Eq 18
-    zn, zd = dm * sin_o, dm * cos_o + d  # Eq 20, outer-race control, cos/sin algebraic
-    hz = np.sqrt(zn * zn + zd * zd)
-    cz, sz = zd / hz, zn / hz
-    cos_iz, cos_oz = cos_i * cz + sin_i * sz, cos_o * cz + sin_o * sz
-    inner_lever, outer_lever = dm - d * cos_i, dm + d * cos_o
-    ratio = (outer_lever / inner_lever) * (cos_iz / cos_oz)
-    wc = (p.wi + p.wo * ratio) / (1.0 + ratio)  # Eq 16
-    wb = (p.wo - p.wi) / (d * (cos_iz / inner_lever + cos_oz / outer_lever))  # Eq 17
-    fc = 0.5 * p.mass * dm * wc**2  # Eq 14
-    friction = 2.0 * p.ip * wb * wc * sz / d  # Eq 15, lambda_o = 2
-    r_z = f_i * sin_i - f_o * sin_o + friction * cos_o
-    r_r = f_i * cos_i - f_o * cos_o - friction * sin_o + fc
-    return r_r, r_z, (del_i, del_o, f_i, f_o, li, lo, cos_i, sin_i, cos_o, sin_o)
-
-
-def _np_contact(k_hertz, delta, f, length, c, s):
-    k = np.where(delta > 0, 1.5 * k_hertz * np.sqrt(np.maximum(delta, 0.0)), 0.0)
-    t = f / length
-    return k * c * c + t * s * s, (k - t) * c * s, k * s * s + t * c * c
-
-
-def np_loads(q, p, warm):
-    """Loads (bearings, 5) on the rotor and the max final scaled residual, for one state."""
-    x, y, z, tx, ty = q
-    c, s = p.cos_psi, p.sin_psi
-    tilt = ty * c - tx * s  # Eq 10, inner ring on the rotor, no waviness
-    dr = (p.r_i - p.r_o) + x * c + y * s + p.axial * tilt
-    dz = p.dz0 + p.sign * (z - p.r_i * tilt)
-    a, fs = p.a, p.inv_fs
-    if warm:  # route 1: linear prediction, contact Jacobian + constant correction
-        ddr, ddz = dr - p.d0r, dz - p.d0z
-        ur = (p.x0r + p.s_rr * ddr + p.s_rz * ddz) / a
-        uz = (p.x0z + p.s_zr * ddr + p.s_zz * ddz) / a
-        for _ in range(_dynamics.NEWTON_STEPS_DYNAMIC):
-            r_r, r_z, e = np_physics(ur * a, uz * a, dr, dz, p)
-            di, do, fi, fo, li, lo, ci, si, co, so = e
-            i_rr, i_rz, i_zz = _np_contact(p.k_i, di, fi, li, ci, si)
-            o_rr, o_rz, o_zz = _np_contact(p.k_o, do, fo, lo, co, so)
-            sa = -fs * a
-            j_rr, j_zz = sa * (i_rr + o_rr) + 1e-12 + p.c_rr, sa * (i_zz + o_zz) + 1e-12 + p.c_zz
-            j_rz, j_zr = sa * (i_rz + o_rz) + p.c_rz, sa * (i_rz + o_rz) + p.c_zr
-            rr, rz = r_r * fs, r_z * fs
-            inv_det = 1.0 / (j_rr * j_zz - j_rz * j_zr)
-            ur, uz = ur - (j_zz * rr - j_rz * rz) * inv_det, uz - (j_rr * rz - j_zr * rr) * inv_det
-    else:  # route 3: _ball.initial_guess, exact Jacobian by complex step (h = 1e-30)
-        dist = np.sqrt(dr * dr + dz * dz)
-        delta_o = np.maximum(np.maximum(dist - p.l_i - p.l_o, 0.0) * p.share, p.delta_o_min)
-        ur, uz = dr * (p.l_o + delta_o) / dist / a, dz * (p.l_o + delta_o) / dist / a
-        h, pr, pz = 1e-30, np.array([[1e-30j], [0.0]]), np.array([[0.0], [1e-30j]])
-        for _ in range(_ball.NEWTON_STEPS):
-            r_r, r_z, _ = np_physics((ur + pr) * a, (uz + pz) * a, dr, dz, p)
-            rr, rz = r_r[0].real * fs, r_z[0].real * fs
-            j_rr, j_zr = r_r[0].imag * (fs / h) + 1e-12, r_z[0].imag * (fs / h)
-            j_rz, j_zz = r_r[1].imag * (fs / h), r_z[1].imag * (fs / h) + 1e-12
-            inv_det = 1.0 / (j_rr * j_zz - j_rz * j_zr)
-            ur, uz = ur - (j_zz * rr - j_rz * rz) * inv_det, uz - (j_rr * rz - j_zr * rr) * inv_det
-    r_r, r_z, (_, _, f_i, _, _, _, cos_i, sin_i, _, _) = np_physics(ur * a, uz * a, dr, dz, p)
-    fr, fz = -f_i * cos_i, -f_i * sin_i  # Eqs 21-22: balls on the inner ring = on the rotor
-    fx, fy, fzg = fr * c, fr * s, p.sign * fz
-    mx, my = p.r_i * s * fzg - p.axial * fy, p.axial * fx - p.r_i * c * fzg
-    per_ball = np.stack([fx, fy, fzg, mx, my])
-    loads = np.stack([blk.sum(axis=1) for blk in np.split(per_ball, p.splits, axis=1)])
-    return loads, float(np.max((np.abs(r_r) + np.abs(r_z)) * fs))
+    `warm`: route 1's algorithm (linear prediction about the operating point, analytic contact
+    Jacobian + constant correction, ``NEWTON_STEPS_DYNAMIC`` steps); otherwise route 3's (cold
+    start, exact Jacobian by complex step, ``NEWTON_STEPS`` steps)."""
+    if warm:
+        kw = dict(steps=_dynamics.NEWTON_STEPS_DYNAMIC, jacobian="corrected", start="warm")
+    else:
+        kw = dict(steps=_ball.NEWTON_STEPS, jacobian="exact", start="cold")
+    loads, _ = ref.loads(0.0, q, waviness=False, **kw)
+    return loads, ref.last_residual
 
 
 # ---- PROTOTYPE (not library code): bearing_loads_at with one shared scalar BallContext -----------
@@ -311,7 +206,7 @@ def main(argv=None):
     out1 = out[R1][:, :-1].reshape(n, -1, 5)
     converged = {name: bool(np.all(out[k][:, -1] == 1.0))
                  for name, k in (("route 1", R1), ("PROTO", PROTO)) if k in out}
-    p = NumpySpindle(model)
+    p = ReferenceRotor.from_model(model)
     npw, npw_res = zip(*(np_loads(q, p, True) for q in qs_np))
     npc, npc_res = zip(*(np_loads(q, p, False) for q in qs_np))
     agreement = {

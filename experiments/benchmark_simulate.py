@@ -11,13 +11,13 @@ What is measured, in one run, on the CPU (float64):
     wall seconds per simulated second; accepted + rejected steps; vector-field evaluations
     (``res.rhs_evaluations`` as reported by the library, and recounted from the solver's
     actual number of stages).
-(b) A plain numpy/scipy implementation of the SAME equations (:class:`NumpyRotor`, written out
-    below following ``bearingjax._dynamics.vector_field``, ``_bearing.ball_inputs``,
-    ``_ball._ball_physics`` and ``_bearing.rotor_load``): the same scaled state, ball azimuths,
-    waviness, ball equilibrium (Newton vectorised over all balls of both bearings, started from
-    the same linear guess ``x0 + sens (d - d0)``, exact 2x2 Jacobian by complex step), loads and
-    matrices, integrated by ``scipy.integrate.solve_ivp(method="RK45")`` at the same rtol/atol
-    over the shorter ``--numpy-span``. Before timing, the numpy right-hand side is checked
+(b) The plain numpy implementation of the SAME equations, ``bearingjax._reference.ReferenceRotor``
+    (independent of the library: it recomputes the Hertz constants, preload, operating point and
+    stiffness from the inputs; ball equilibrium by Newton vectorised over all balls of both
+    bearings, started from its own linear guess ``x0 + sens (d - d0)``, exact 2x2 Jacobian by
+    complex step, ``--numpy-newton-steps`` steps), integrated by
+    ``scipy.integrate.solve_ivp(method="RK45")`` at the same rtol/atol over the shorter
+    ``--numpy-span``. Before timing, the numpy right-hand side is checked
     against ``bj.vector_field`` at random and on-trajectory states (must agree to < 1e-8), and
     the two responses are compared over the common span (left axial force).
 (c) Accuracy: amplitude spectrum (Hann) of the left axial force over ``--span`` for every
@@ -63,6 +63,7 @@ from scipy.integrate import solve_ivp
 
 import bearingjax as bj
 from bearingjax import _dynamics
+from bearingjax._reference import ReferenceRotor
 from bearingjax._solvers import get_solver
 
 OUT = Path(__file__).resolve().parent / "out" / "benchmark_simulate.json"
@@ -94,225 +95,6 @@ def true_stages(solver) -> int:
     tab = s.tableau
     n = len(tab.c) + 1
     return n - 1 if tab.fsal else n
-
-
-# ---------------------------------------------------------------------------------------------
-# Plain numpy implementation of bearingjax.vector_field (same equations, same scaled state)
-# ---------------------------------------------------------------------------------------------
-def _f(x):
-    return np.asarray(x, dtype=float)
-
-
-def _np_pos15(d):
-    """max(d, 0)^1.5 (``_ball._pos15``); complex-step safe (the sign is taken on the real part)."""
-    positive = d.real > 0
-    safe = np.where(positive, d, 1.0)
-    return np.where(positive, safe * np.sqrt(safe), 0.0)
-
-
-class NumpyRotor:
-    """``bearingjax.vector_field`` in numpy for inner-ring rotation (the paper's spindle).
-
-    All per-ball constants of all bearings are concatenated into arrays of shape (balls,) so
-    that one numpy expression handles every ball; only what depends on (t, y) is computed per
-    call. Arrays come from ``model.bearings[k]`` (x0, d0, sens, ctx, offset, cage_speed,
-    spin_speed), ``model.spindle`` and ``model.mass_inv/gyro/damping``, converted to numpy.
-    """
-
-    def __init__(self, model, wavinesses, newton_steps):
-        sp = model.spindle
-        if sp.rotating != "inner":
-            raise NotImplementedError("numpy reference: inner-ring rotation only (the paper)")
-        self.steps = int(newton_steps)
-        self.centrifugal, self.gyroscopic = sp.centrifugal, sp.gyroscopic
-        cols = {}
-
-        self.n_balls = []
-        self.waviness = []
-        for k, (b, bm) in enumerate(zip(sp.bearings, model.bearings)):
-            z = b.n_balls
-            self.n_balls.append(z)
-            ctx = bm.ctx
-            phi = (2.0 * np.pi / z) * np.arange(z, dtype=float)
-            a0 = float(b.free_contact_angle)
-            big_a = float(b.curvature_centre_distance)
-            dz0 = big_a * np.sin(a0) + float(bm.offset)
-            per = dict(
-                cp=np.cos(phi), spp=np.sin(phi), phi=phi, cage=float(bm.cage_speed),
-                spin=float(bm.spin_speed), position=float(sp.positions[k]),
-                sign=float(sp.contact_signs[k]), dz0=dz0,
-                R_i=float(b.inner_groove_centre_radius), R_o=float(b.outer_groove_centre_radius),
-                r_ig=float(b.inner_groove_radius), r_og=float(b.outer_groove_radius),
-                D=float(b.ball_diameter),
-                # Ball-equilibrium constants from the BallContext (as the library uses them).
-                cD=float(ctx.ball_diameter), cR_o=float(ctx.outer_groove_centre_radius),
-                K_i=float(ctx.inner_hertz_constant), K_o=float(ctx.outer_hertz_constant),
-                m=float(ctx.ball_mass), ip=float(ctx.ball_polar_inertia),
-                A=float(ctx.length_scale), wi=float(ctx.inner_speed), wo=float(ctx.outer_speed),
-            )
-            for key, v in per.items():
-                cols.setdefault(key, []).append(np.broadcast_to(np.asarray(v, float), (z,)))
-            cols.setdefault("x0", []).append(np.broadcast_to(_f(bm.x0)[:, None], (2, z)))
-            cols.setdefault("d0", []).append(np.broadcast_to(_f(bm.d0)[:, None], (4, z)))
-            cols.setdefault("sens", []).append(np.broadcast_to(_f(bm.sens)[None], (z, 2, 4)))
-            w_k = None if wavinesses is None else wavinesses[k]
-            self.waviness.append(self._np_waviness(w_k, z))
-        for key, v in cols.items():
-            axis = 1 if key in ("x0", "d0") else 0
-            setattr(self, key, np.ascontiguousarray(np.concatenate(v, axis=axis)))
-        wi, wo = (float(w) for w in sp.race_speeds)
-        self.race_wi, self.race_wo = wi, wo
-        self.force_scale = self.K_i * (0.01 * self.A) ** 1.5
-        self.inv_fs = 1.0 / self.force_scale
-        self.ax_load = self.position + self.sign * 0.5 * self.dz0  # rotor_load's axial lever
-        self.starts = np.concatenate([[0], np.cumsum(self.n_balls)[:-1]])
-        self.q_scale = np.asarray(_dynamics._Q_SCALE, float)
-        self.v_scale = self.q_scale * _dynamics._W0
-        self.mass_inv = _f(model.mass_inv)
-        self.gc = _f(model.gyro) + _f(model.damping)
-        self.unconverged_calls = 0
-
-    @staticmethod
-    def _np_waviness(w, z):
-        """Numpy copies of one bearing's Waviness: {field: (orders, amplitudes, phases)}."""
-        if w is None:
-            return None
-        out = {}
-        for name in ("inner_radial", "outer_radial", "inner_axial", "outer_axial"):
-            r = getattr(w, name)
-            if r.orders:
-                out[name] = (np.asarray(r.orders, float), _f(r.amplitudes), _f(r.phases))
-        if w.balls.orders:
-            out["balls"] = (np.asarray(w.balls.orders, float), _f(w.balls.amplitudes),
-                            _f(w.balls.phases))
-        ov = _f(w.oversize)
-        if np.any(ov != 0):
-            out["oversize"] = ov
-        return out
-
-    def perturbation(self, t, psi):
-        """Concatenated ContactPerturbation fields (Waviness.perturbation, Eqs 1-6, 9)."""
-        n = psi.shape[0]
-        p = {k: np.zeros(n) for k in ("inner_radial", "outer_radial", "inner_axial",
-                                      "outer_axial", "ball_inner", "ball_outer", "oversize")}
-        for k, w in enumerate(self.waviness):
-            if not w:
-                continue
-            sl = slice(self.starts[k], self.starts[k] + self.n_balls[k])
-            ps = psi[sl]
-            on = {"inner": ps - self.race_wi * t, "outer": ps - self.race_wo * t}
-            for name in ("inner_radial", "outer_radial", "inner_axial", "outer_axial"):
-                if name in w:
-                    order, amp, ph = w[name]
-                    ang = on[name.split("_")[0]]
-                    p[name][sl] = np.sum(amp * np.cos(order * ang[:, None] + ph), axis=-1)
-            if "balls" in w:
-                order, amp, ph = w["balls"]
-                arg = order * (self.spin[sl][0] * t) + ph
-                p["ball_inner"][sl] = np.sum(amp * np.cos(arg), axis=-1)
-                p["ball_outer"][sl] = np.sum(amp * np.cos(arg + order * np.pi), axis=-1)
-            if "oversize" in w:
-                p["oversize"][sl] = w["oversize"]
-        return p
-
-    def residual(self, x_r, x_z, dr, dz, l_i, l_o):
-        """Eq 12 force balance at ball centre (x_r, x_z): ``_ball._ball_physics`` line by line.
-
-        Works on real or complex arrays. Returns (r_r, r_z, f_i, cos_i, sin_i)."""
-        d = self.cD
-        lo_len = np.sqrt(x_r * x_r + x_z * x_z)
-        inv_lo = 1.0 / lo_len
-        cos_o, sin_o = x_r * inv_lo, x_z * inv_lo
-        delta_o = lo_len - l_o
-        vr, vz = dr - x_r, dz - x_z
-        li_len = np.sqrt(vr * vr + vz * vz)
-        inv_li = 1.0 / li_len
-        cos_i, sin_i = vr * inv_li, vz * inv_li
-        delta_i = li_len - l_i
-        f_i = self.K_i * _np_pos15(delta_i)  # Eq 13
-        f_o = self.K_o * _np_pos15(delta_o)
-        dm = 2.0 * (self.cR_o + x_r)  # Eq 18
-        zn, zd = dm * sin_o, dm * cos_o + d  # Eq 20, algebraic cos/sin of zeta
-        inv_zr = 1.0 / np.sqrt(zn * zn + zd * zd)
-        cz, sz = zd * inv_zr, zn * inv_zr
-        cos_iz = cos_i * cz + sin_i * sz
-        cos_oz = cos_o * cz + sin_o * sz
-        inner_lever = dm - d * cos_i
-        outer_lever = dm + d * cos_o
-        ratio = (outer_lever / inner_lever) * (cos_iz / cos_oz)
-        wc = (self.wi + self.wo * ratio) / (1.0 + ratio)  # Eq 16
-        wb = (self.wo - self.wi) / (d * (cos_iz / inner_lever + cos_oz / outer_lever))  # Eq 17
-        fc = 0.5 * self.m * dm * wc * wc if self.centrifugal else 0.0 * x_r  # Eq 14
-        mg = self.ip * wb * wc * sz if self.gyroscopic else 0.0 * x_r  # Eq 15
-        friction = 2.0 * mg / d  # lambda_o = 2, lambda_i = 0
-        r_z = f_i * sin_i - f_o * sin_o + friction * cos_o
-        r_r = f_i * cos_i - f_o * cos_o - friction * sin_o + fc
-        return r_r, r_z, f_i, cos_i, sin_i
-
-    _H = 1e-30  # complex step in scaled units (u ~ 0.5): exact derivative to round-off
-    _PERT_R = np.array([[1j * 1e-30], [0.0]])
-    _PERT_Z = np.array([[0.0], [1j * 1e-30]])
-
-    def loads(self, t, q):
-        """Loads (bearings, 5) on the rotor and the all-converged flag (bearing_loads_at)."""
-        x, y, z, tx, ty = q
-        cage = self.cage * t
-        cc, sc = np.cos(cage), np.sin(cage)
-        c = cc * self.cp - sc * self.spp  # angle addition, as _dynamics._azimuths
-        s = sc * self.cp + cc * self.spp
-        psi = cage + self.phi
-        p = self.perturbation(t, psi)
-        # Eq 10 (ball_inputs, inner ring on the rotor).
-        r_i = self.R_i + p["inner_radial"]
-        r_o = self.R_o + p["outer_radial"]
-        a_i = self.position + self.sign * (0.5 * self.dz0 + p["inner_axial"])
-        tilt = ty * c - tx * s
-        u_r = x * c + y * s + a_i * tilt
-        u_z = z - r_i * tilt
-        dr = (r_i - r_o) + u_r
-        dz = self.dz0 + p["inner_axial"] + p["outer_axial"] + self.sign * u_z
-        d_eff = self.D + p["oversize"]
-        l_i = self.r_ig - 0.5 * d_eff - p["ball_inner"]
-        l_o = self.r_og - 0.5 * d_eff - p["ball_outer"]
-        # Linear guess about the operating point, then Newton (exact Jacobian) in u = X / A.
-        dd = np.stack([dr, dz, l_i, l_o]) - self.d0
-        guess = self.x0 + np.einsum("bij,jb->ib", self.sens, dd)
-        a = self.A
-        ur, uz = guess[0] / a, guess[1] / a
-        inv_fs = self.inv_fs
-        h = self._H
-        for _ in range(self.steps):
-            # One complex evaluation of shape (2, balls): residual (real part) and both
-            # Jacobian columns (imaginary part / h).
-            r_r, r_z, *_ = self.residual((ur + self._PERT_R) * a, (uz + self._PERT_Z) * a,
-                                         dr, dz, l_i, l_o)
-            rr, rz = r_r[0].real * inv_fs, r_z[0].real * inv_fs
-            j_rr = r_r[0].imag * (inv_fs / h) + 1e-12
-            j_zr = r_z[0].imag * (inv_fs / h)
-            j_rz = r_r[1].imag * (inv_fs / h)
-            j_zz = r_z[1].imag * (inv_fs / h) + 1e-12
-            inv_det = 1.0 / (j_rr * j_zz - j_rz * j_zr)
-            ur = ur - (j_zz * rr - j_rz * rz) * inv_det
-            uz = uz - (j_rr * rz - j_zr * rr) * inv_det
-        r_r, r_z, f_i, cos_i, sin_i = self.residual(ur * a, uz * a, dr, dz, l_i, l_o)
-        tol = 1e-9 * self.force_scale
-        ok = bool(np.all((np.abs(r_r) < tol) & (np.abs(r_z) < tol)))
-        # Eqs 21-22 (rotor_load, inner ring): load of the balls on the rotor.
-        fr, fz = -f_i * cos_i, -f_i * sin_i
-        fx, fy, fzg = fr * c, fr * s, self.sign * fz
-        mx = self.R_i * s * fzg - self.ax_load * fy
-        my = self.ax_load * fx - self.R_i * c * fzg
-        per_ball = np.stack([fx, fy, fzg, mx, my])  # (5, balls)
-        return np.add.reduceat(per_ball, self.starts, axis=1).T, ok
-
-    def rhs(self, t, y):
-        q, v = y[:5] * self.q_scale, y[5:] * self.v_scale
-        loads, ok = self.loads(t, q)
-        if not ok:
-            self.unconverged_calls += 1
-        force = loads.sum(axis=0) - self.gc @ v
-        acc = self.mass_inv @ force
-        return np.concatenate([v / self.q_scale, acc / self.v_scale])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -448,7 +230,7 @@ def main(argv=None):
 
     # ---- (b1) numpy right-hand side against bj.vector_field ----------------------------------
     steps_np = args.numpy_newton_steps
-    nrot = NumpyRotor(model, wav, steps_np)
+    nrot = ReferenceRotor.from_model(model, wav, newton_steps=steps_np)
     vf = eqx.filter_jit(bj.vector_field)
     rng = np.random.default_rng(1)
     # Random states: q ~ 1 (um, urad), rates ~ 1 unit (1 um/ms) in scaled units; times in span.
@@ -491,7 +273,7 @@ def main(argv=None):
     dt = 1.0 / sr
 
     # ---- (b1 cont.) RHS check at random and on-trajectory states ------------------------------
-    sq, sv = nrot.q_scale, nrot.v_scale
+    sq, sv = _dynamics._Q_SCALE, _dynamics._Q_SCALE * _dynamics._W0
     for i in np.linspace(0, n_span - 1, 4).astype(int)[1:]:
         y = np.concatenate([np.asarray(base_res.q[i]) / sq, np.asarray(base_res.qdot[i]) / sv])
         states.append((float(base_res.ts[i]), y))
