@@ -148,6 +148,8 @@ def ball_residual(x_r, x_z, dr, dz, l_i, l_o, c: BallConstants):
     r_z = f_i * sin_i - f_o * sin_o + lam_o * mg / d * cos_o
     r_r = f_i * cos_i - f_o * cos_o - lam_o * mg / d * sin_o + fc
     parts = dict(
+        r_r=r_r,
+        r_z=r_z,
         f_i=f_i,
         f_o=f_o,
         cos_i=cos_i,
