@@ -433,8 +433,9 @@ class ReferenceRotor:
             "oversize",
         )
         p = dict.fromkeys(keys, 0.0)
-        if waviness and any(w.races or w.balls is not None or np.any(w.oversize != 0)
-                            for w in self.waviness):
+        if waviness and any(
+            w.races or w.balls is not None or np.any(w.oversize != 0) for w in self.waviness
+        ):
             p = {k: np.zeros(psi.shape) for k in keys}
             for k, w in enumerate(self.waviness):
                 sl = slice(self._starts[k], self._starts[k] + self.sizes[k])
@@ -475,8 +476,10 @@ class ReferenceRotor:
         steps = self.newton_steps if steps == "default" else steps
         corr = self._corr if jacobian == "corrected" else None
         x_r, x_z, parts, ok = solve_balls(inp, self.c, guess, steps, jacobian, corr)
-        self.last_residual = float(np.max(np.abs(np.real(parts["r_r"])) + np.abs(
-            np.real(parts["r_z"]))) / np.min(self.c.force_scale))
+        self.last_residual = float(
+            np.max(np.abs(np.real(parts["r_r"])) + np.abs(np.real(parts["r_z"])))
+            / np.min(self.c.force_scale)
+        )
         return x_r, x_z, parts, ok, inp, cs
 
     def loads(self, t, q, waviness=True, **kw):
