@@ -550,6 +550,7 @@ def simulate(
     max_steps: int | None = None,
     adjoint=None,
     dt0: float = 1e-7,
+    stepsize_controller=None,
     progress: bool = False,
     max_simulated_time: float = 20.0,
     max_output_bytes: float = 2.0e9,
@@ -578,6 +579,11 @@ def simulate(
     - `max_steps`: default from the span (:func:`default_max_steps`).
     - `adjoint`: Diffrax adjoint for gradients (default
       ``RecursiveCheckpointAdjoint(checkpoints=...)`` with one checkpoint per ~16 steps).
+    - `stepsize_controller`: a Diffrax step-size controller instead of the default
+      ``PIDController(rtol, atol, dtmin=1e-12)``; e.g. ``diffrax.ConstantStepSize()`` with `dt0`
+      the step, for a discrete map that is smooth in its inputs to every order (adaptive step
+      choices are not differentiated, so second derivatives through an adaptive solve are only
+      approximate).
     - `progress`: show a progress bar from inside the compiled solve (Diffrax's
       ``TqdmProgressMeter`` if tqdm is installed, else ``TextProgressMeter``); results are
       unchanged.
@@ -634,8 +640,11 @@ def simulate(
     if adjoint is None:
         adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=max(max_steps // 16, 16))
     meter = _progress_meter(progress)
+    if stepsize_controller is None:
+        stepsize_controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmin=_DT_MIN,
+                                                    force_dtmin=False)
     res = _simulate_impl(model, waviness, transient + jnp.arange(n, dtype=float) / sample_rate,
-                         solver, rtol, atol, y0, max_steps, adjoint, dt0, meter)
+                         solver, stepsize_controller, y0, max_steps, adjoint, dt0, meter)
     if throw:
         detail = ""
         if not res.result.is_traced():
@@ -662,7 +671,7 @@ _DT_MIN = 1e-12  # s; the paper's initial step. Below it a failed ball solve end
 
 
 @eqx.filter_jit
-def _simulate_impl(model, waviness, ts, solver, rtol, atol, y0, max_steps, adjoint, dt0, meter):
+def _simulate_impl(model, waviness, ts, solver, controller, y0, max_steps, adjoint, dt0, meter):
     TRACE_COUNTS["simulate"] += 1
     sq, sv = _scales()
     if y0 is None:
@@ -684,8 +693,7 @@ def _simulate_impl(model, waviness, ts, solver, rtol, atol, y0, max_steps, adjoi
         y0=y0s,
         args=(model, waviness),
         saveat=diffrax.SaveAt(ts=ts, fn=save),
-        stepsize_controller=diffrax.PIDController(rtol=rtol, atol=atol, dtmin=_DT_MIN,
-                                                  force_dtmin=False),
+        stepsize_controller=controller,
         max_steps=max_steps,
         adjoint=adjoint,
         progress_meter=meter,
@@ -710,6 +718,8 @@ def _simulate_impl(model, waviness, ts, solver, rtol, atol, y0, max_steps, adjoi
         (collapsed, RESULTS.ball_equilibrium_not_converged),
         (sol.result != diffrax.RESULTS.successful, RESULTS.promote(sol.result)),
         (jnp.any(min_contact <= 0.0), RESULTS.contact_lost),
+        # A fixed-step solve cannot reject a failed step: its NaNs end up in the outputs.
+        (~jnp.all(jnp.isfinite(loads)), RESULTS.nonfinite_value),
     )
     return SimulationResult(
         ts=ts, q=q, qdot=v, loads=loads, min_contact_load=min_contact, model=model,

@@ -123,8 +123,9 @@ def _ac_power(amps, model, adjoint):
         wav,
         duration=DURATION,
         transient=0.0,
-        rtol=1e-9,
-        atol=1e-11,
+        dt0=2e-6,
+        stepsize_controller=diffrax.ConstantStepSize(),
+        max_steps=int(DURATION / 2e-6) + 10,
         adjoint=adjoint,
         throw=False,
     )
@@ -165,16 +166,10 @@ def test_vector_field_hessian_vector_product(paper_spindle):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="The vector field's Hessian-vector products are exact (test above, 5e-9), but "
-    "through the adaptive Diffrax solve (DirectAdjoint, needed for forward over reverse) the "
-    "gradient is not a smooth function of the amplitudes: at rtol 1e-9 the AD H v gives "
-    "v.Hv = 148320 and central differences of the AD gradient 139328, against 149277 from "
-    "second differences of the loss itself (stable over h = 0.02-0.3 and at rtol 1e-11, where "
-    "the AD values move further off: 142869 and 169812-209059). Under investigation.",
-)
 def test_simulate_hessian_vector_product(paper_spindle):
+    """Through a fixed-step solve (a discrete map smooth in the amplitudes; an adaptive solve's
+    step choices are not differentiated, so its second derivatives are only approximate: about
+    0.6 % off here at rtol 1e-9)."""
     import diffrax
 
     model = bj.prepare(paper_spindle)
