@@ -1,243 +1,39 @@
-"""Identify waviness from measured spectra by gradient descent (optax) through the whole
-differentiable simulation, with Gauss-Newton standard errors and an identifiability check.
+"""Identify waviness from measured spectra through the whole differentiable simulation.
 
-The unknowns are chosen waviness amplitudes and phases of chosen bearings; everything else is
-known (the template). Amplitudes are parametrised by their logarithm (so they stay positive
-without clipping), phases are free angles (periodic by construction: only cos/sin of them
-enter the model). The loss compares model and measured spectra on bands around the lines
-that the unknown components produce (Tables 3-5), on log amplitude (magnitude spectra) or on
-the complex values (order-tracked spectra, phase referenced to the start of the record), plus
-a small broadband term. Gradients are reverse mode through Diffrax (checkpointed) and the
-implicit ball equilibria, never finite differences.
+The driver: check the arguments and the starting values (refusing implausible ones before
+anything is compiled), set aside the unknowns the data cannot inform (:mod:`._identifiability`),
+fit the others (:mod:`._optimisers` on the misfit of :mod:`._misfit`), and assess the optimum
+(standard errors, identifiability). Gradients are reverse mode through Diffrax (checkpointed)
+and the implicit ball equilibria, Jacobians forward mode; never finite differences.
 """
 
-import dataclasses
-import io
 import time
 from dataclasses import dataclass, field
 
-import diffrax
-import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
-from ._dynamics import RotorModel, simulate
-from ._frequencies import principal_lines
-from ._io import atomic_write_bytes
-from ._operating_point import SolverError
-from ._spectrum import line_contexts
+from ._dynamics import RotorModel
+from ._identifiability import assess, phases_unseen, unseen
+from ._measured import MeasuredSpectrum
+from ._misfit import (
+    COMPONENTS,
+    Unknown,
+    channel_names,
+    forward,
+    is_amplitude,
+    labelled_lines,
+    make_problem,
+    set_values,
+    template_values,
+    to_theta,
+    to_values,
+)
+from ._optimisers import OPTIMISERS, run
+from ._results import RESULTS, SolverError
 
-COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
-_LINE_COMPONENT = {"inner_radial": "inner", "inner_axial": "inner", "outer_radial": "outer",
-                   "outer_axial": "outer", "balls": "ball"}
-
-
-@dataclass(frozen=True)
-class Unknown:
-    """One unknown: `bearing` index, waviness `component` (one of ``COMPONENTS``), `order`,
-    `kind` ``"amplitude"`` (m) or ``"phase"`` (rad). For ball waviness, `ball` selects one
-    ball; None means the parameter is shared by all balls (their amplitudes are scaled together,
-    or their phases shifted together)."""
-
-    bearing: int
-    component: str
-    order: int
-    kind: str = "amplitude"
-    ball: int | None = None
-
-    def __post_init__(self):
-        if self.component not in COMPONENTS:
-            raise ValueError(f"component must be one of {COMPONENTS}, got {self.component!r}")
-        if self.kind not in ("amplitude", "phase"):
-            raise ValueError(f"kind must be 'amplitude' or 'phase', got {self.kind!r}")
-
-    @property
-    def name(self) -> str:
-        b = "" if self.ball is None else f" ball {self.ball}"
-        return f"bearing {self.bearing} {self.component} l={self.order}{b} {self.kind}"
-
-
-@dataclass(frozen=True)
-class MeasuredSpectrum:
-    """A measured single-sided spectrum on a uniform grid ``k df`` (k = 0..n-1), one array per
-    channel (channel names as in :meth:`SimulationResult.channels`, e.g. ``"Fz[0]"``, ``"x"``).
-    Complex values (`is_complex`) are order-tracked: phases referenced to the first sample."""
-
-    frequencies: np.ndarray
-    channels: dict
-    is_complex: bool
-    units: dict = field(default_factory=dict)
-
-    def __post_init__(self):
-        f = np.asarray(self.frequencies, float)
-        if f.ndim != 1 or f.size < 8:
-            raise ValueError(f"frequencies must be 1-D with >= 8 points, got shape {f.shape}")
-        df = f[1] - f[0]
-        if abs(f[0]) > 1e-9 * df or not np.allclose(np.diff(f), df, rtol=1e-6, atol=0):
-            raise ValueError("frequencies must be a uniform grid starting at 0 Hz (k * df)")
-        if not self.channels:
-            raise ValueError("at least one channel is needed")
-        for k, v in self.channels.items():
-            v = np.asarray(v)
-            if v.shape != f.shape:
-                raise ValueError(f"channel {k!r} has shape {v.shape}, frequencies {f.shape}")
-            if not np.all(np.isfinite(v)):
-                raise ValueError(f"channel {k!r} contains NaN or inf")
-            if not self.is_complex and np.any(np.iscomplex(v)):
-                raise ValueError(f"channel {k!r} is complex but is_complex=False")
-
-    @property
-    def resolution(self) -> float:
-        return float(self.frequencies[1] - self.frequencies[0])
-
-    @property
-    def n_samples(self) -> int:
-        return 2 * (len(self.frequencies) - 1)
-
-    @property
-    def sample_rate(self) -> float:
-        return self.n_samples * self.resolution
-
-    def magnitude(self) -> "MeasuredSpectrum":
-        """The same spectrum without phases."""
-        return MeasuredSpectrum(self.frequencies, {k: np.abs(v) for k, v in self.channels.items()},
-                                False, self.units)
-
-    @classmethod
-    def from_signals(cls, signals: dict, sample_rate: float, is_complex: bool = True,
-                     units=None) -> "MeasuredSpectrum":
-        """From time signals (dict of equal-length 1-D arrays) sampled at `sample_rate` (Hz)."""
-        lens = {len(np.asarray(v)) for v in signals.values()}
-        if len(lens) != 1:
-            raise ValueError(f"all signals must have the same length, got {sorted(lens)}")
-        n = lens.pop()
-        if n % 2:
-            raise ValueError(f"signals need an even number of samples, got {n}")
-        f = np.fft.rfftfreq(n, 1.0 / sample_rate)
-        ch = {k: np.asarray(_spectrum_jnp(jnp.asarray(np.asarray(v, float))))
-              for k, v in signals.items()}
-        if not is_complex:
-            ch = {k: np.abs(v) for k, v in ch.items()}
-        return cls(f, ch, is_complex, dict(units or {}))
-
-    def save_npz(self, path):
-        """Write atomically to an ``.npz`` file (read back by :meth:`load_npz`)."""
-        d = {"frequencies": self.frequencies, "is_complex": np.array(self.is_complex)}
-        d.update({f"channel:{k}": v for k, v in self.channels.items()})
-        d.update({f"unit:{k}": np.array(u) for k, u in self.units.items()})
-        buf = io.BytesIO()
-        np.savez(buf, **d)
-        return atomic_write_bytes(path, buf.getvalue())
-
-    def save_csv(self, path):
-        """Write atomically to a CSV file (read back by :meth:`load_csv`): a header
-        ``frequency_hz,<chan>[,<chan>_imag]...``, one row per frequency."""
-        cols, names = [np.asarray(self.frequencies, float)], ["frequency_hz"]
-        for k, v in self.channels.items():
-            v = np.asarray(v)
-            cols.append(np.real(v).astype(float))
-            names.append(k)
-            if self.is_complex:
-                cols.append(np.imag(v).astype(float))
-                names.append(f"{k}_imag")
-        buf = io.StringIO()
-        np.savetxt(buf, np.column_stack(cols), delimiter=",", header=",".join(names),
-                   comments="", fmt="%.17g")
-        return atomic_write_bytes(path, buf.getvalue().encode())
-
-    @classmethod
-    def load_npz(cls, path, channels=None, units=None) -> "MeasuredSpectrum":
-        """Read an ``.npz`` written by :meth:`save_npz` (keys ``frequencies``, ``channel:<name>``)."""
-        z = np.load(path)
-        if "frequencies" not in z:
-            raise ValueError(f"{path}: no 'frequencies' array")
-        ch = {k[8:]: z[k] for k in z.files if k.startswith("channel:")}
-        u = {k[5:]: str(z[k]) for k in z.files if k.startswith("unit:")}
-        return cls._select(np.asarray(z["frequencies"]), ch, bool(z["is_complex"]), u, channels,
-                           units, path)
-
-    @classmethod
-    def load_csv(cls, path, channels=None, units=None) -> "MeasuredSpectrum":
-        """Read a CSV with a header ``frequency_hz,<chan>[,<chan>_imag]...``: a channel with a
-        ``_imag`` column is complex (real part in ``<chan>``)."""
-        with open(path) as fh:
-            header = [h.strip() for h in fh.readline().strip().split(",")]
-        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-        if data.shape[1] != len(header):
-            raise ValueError(f"{path}: {data.shape[1]} columns but {len(header)} header names")
-        if header[0] != "frequency_hz":
-            raise ValueError(f"{path}: first column must be 'frequency_hz', got {header[0]!r}")
-        cols = dict(zip(header, data.T))
-        names = [h for h in header[1:] if not h.endswith("_imag")]
-        is_complex = any(f"{n}_imag" in cols for n in names)
-        ch = {n: cols[n] + 1j * cols[f"{n}_imag"] if f"{n}_imag" in cols else cols[n] for n in names}
-        return cls._select(cols["frequency_hz"], ch, is_complex, {}, channels, units, path)
-
-    @classmethod
-    def _select(cls, f, ch, is_complex, u, channels, units, path):
-        if channels is not None:
-            missing = [c for c in channels if c not in ch]
-            if missing:
-                raise ValueError(f"{path}: missing channels {missing}; has {sorted(ch)}")
-            ch = {c: ch[c] for c in channels}
-        if units:
-            for k, want in units.items():
-                if k in u and u[k] != want:
-                    raise ValueError(f"{path}: channel {k!r} is in {u[k]!r}, expected {want!r}")
-        return cls(np.asarray(f, float), ch, is_complex, u)
-
-
-def _spectrum_jnp(x):
-    """Single-sided complex spectrum (Hann, mean removed): the one definition for measured
-    signals and for the model, so that both are compared like for like."""
-    w = jnp.hanning(x.shape[0])
-    return jnp.fft.rfft((x - jnp.mean(x)) * w) * (2.0 / jnp.sum(w)).astype(jnp.complex128)
-
-
-def _set(waviness, unknowns, values):
-    """Put physical `values` (amplitudes in m, phases in rad) of the unknowns into a copy of the
-    template waviness tuple."""
-    ws = list(waviness)
-    for u, v in zip(unknowns, values):
-        w = ws[u.bearing]
-        comp = getattr(w, u.component)
-        if u.order not in comp.orders:
-            raise ValueError(f"{u.name}: order {u.order} is not in the template {comp.orders}")
-        i = comp.orders.index(u.order)
-        leaf = "amplitudes" if u.kind == "amplitude" else "phases"
-        arr = getattr(comp, leaf)
-        if u.component == "balls":
-            if u.ball is None:
-                if u.kind == "amplitude":
-                    # shared scale: keep the template's ball-to-ball pattern, set the mean
-                    col = arr[:, i]
-                    mean = jnp.mean(col)
-                    new = arr.at[:, i].set(jnp.where(mean > 0, col / jnp.where(mean > 0, mean, 1.0), 1.0) * v)
-                else:
-                    col = arr[:, i]
-                    new = arr.at[:, i].set(col - jnp.mean(col) + v)
-            else:
-                new = arr.at[u.ball, i].set(v)
-        else:
-            new = arr.at[i].set(v)
-        w = eqx.tree_at(lambda w_, c=u.component, lf=leaf: getattr(getattr(w_, c), lf), w, new)
-        ws[u.bearing] = w
-    return tuple(ws)
-
-
-def _values(template, unknowns):
-    out = []
-    for u in unknowns:
-        comp = getattr(template[u.bearing], u.component)
-        i = comp.orders.index(u.order)
-        arr = comp.amplitudes if u.kind == "amplitude" else comp.phases
-        if u.component == "balls":
-            out.append(float(jnp.mean(arr[:, i]) if u.ball is None else arr[u.ball, i]))
-        else:
-            out.append(float(arr[i]))
-    return np.array(out)
+# Starting amplitudes above this (m) are micrometres given as metres: waviness is um-sized.
+_AMPLITUDE_LIMIT = 1e-3
 
 
 @dataclass
@@ -245,11 +41,16 @@ class IdentificationResult:
     """Result of :func:`identify`.
 
     - `unknowns`, `values` (physical units: m, rad), `standard_errors` (NaN where not
-      identifiable), `identifiable` (bool per unknown) and `notes` (why not).
+      identifiable), `identifiable` (bool per unknown) and `notes` (why not). An unknown the
+      data cannot inform (its lines outside the band or under the noise floor; a phase in a
+      magnitude spectrum) keeps its starting value: it is never fitted.
     - `loss_history` (per iteration, best start), `loss`, `starts` (final loss of every start).
     - `iterations`, `converged`, `message` (of the best start); `evaluations`: calls of the
       compiled loss-and-gradient (or Jacobian) program, each covering all starts.
-    - `measured`, `fitted` (:class:`MeasuredSpectrum` of the model at the optimum), `waviness`.
+    - `result`: :class:`~bearingjax.RESULTS` code: ``successful``,
+      ``identification_not_converged``, or the failure of the simulation at the start.
+    - `measured`, `fitted` (:class:`MeasuredSpectrum` of the model at the optimum; None when
+      nothing was simulated), `waviness`.
     - `lines`: ``(frequency, label)`` of the lines of the unknowns' components (Table 3).
     - `start_values`: final values of every start (starts x fitted unknowns).
     """
@@ -263,13 +64,14 @@ class IdentificationResult:
     loss: float
     starts: np.ndarray
     measured: MeasuredSpectrum
-    fitted: MeasuredSpectrum
+    fitted: MeasuredSpectrum | None
     waviness: tuple
     wall_seconds: float
     evaluations: int
     iterations: int
     converged: bool
     message: str
+    result: RESULTS = field(default_factory=lambda: RESULTS.successful)
     lines: list = field(default_factory=list)
     start_values: np.ndarray | None = None
 
@@ -277,12 +79,22 @@ class IdentificationResult:
         rows = []
         for u, v, s, ok in zip(self.unknowns, self.values, self.standard_errors, self.identifiable):
             if u.kind == "amplitude":
-                val = f"{v * 1e6:10.5f} um +- {s * 1e6:.5f}" if ok else f"{v * 1e6:10.5f} um (not identifiable)"
+                val = (
+                    f"{v * 1e6:10.5f} um +- {s * 1e6:.5f}"
+                    if ok
+                    else f"{v * 1e6:10.5f} um (not identifiable)"
+                )
             else:
-                val = f"{np.degrees(v):10.3f} deg +- {np.degrees(s):.3f}" if ok else "not identifiable"
+                val = (
+                    f"{np.degrees(v):10.3f} deg +- {np.degrees(s):.3f}"
+                    if ok
+                    else "not identifiable"
+                )
             rows.append(f"{u.name:45s} {val}")
-        rows.append(f"  {self.message}: {self.iterations} iterations, {self.evaluations} "
-                    f"evaluations, loss {self.loss:.4e}, {self.wall_seconds:.1f} s")
+        rows.append(
+            f"  {self.message}: {self.iterations} iterations, {self.evaluations} "
+            f"evaluations, loss {self.loss:.4e}, {self.wall_seconds:.1f} s"
+        )
         return "\n".join(rows + [f"  {n}" for n in self.notes])
 
     def plot(self, channel=None, fmax=4000.0):
@@ -293,18 +105,29 @@ class IdentificationResult:
         fig, ax = plt.subplots(1, 2, figsize=(11, 3.5), gridspec_kw={"width_ratios": [3, 1]})
         f = self.measured.frequencies
         sel = (f > 0) & (f <= fmax)
-        ax[0].semilogy(f[sel], np.abs(self.measured.channels[ch])[sel], "k", lw=0.8, label="measured")
-        ax[0].semilogy(f[sel], np.abs(self.fitted.channels[ch])[sel], "C1--", lw=0.8, label="fitted")
+        meas = np.abs(self.measured.channels[ch])[sel]
+        ax[0].semilogy(f[sel], meas, "k", lw=0.8, label="measured")
+        if self.fitted is not None:
+            ax[0].semilogy(
+                f[sel], np.abs(self.fitted.channels[ch])[sel], "C1--", lw=0.8, label="fitted"
+            )
         # the unknowns' lines, one colour per component, each labelled with its family
         groups = list(dict.fromkeys(lab.split(":")[0] for _, lab in self.lines))
-        top = np.max(np.abs(self.measured.channels[ch])[sel])
+        top = np.max(meas)
         for fl, lab in self.lines:
             if fl <= fmax:
-                g = lab.split(":")[0]
-                c = f"C{2 + groups.index(g) % 8}"
+                c = f"C{2 + groups.index(lab.split(':')[0]) % 8}"
                 ax[0].axvline(fl, color=c, lw=0.6, alpha=0.6, ls=":")
-                ax[0].text(fl, top * 1.5, lab.split(": ")[-1], rotation=90, fontsize=6,
-                           va="bottom", ha="center", color=c)
+                ax[0].text(
+                    fl,
+                    top * 1.5,
+                    lab.split(": ")[-1],
+                    rotation=90,
+                    fontsize=6,
+                    va="bottom",
+                    ha="center",
+                    color=c,
+                )
         for i, g in enumerate(groups):
             ax[0].plot([], [], color=f"C{2 + i % 8}", ls=":", label=g)
         if self.lines:
@@ -319,212 +142,6 @@ class IdentificationResult:
         return fig
 
 
-# Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
-# more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
-# of 1e-6, bins at 1e-5 of the peak, at the edges of the Hann main lobe, dominated the misfit
-# and carried the start-up transient, not the waviness.)
-_FLOOR = 1e-3
-# Lines below this many bins are left out of the bands: the lowest bins hold the start-up
-# transient's drift and the removed mean.
-_MIN_LINE_BINS = 4.0
-_RIGID_CHANNELS = ("x", "y", "z", "theta_x", "theta_y")
-_LOAD_CHANNELS = ("Fx", "Fy", "Fz", "Mx", "My")
-
-
-def _channel_names(model) -> list:
-    return list(_RIGID_CHANNELS) + [f"{n}[{k}]" for k in range(len(model.bearings))
-                                    for n in _LOAD_CHANNELS]
-
-
-def _component_lines(model, bearing, component, order, f) -> list:
-    """Principal lines (Table 3, first two harmonics) of one waviness component (`component` in
-    ``"inner"``/``"outer"``/``"ball"``) inside the measured band ``f``; lines below
-    ``_MIN_LINE_BINS`` bins are left out."""
-    df = f[1] - f[0]
-    return [ln for ln in principal_lines(line_contexts(model)[bearing], component, order, 2)
-            if _MIN_LINE_BINS * df < ln.frequency < f[-1]]
-
-
-def _line_frequencies(model, bearing, component, order, f) -> np.ndarray:
-    return np.array([ln.frequency for ln in _component_lines(model, bearing, component, order, f)])
-
-
-def _labelled_lines(model, unknowns, f) -> list:
-    """``(frequency, label)`` of the unknowns' lines inside the band, for plots."""
-    return [(float(ln.frequency), f"b{k} {comp} l={order}: {ln.label} {ln.frequency:.0f} Hz "
-             f"{ln.direction}")
-            for k, comp, order in sorted({(u.bearing, _LINE_COMPONENT[u.component], u.order)
-                                          for u in unknowns})
-            for ln in _component_lines(model, k, comp, order, f)]
-
-
-def _active_components(waviness) -> set:
-    """``(bearing, component, order)`` of every waviness component (one of ``COMPONENTS``)
-    with a non-zero amplitude."""
-    out = set()
-    for k, w in enumerate(waviness):
-        if w is None:
-            continue
-        for name in COMPONENTS:
-            comp = getattr(w, name)
-            amps = np.asarray(comp.amplitudes)
-            for i, o in enumerate(comp.orders):
-                if np.any(amps[..., i] != 0):
-                    out.add((k, name, o))
-    return out
-
-
-def _bands(model, unknowns, measured, half_width_bins):
-    """Bins within +-`half_width_bins` of the lines of the unknowns' components."""
-    f = measured.frequencies
-    df = measured.resolution
-    mask = np.zeros(f.shape, bool)
-    for k, comp, order in {(u.bearing, _LINE_COMPONENT[u.component], u.order) for u in unknowns}:
-        for fl in _line_frequencies(model, k, comp, order, f):
-            mask |= np.abs(f - fl) <= half_width_bins * df
-    if not mask.any():
-        raise ValueError("the unknown components produce no line inside the measured band "
-                         f"(0 to {f[-1]:.0f} Hz in {df:.1f} Hz bins)")
-    return mask
-
-
-class _Problem(eqx.Module):
-    """Everything the loss needs, as a pytree: arrays are traced, the structure is static, so
-    the compiled loss is reused by every identification of the same structure (e.g. the noise
-    seeds of a Monte Carlo study)."""
-
-    model: RotorModel
-    template: tuple
-    measured: tuple  # one spectrum per channel
-    scale: jax.Array  # per channel: the largest measured amplitude in the bands
-    broad_scale: jax.Array  # per channel: the largest measured amplitude above the lowest bins
-    band: jax.Array  # indices of the band bins
-    broadband_weight: jax.Array
-    unknowns: tuple = eqx.field(static=True)
-    names: tuple = eqx.field(static=True)
-    is_complex: bool = eqx.field(static=True)
-    log_amplitude: bool = eqx.field(static=True)
-    n: int = eqx.field(static=True)
-    rate: float = eqx.field(static=True)
-    transient: float = eqx.field(static=True)
-    rtol: float = eqx.field(static=True)
-    atol: float = eqx.field(static=True)
-
-    @property
-    def band_size(self) -> int:
-        return int(self.band.shape[0]) * len(self.names) * (2 if self.is_complex else 1)
-
-
-def _make_problem(model, measured, template, unknowns, fitted, transient, band_bins,
-                  broadband_weight, rtol, atol, amplitude="log") -> _Problem:
-    """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`."""
-    names = tuple(measured.channels)
-    mask = _bands(model, unknowns, measured, band_bins)
-    dtype = complex if measured.is_complex else float
-    pb = _Problem(
-        model=model, template=tuple(template),
-        measured=tuple(jnp.asarray(np.asarray(measured.channels[k], dtype)) for k in names),
-        scale=jnp.asarray([np.max(np.abs(measured.channels[k])[mask]) for k in names], float),
-        broad_scale=jnp.asarray([np.max(np.abs(measured.channels[k])[int(_MIN_LINE_BINS):])
-                                 for k in names], float),
-        band=jnp.asarray(np.nonzero(mask)[0]), broadband_weight=jnp.asarray(float(broadband_weight)),
-        unknowns=tuple(fitted), names=names, is_complex=bool(measured.is_complex),
-        log_amplitude=amplitude == "log",
-        n=measured.n_samples, rate=float(measured.sample_rate), transient=float(transient),
-        rtol=float(rtol), atol=float(atol),
-    )
-    if np.any(np.asarray(pb.scale) <= 0):
-        raise ValueError("a measured channel is zero in every band of the unknowns' lines")
-    return pb
-
-
-def _is_amp(unknowns) -> np.ndarray:
-    return np.array([u.kind == "amplitude" for u in unknowns])
-
-
-def _to_values(theta, unknowns):
-    return jnp.where(jnp.asarray(_is_amp(unknowns)), jnp.exp(theta), theta)
-
-
-def _model_spectra(theta, pb: _Problem, adjoint):
-    w = _set(pb.template, pb.unknowns, _to_values(theta, pb.unknowns))
-    res = simulate(pb.model, w, duration=pb.n / pb.rate, transient=pb.transient,
-                   sample_rate=pb.rate, rtol=pb.rtol, atol=pb.atol, throw=False, adjoint=adjoint)
-    ch = res.channels()
-    return tuple(_spectrum_jnp(ch[k]) for k in pb.names), jnp.all(res.success)
-
-
-def _residual_parts(spectra, pb: _Problem):
-    """Band residuals (the noise model: log amplitude, or real and imaginary parts, normalised
-    by the channel's largest band amplitude) and broadband residuals (linear amplitude,
-    normalised by the channel's largest amplitude, so that a strong line of a known component
-    elsewhere in the spectrum does not swamp the bands)."""
-    band, broad = [], []
-    for i, (s, m) in enumerate(zip(spectra, pb.measured)):
-        sc = pb.scale[i]
-        if pb.is_complex:
-            r = (s - m) / sc.astype(s.dtype)
-            band += [jnp.real(r)[pb.band], jnp.imag(r)[pb.band]]
-        elif pb.log_amplitude:
-            r = jnp.log(jnp.abs(s) / sc + _FLOOR) - jnp.log(jnp.abs(m) / sc + _FLOOR)
-            band.append(r[pb.band])
-        else:
-            band.append(((jnp.abs(s) - jnp.abs(m)) / sc)[pb.band])
-        broad.append((jnp.abs(s) - jnp.abs(m)) / pb.broad_scale[i])
-    return jnp.concatenate(band), jnp.concatenate(broad)
-
-
-def _residual_vector(spectra, pb):
-    b, r = _residual_parts(spectra, pb)
-    return jnp.concatenate([b, jnp.sqrt(pb.broadband_weight) * r])
-
-
-def _loss_of(r, ok, pb):
-    """0.5 * (|band residuals|^2 + w |broadband residuals|^2) / (number of band residuals)
-    from the residual vector `r`; +inf where the simulation failed (so a step is refused)."""
-    return jnp.where(ok, 0.5 * jnp.sum(r**2) / pb.band_size, jnp.inf)
-
-
-def _loss(theta, pb):
-    spectra, ok = _model_spectra(theta, pb, None)
-    return _loss_of(_residual_vector(spectra, pb), ok, pb)
-
-
-@eqx.filter_jit
-def _values_and_grads(thetas, pb):
-    """Loss and its gradient (reverse mode through Diffrax and the implicit ball equilibria)
-    for a batch of starts, in one compiled program."""
-    return jax.vmap(jax.value_and_grad(_loss), in_axes=(0, None))(thetas, pb)
-
-
-@eqx.filter_jit
-def _forward(thetas, pb):
-    """Loss and model spectra for a batch of points (no derivatives)."""
-
-    def one(theta):
-        spectra, ok = _model_spectra(theta, pb, None)
-        return _loss_of(_residual_vector(spectra, pb), ok, pb), spectra
-
-    return jax.vmap(one)(thetas)
-
-
-@eqx.filter_jit
-def _jacobians(thetas, pb):
-    """Residual vectors, their Jacobians (forward mode: Diffrax ``ForwardMode``, one tangent
-    per unknown), the model spectra and the losses, for a batch of points."""
-
-    def one(theta):
-        def r(t):
-            spectra, ok = _model_spectra(t, pb, diffrax.ForwardMode())
-            vec = _residual_vector(spectra, pb)
-            return vec, (vec, spectra, ok)
-
-        jac, (vec, spectra, ok) = jax.jacfwd(r, has_aux=True)(theta)
-        return vec, jac, spectra, _loss_of(vec, ok, pb)
-
-    return jax.vmap(one)(thetas)
-
-
 def identify(
     model: RotorModel,
     measured: MeasuredSpectrum,
@@ -532,6 +149,7 @@ def identify(
     template: tuple,
     initial=None,
     *,
+    sample_rate: float | None = None,
     transient: float = 0.02,
     optimiser: str = "levenberg-marquardt",
     steps: int = 40,
@@ -546,17 +164,21 @@ def identify(
     tolerance: float = 1e-3,
     xtol: float = 1e-5,
     progress: bool = True,
-) -> "IdentificationResult":
+    throw: bool = True,
+) -> IdentificationResult:
     """Identify waviness amplitudes/phases from a measured spectrum.
 
     **Arguments:**
     - `model`: :class:`RotorModel` of the spindle (:func:`prepare`).
-    - `measured`: :class:`MeasuredSpectrum` (magnitude or complex). Its grid fixes the record:
-      duration ``1/df`` and sample rate ``n df``; the simulation runs `transient` seconds first.
+    - `measured`: :class:`MeasuredSpectrum` (magnitude or complex). Its grid and sample rate
+      fix the record: duration ``1/df``, ``sample_rate/df`` samples; the grid may stop below
+      Nyquist. The simulation runs `transient` seconds first.
     - `unknowns`: list of :class:`Unknown`.
     - `template`: waviness tuple (one :class:`Waviness` per bearing) holding the known values
       and the structure (orders) of the unknown ones.
     - `initial`: starting values (physical units: m, rad), default the template's.
+    - `sample_rate`: of the measured record (Hz) when `measured` carries none (else it must
+      agree with it).
     - `optimiser`:
         - ``"levenberg-marquardt"`` (default): Gauss-Newton steps with Marquardt's damping on
           the forward-mode Jacobian of the residuals (the same Jacobian gives the standard
@@ -582,21 +204,135 @@ def identify(
       the optimum the loss is the noise; 1e-3 leaves an error of about 0.03 standard errors).
     - `xtol`: or when no unknown moves by more than this (log amplitude, or radians).
     - `progress`: print iteration, loss, parameters and time.
+    - `throw`: True raises :class:`SolverError` when the optimiser stops before converging
+      (or the simulation fails at every start); False returns the result with its code.
 
     **Returns:** :class:`IdentificationResult`.
+
+    **Raises:** ValueError for bad input, refused before anything is compiled: NaN or inf
+    starts, amplitudes <= 0 or > 1 mm (micrometres given as metres), no sample rate; and at
+    the first evaluation: line levels of the model and the measurement 1000x apart (units), a
+    misfit with zero derivatives. :class:`SolverError` as for `throw`.
 
     The first call with a given structure (model, unknowns, template orders, channels, grid)
     compiles the loss and its derivatives (about 20-40 s); later calls of the same structure
     reuse them.
     """
     t_start = time.perf_counter()
+    unknowns, template = _check_arguments(
+        model, measured, unknowns, template, optimiser, starts, steps, transient, amplitude
+    )
+    measured.record(sample_rate)  # refuse a missing or contradicting sample rate up front
+    x0 = _check_initial(initial, template, unknowns)
+    start = set_values(template, unknowns, jnp.asarray(x0))
+    # What the data cannot say: held at the starting values, never fitted.
+    blind = unseen(model, measured, unknowns, start, band_bins)
+    held = blind | phases_unseen(model, measured, unknowns, start, band_bins)
+    fit = [i for i in range(len(unknowns)) if i not in held]
+    template = set_values(template, [unknowns[i] for i in held], jnp.asarray(x0[list(held)]))
+    seen = [u for i, u in enumerate(unknowns) if i not in blind]  # their lines make the bands
+    if not seen:
+        return _merge(unknowns, x0, held, None, measured, template, model, t_start)
+    sub = tuple(unknowns[i] for i in fit) or tuple(seen)  # (all held: evaluate, fit nothing)
+    pb = make_problem(
+        model,
+        measured,
+        template,
+        seen,
+        sub,
+        transient,
+        band_bins,
+        broadband_weight,
+        rtol,
+        atol,
+        amplitude,
+        sample_rate,
+    )
+    if not fit:
+        return _merge(
+            unknowns,
+            x0,
+            held,
+            _evaluate(pb, x0, seen, unknowns),
+            measured,
+            template,
+            model,
+            t_start,
+        )
+    thetas = _starts(to_theta(x0[fit], sub), is_amplitude(sub), starts, seed)
+    if progress:
+        print(
+            f"  identify: {len(fit)} unknowns fitted ({len(held)} held), {starts} start(s), "
+            f"{optimiser}; {pb.band_size} band residuals in {len(pb.names)} channel(s); the "
+            "first call of a structure compiles (tens of seconds)",
+            flush=True,
+        )
+    try:
+        thetas, losses, history, iters, evals, message = run(
+            optimiser,
+            pb,
+            thetas,
+            steps=steps,
+            learning_rate=learning_rate,
+            tolerance=tolerance,
+            xtol=xtol,
+            progress=progress,
+            t_start=t_start,
+        )
+    except SolverError as e:
+        if throw:
+            raise
+        return _merge(
+            unknowns,
+            x0,
+            held,
+            None,
+            measured,
+            template,
+            model,
+            t_start,
+            result=e.result,
+            message=str(e),
+        )
+    best = int(np.nanargmin(np.where(np.isfinite(losses), losses, np.nan)))
+    a = assess(pb, template, measured.is_complex, thetas[best])
+    fitted = dict(
+        values=a.values,
+        standard_errors=a.standard_errors,
+        identifiable=a.identifiable,
+        notes=a.notes,
+        spectra=a.spectra,
+        loss_history=history[:, best],
+        loss=float(losses[best]),
+        starts=np.asarray(losses),
+        evaluations=int(evals),
+        iterations=int(iters[best]),
+        message=str(message[best]),
+        start_values=_wrap(np.array(to_values(jnp.asarray(thetas), sub)), sub),
+    )
+    res = _merge(unknowns, x0, held, fitted, measured, a.waviness, model, t_start, fit=fit)
+    if throw and not res.converged:
+        raise SolverError(
+            f"identify: {RESULTS._index_to_message[int(res.result._value)]} "
+            f"({res.message} after {res.iterations} iterations, loss "
+            f"{res.loss:.4e}); pass a larger steps= or throw=False",
+            res.result,
+        )
+    return res
+
+
+def _check_arguments(
+    model, measured, unknowns, template, optimiser, starts, steps, transient, amplitude
+):
+    """Refuse bad arguments, naming them; returns `unknowns` and `template` as tuples."""
     if not unknowns:
         raise ValueError("unknowns: give at least one parameter to identify")
-    unknowns = tuple(unknowns)
-    template = tuple(template)
+    unknowns, template = tuple(unknowns), tuple(template)
     nb = len(model.bearings)
     if len(template) != nb:
-        raise ValueError(f"template: one Waviness (or None) per bearing ({nb}), got {len(template)}")
+        raise ValueError(
+            f"template: one Waviness (or None) per bearing ({nb}), got {len(template)}"
+        )
     for u in unknowns:
         if not 0 <= u.bearing < nb:
             raise ValueError(f"{u.name}: bearing must be in 0..{nb - 1}")
@@ -604,373 +340,166 @@ def identify(
             raise ValueError(f"{u.name}: the template has no waviness for bearing {u.bearing}")
         comp = getattr(template[u.bearing], u.component)
         if u.order not in comp.orders:
-            raise ValueError(f"{u.name}: order {u.order} is not in the template {comp.orders}; "
-                             "give the template every unknown component (any starting value)")
-        if u.component == "balls" and u.ball is not None and not 0 <= u.ball < comp.amplitudes.shape[0]:
+            raise ValueError(
+                f"{u.name}: order {u.order} is not in the template {comp.orders}; "
+                "give the template every unknown component (any starting value)"
+            )
+        if (
+            u.component == "balls"
+            and u.ball is not None
+            and not 0 <= u.ball < comp.amplitudes.shape[0]
+        ):
             raise ValueError(f"{u.name}: ball must be in 0..{comp.amplitudes.shape[0] - 1}")
     if len(set(unknowns)) != len(unknowns):
         raise ValueError("unknowns: each parameter may appear only once")
-    valid = _channel_names(model)
+    valid = channel_names(model)
     bad = [k for k in measured.channels if k not in valid]
     if bad:
         raise ValueError(f"measured channels {bad} are not model channels; valid: {valid}")
-    if optimiser not in ("lbfgs", "adam", "levenberg-marquardt"):
-        raise ValueError("optimiser must be 'lbfgs', 'adam' or 'levenberg-marquardt', got "
-                         f"{optimiser!r}")
+    if optimiser not in OPTIMISERS:
+        raise ValueError(f"optimiser must be one of {OPTIMISERS}, got {optimiser!r}")
     if starts < 1 or steps < 1:
         raise ValueError(f"starts ({starts}) and steps ({steps}) must be >= 1")
     if transient < 0:
         raise ValueError(f"transient must be >= 0 s, got {transient}")
     if amplitude not in ("log", "linear"):
         raise ValueError(f"amplitude must be 'log' or 'linear', got {amplitude!r}")
+    for k, w in enumerate(template):
+        for name in COMPONENTS if w is not None else ():
+            a = np.asarray(getattr(w, name).amplitudes)
+            if a.size and not np.all(np.isfinite(a)):
+                raise ValueError(f"template: bearing {k} {name} amplitudes contain NaN or inf")
+            if a.size and np.max(np.abs(a)) > _AMPLITUDE_LIMIT:
+                raise ValueError(
+                    f"template: bearing {k} {name} amplitudes up to "
+                    f"{np.max(np.abs(a)):g} m look like micrometres; give metres, "
+                    "e.g. 1e-6"
+                )
+    return unknowns, template
 
-    is_amp = _is_amp(unknowns)
-    x0 = _values(template, unknowns) if initial is None else np.asarray(initial, float).reshape(-1)
+
+def _check_initial(initial, template, unknowns) -> np.ndarray:
+    """The starting values, refused with the likely cause when implausible."""
+    x0 = (
+        template_values(template, unknowns)
+        if initial is None
+        else np.asarray(initial, float).reshape(-1)
+    )
     if x0.shape != (len(unknowns),):
         raise ValueError(f"initial: {len(unknowns)} values (one per unknown), got {x0.size}")
-    if np.any(x0[is_amp] <= 0):
-        raise ValueError("initial amplitudes must be > 0 (amplitudes are fitted as logarithms)")
+    amp = is_amplitude(unknowns)
+    names = lambda sel: ", ".join(f"{u.name} = {v:g}" for u, v, s in zip(unknowns, x0, sel) if s)  # noqa: E731
+    if not np.all(np.isfinite(x0)):
+        raise ValueError(f"initial: NaN or inf starting values ({names(~np.isfinite(x0))})")
+    if np.any(x0[amp] <= 0):
+        raise ValueError(
+            "initial amplitudes must be > 0 m (amplitudes are fitted as "
+            f"logarithms): {names(amp & (x0 <= 0))}"
+        )
+    if np.any(x0[amp] > _AMPLITUDE_LIMIT):
+        raise ValueError(
+            "starting amplitudes look like micrometres; give metres, e.g. 1e-6 "
+            f"({names(amp & (x0 > _AMPLITUDE_LIMIT))})"
+        )
+    return x0
 
-    # Time-shift invariance: the magnitude of a line is blind to the phase of the one component
-    # that makes it. Such phases are held at their initial values, not fitted: what little a
-    # simulated record says about them comes from the start-up transient and window leakage,
-    # not from the waviness.
-    held = {}
-    if not measured.is_complex:
-        start = _set(template, unknowns, jnp.asarray(x0))
-        active = _active_components(start)
-        for i, u in enumerate(unknowns):
-            if u.kind == "phase" and not _shares_lines(model, start, u, active,
-                                                       measured.frequencies,
-                                                       band_bins * measured.resolution):
-                held[i] = ("an absolute phase cannot be seen in a magnitude spectrum: no other "
-                           "component shares its lines; held at its initial value; use an "
-                           "order-tracked (complex) spectrum")
-    fit = [i for i in range(len(unknowns)) if i not in held]
-    if held:
-        template = _set(template, [unknowns[i] for i in held], jnp.asarray(x0[list(held)]))
-    sub = tuple(unknowns[i] for i in fit) or unknowns  # (all held: evaluate, fit nothing)
 
-    pb = _make_problem(model, measured, template, unknowns, sub, transient, band_bins,
-                       broadband_weight, rtol, atol, amplitude)
-    names = pb.names
-
-    x_sub = x0[fit] if fit else x0
-    sub_amp = _is_amp(sub)
-    theta0 = np.where(sub_amp, np.log(np.where(sub_amp, x_sub, 1.0)), x_sub)
+def _starts(theta0, amp, starts, seed) -> np.ndarray:
+    """The batch of starts: the given one, then random phases and amplitudes within 2x."""
     rng = np.random.default_rng(seed)
     thetas = [theta0]
     for _ in range(starts - 1):
         t = theta0.copy()
-        t[~sub_amp] = rng.uniform(-np.pi, np.pi, (~sub_amp).sum())
-        t[sub_amp] += rng.uniform(-np.log(2.0), np.log(2.0), sub_amp.sum())
+        t[~amp] = rng.uniform(-np.pi, np.pi, (~amp).sum())
+        t[amp] += rng.uniform(-np.log(2.0), np.log(2.0), amp.sum())
         thetas.append(t)
-    thetas = np.stack(thetas)
-
-    if progress:
-        print(f"  identify: {len(fit)} unknowns fitted ({len(held)} held), {starts} start(s), "
-              f"{optimiser}; {pb.band_size} band residuals in {len(names)} channel(s); the "
-              "first call of a structure compiles (tens of seconds)", flush=True)
-    # optax's L-BFGS mixes int32 and int64 counters, which strict dtype promotion refuses:
-    # run the optimiser under standard promotion (our own code is strict-clean).
-    with jax.numpy_dtype_promotion("standard"):
-        if fit:
-            run = _lbfgs_or_adam if optimiser != "levenberg-marquardt" else _levenberg_marquardt
-            thetas, losses, history, iters, evals, message = run(
-                pb, thetas, optimiser=optimiser, steps=steps, learning_rate=learning_rate,
-                tolerance=tolerance, xtol=xtol, progress=progress, t_start=t_start)
-    if fit:
-        best = int(np.nanargmin(np.where(np.isfinite(losses), losses, np.nan)))
-        res = _finish(pb, template, measured, thetas[best], losses, history[:, best],
-                      iters[best], evals, message[best], t_start)
-        sv = np.array(jax.vmap(lambda t: _to_values(t, sub))(jnp.asarray(thetas)))
-        sv[:, ~sub_amp] = np.mod(sv[:, ~sub_amp] + np.pi, 2 * np.pi) - np.pi
-        res = dataclasses.replace(res, start_values=sv)
-    else:  # every unknown is held: one forward evaluation for the fitted spectrum
-        loss, spectra = _forward(jnp.asarray(thetas[:1]), pb)
-        loss = np.asarray(loss)
-        fitted = {k: np.asarray(v[0]) for k, v in zip(pb.names, spectra)}
-        res = IdentificationResult(
-            unknowns=list(unknowns), values=x0, standard_errors=np.full(len(x0), np.nan),
-            identifiable=np.zeros(len(x0), bool), notes=[], loss_history=loss,
-            loss=float(loss[0]), starts=loss, measured=measured,
-            fitted=MeasuredSpectrum(measured.frequencies, {k: np.abs(v) for k, v in fitted.items()},
-                                    False),
-            waviness=template, wall_seconds=0.0, evaluations=1, iterations=0, converged=True,
-            message="nothing to fit")
-    res = dataclasses.replace(res, lines=_labelled_lines(model, unknowns, measured.frequencies),
-                              wall_seconds=time.perf_counter() - t_start)
-    if not held:
-        return res
-    values, se = x0.copy(), np.full(len(unknowns), np.nan)
-    ident = np.zeros(len(unknowns), bool)
-    if fit:
-        values[fit], se[fit], ident[fit] = res.values, res.standard_errors, res.identifiable
-    values = np.where(is_amp, values, np.mod(values + np.pi, 2 * np.pi) - np.pi)
-    notes = [f"{unknowns[i].name}: not identifiable ({why})" for i, why in held.items()]
-    return dataclasses.replace(res, unknowns=list(unknowns), values=values, standard_errors=se,
-                               identifiable=ident, notes=notes + (res.notes if fit else []))
+    return np.stack(thetas)
 
 
-def _print(it, losses, thetas, unknowns, t_start, extra=""):
-    best = int(np.argmin(losses))
-    shown = ", ".join(f"{v:.5g}" for v in np.asarray(_to_values(thetas[best], unknowns)))
-    print(f"  identify: iteration {it:3d}  loss {losses[best]:.5e}  parameters [{shown}]  "
-          f"{time.perf_counter() - t_start:6.1f} s{extra}", flush=True)
+def _wrap(values, unknowns) -> np.ndarray:
+    """Phases to (-pi, pi], amplitudes as they are."""
+    amp = is_amplitude(unknowns)
+    return np.where(amp, values, np.mod(values + np.pi, 2 * np.pi) - np.pi)
 
 
-def _start(vals, thetas, pb, progress, t_start):
-    """Check the starting losses; the per-start bookkeeping of an optimiser: done flags,
-    messages, loss history, iteration counts."""
-    if not np.any(np.isfinite(vals)):
-        raise SolverError("identify: the simulation fails at every starting point (max_steps "
-                          "reached or a ball equilibrium failed); check the initial values")
-    done = ~np.isfinite(vals)
-    message = np.array(["simulation failed at the start" if d else "most iterations reached"
-                        for d in done], dtype=object)
-    if progress:
-        _print(0, vals, thetas, pb.unknowns, t_start)
-    return done, message, [vals.copy()], np.zeros(len(vals), int)
-
-
-def _converged(old, new, step, tolerance, xtol):
-    """A small decrease (an increase, which only Adam accepts, does not count) or a tiny step."""
-    return ((old >= new) & (old - new <= tolerance * np.abs(new))) | (
-        np.max(np.abs(step), axis=-1) <= xtol)
-
-
-def _lbfgs_or_adam(pb, thetas, *, optimiser, steps, learning_rate, tolerance, xtol, progress,
-                   t_start):
-    """optax L-BFGS (unit step, Armijo backtracking driven from Python, so that every trial
-    point is a call of the one compiled loss-and-gradient program) or optax Adam."""
-    if optimiser == "lbfgs":
-        opt = optax.lbfgs(linesearch=None)
-    else:
-        opt = optax.adam(optax.exponential_decay(learning_rate, max(steps // 4, 1), 0.5))
-    update = eqx.filter_jit(jax.vmap(opt.update))
-    states = jax.vmap(opt.init)(jnp.asarray(thetas))
-    vals, grads = (np.asarray(a) for a in _values_and_grads(jnp.asarray(thetas), pb))
-    done, message, history, iters = _start(vals, thetas, pb, progress, t_start)
-    n = thetas.shape[0]
-    evals = 1
-    small = np.zeros(n, int)
-    for it in range(1, steps + 1):
-        upd, new_states = update(jnp.asarray(grads), states, jnp.asarray(thetas))
-        upd = np.asarray(upd)
-        slope = np.sum(upd * grads, axis=1)
-        if optimiser == "lbfgs":
-            # Not a descent direction (memory spoilt by noise): steepest descent, scaled to a
-            # step of 0.1 in the largest unknown.
-            bad = ~(slope < 0)
-            if np.any(bad):
-                g = grads[bad]
-                upd[bad] = -0.1 * g / np.maximum(np.max(np.abs(g), axis=1, keepdims=True), 1e-300)
-                slope[bad] = np.sum(upd[bad] * grads[bad], axis=1)
-        alpha = np.ones(n)
-        pending = ~done
-        new_t, new_v, new_g = thetas.copy(), vals.copy(), grads.copy()
-        for _ in range(12 if optimiser == "lbfgs" else 1):
-            trial = np.where(pending[:, None], thetas + alpha[:, None] * upd, thetas)
-            tv, tg = (np.asarray(a) for a in _values_and_grads(jnp.asarray(trial), pb))
-            evals += 1
-            ok = pending & np.isfinite(tv) & ((tv <= vals + 1e-4 * alpha * slope)
-                                              | (optimiser == "adam"))
-            new_t[ok], new_v[ok], new_g[ok] = trial[ok], tv[ok], tg[ok]
-            pending &= ~ok
-            if not pending.any():
-                break
-            alpha = np.where(pending, 0.25 * alpha, alpha)
-        if optimiser == "lbfgs":
-            # Expansion: while the accepted point is still steep along the direction (the
-            # curvature condition of Wolfe fails), try a longer step.
-            grow = ~done & ~pending & (alpha == 1.0)
-            for _ in range(3):
-                grow &= np.sum(new_g * upd, axis=1) < 0.9 * slope
-                if not grow.any():
-                    break
-                alpha = np.where(grow, 4.0 * alpha, alpha)
-                trial = np.where(grow[:, None], thetas + alpha[:, None] * upd, thetas)
-                tv, tg = (np.asarray(a) for a in _values_and_grads(jnp.asarray(trial), pb))
-                evals += 1
-                ok = grow & np.isfinite(tv) & (tv < new_v) & (tv <= vals + 1e-4 * alpha * slope)
-                new_t[ok], new_v[ok], new_g[ok] = trial[ok], tv[ok], tg[ok]
-                grow &= ok
-        moved = ~done & ~pending
-        stuck = ~done & pending  # no decrease along the direction: at the noise floor
-        small = np.where(moved & _converged(vals, new_v, new_t - thetas, tolerance, xtol),
-                         small + 1, 0)
-        # Two small iterations in a row (one can be a short step along a poor direction).
-        conv = moved & (small >= 2)
-        keep = jnp.asarray(moved)
-        states = jax.tree.map(
-            lambda a, b: jnp.where(keep.reshape((-1,) + (1,) * (a.ndim - 1)), a, b)
-            if hasattr(a, "ndim") and a.ndim >= 1 and a.shape[0] == n else a,
-            new_states, states)
-        thetas, vals, grads = new_t, new_v, new_g
-        iters[~done] = it
-        message[conv] = "converged (loss or step below tolerance)"
-        message[stuck] = "converged (the line search cannot lower the loss: noise floor)"
-        done |= conv | stuck
-        history.append(vals.copy())
-        if progress:
-            _print(it, vals, thetas, pb.unknowns, t_start)
-        if done.all():
-            break
-    return thetas, vals, np.array(history), iters, evals, message
-
-
-def _levenberg_marquardt(pb, thetas, *, steps, tolerance, xtol, progress, t_start, **_):
-    """Gauss-Newton with Marquardt's damping; each trial point costs one forward-mode Jacobian,
-    which is kept for the next step when the trial is accepted."""
-    m = pb.band_size
-    r, jac, vals = _np_jac(thetas, pb)
-    done, message, history, iters = _start(vals, thetas, pb, progress, t_start)
-    n = thetas.shape[0]
-    lam = np.full(n, 1e-3)
-    evals = 1
-    for it in range(1, steps + 1):
-        step = np.zeros_like(thetas)
-        pred = np.zeros(n)
-        for s in np.where(~done)[0]:
-            a = jac[s].T @ jac[s]
-            g = jac[s].T @ r[s]
-            d = np.maximum(np.diag(a), 1e-12 * np.max(np.diag(a)))
-            step[s] = -np.linalg.solve(a + lam[s] * np.diag(d), g)
-            # decrease of the loss that the linearised model promises for the undamped
-            # (Gauss-Newton) step: 0.5 g^T A^-1 g
-            pred[s] = -0.5 * g @ np.linalg.lstsq(a, -g, rcond=None)[0] / m
-        # The linear model promises less than `tolerance` of the loss, or a tiny step: done.
-        conv = ~done & ((pred <= tolerance * vals) | (np.max(np.abs(step), axis=1) <= xtol))
-        message[conv] = "converged (predicted decrease or step below tolerance)"
-        done |= conv
-        if done.all():
-            break
-        trial = thetas + step
-        tr, tj, tv = _np_jac(trial, pb)
-        evals += 1
-        acc = ~done & (tv < vals)
-        thetas = np.where(acc[:, None], trial, thetas)
-        r = np.where(acc[:, None], tr, r)
-        jac = np.where(acc[:, None, None], tj, jac)
-        vals = np.where(acc, tv, vals)
-        lam = np.where(acc, lam / 3.0, lam * 4.0)
-        stuck = ~done & ~acc & (lam > 1e6)
-        iters[~done] = it
-        message[stuck] = "converged (no damped step lowers the loss: noise floor)"
-        done |= stuck
-        history.append(vals.copy())
-        if progress:
-            _print(it, vals, thetas, pb.unknowns, t_start, f"  lambda {lam[int(np.argmin(vals))]:.1e}")
-        if done.all():
-            break
-    return thetas, vals, np.array(history), iters, evals, message
-
-
-def _np_jac(thetas, pb):
-    r, jac, _, loss = _jacobians(jnp.asarray(thetas), pb)
-    return np.asarray(r), np.asarray(jac), np.asarray(loss)
-
-
-def _finish(pb, template, measured, theta, losses, history, iterations, evals, message, t_start):
-    """Standard errors (Gauss-Newton on the band residuals), identifiability, fitted spectra."""
-    unknowns = pb.unknowns
-    p = len(unknowns)
-    is_amp = _is_amp(unknowns)
-    values = np.asarray(_to_values(jnp.asarray(theta), unknowns))
-    current = _set(template, unknowns, jnp.asarray(values))
-    # A phase is judged against what its own component's amplitude does to the data: that
-    # amplitude's column, either an unknown already or an extra ("twin") column.
-    amp_col = {(u.bearing, u.component, u.order, u.ball): i for i, u in enumerate(unknowns)
-               if u.kind == "amplitude"}
-    twins, twin_col = [], {}
-    for i, u in enumerate(unknowns):
-        # (In a complex spectrum a component's line is a e^{i phi} times its response: the
-        # phase and log-amplitude columns have the same norm, no twin is needed.)
-        if u.kind == "phase" and not measured.is_complex:
-            key = (u.bearing, u.component, u.order, u.ball)
-            if key in amp_col:
-                twin_col[i] = amp_col[key]
-            else:
-                twin_col[i] = p + len(twins)
-                twins.append(Unknown(u.bearing, u.component, u.order, "amplitude", u.ball))
-    tw = _values(current, twins) if twins else np.zeros(0)
-    theta_ext = np.concatenate([theta, np.log(np.maximum(tw, 1e-30))])
-    pb_ext = dataclasses.replace(pb, unknowns=unknowns + tuple(twins))
-    r, jac, spectra, _ = _jacobians(jnp.asarray(theta_ext)[None], pb_ext)
-    m = pb.band_size
-    r_b = np.asarray(r[0])[:m]
-    jac_ext = np.asarray(jac[0])[:m]
-    jac_b = jac_ext[:, :p]
-    h = jac_b.T @ jac_b
-    sens = np.sqrt(np.diag(h) / m)  # RMS residual change per unit log-amplitude or radian
-    col_ext = np.sqrt(np.sum(jac_ext**2, axis=0))
-
-    notes, identifiable = [], np.ones(p, bool)
-
-    def flag(i, why):
-        identifiable[i] = False
-        notes.append(f"{unknowns[i].name}: not identifiable ({why})")
-
-    for i, u in enumerate(unknowns):
-        if i in twin_col and twin_col[i] >= p and tw[twin_col[i] - p] <= 0:
-            flag(i, "its component's amplitude is zero")
-        elif i in twin_col and col_ext[i] < 1e-2 * col_ext[twin_col[i]]:
-            flag(i, "the data change less per radian than per 1 % of its amplitude")
-        elif sens[i] < 1e-4:
-            flag(i, "the data do not depend on it")
-    idx = np.where(identifiable)[0]
-    se_theta = np.full(p, np.nan)
-    if idx.size:
-        bad = idx[_inseparable(h[np.ix_(idx, idx)])]
-        for i in bad:
-            flag(i, "not separable: produces the same lines as "
-                 + ", ".join(unknowns[j].name for j in bad if j != i))
-        idx = np.where(identifiable)[0]
-        hs = h[np.ix_(idx, idx)]
-        if idx.size:
-            sigma2 = float(r_b @ r_b) / max(m - idx.size, 1)
-            se_theta[idx] = np.sqrt(np.diag(sigma2 * np.linalg.inv(hs)))
-    se = np.where(is_amp, values * se_theta, se_theta)
-    values = np.where(is_amp, values, np.mod(values + np.pi, 2 * np.pi) - np.pi)
-    fitted = {k: np.asarray(s[0]) for k, s in zip(pb.names, spectra)}
-    if not measured.is_complex:
-        fitted = {k: np.abs(v) for k, v in fitted.items()}
-    return IdentificationResult(
-        unknowns=list(unknowns), values=values, standard_errors=se, identifiable=identifiable,
-        notes=notes, loss_history=np.asarray(history), loss=float(losses[np.argmin(losses)]),
-        starts=np.asarray(losses), measured=measured,
-        fitted=MeasuredSpectrum(measured.frequencies, fitted, measured.is_complex),
-        waviness=current, wall_seconds=time.perf_counter() - t_start, evaluations=int(evals),
-        iterations=int(iterations), converged=str(message).startswith("converged"),
-        message=str(message),
+def _evaluate(pb, x0, seen, unknowns) -> dict:
+    """One forward evaluation at the start (every unknown held): the model spectra and loss."""
+    idx = [unknowns.index(u) for u in seen]
+    loss, spectra = forward(jnp.asarray(to_theta(x0[idx], seen))[None], pb)
+    loss = np.asarray(loss)
+    return dict(
+        spectra={k: np.asarray(v[0]) for k, v in zip(pb.names, spectra)},
+        loss_history=loss,
+        loss=float(loss[0]),
+        starts=loss,
+        evaluations=1,
+        message="nothing to fit",
     )
 
 
-def _inseparable(h, rcond=1e-10) -> np.ndarray:
-    """Indices of the parameters in the (near-)null direction of the Gauss-Newton Hessian `h`,
-    judged on its correlation form: parameters whose effects on the data are (nearly) the same
-    combination, so that only that combination is identified."""
-    d = np.sqrt(np.diag(h))
-    ev, evec = np.linalg.eigh(h / np.outer(d, d))
-    if ev[0] >= rcond * ev[-1]:
-        return np.zeros(0, int)
-    return np.where(np.abs(evec[:, 0]) > 0.3)[0]
+def _merge(
+    unknowns,
+    x0,
+    held,
+    fitted,
+    measured,
+    waviness,
+    model,
+    t_start,
+    fit=(),
+    result=RESULTS.successful,
+    message="nothing to fit",
+) -> IdentificationResult:
+    """The result over all unknowns: the fitted ones from `fitted` (a dict of the fit's
+    fields, or None when nothing was simulated), the held ones at their starting values."""
+    p = len(unknowns)
+    fitted = dict(fitted or {})
+    values, se, ident = x0.copy(), np.full(p, np.nan), np.zeros(p, bool)
+    fit = list(fit)
+    if fit:
+        values[fit] = fitted.pop("values")
+        se[fit] = fitted.pop("standard_errors")
+        ident[fit] = fitted.pop("identifiable")
+    notes = [
+        f"{unknowns[i].name}: not identifiable ({why})" for i, why in held.items()
+    ] + fitted.pop("notes", [])
+    spectra = fitted.pop("spectra", None)
+    if spectra is not None and not measured.is_complex:
+        spectra = {k: np.abs(v) for k, v in spectra.items()}
+    message = fitted.pop("message", message)
+    converged = message.startswith("converged") or message == "nothing to fit"
+    if result == RESULTS.successful and not converged:
+        result = RESULTS.identification_not_converged
+    loss = fitted.pop("loss", np.inf if result != RESULTS.successful else np.nan)
+    return IdentificationResult(
+        unknowns=list(unknowns),
+        values=_wrap(values, unknowns),
+        standard_errors=se,
+        identifiable=ident,
+        notes=notes,
+        loss_history=fitted.pop("loss_history", np.zeros(0)),
+        loss=loss,
+        starts=fitted.pop("starts", np.zeros(0)),
+        measured=measured,
+        fitted=None
+        if spectra is None
+        else MeasuredSpectrum(
+            measured.frequencies,
+            spectra,
+            measured.is_complex,
+            dict(measured.units),
+            measured.sample_rate,
+        ),
+        waviness=waviness,
+        wall_seconds=time.perf_counter() - t_start,
+        evaluations=fitted.pop("evaluations", 0),
+        iterations=fitted.pop("iterations", 0),
+        converged=converged and result == RESULTS.successful,
+        message=message,
+        result=result,
+        lines=labelled_lines(model, unknowns, measured.frequencies),
+        **fitted,
+    )
 
 
-def _shares_lines(model, current, u, active, f, width) -> bool:
-    """Whether another component with a non-zero amplitude makes a line within `width` (Hz)
-    of a line of `u`'s component (then the magnitude there depends on their relative phase)."""
-    if u.component == "balls" and u.ball is not None:
-        amps = np.asarray(current[u.bearing].balls.amplitudes)
-        col = amps[:, current[u.bearing].balls.orders.index(u.order)]
-        if np.any(np.delete(col, u.ball) != 0):
-            return True  # the other balls' waviness of this order makes the same lines
-    own = (u.bearing, u.component, u.order)
-    mine = _line_frequencies(model, u.bearing, _LINE_COMPONENT[u.component], u.order, f)
-    for k, comp, order in active:
-        if (k, comp, order) == own or mine.size == 0:
-            continue
-        other = _line_frequencies(model, k, _LINE_COMPONENT[comp], order, f)
-        if other.size and np.min(np.abs(mine[:, None] - other[None, :])) <= width:
-            return True
-    return False
+__all__ = ["IdentificationResult", "MeasuredSpectrum", "Unknown", "identify"]

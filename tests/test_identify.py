@@ -1,23 +1,47 @@
-"""Identification of waviness from spectra: small twin experiments."""
+"""Identification of waviness from spectra: refusals and what the data cannot say (fast, no
+simulation), and small twin experiments (slow)."""
+
+import dataclasses
+import time
 
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
 import bearingjax as bj
+from bearingjax import _misfit
+from bearingjax._identifiability import inseparable, noise_floor, unseen
+from bearingjax._misfit import make_problem, residual_parts
+from bearingjax._optimisers import check_start
+from bearingjax._results import RESULTS, SolverError
 
 DUR, TR, RATE = 0.016, 0.004, 6000.0
 FAST = dict(rtol=1e-6, atol=1e-8, progress=False)
+CASE1 = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
 
 
 @pytest.fixture(scope="module")
-def setup(paper_spindle):
-    model = bj.prepare(paper_spindle)
+def model(paper_spindle):
+    return bj.prepare(paper_spindle)
+
+
+@pytest.fixture(scope="module")
+def setup(model):
     truth = bj.presets.jang_jeong_2004_case(1)
     res = bj.simulate(model, truth, duration=DUR, transient=TR, sample_rate=RATE)
     ch = res.channels()
     sig = {k: np.asarray(ch[k]) for k in ("Fz[0]", "Fz[1]")}
     return model, truth, sig
+
+
+@pytest.fixture
+def no_simulation(monkeypatch):
+    """Fail the test if identification traces a simulation (nothing compiled)."""
+
+    def refuse(*a, **k):
+        raise AssertionError("a simulation was traced")
+
+    monkeypatch.setattr(_misfit, "simulate", refuse)
 
 
 def _wrap(angle):
@@ -27,29 +51,323 @@ def _wrap(angle):
 def _noisy(meas, noise, seed):
     rng = np.random.default_rng(seed)
     ch = {k: v * (1 + noise * rng.normal(size=v.shape)) for k, v in meas.channels.items()}
-    return bj.MeasuredSpectrum(meas.frequencies, ch, meas.is_complex)
+    return dataclasses.replace(meas, channels=ch)
 
 
+def _synthetic(model, truth, duration=0.1, fmax=500.0, rate=10_000.0, seed=0):
+    """A magnitude spectrum of Rayleigh noise (unit median scale) on a grid to `fmax`."""
+    f = np.arange(int(round(fmax * duration)) + 1) / duration
+    rng = np.random.default_rng(seed)
+    ch = {"Fz[0]": np.abs(rng.normal(size=f.size) + 1j * rng.normal(size=f.size))}
+    return bj.MeasuredSpectrum(f, ch, False, sample_rate=rate)
+
+
+# --- fast: no simulation ------------------------------------------------------------------
+
+
+def test_measured_spectrum_validation_and_files(tmp_path):
+    f = np.arange(16) * 10.0
+    with pytest.raises(ValueError, match="uniform grid"):
+        bj.MeasuredSpectrum(f**1.01, {"x": np.ones(16)}, False)
+    with pytest.raises(ValueError, match="NaN"):
+        bj.MeasuredSpectrum(f, {"x": np.full(16, np.nan)}, False)
+    with pytest.raises(ValueError, match="shape"):
+        bj.MeasuredSpectrum(f, {"x": np.ones(5)}, False)
+    m = bj.MeasuredSpectrum(f, {"Fz[0]": np.arange(16.0) + 1j}, True, {"Fz[0]": "N"}, 1000.0)
+    m.save_npz(tmp_path / "m.npz")
+    back = bj.MeasuredSpectrum.load_npz(
+        tmp_path / "m.npz", channels=["Fz[0]"], units={"Fz[0]": "N"}
+    )
+    np.testing.assert_allclose(back.channels["Fz[0]"], m.channels["Fz[0]"])
+    assert back.sample_rate == 1000.0 and back.n_samples == 100
+    with pytest.raises(ValueError, match="missing channels"):
+        bj.MeasuredSpectrum.load_npz(tmp_path / "m.npz", channels=["x"])
+    with pytest.raises(ValueError, match="expected 'kN'"):
+        bj.MeasuredSpectrum.load_npz(tmp_path / "m.npz", units={"Fz[0]": "kN"})
+    csv = tmp_path / "m.csv"
+    csv.write_text("frequency_hz,x,x_imag\n" + "\n".join(f"{v},{i},{-i}" for i, v in enumerate(f)))
+    c = bj.MeasuredSpectrum.load_csv(csv, sample_rate=400.0)  # no metadata: the caller's rate
+    assert c.is_complex and c.channels["x"][3] == 3 - 3j and c.n_samples == 40
+    m.save_csv(tmp_path / "round.csv")
+    back = bj.MeasuredSpectrum.load_csv(tmp_path / "round.csv")
+    assert back.is_complex and np.array_equal(back.channels["Fz[0]"], m.channels["Fz[0]"])
+    assert back.sample_rate == 1000.0 and back.units == {"Fz[0]": "N"}
+    np.testing.assert_array_equal(back.frequencies, m.frequencies)
+    m.magnitude().save_csv(tmp_path / "mag.csv")
+    mag = bj.MeasuredSpectrum.load_csv(tmp_path / "mag.csv")
+    assert not mag.is_complex and mag.sample_rate == 1000.0
+    with pytest.raises(ValueError, match="first column"):
+        (tmp_path / "bad.csv").write_text("f,x\n0,1\n")
+        bj.MeasuredSpectrum.load_csv(tmp_path / "bad.csv", sample_rate=10.0)
+
+
+def test_sample_rate_from_metadata_never_from_the_last_bin(tmp_path, model):
+    # An analyser's export: 10 Hz bins to 500 Hz of a record sampled at 10 kHz (1000 samples).
+    truth = bj.presets.jang_jeong_2004_case(1)
+    meas = _synthetic(model, truth)
+    pb = make_problem(model, meas, truth, CASE1[:1], CASE1[:1], TR, 2.0, 1e-3, 1e-6, 1e-8)
+    assert (pb.rate, pb.n, pb.n_bins) == (10_000.0, 1000, 51)  # not 1000 Hz, 100 samples
+    # missing: the loaders and identify refuse (nothing guessed)
+    bare = dataclasses.replace(meas, sample_rate=None)
+    bare.save_csv(tmp_path / "bare.csv")
+    bare.save_npz(tmp_path / "bare.npz")
+    for load in (bj.MeasuredSpectrum.load_csv, bj.MeasuredSpectrum.load_npz):
+        path = tmp_path / f"bare.{'csv' if 'csv' in load.__name__ else 'npz'}"
+        with pytest.raises(ValueError, match="no sample rate in the file"):
+            load(path)
+        assert load(path, sample_rate=10_000).n_samples == 1000
+    with pytest.raises(ValueError, match="sample rate of the measured spectrum is unknown"):
+        bj.identify(model, bare, CASE1, truth, **FAST)
+    assert (
+        make_problem(
+            model, bare, truth, CASE1[:1], CASE1[:1], TR, 2.0, 1e-3, 1e-6, 1e-8, sample_rate=10_000
+        ).n
+        == 1000
+    )
+    with pytest.raises(ValueError, match="contradicts"):
+        meas.record(8000.0)
+    with pytest.raises(ValueError, match="above Nyquist"):
+        dataclasses.replace(meas, sample_rate=800.0)
+    with pytest.raises(ValueError, match="whole number"):
+        dataclasses.replace(meas, sample_rate=10_005.0)
+    with pytest.raises(ValueError, match="sample_rate"):
+        bj.MeasuredSpectrum.from_signals({"x": np.ones(8)}, None)
+
+
+def test_implausible_starts_refused_before_compiling(model, no_simulation):
+    truth = bj.presets.jang_jeong_2004_case(1)
+    meas = _synthetic(model, truth)
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match="starting amplitudes look like micrometres; give metres"):
+        bj.identify(model, meas, CASE1, truth, initial=[1.5, 0.5], **FAST)
+    with pytest.raises(ValueError, match="NaN or inf starting values"):
+        bj.identify(model, meas, CASE1, truth, initial=[np.nan, 1e-6], **FAST)
+    with pytest.raises(ValueError, match="NaN or inf starting values"):
+        bj.identify(model, meas, CASE1[:1], truth, initial=[np.inf], **FAST)
+    with pytest.raises(ValueError, match="must be > 0 m"):
+        bj.identify(model, meas, CASE1, truth, initial=[-1e-6, 1e-6], **FAST)
+    um = (bj.Waviness(16, balls=bj.BallWaviness.uniform(16, 2, 1.0)), truth[1])
+    with pytest.raises(ValueError, match="look like micrometres"):
+        bj.identify(model, meas, CASE1[:1], um, **FAST)
+    assert time.perf_counter() - t0 < 10.0
+
+
+def test_unseen_unknowns_are_held_not_fitted(model, no_simulation):
+    # 10 Hz bins to 500 Hz, noise only: the right inner race l=16 makes lines at 1412 and
+    # 2824 Hz (outside); the left balls' l=2 makes the cage lines 78 and 157 Hz (inside) that
+    # stand no higher than the noise. Neither can be identified: both held, nothing simulated.
+    truth = bj.presets.jang_jeong_2004_case(1)
+    meas = _synthetic(model, truth)
+    out = bj.identify(model, meas, CASE1, truth, initial=[1.5e-6, 0.5e-6], **FAST)
+    assert not out.identifiable.any() and np.all(np.isnan(out.standard_errors))
+    np.testing.assert_array_equal(out.values, [1.5e-6, 0.5e-6])
+    assert out.fitted is None and out.evaluations == 0 and out.result == RESULTS.successful
+    assert any("outside" not in n and "noise floor" in n for n in out.notes if "balls" in n)
+    assert any("1412" in n and "inside the measured band" in n for n in out.notes)
+    # the same lines standing 100x above the noise are seen
+    f = meas.frequencies
+    strong = {"Fz[0]": meas.channels["Fz[0]"] + 100.0 * (np.abs(f - 78.4) < 6)}
+    loud = dataclasses.replace(meas, channels=strong)
+    assert unseen(model, loud, CASE1, truth, 2.0).keys() == {1}
+    floor = noise_floor(meas, model, truth)["Fz[0]"]
+    assert 0.8 < floor / (np.sqrt(2 * np.log(2))) < 1.25  # median of unit Rayleigh noise
+
+
+def test_check_start_refuses_units_and_a_misfit_that_cannot_move(model):
+    truth = bj.presets.jang_jeong_2004_case(1)
+    meas = _synthetic(model, truth)
+    pb = make_problem(model, meas, truth, CASE1[:1], CASE1[:1], TR, 2.0, 1e-3, 1e-6, 1e-8)
+    data = np.asarray(meas.channels["Fz[0]"])
+    jac = np.ones((1, 3, 1))
+    for plausible in (0.1, 0.5, 2.0, 10.0):  # starts up to 10x off pass
+        check_start(pb, np.array([0.1]), (data[None] * plausible,), jac)
+    with pytest.raises(ValueError, match="measured spectrum is 1e\\+03x the model's.*units"):
+        check_start(pb, np.array([0.1]), (data[None] / 1000.0,), jac)
+    with pytest.raises(ValueError, match="0.001x the model's"):
+        check_start(pb, np.array([0.1]), (data[None] * 1000.0,), jac)
+    with pytest.raises(ValueError, match="cannot move"):
+        check_start(pb, np.array([0.1]), (data[None],), np.zeros((1, 3, 1)))
+    with pytest.raises(ValueError, match="NaN or inf"):
+        check_start(pb, np.array([0.1]), (data[None],), np.full((1, 3, 1), np.nan))
+    with pytest.raises(SolverError, match="fails at every starting point") as e:
+        check_start(pb, np.array([np.inf]), (data[None],), jac)
+    assert e.value.result == RESULTS.nonfinite_value
+
+
+def test_identify_input_errors(model):
+    truth = bj.presets.jang_jeong_2004_case(1)
+    meas = _synthetic(model, truth)
+    unk = [bj.Unknown(0, "balls", 2)]
+    with pytest.raises(ValueError, match="not model channels"):
+        bj.identify(
+            model,
+            dataclasses.replace(meas, channels={"Fq[7]": meas.channels["Fz[0]"]}),
+            unk,
+            truth,
+            **FAST,
+        )
+    with pytest.raises(ValueError, match="initial: 1 values"):
+        bj.identify(model, meas, unk, truth, initial=[1e-6, 2e-6], **FAST)
+    with pytest.raises(ValueError, match="bearing must be in 0..1"):
+        bj.identify(model, meas, [bj.Unknown(2, "balls", 2)], truth, **FAST)
+    with pytest.raises(ValueError, match="optimiser must be"):
+        bj.identify(model, meas, unk, truth, optimiser="newton", **FAST)
+    with pytest.raises(ValueError, match="amplitude must be"):
+        bj.identify(model, meas, unk, truth, amplitude="dB", **FAST)
+    with pytest.raises(ValueError, match="order 3 is not in the template"):
+        bj.identify(model, meas, [bj.Unknown(0, "balls", 3)], truth, **FAST)
+    with pytest.raises(ValueError, match="component must be one of"):
+        bj.Unknown(0, "cage", 2)
+
+
+def test_misfit_forms(model):
+    """The band residuals of each misfit form, on synthetic spectra (no simulation)."""
+    truth = bj.presets.jang_jeong_2004_case(1)
+    unk = [bj.Unknown(0, "balls", 2)]
+    rng = np.random.default_rng(1)
+    f = np.arange(49) * 62.5
+    lines = sum(np.exp(-0.5 * ((f - fl) / 40.0) ** 2) for fl in (952.8, 1031.2, 1109.7))
+    z = (lines + 1e-3 * rng.normal(size=f.size)) * np.exp(1j * rng.uniform(-3, 3, f.size))
+    meas = bj.MeasuredSpectrum(f, {"Fz[0]": z, "Fz[1]": 0.3 * z[::-1]}, True, sample_rate=RATE)
+    for form in ("log", "linear", "complex"):
+        m = meas if form == "complex" else meas.magnitude()
+        pb = make_problem(
+            model,
+            m,
+            truth,
+            unk,
+            unk,
+            TR,
+            2.0,
+            1e-3,
+            1e-6,
+            1e-8,
+            "log" if form == "complex" else form,
+        )
+        data = [np.asarray(m.channels[k]) for k in pb.names]
+        model_sp = tuple(jnp.asarray(1.1 * d) for d in data)  # 10 % too strong everywhere
+        band, broad = (np.asarray(a) for a in residual_parts(model_sp, pb))
+        idx = np.asarray(pb.band)
+        rel = np.concatenate([np.abs(d[idx]) / float(sc) for d, sc in zip(data, pb.scale)])
+        if form == "log":
+            strong = rel > 0.1  # far above the -60 dB floor
+            assert strong.sum() >= 4
+            np.testing.assert_allclose(band[strong], np.log(1.1), rtol=2e-2)
+            assert np.all(band >= 0) and np.all(band <= np.log(1.1) + 1e-12)
+        elif form == "linear":
+            np.testing.assert_allclose(band, 0.1 * rel, rtol=1e-12)
+        else:
+            re_im = np.concatenate(
+                [
+                    np.concatenate([np.real(d[idx]), np.imag(d[idx])]) / float(sc)
+                    for d, sc in zip(data, pb.scale)
+                ]
+            )
+            np.testing.assert_allclose(band, 0.1 * re_im, rtol=1e-10, atol=1e-14)
+        assert band.size == pb.band_size
+        full = np.concatenate([np.abs(d) / float(s) for d, s in zip(data, pb.broad_scale)])
+        np.testing.assert_allclose(broad, 0.1 * full, rtol=1e-12)
+
+
+def test_shared_lines_decide_phase_observability(model):
+    from bearingjax._identifiability import active_components, shares_lines
+
+    f = np.arange(2049) * 5.0
+    case1 = bj.presets.jang_jeong_2004_case(1)
+    alone = bj.Unknown(1, "inner_radial", 16, "phase")
+    assert not shares_lines(model, case1, alone, active_components(case1), f, 10.0)
+    # one ball's phase: the other balls' waviness of the same order makes the same lines
+    one_ball = bj.Unknown(0, "balls", 2, "phase", ball=3)
+    assert shares_lines(model, case1, one_ball, active_components(case1), f, 10.0)
+    # radial and axial waviness of the same order on the same race share their lines
+    both = (
+        case1[0],
+        bj.Waviness(
+            16,
+            inner_radial=bj.RaceWaviness.single(16, 1e-6),
+            inner_axial=bj.RaceWaviness.single(16, 0.5e-6),
+        ),
+    )
+    assert shares_lines(model, both, alone, active_components(both), f, 10.0)
+
+
+def test_inseparable_parameters_are_named():
+    rng = np.random.default_rng(0)
+    a, b, c = rng.normal(size=(3, 50))
+    # columns 0 and 2 act on the data in the same way (2x apart): only their sum is identified
+    jac = np.stack([a, b, 2.0 * a, c], axis=1)
+    assert list(inseparable(jac.T @ jac)) == [0, 2]
+    assert inseparable(np.stack([a, b, c], axis=1).T @ np.stack([a, b, c], axis=1)).size == 0
+
+
+# --- slow: twin experiments (simulations, compiled misfits) ------------------------------
+
+
+@pytest.mark.slow
 def test_twin_case1_amplitudes_from_magnitude_spectra(setup):
     model, truth, sig = setup
-    meas = _noisy(bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False), 0.01, 0)
-    unk = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
-    out = bj.identify(model, meas, unk, truth, initial=[1.5e-6, 0.5e-6], transient=TR, **FAST)
+    clean = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
+    meas = _noisy(clean, 0.01, 0)
+    out = bj.identify(model, meas, CASE1, truth, initial=[1.5e-6, 0.5e-6], transient=TR, **FAST)
     np.testing.assert_allclose(out.values, [1e-6, 1e-6], rtol=0.02)
-    assert out.converged and np.all(out.identifiable)
+    assert out.converged and np.all(out.identifiable) and out.result == RESULTS.successful
     assert np.all(np.isfinite(out.standard_errors)) and np.all(out.standard_errors > 0)
     assert out.loss_history[-1] < 1e-2 * out.loss_history[0]
     assert out.lines and all(0 < f < meas.frequencies[-1] for f, _ in out.lines)
 
     # Standard errors follow the noise: the same noise pattern 4x stronger gives 4x the
     # standard errors (same structure, so the compiled programs are reused).
-    out4 = bj.identify(model, _noisy(bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False),
-                                     0.04, 0), unk, truth, initial=[1.5e-6, 0.5e-6],
-                       transient=TR, **FAST)
+    out4 = bj.identify(
+        model, _noisy(clean, 0.04, 0), CASE1, truth, initial=[1.5e-6, 0.5e-6], transient=TR, **FAST
+    )
     np.testing.assert_allclose(out4.values, [1e-6, 1e-6], rtol=0.08)
     np.testing.assert_allclose(out4.standard_errors / out.standard_errors, 4.0, rtol=0.15)
 
+    # One iteration is not enough: throw=True raises with the code, throw=False returns it.
+    with pytest.raises(SolverError, match="did not|stopped before") as e:
+        bj.identify(
+            model, meas, CASE1, truth, initial=[1.5e-6, 0.5e-6], transient=TR, steps=1, **FAST
+        )
+    assert e.value.result == RESULTS.identification_not_converged
+    one = bj.identify(
+        model,
+        meas,
+        CASE1,
+        truth,
+        initial=[1.5e-6, 0.5e-6],
+        transient=TR,
+        steps=1,
+        throw=False,
+        **FAST,
+    )
+    assert one.result == RESULTS.identification_not_converged and not one.converged
+    assert one.iterations == 1 and one.loss < out.loss_history[0]
 
+    # The spectrum in mN, not N: refused at the first evaluation, naming units.
+    milli = dataclasses.replace(meas, channels={k: 1e3 * v for k, v in meas.channels.items()})
+    with pytest.raises(ValueError, match="1e\\+03x the model's.*check units"):
+        bj.identify(model, milli, CASE1, truth, initial=[1.5e-6, 0.5e-6], transient=TR, **FAST)
+
+
+@pytest.mark.slow
+def test_export_below_nyquist_uses_its_sample_rate(setup):
+    # The same record exported to 2 kHz only (Nyquist 3 kHz): modelled at 6 kHz, as it was
+    # sampled, not at twice the last bin. Both unknowns' principal lines are below 2 kHz.
+    model, truth, sig = setup
+    full = _noisy(bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False), 0.01, 0)
+    keep = full.frequencies <= 2000.0
+    cut = bj.MeasuredSpectrum(
+        full.frequencies[keep],
+        {k: v[keep] for k, v in full.channels.items()},
+        False,
+        sample_rate=RATE,
+    )
+    out = bj.identify(model, cut, CASE1, truth, initial=[1.5e-6, 0.5e-6], transient=TR, **FAST)
+    np.testing.assert_allclose(out.values, [1e-6, 1e-6], rtol=0.03)
+    assert out.fitted.frequencies[-1] == 2000.0 and np.all(out.identifiable)
+
+
+@pytest.mark.slow
 def test_relative_phase_from_complex_spectrum(setup):
     model, truth, sig = setup
     meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
@@ -61,22 +379,38 @@ def test_relative_phase_from_complex_spectrum(setup):
     assert np.all(out.identifiable) and np.all(out.standard_errors < np.radians(5))
 
 
+@pytest.mark.slow
 def test_optax_lbfgs_and_adam(setup):
     # The same structure as the relative-phase test: its Jacobian program is reused.
     model, truth, sig = setup
     meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
     unk = [bj.Unknown(0, "balls", 2, "phase"), bj.Unknown(1, "inner_radial", 16, "phase")]
     true = np.array([np.mean(np.asarray(truth[0].balls.phases)[:, 0]), 0.0])
-    lb = bj.identify(model, meas, unk, truth, initial=true + [0.3, -0.4], transient=TR,
-                     optimiser="lbfgs", **FAST)
+    lb = bj.identify(
+        model, meas, unk, truth, initial=true + [0.3, -0.4], transient=TR, optimiser="lbfgs", **FAST
+    )
     assert lb.converged
     np.testing.assert_allclose(np.degrees(_wrap(lb.values - true)), 0.0, atol=2.0)
-    ad = bj.identify(model, meas, unk, truth, initial=true + [0.3, -0.4], transient=TR,
-                     optimiser="adam", steps=40, learning_rate=0.1, **FAST)
+    # Adam may use all 40 steps (its own criterion is rarely met): read the code, not raise.
+    ad = bj.identify(
+        model,
+        meas,
+        unk,
+        truth,
+        initial=true + [0.3, -0.4],
+        transient=TR,
+        optimiser="adam",
+        steps=40,
+        learning_rate=0.1,
+        throw=False,
+        **FAST,
+    )
     np.testing.assert_allclose(np.degrees(_wrap(ad.values - true)), 0.0, atol=5.0)
     assert ad.loss_history[-1] < 0.05 * ad.loss_history[0]
+    assert ad.converged == (ad.result == RESULTS.successful)
 
 
+@pytest.mark.slow
 def test_phase_not_identifiable_from_magnitude(setup):
     model, truth, sig = setup
     meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
@@ -88,112 +422,19 @@ def test_phase_not_identifiable_from_magnitude(setup):
     assert out.fitted.channels.keys() == meas.channels.keys()
 
 
-def test_shared_lines_decide_phase_observability(paper_spindle):
-    from bearingjax._identify import _active_components, _shares_lines
-
-    model = bj.prepare(paper_spindle)
-    f = np.arange(2049) * 5.0
-    case1 = bj.presets.jang_jeong_2004_case(1)
-    alone = bj.Unknown(1, "inner_radial", 16, "phase")
-    assert not _shares_lines(model, case1, alone, _active_components(case1), f, 10.0)
-    # one ball's phase: the other balls' waviness of the same order makes the same lines
-    one_ball = bj.Unknown(0, "balls", 2, "phase", ball=3)
-    assert _shares_lines(model, case1, one_ball, _active_components(case1), f, 10.0)
-    # radial and axial waviness of the same order on the same race share their lines
-    both = (case1[0], bj.Waviness(16, inner_radial=bj.RaceWaviness.single(16, 1e-6),
-                                  inner_axial=bj.RaceWaviness.single(16, 0.5e-6)))
-    assert _shares_lines(model, both, alone, _active_components(both), f, 10.0)
-
-
-def test_identify_input_errors(setup):
+@pytest.mark.slow
+def test_zero_jacobian_start_refused(setup):
+    # The phase of a component whose starting amplitude is zero: the misfit cannot move.
     model, truth, sig = setup
-    meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
-    unk = [bj.Unknown(0, "balls", 2)]
-    with pytest.raises(ValueError, match="not model channels"):
-        bj.identify(model, bj.MeasuredSpectrum(meas.frequencies, {"Fq[7]": meas.channels["Fz[0]"]},
-                                               False), unk, truth, **FAST)
-    with pytest.raises(ValueError, match="initial: 1 values"):
-        bj.identify(model, meas, unk, truth, initial=[1e-6, 2e-6], **FAST)
-    with pytest.raises(ValueError, match="bearing must be in 0..1"):
-        bj.identify(model, meas, [bj.Unknown(2, "balls", 2)], truth, **FAST)
-    with pytest.raises(ValueError, match="optimiser must be"):
-        bj.identify(model, meas, unk, truth, optimiser="newton", **FAST)
-    with pytest.raises(ValueError, match="order 3 is not in the template"):
-        bj.identify(model, meas, [bj.Unknown(0, "balls", 3)], truth, **FAST)
-    with pytest.raises(ValueError, match="component must be one of"):
-        bj.Unknown(0, "cage", 2)
-
-
-def test_measured_spectrum_validation_and_files(tmp_path):
-    f = np.arange(16) * 10.0
-    with pytest.raises(ValueError, match="uniform grid"):
-        bj.MeasuredSpectrum(f ** 1.01, {"x": np.ones(16)}, False)
-    with pytest.raises(ValueError, match="NaN"):
-        bj.MeasuredSpectrum(f, {"x": np.full(16, np.nan)}, False)
-    with pytest.raises(ValueError, match="shape"):
-        bj.MeasuredSpectrum(f, {"x": np.ones(5)}, False)
-    m = bj.MeasuredSpectrum(f, {"Fz[0]": np.arange(16.0) + 1j}, True, {"Fz[0]": "N"})
-    m.save_npz(tmp_path / "m.npz")
-    back = bj.MeasuredSpectrum.load_npz(tmp_path / "m.npz", channels=["Fz[0]"], units={"Fz[0]": "N"})
-    np.testing.assert_allclose(back.channels["Fz[0]"], m.channels["Fz[0]"])
-    with pytest.raises(ValueError, match="missing channels"):
-        bj.MeasuredSpectrum.load_npz(tmp_path / "m.npz", channels=["x"])
-    with pytest.raises(ValueError, match="expected 'kN'"):
-        bj.MeasuredSpectrum.load_npz(tmp_path / "m.npz", units={"Fz[0]": "kN"})
-    csv = tmp_path / "m.csv"
-    csv.write_text("frequency_hz,x,x_imag\n" + "\n".join(f"{v},{i},{-i}" for i, v in enumerate(f)))
-    c = bj.MeasuredSpectrum.load_csv(csv)
-    assert c.is_complex and c.channels["x"][3] == 3 - 3j
-    m.save_csv(tmp_path / "round.csv")
-    back = bj.MeasuredSpectrum.load_csv(tmp_path / "round.csv")
-    assert back.is_complex and np.array_equal(back.channels["Fz[0]"], m.channels["Fz[0]"])
-    np.testing.assert_array_equal(back.frequencies, m.frequencies)
-    m.magnitude().save_csv(tmp_path / "mag.csv")
-    assert not bj.MeasuredSpectrum.load_csv(tmp_path / "mag.csv").is_complex
-    with pytest.raises(ValueError, match="first column"):
-        (tmp_path / "bad.csv").write_text("f,x\n0,1\n")
-        bj.MeasuredSpectrum.load_csv(tmp_path / "bad.csv")
-
-
-def test_misfit_forms(setup):
-    """The band residuals of each misfit form, on synthetic spectra (no simulation)."""
-    from bearingjax._identify import _make_problem, _residual_parts
-
-    model, truth, sig = setup
-    unk = [bj.Unknown(0, "balls", 2)]
     meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=True)
-    for form in ("log", "linear", "complex"):
-        m = meas if form == "complex" else meas.magnitude()
-        pb = _make_problem(model, m, truth, unk, unk, TR, 2.0, 1e-3, 1e-6, 1e-8,
-                           "log" if form == "complex" else form)
-        data = [np.asarray(m.channels[k]) for k in pb.names]
-        model_sp = tuple(jnp.asarray(1.1 * d) for d in data)  # 10 % too strong everywhere
-        band, broad = (np.asarray(a) for a in _residual_parts(model_sp, pb))
-        idx = np.asarray(pb.band)
-        rel = np.concatenate([np.abs(d[idx]) / float(sc) for d, sc in zip(data, pb.scale)])
-        if form == "log":
-            strong = rel > 0.1  # far above the -60 dB floor
-            np.testing.assert_allclose(band[strong], np.log(1.1), rtol=2e-2)
-            assert np.all(band >= 0) and np.all(band <= np.log(1.1) + 1e-12)
-        elif form == "linear":
-            np.testing.assert_allclose(band, 0.1 * rel, rtol=1e-12)
-        else:
-            re_im = np.concatenate([np.concatenate([np.real(d[idx]), np.imag(d[idx])]) / float(sc)
-                                    for d, sc in zip(data, pb.scale)])
-            np.testing.assert_allclose(band, 0.1 * re_im, rtol=1e-10, atol=1e-14)
-        assert band.size == pb.band_size
-        full = np.concatenate([np.abs(d) / float(s) for d, s in zip(data, pb.broad_scale)])
-        np.testing.assert_allclose(broad, 0.1 * full, rtol=1e-12)
-    with pytest.raises(ValueError, match="amplitude must be"):
-        bj.identify(model, meas.magnitude(), unk, truth, amplitude="dB", **FAST)
-
-
-def test_inseparable_parameters_are_named():
-    from bearingjax._identify import _inseparable
-
-    rng = np.random.default_rng(0)
-    a, b, c = rng.normal(size=(3, 50))
-    # columns 0 and 2 act on the data in the same way (2x apart): only their sum is identified
-    jac = np.stack([a, b, 2.0 * a, c], axis=1)
-    assert list(_inseparable(jac.T @ jac)) == [0, 2]
-    assert _inseparable(np.stack([a, b, c], axis=1).T @ np.stack([a, b, c], axis=1)).size == 0
+    flat = (truth[0], bj.Waviness(16, inner_radial=bj.RaceWaviness.single(16, 0.0)))
+    with pytest.raises(ValueError, match="cannot move"):
+        bj.identify(
+            model,
+            meas,
+            [bj.Unknown(1, "inner_radial", 16, "phase")],
+            flat,
+            initial=[0.3],
+            transient=TR,
+            **FAST,
+        )

@@ -1,0 +1,354 @@
+"""The misfit: model spectra against a measured one, on bands around the unknowns' lines.
+
+The unknowns (:class:`Unknown`) are chosen waviness amplitudes and phases of chosen bearings;
+everything else is known (the template). Amplitudes are parametrised by their logarithm (so
+they stay positive without clipping), phases are free angles (only cos/sin of them enter the
+model). The band residuals compare model and measured spectra around the lines the unknown
+components produce (Table 3), on log amplitude (magnitude spectra) or on the real and imaginary
+parts (order-tracked spectra), plus a small broadband term. Three compiled programs evaluate
+it for a batch of starts: loss and gradient (reverse mode through Diffrax, checkpointed, and
+the implicit ball equilibria), loss and spectra (no derivatives), residual Jacobian (forward
+mode, one tangent per unknown).
+"""
+
+from dataclasses import dataclass
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ._dynamics import RotorModel, simulate
+from ._frequencies import principal_lines
+from ._measured import _spectrum_jnp
+from ._spectrum import line_contexts
+
+COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
+LINE_COMPONENT = {
+    "inner_radial": "inner",
+    "inner_axial": "inner",
+    "outer_radial": "outer",
+    "outer_axial": "outer",
+    "balls": "ball",
+}
+# Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
+# more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
+# of 1e-6, bins at 1e-5 of the peak, at the edges of the Hann main lobe, dominated the misfit
+# and carried the start-up transient, not the waviness.)
+FLOOR = 1e-3
+# Lines below this many bins are left out of the bands: the lowest bins hold the start-up
+# transient's drift and the removed mean.
+MIN_LINE_BINS = 4.0
+_RIGID_CHANNELS = ("x", "y", "z", "theta_x", "theta_y")
+_LOAD_CHANNELS = ("Fx", "Fy", "Fz", "Mx", "My")
+
+
+@dataclass(frozen=True)
+class Unknown:
+    """One unknown: `bearing` index, waviness `component` (one of ``COMPONENTS``), `order`,
+    `kind` ``"amplitude"`` (m) or ``"phase"`` (rad). For ball waviness, `ball` selects one
+    ball; None means the parameter is shared by all balls (their amplitudes are scaled together,
+    or their phases shifted together)."""
+
+    bearing: int
+    component: str
+    order: int
+    kind: str = "amplitude"
+    ball: int | None = None
+
+    def __post_init__(self):
+        if self.component not in COMPONENTS:
+            raise ValueError(f"component must be one of {COMPONENTS}, got {self.component!r}")
+        if self.kind not in ("amplitude", "phase"):
+            raise ValueError(f"kind must be 'amplitude' or 'phase', got {self.kind!r}")
+
+    @property
+    def name(self) -> str:
+        b = "" if self.ball is None else f" ball {self.ball}"
+        return f"bearing {self.bearing} {self.component} l={self.order}{b} {self.kind}"
+
+    @property
+    def lines_key(self) -> tuple:
+        """``(bearing, line component, order)``: what fixes the unknown's lines."""
+        return (self.bearing, LINE_COMPONENT[self.component], self.order)
+
+
+def set_values(waviness, unknowns, values):
+    """Put physical `values` (amplitudes in m, phases in rad) of the unknowns into a copy of the
+    template waviness tuple."""
+    ws = list(waviness)
+    for u, v in zip(unknowns, values):
+        w = ws[u.bearing]
+        comp = getattr(w, u.component)
+        if u.order not in comp.orders:
+            raise ValueError(f"{u.name}: order {u.order} is not in the template {comp.orders}")
+        i = comp.orders.index(u.order)
+        leaf = "amplitudes" if u.kind == "amplitude" else "phases"
+        arr = getattr(comp, leaf)
+        if u.component == "balls":
+            col = arr[:, i]
+            if u.ball is not None:
+                new = arr.at[u.ball, i].set(v)
+            elif u.kind == "amplitude":
+                # shared scale: keep the template's ball-to-ball pattern, set the mean
+                mean = jnp.mean(col)
+                pattern = jnp.where(mean > 0, col / jnp.where(mean > 0, mean, 1.0), 1.0)
+                new = arr.at[:, i].set(pattern * v)
+            else:
+                new = arr.at[:, i].set(col - jnp.mean(col) + v)
+        else:
+            new = arr.at[i].set(v)
+        w = eqx.tree_at(lambda w_, c=u.component, lf=leaf: getattr(getattr(w_, c), lf), w, new)
+        ws[u.bearing] = w
+    return tuple(ws)
+
+
+def template_values(template, unknowns) -> np.ndarray:
+    """The unknowns' values in a waviness tuple (mean over balls for a shared ball parameter)."""
+    out = []
+    for u in unknowns:
+        comp = getattr(template[u.bearing], u.component)
+        i = comp.orders.index(u.order)
+        arr = comp.amplitudes if u.kind == "amplitude" else comp.phases
+        if u.component == "balls":
+            out.append(float(jnp.mean(arr[:, i]) if u.ball is None else arr[u.ball, i]))
+        else:
+            out.append(float(arr[i]))
+    return np.array(out)
+
+
+def channel_names(model) -> list:
+    return list(_RIGID_CHANNELS) + [
+        f"{n}[{k}]" for k in range(len(model.bearings)) for n in _LOAD_CHANNELS
+    ]
+
+
+def component_lines(model, bearing, component, order, f=None) -> list:
+    """Principal lines (Table 3, first two harmonics) of one waviness component (`component` in
+    ``"inner"``/``"outer"``/``"ball"``); with a grid `f`, only those inside it (lines below
+    ``MIN_LINE_BINS`` bins are left out)."""
+    lines = principal_lines(line_contexts(model)[bearing], component, order, 2)
+    if f is None:
+        return lines
+    df = f[1] - f[0]
+    return [ln for ln in lines if MIN_LINE_BINS * df < ln.frequency < f[-1]]
+
+
+def line_frequencies(model, bearing, component, order, f=None) -> np.ndarray:
+    return np.array([ln.frequency for ln in component_lines(model, bearing, component, order, f)])
+
+
+def labelled_lines(model, unknowns, f) -> list:
+    """``(frequency, label)`` of the unknowns' lines inside the band, for plots."""
+    return [
+        (
+            float(ln.frequency),
+            f"b{k} {comp} l={order}: {ln.label} {ln.frequency:.0f} Hz {ln.direction}",
+        )
+        for k, comp, order in sorted({u.lines_key for u in unknowns})
+        for ln in component_lines(model, k, comp, order, f)
+    ]
+
+
+def band_mask(model, unknowns, f, half_width_bins) -> np.ndarray:
+    """Bins within +-`half_width_bins` of the lines of the unknowns' components."""
+    df = f[1] - f[0]
+    mask = np.zeros(f.shape, bool)
+    for key in {u.lines_key for u in unknowns}:
+        for fl in line_frequencies(model, *key, f):
+            mask |= np.abs(f - fl) <= half_width_bins * df
+    if not mask.any():
+        raise ValueError(
+            "the unknown components produce no line inside the measured band "
+            f"(0 to {f[-1]:.0f} Hz in {df:.1f} Hz bins)"
+        )
+    return mask
+
+
+class Problem(eqx.Module):
+    """Everything the loss needs, as a pytree: arrays are traced, the structure is static, so
+    the compiled loss is reused by every identification of the same structure (e.g. the noise
+    seeds of a Monte Carlo study)."""
+
+    model: RotorModel
+    template: tuple
+    measured: tuple  # one spectrum per channel
+    scale: jax.Array  # per channel: the largest measured amplitude in the bands
+    broad_scale: jax.Array  # per channel: the largest measured amplitude above the lowest bins
+    band: jax.Array  # indices of the band bins
+    broadband_weight: jax.Array
+    unknowns: tuple = eqx.field(static=True)
+    names: tuple = eqx.field(static=True)
+    is_complex: bool = eqx.field(static=True)
+    log_amplitude: bool = eqx.field(static=True)
+    n: int = eqx.field(static=True)  # samples of the simulated record
+    n_bins: int = eqx.field(static=True)  # bins of the measured grid (may stop below Nyquist)
+    rate: float = eqx.field(static=True)
+    transient: float = eqx.field(static=True)
+    rtol: float = eqx.field(static=True)
+    atol: float = eqx.field(static=True)
+
+    @property
+    def band_size(self) -> int:
+        return int(self.band.shape[0]) * len(self.names) * (2 if self.is_complex else 1)
+
+
+def make_problem(
+    model,
+    measured,
+    template,
+    unknowns,
+    fitted,
+    transient,
+    band_bins,
+    broadband_weight,
+    rtol,
+    atol,
+    amplitude="log",
+    sample_rate=None,
+) -> Problem:
+    """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`; the record
+    from the measured grid and its sample rate (`sample_rate`, or the spectrum's own)."""
+    names = tuple(measured.channels)
+    f = np.asarray(measured.frequencies)
+    rate, n = measured.record(sample_rate)
+    mask = band_mask(model, unknowns, f, band_bins)
+    dtype = complex if measured.is_complex else float
+    pb = Problem(
+        model=model,
+        template=tuple(template),
+        measured=tuple(jnp.asarray(np.asarray(measured.channels[k], dtype)) for k in names),
+        scale=jnp.asarray([np.max(np.abs(measured.channels[k])[mask]) for k in names], float),
+        broad_scale=jnp.asarray(
+            [np.max(np.abs(measured.channels[k])[int(MIN_LINE_BINS) :]) for k in names], float
+        ),
+        band=jnp.asarray(np.nonzero(mask)[0]),
+        broadband_weight=jnp.asarray(float(broadband_weight)),
+        unknowns=tuple(fitted),
+        names=names,
+        is_complex=bool(measured.is_complex),
+        log_amplitude=amplitude == "log",
+        n=n,
+        n_bins=len(f),
+        rate=float(rate),
+        transient=float(transient),
+        rtol=float(rtol),
+        atol=float(atol),
+    )
+    if np.any(np.asarray(pb.scale) <= 0):
+        raise ValueError("a measured channel is zero in every band of the unknowns' lines")
+    return pb
+
+
+def is_amplitude(unknowns) -> np.ndarray:
+    return np.array([u.kind == "amplitude" for u in unknowns])
+
+
+def to_values(theta, unknowns):
+    """Physical values from the parameters: exp of log amplitudes, phases as they are."""
+    return jnp.where(jnp.asarray(is_amplitude(unknowns)), jnp.exp(theta), theta)
+
+
+def to_theta(values, unknowns) -> np.ndarray:
+    amp = is_amplitude(unknowns)
+    return np.where(amp, np.log(np.where(amp, values, 1.0)), values)
+
+
+def model_spectra(theta, pb: Problem, adjoint):
+    """Model spectra on the measured grid and a flag: True where the simulation succeeded."""
+    w = set_values(pb.template, pb.unknowns, to_values(theta, pb.unknowns))
+    res = simulate(
+        pb.model,
+        w,
+        duration=pb.n / pb.rate,
+        transient=pb.transient,
+        sample_rate=pb.rate,
+        rtol=pb.rtol,
+        atol=pb.atol,
+        throw=False,
+        adjoint=adjoint,
+    )
+    ch = res.channels()
+    return tuple(_spectrum_jnp(ch[k])[: pb.n_bins] for k in pb.names), jnp.all(res.success)
+
+
+def residual_parts(spectra, pb: Problem):
+    """Band residuals (the noise model: log amplitude, or real and imaginary parts, normalised
+    by the channel's largest band amplitude) and broadband residuals (linear amplitude,
+    normalised by the channel's largest amplitude, so that a strong line of a known component
+    elsewhere in the spectrum does not swamp the bands)."""
+    band, broad = [], []
+    for i, (s, m) in enumerate(zip(spectra, pb.measured)):
+        sc = pb.scale[i]
+        if pb.is_complex:
+            r = (s - m) / sc.astype(s.dtype)
+            band += [jnp.real(r)[pb.band], jnp.imag(r)[pb.band]]
+        elif pb.log_amplitude:
+            r = jnp.log(jnp.abs(s) / sc + FLOOR) - jnp.log(jnp.abs(m) / sc + FLOOR)
+            band.append(r[pb.band])
+        else:
+            band.append(((jnp.abs(s) - jnp.abs(m)) / sc)[pb.band])
+        broad.append((jnp.abs(s) - jnp.abs(m)) / pb.broad_scale[i])
+    return jnp.concatenate(band), jnp.concatenate(broad)
+
+
+def residual_vector(spectra, pb):
+    b, r = residual_parts(spectra, pb)
+    return jnp.concatenate([b, jnp.sqrt(pb.broadband_weight) * r])
+
+
+def loss_of(r, ok, pb):
+    """0.5 * (|band residuals|^2 + w |broadband residuals|^2) / (number of band residuals)
+    from the residual vector `r`; +inf where the simulation failed (so a step is refused)."""
+    return jnp.where(ok, 0.5 * jnp.sum(r**2) / pb.band_size, jnp.inf)
+
+
+def loss(theta, pb):
+    """The loss at one point, with the model spectra and the success flag as aux."""
+    spectra, ok = model_spectra(theta, pb, None)
+    return loss_of(residual_vector(spectra, pb), ok, pb), (spectra, ok)
+
+
+@eqx.filter_jit
+def values_and_grads(thetas, pb):
+    """Losses, (model spectra, success flags) and gradients (reverse mode through Diffrax and
+    the implicit ball equilibria) for a batch of starts, in one compiled program."""
+    (vals, aux), grads = jax.vmap(jax.value_and_grad(loss, has_aux=True), in_axes=(0, None))(
+        thetas, pb
+    )
+    return vals, grads, aux
+
+
+@eqx.filter_jit
+def forward(thetas, pb):
+    """Losses and model spectra for a batch of points (no derivatives)."""
+    vals, (spectra, _) = jax.vmap(loss, in_axes=(0, None))(thetas, pb)
+    return vals, spectra
+
+
+@eqx.filter_jit
+def jacobians(thetas, pb):
+    """Residual vectors, their Jacobians (forward mode: Diffrax ``ForwardMode``, one tangent
+    per unknown), the model spectra and the losses, for a batch of points."""
+
+    def one(theta):
+        def r(t):
+            spectra, ok = model_spectra(t, pb, diffrax.ForwardMode())
+            vec = residual_vector(spectra, pb)
+            return vec, (vec, spectra, ok)
+
+        jac, (vec, spectra, ok) = jax.jacfwd(r, has_aux=True)(theta)
+        return vec, jac, spectra, loss_of(vec, ok, pb)
+
+    return jax.vmap(one)(thetas)
+
+
+def level_ratio(spectra, pb: Problem) -> np.ndarray:
+    """Per channel: the model's strongest band amplitude over the measured one (concrete
+    spectra of one point). Far from 1 at a plausible start means wrong units or scale."""
+    idx = np.asarray(pb.band)
+    out = []
+    for s, sc in zip(spectra, np.asarray(pb.scale)):
+        out.append(float(np.max(np.abs(np.asarray(s))[idx])) / float(sc))
+    return np.array(out)
