@@ -9,6 +9,7 @@ and the implicit ball equilibria, Jacobians forward mode; never finite differenc
 
 import time
 from dataclasses import dataclass, field
+from functools import partial
 
 import jax.numpy as jnp
 import numpy as np
@@ -224,101 +225,56 @@ def identify(
     )
     measured.record(sample_rate)  # refuse a missing or contradicting sample rate up front
     x0 = _check_initial(initial, template, unknowns)
-    start = set_values(template, unknowns, jnp.asarray(x0))
     # What the data cannot say: held at the starting values, never fitted.
+    start = set_values(template, unknowns, jnp.asarray(x0))
     blind = unseen(model, measured, unknowns, start, band_bins)
     held = blind | phases_unseen(model, measured, unknowns, start, band_bins)
-    fit = [i for i in range(len(unknowns)) if i not in held]
     template = set_values(template, [unknowns[i] for i in held], jnp.asarray(x0[list(held)]))
+    fit = [i for i in range(len(unknowns)) if i not in held]
     seen = [u for i, u in enumerate(unknowns) if i not in blind]  # their lines make the bands
+    done = partial(_merge, unknowns, x0, held, measured, model, t_start)
     if not seen:
-        return _merge(unknowns, x0, held, None, measured, template, model, t_start)
+        return done(None, template)
     sub = tuple(unknowns[i] for i in fit) or tuple(seen)  # (all held: evaluate, fit nothing)
-    pb = make_problem(
-        model,
-        measured,
-        template,
-        seen,
-        sub,
-        transient,
-        band_bins,
-        broadband_weight,
-        rtol,
-        atol,
-        amplitude,
-        sample_rate,
-    )
+    pb = make_problem(model, measured, template, seen, sub, transient, band_bins,
+                      broadband_weight, rtol, atol, amplitude, sample_rate)  # fmt: skip
     if not fit:
-        return _merge(
-            unknowns,
-            x0,
-            held,
-            _evaluate(pb, x0, seen, unknowns),
-            measured,
-            template,
-            model,
-            t_start,
-        )
-    thetas = _starts(to_theta(x0[fit], sub), is_amplitude(sub), starts, seed)
+        return done(_evaluate(pb, x0, seen, unknowns), template)
     if progress:
-        print(
-            f"  identify: {len(fit)} unknowns fitted ({len(held)} held), {starts} start(s), "
-            f"{optimiser}; {pb.band_size} band residuals in {len(pb.names)} channel(s); the "
-            "first call of a structure compiles (tens of seconds)",
-            flush=True,
-        )
+        print(f"  identify: {len(fit)} unknowns fitted ({len(held)} held), {starts} start(s), "
+              f"{optimiser}; {pb.band_size} band residuals in {len(pb.names)} channel(s); the "
+              "first call of a structure compiles (tens of seconds)", flush=True)  # fmt: skip
+    thetas = _starts(to_theta(x0[fit], sub), is_amplitude(sub), starts, seed)
     try:
-        thetas, losses, history, iters, evals, message = run(
-            optimiser,
-            pb,
-            thetas,
-            steps=steps,
-            learning_rate=learning_rate,
-            tolerance=tolerance,
-            xtol=xtol,
-            progress=progress,
-            t_start=t_start,
-        )
+        out = _fit(optimiser, pb, thetas, template, measured.is_complex, steps=steps,
+                   learning_rate=learning_rate, tolerance=tolerance, xtol=xtol,
+                   progress=progress, t_start=t_start)  # fmt: skip
     except SolverError as e:
         if throw:
             raise
-        return _merge(
-            unknowns,
-            x0,
-            held,
-            None,
-            measured,
-            template,
-            model,
-            t_start,
-            result=e.result,
-            message=str(e),
-        )
-    best = int(np.nanargmin(np.where(np.isfinite(losses), losses, np.nan)))
-    a = assess(pb, template, measured.is_complex, thetas[best])
-    fitted = dict(
-        values=a.values,
-        standard_errors=a.standard_errors,
-        identifiable=a.identifiable,
-        notes=a.notes,
-        spectra=a.spectra,
-        loss_history=history[:, best],
-        loss=float(losses[best]),
-        starts=np.asarray(losses),
-        evaluations=int(evals),
-        iterations=int(iters[best]),
-        message=str(message[best]),
-        start_values=_wrap(np.array(to_values(jnp.asarray(thetas), sub)), sub),
-    )
-    res = _merge(unknowns, x0, held, fitted, measured, a.waviness, model, t_start, fit=fit)
+        return done(None, template, result=e.result, message=str(e))
+    waviness = out.pop("waviness")
+    res = done(out, waviness, fit=fit)
     if throw and not res.converged:
-        raise SolverError(
-            f"identify: {RESULTS._index_to_message[int(res.result._value)]} "
-            f"({res.message} after {res.iterations} iterations, loss "
-            f"{res.loss:.4e}); pass a larger steps= or throw=False",
-            res.result,
-        )
+        reason = RESULTS._index_to_message[int(res.result._value)]
+        raise SolverError(f"identify: {reason} ({res.message} after {res.iterations} "
+                          f"iterations, loss {res.loss:.4e}); pass a larger steps= or "
+                          "throw=False", res.result)  # fmt: skip
     return res
+
+
+def _fit(optimiser, pb, thetas, template, is_complex, **kw) -> dict:
+    """Run the optimiser and assess the best start: the fit's fields for :func:`_merge`."""
+    thetas, losses, history, iters, evals, message = run(optimiser, pb, thetas, **kw)
+    best = int(np.nanargmin(np.where(np.isfinite(losses), losses, np.nan)))
+    a = assess(pb, template, is_complex, thetas[best])
+    return dict(
+        values=a.values, standard_errors=a.standard_errors, identifiable=a.identifiable,
+        notes=a.notes, spectra=a.spectra, waviness=a.waviness, loss_history=history[:, best],
+        loss=float(losses[best]), starts=np.asarray(losses), evaluations=int(evals),
+        iterations=int(iters[best]), message=str(message[best]),
+        start_values=_wrap(np.array(to_values(jnp.asarray(thetas), pb.unknowns)), pb.unknowns),
+    )  # fmt: skip
 
 
 def _check_arguments(
@@ -441,11 +397,11 @@ def _merge(
     unknowns,
     x0,
     held,
-    fitted,
     measured,
-    waviness,
     model,
     t_start,
+    fitted,
+    waviness,
     fit=(),
     result=RESULTS.successful,
     message="nothing to fit",

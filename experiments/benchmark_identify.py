@@ -21,6 +21,11 @@ What is measured, in one process, on this machine's CPU (float64):
 Targets (issue 4): experiment 1 converges in under 2 minutes, experiment 2 in under 10
 minutes, the gradient costs at most 5 forward evaluations.
 
+(c) with ``--optimistix``: optimistix's ``LevenbergMarquardt`` (``optx.least_squares``, the
+    whole loop in one compiled program, forward-mode Jacobian) on the same residuals, from the
+    same start, against ``identify``'s own Levenberg-Marquardt loop (first call and warm call,
+    iterations, error).
+
 Run: ``python experiments/benchmark_identify.py [--optimisers levenberg-marquardt,lbfgs]``
 Writes ``experiments/out/benchmark_identify.json`` (atomically).
 """
@@ -36,7 +41,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import bearingjax as bj
-from bearingjax import _identify as ident
+from bearingjax import _misfit as misfit
 
 sys.path.insert(0, str(Path(__file__).parent))
 from identify_twin import experiment_1, experiment_2  # noqa: E402
@@ -47,7 +52,36 @@ TARGET_S = {1: 120.0, 2: 600.0}
 
 def problem(model, meas, unk, template, transient):
     """The loss's pytree, exactly as ``identify`` builds it (all unknowns fitted)."""
-    return ident._make_problem(model, meas, template, unk, unk, transient, 2.0, 1e-3, 1e-7, 1e-9)
+    return misfit.make_problem(model, meas, template, unk, unk, transient, 2.0, 1e-3, 1e-7, 1e-9)
+
+
+def optimistix_lm(model, meas, unk, template, initial, transient, steps=40):
+    """optimistix Levenberg-Marquardt on identify's residuals: (first-call s, warm s,
+    iterations, values)."""
+    import diffrax
+    import equinox as eqx
+    import optimistix as optx
+
+    pb = problem(model, meas, unk, template, transient)
+
+    def residuals(theta, pb):
+        spectra, _ = misfit.model_spectra(theta, pb, diffrax.ForwardMode())
+        return misfit.residual_vector(spectra, pb) / jnp.sqrt(float(pb.band_size))
+
+    # y tolerance ~ identify's xtol (1e-5 in log amplitude); the f tolerance does not bind.
+    solver = optx.LevenbergMarquardt(rtol=1e-8, atol=1e-5)
+
+    @eqx.filter_jit
+    def solve(theta0, pb):
+        return optx.least_squares(residuals, solver, theta0, pb, options=dict(jac="fwd"),
+                                  max_steps=steps, throw=False)
+
+    times = []
+    for _ in range(2):
+        t0 = time.perf_counter()
+        sol = jax.block_until_ready(solve(jnp.log(jnp.asarray(initial)), pb))
+        times.append(time.perf_counter() - t0)
+    return times[0], times[1], int(sol.stats["num_steps"]), np.exp(np.asarray(sol.value))
 
 
 def best_of(fn, repeats):
@@ -68,6 +102,9 @@ def main(argv=None):
     ap.add_argument("--transient", type=float, default=0.01)
     ap.add_argument("--sample-rate", type=float, default=10000.0)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--optimistix", action="store_true",
+                    help="also run optimistix's LevenbergMarquardt on the same residuals")
+    ap.add_argument("--no-costs", action="store_true", help="skip (b)")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     print(f"benchmark_identify: jax {jax.__version__}, {os.cpu_count()} CPUs, load average "
@@ -89,13 +126,23 @@ def main(argv=None):
                 print(f"  experiment {e} {opt:20s} {call:5s}: {out.wall_seconds:7.1f} s, "
                       f"{out.iterations:2d} iterations, {out.evaluations:2d} evaluations, "
                       f"max error {100 * err:.3f} %", flush=True)
+        if args.optimistix:
+            t1, t2, it, vals = optimistix_lm(model, meas, unk, template, initial, args.transient)
+            for call, t in (("first", t1), ("warm", t2)):
+                rows.append({"experiment": e, "optimiser": "optimistix-lm", "call": call,
+                             "wall_s": t, "iterations": it, "evaluations": it,
+                             "max_error": float(np.max(np.abs(vals - truth) / truth)),
+                             "converged": True, "load": os.getloadavg()[0]})
+                print(f"  experiment {e} optimistix-lm        {call:5s}: {t:7.1f} s, {it:2d} "
+                      f"steps, max error {100 * rows[-1]['max_error']:.3f} %", flush=True)
+        if args.no_costs:
+            continue
         # (b) cost of one evaluation of each program at the start point, warm
         pb = problem(model, meas, unk, template, args.transient)
         th = jnp.log(jnp.asarray(initial))[None]
-        fwd = jax.jit(jax.vmap(ident._loss, in_axes=(0, None)))
-        _, t_f = best_of(lambda: fwd(th, pb), args.repeats)
-        _, t_g = best_of(lambda: ident._values_and_grads(th, pb), args.repeats)
-        _, t_j = best_of(lambda: ident._jacobians(th, pb)[:2], args.repeats)
+        _, t_f = best_of(lambda: misfit.forward(th, pb)[0], args.repeats)
+        _, t_g = best_of(lambda: misfit.values_and_grads(th, pb)[:2], args.repeats)
+        _, t_j = best_of(lambda: misfit.jacobians(th, pb)[:2], args.repeats)
         costs.append({"experiment": e, "unknowns": len(unk), "forward_s": t_f,
                       "loss_and_gradient_s": t_g, "jacobian_s": t_j,
                       "gradient_ratio": t_g / t_f, "jacobian_ratio": t_j / t_f})

@@ -14,6 +14,7 @@ starts from a wrong guess and must recover the truth.
 """
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -33,7 +34,7 @@ def measure(model, truth, args, noise, seed, is_complex=False):
                                          args.sample_rate, is_complex=is_complex)
     rng = np.random.default_rng(seed)
     noisy = {k: v * (1 + noise * rng.normal(size=v.shape)) for k, v in m.channels.items()}
-    return bj.MeasuredSpectrum(m.frequencies, noisy, is_complex)
+    return dataclasses.replace(m, channels=noisy)  # keeps the sample rate
 
 
 def experiment_1(model, args, noise=0.01, seed=0):
@@ -49,8 +50,9 @@ def experiment_2(model, args, noise=0.01, seed=1):
     """Four amplitudes across both bearings: left inner race l=15, 17, right outer race l=16,
     17 (1.0, 0.6, 0.8, 0.5 um), magnitude spectra, starts 40-50 % off."""
     amps = np.array([1.0e-6, 0.6e-6, 0.8e-6, 0.5e-6])
-    truth = (bj.Waviness(16, inner_radial=bj.RaceWaviness((15, 17), jnp.array(amps[:2]), jnp.zeros(2))),
-             bj.Waviness(16, outer_radial=bj.RaceWaviness((16, 17), jnp.array(amps[2:]), jnp.zeros(2))))
+    race = lambda orders, a: bj.RaceWaviness(orders, jnp.array(a), jnp.zeros(2))  # noqa: E731
+    truth = (bj.Waviness(16, inner_radial=race((15, 17), amps[:2])),
+             bj.Waviness(16, outer_radial=race((16, 17), amps[2:])))
     meas = measure(model, truth, args, noise, seed)
     unk = [bj.Unknown(0, "inner_radial", 15), bj.Unknown(0, "inner_radial", 17),
            bj.Unknown(1, "outer_radial", 16), bj.Unknown(1, "outer_radial", 17)]
