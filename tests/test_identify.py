@@ -345,7 +345,7 @@ def test_twin_case1_amplitudes_from_magnitude_spectra(setup):
 
     # The spectrum in mN, not N: refused at the first evaluation, naming units.
     milli = dataclasses.replace(meas, channels={k: 1e3 * v for k, v in meas.channels.items()})
-    with pytest.raises(ValueError, match="1e\\+03x the model's.*check units"):
+    with pytest.raises(ValueError, match=r"measured spectrum is [\d.]+e\+03x the model's.*units"):
         bj.identify(model, milli, CASE1, truth, initial=[1.5e-6, 0.5e-6], transient=TR, **FAST)
 
 
