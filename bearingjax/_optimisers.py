@@ -8,6 +8,14 @@ message begins with ``"converged"`` met its criterion. The first evaluation is c
 any iteration (:func:`check_start`): a start where the simulation fails everywhere, a model
 whose line levels are wildly off the measured ones (wrong units), or a misfit that cannot move
 (zero or non-finite derivatives) is refused with the likely cause.
+
+Why not optimistix's ``LevenbergMarquardt``: on the same residuals, from the same start (twin
+experiment 1, 16 ms at 6 kHz, ``experiments/benchmark_identify.py --optimistix``, 2-core CPU)
+it took 10 steps against 3 iterations here, 22.8 s warm against 14.1 s (which includes the
+standard errors' Jacobian) and 96.6 s against 66.9 s on the first call; and its whole loop is
+one program, so the standard errors would need the Jacobian program compiled besides. optax's
+L-BFGS is used for its directions; its zoom line search would put the simulation inside the
+update (a second compiled program of the loss and gradient), not measured.
 """
 
 import time

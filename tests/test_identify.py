@@ -164,6 +164,8 @@ def test_unseen_unknowns_are_held_not_fitted(model, no_simulation):
     assert out.fitted is None and out.evaluations == 0 and out.result == RESULTS.successful
     assert any("outside" not in n and "noise floor" in n for n in out.notes if "balls" in n)
     assert any("1412" in n and "inside the measured band" in n for n in out.notes)
+    plt = pytest.importorskip("matplotlib.pyplot")
+    plt.close(out.plot("Fz[0]", fmax=500.0))  # measured only: nothing was simulated
     # the same lines standing 100x above the noise are seen
     f = meas.frequencies
     strong = {"Fz[0]": meas.channels["Fz[0]"] + 100.0 * (np.abs(f - 78.4) < 6)}
