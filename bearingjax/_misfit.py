@@ -22,7 +22,11 @@ import numpy as np
 from ._dynamics import RotorModel, simulate
 from ._frequencies import principal_lines
 from ._measured import _spectrum_jnp
-from ._spectrum import line_contexts
+
+try:  # main has moved the line helpers from _spectrum to _peaks; drop this after merging
+    from ._peaks import line_contexts
+except ImportError:  # pragma: no cover
+    from ._spectrum import line_contexts
 
 COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
 LINE_COMPONENT = {
