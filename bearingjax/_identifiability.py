@@ -30,10 +30,7 @@ from ._misfit import (
     template_values,
 )
 
-try:  # main has moved the line helpers from _spectrum to _peaks; drop this after merging
-    from ._peaks import candidate_lines
-except ImportError:  # pragma: no cover
-    from ._spectrum import candidate_lines
+from ._peaks import candidate_lines
 
 # A line is seen when its strongest bin stands this far above the channel's noise floor (the
 # median of the bins away from predicted lines; Rayleigh noise exceeds 4x its median with

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field, replace
 import jax.numpy as jnp
 import numpy as np
 
+from ._spectrum import spectrum_core
+
 from ._io import atomic_write_bytes
 
 
@@ -21,9 +23,9 @@ from ._io import atomic_write_bytes
 # compared like for like. It is private on purpose: switch it to the shared jnp spectrum core
 # of _spectrum.py once that lands (same window, mean removal and 2/sum(w) scaling).
 def _spectrum_jnp(x):
-    """Single-sided complex spectrum (Hann, mean removed, a sinusoid of amplitude A reads A)."""
-    w = jnp.hanning(x.shape[0])
-    return jnp.fft.rfft((x - jnp.mean(x)) * w) * (2.0 / jnp.sum(w)).astype(jnp.complex128)
+    """Single-sided complex spectrum (Hann, mean removed, a sinusoid of amplitude A reads A):
+    the library's one spectrum definition, :func:`bearingjax.spectrum_core`."""
+    return spectrum_core(x, "hann", remove_mean=True)
 
 
 def _check_rate(sample_rate, where: str):

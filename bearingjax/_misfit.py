@@ -23,10 +23,7 @@ from ._dynamics import RotorModel, simulate
 from ._frequencies import principal_lines
 from ._measured import _spectrum_jnp
 
-try:  # main has moved the line helpers from _spectrum to _peaks; drop this after merging
-    from ._peaks import line_contexts
-except ImportError:  # pragma: no cover
-    from ._spectrum import line_contexts
+from ._peaks import line_contexts
 
 COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
 LINE_COMPONENT = {

@@ -426,12 +426,3 @@ def band_rms(
     inside = (f >= edges[:, :1]) & (f < edges[:, 1:])  # (B, bins)
     p = jnp.sum(jnp.where(inside, power[..., None, :], 0.0), axis=-1)
     return _safe_sqrt(p / equivalent_noise_bandwidth(window, n))
-
-
-def __getattr__(name):
-    # Peaks and labels moved to _peaks; _identify still imports line_contexts from here.
-    if name in ("line_contexts", "LineContext"):
-        from . import _peaks
-
-        return getattr(_peaks, name)
-    raise AttributeError(name)

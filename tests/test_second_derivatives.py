@@ -17,6 +17,7 @@ stiffness parameters use relative steps of 1e-3 to 1e-4 (they vary on their own 
 evaluation points are jnp arrays, so nothing recompiles per point.
 """
 
+import diffrax
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -170,7 +171,7 @@ def test_simulate_hessian_vector_product(paper_spindle):
     """Through a fixed-step solve (a discrete map smooth in the amplitudes; an adaptive solve's
     step choices are not differentiated, so its second derivatives are only approximate: about
     0.6 % off here at rtol 1e-9)."""
-    import diffrax
+
 
     model = bj.prepare(paper_spindle)
     adjoint = diffrax.DirectAdjoint()  # forward mode over reverse needs a differentiable loop
