@@ -56,6 +56,11 @@ from ._identify import Unknown as Unknown
 from ._identify import identify as identify
 from ._io import save_figure as save_figure  # noqa: E402
 from ._io import write_json as write_json
+from ._linear import LinearModel as LinearModel  # noqa: E402
+from ._linear import LinearResponse as LinearResponse
+from ._linear import LineSpectrum as LineSpectrum
+from ._linear import linear_response as linear_response
+from ._linear import linearise as linearise
 from ._solvers import RKF45 as RKF45  # noqa: E402
 from ._solvers import get_solver as get_solver
 from ._spectrum import Peak as Peak  # noqa: E402

@@ -39,6 +39,10 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
     identification_not_converged = (
         "The identification's optimiser stopped before meeting its convergence criterion."
     )
+    linearisation_not_time_invariant = (
+        "The linearised bearings depend on the cage angle (balls not all alike, e.g. a radial "
+        "load or displacement): the first-order frequency-domain path does not apply; use simulate."
+    )
 
 
 class SolverError(RuntimeError):
