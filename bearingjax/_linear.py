@@ -446,7 +446,7 @@ class LinearResponse(eqx.Module):
             lines=tuple(lines),
         )
 
-    def spectral_lines(self, threshold: float = 1e-9) -> list:
+    def spectral_lines(self) -> list:
         """Every line (all channels) as a :class:`SpectralLine`, once per source and frequency."""
         seen, out = set(), []
         for i in range(len(self.sources)):
@@ -593,7 +593,9 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
     x = jnp.where((nu < 0)[:, None], jnp.conj(x), x)
     x = jnp.where((nu == 0)[:, None], jnp.real(x).astype(complex), x)
     w = jnp.abs(nu)
-    q = jnp.linalg.solve(lin._dynamic_stiffness(w), x[..., None])[..., 0]
+    # H depends on the model only: under vmap over waviness samples it is computed once.
+    h = jnp.linalg.inv(lin._dynamic_stiffness(w))
+    q = jnp.einsum("nij,nj->ni", h, x)
     onehot = np.eye(nb)[np.asarray(bearing_of, int)] if bearing_of else np.zeros((0, nb))
     onehot = jnp.asarray(onehot)
     loads = onehot[:, :, None].astype(complex) * x[:, None, :] - jnp.einsum(
