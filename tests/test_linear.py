@@ -228,20 +228,18 @@ def test_matches_time_solve_small_waviness(lin, model):
         ("inner_axial", 16): AMP,
         ("ball", 2): AMP,
     }
+    # The oversize sits in the bearing without ball waviness: ball waviness gives a line at f_c
+    # too, of second order (Table 3's C), which adds ~1 % to the oversize line at 0.1 um.
     ov = np.zeros(Z)
     ov[3] = AMP
-    right = {
-        ("inner_radial", 1): AMP,
-        ("inner_radial", 16): AMP,
-        ("outer_axial", 16): AMP,
-        ("ball", 2): AMP,
-    }
-    ws = (universal(amps, phases_seed=4, oversize=ov), universal(right, phases_seed=5))
+    right = {("inner_radial", 1): AMP, ("inner_radial", 16): AMP, ("outer_axial", 16): AMP}
+    ws = (universal(amps, phases_seed=4), universal(right, phases_seed=5, oversize=ov))
     res = bj.linear_response(lin, ws)
     sim = bj.simulate(
         model, ws, duration=0.03, transient=0.0, sample_rate=20_000.0, y0=res.state_at(0.0)
     )
     worst_line, worst_time = compare_with_time_solve(res, sim)
+    print(f"mix: worst line {worst_line:.2e}, time {worst_time:.2e}")
     assert worst_line < 0.01, worst_line
     assert worst_time < 0.01, worst_time
 
@@ -354,7 +352,8 @@ def test_table3_case_against_time_solve(lin, model, key, comp, order):
     ws = (w, universal())
     res = bj.linear_response(lin, ws)
     sim = bj.simulate(model, ws, **SLOW)
-    worst_line, _ = compare_with_time_solve(res, sim)
+    worst_line, worst_time = compare_with_time_solve(res, sim)
+    print(f"{key} {order}: worst line {worst_line:.2e}, time {worst_time:.2e}")
     assert worst_line < 0.01, worst_line
 
 
@@ -364,5 +363,6 @@ def test_paper_cases_against_time_solve(lin, model, case):
     ws = bj.presets.jang_jeong_2004_case(case, amplitude=AMP)
     res = bj.linear_response(lin, ws)
     sim = bj.simulate(model, ws, **SLOW)
-    worst_line, _ = compare_with_time_solve(res, sim)
+    worst_line, worst_time = compare_with_time_solve(res, sim)
+    print(f"case {case}: worst line {worst_line:.2e}, time {worst_time:.2e}")
     assert worst_line < 0.01, worst_line
