@@ -88,22 +88,44 @@ def line_frequencies(res, channels):
     return np.asarray(fs)
 
 
-def compare_with_time_solve(res, sim, rel_floor=0.05):
-    """Worst relative error of the principal lines (those above `rel_floor` of their channel's
-    strongest) between the linear response and a least-squares fit of the time solve at the same
-    frequencies, and the worst time-domain error relative to each channel's peak-to-peak."""
+def _scaled_kind(name):
+    """("motion" | "load", scale): tilts and moments in m and N through the half span."""
+    half_span = 0.04
+    if name.startswith("theta"):
+        return "motion", half_span
+    if name[0] in "FM":
+        return "load", (1 / half_span if name[0] == "M" else 1.0)
+    return "motion", 1.0
+
+
+def compare_with_time_solve(res, sim, rel_floor=0.05, channel_floor=1e-3):
+    """Worst relative error of the principal lines between the linear response and a
+    least-squares fit of the time solve at the same frequencies, and the worst time-domain error
+    relative to each channel's peak-to-peak. Principal lines: those above `rel_floor` of their
+    channel's strongest, in channels whose strongest line is above `channel_floor` of the
+    strongest of its kind (loads, motions; moments and tilts through the half span): a channel
+    that the waviness does not excite to first order holds only round-off and second-order terms."""
     chans = sim.channels()
     sig = res.signals(sim.ts)
+    peak = {
+        n: max((abs(ln.amplitude) for ln in res.line_table(n, 1e-6)), default=0.0) for n in chans
+    }
+    kind = {}
+    for n, p in peak.items():
+        k, scale = _scaled_kind(n)
+        kind[k] = max(kind.get(k, 0.0), p * scale)
     worst_line, worst_time = 0.0, 0.0
     for name, x in chans.items():
+        k, scale = _scaled_kind(name)
+        if peak[name] * scale <= channel_floor * kind[k]:
+            continue
         x = np.asarray(x)
         worst_time = max(worst_time, np.max(np.abs(x - np.asarray(sig[name]))) / np.ptp(x))
         table = res.line_table(name, 1e-6)
         freqs = line_frequencies(res, [name])
         fitted = fit_lines(sim.ts, x, freqs)
-        ref = max(abs(ln.amplitude) for ln in table)
         for ln in table:
-            if abs(ln.amplitude) < rel_floor * ref:
+            if abs(ln.amplitude) < rel_floor * peak[name]:
                 continue
             got = fitted[np.argmin(np.abs(freqs - ln.frequency))]
             worst_line = max(worst_line, abs(got - ln.amplitude) / abs(ln.amplitude))
