@@ -388,3 +388,25 @@ def test_paper_cases_against_time_solve(lin, model, case):
     worst_line, worst_time = compare_with_time_solve(res, sim)
     print(f"case {case}: worst line {worst_line:.2e}, time {worst_time:.2e}")
     assert worst_line < 0.01, worst_line
+
+
+@pytest.mark.slow
+def test_other_ball_count_lines_and_time_solve():
+    """A 12-ball bearing: inner race l = Z + 1 gives the radial line Z (f - f_c) + f alone."""
+    b = bj.BallBearing.from_mm(12, 15.875, 80.0, 8.26, 8.26, 0.2)
+    sp = bj.Spindle.two_bearing(bj.Rotor(2.0, 6e-3, 3e-3), b, 0.1, 3e3, 12_000.0)
+    model = damped_model(sp)
+    z = 12
+    w = bj.Waviness(z, inner_radial=bj.RaceWaviness.single(13, AMP, 0.7))
+    ws = (w, bj.Waviness(z))
+    res = bj.linear_response(model, ws)
+    c = bj.line_contexts(model)[0]
+    f0 = z * (c.shaft_frequency - c.cage_frequency) + c.shaft_frequency
+    lines = res.line_table("Fx[0]")
+    assert len(lines) == 1 and abs(lines[0].frequency - f0) < 1e-6 and lines[0].label == "I"
+    sim = bj.simulate(
+        model, ws, duration=0.03, transient=0.0, sample_rate=20_000.0, y0=res.state_at(0.0)
+    )
+    worst_line, worst_time = compare_with_time_solve(res, sim)
+    print(f"Z = 12: worst line {worst_line:.2e}, time {worst_time:.2e}")
+    assert worst_line < 0.01, worst_line
