@@ -437,12 +437,12 @@ class LinearResponse(eqx.Module):
             if i < freqs.size:
                 amps[i] += ln.amplitude
         return LineSpectrum(
-            freqs,
-            np.abs(amps),
-            res,
-            "lines",
-            channel if name is None else name,
-            unit,
+            frequencies=freqs,
+            amplitudes=np.abs(amps),
+            resolution=res,
+            window="lines",
+            name=channel if name is None else name,
+            unit=unit,
             lines=tuple(lines),
         )
 
