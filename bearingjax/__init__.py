@@ -15,6 +15,9 @@ from ._bearing import ball_inputs as ball_inputs
 from ._bearing import preload_offset as preload_offset
 from ._bearing import rotor_load as rotor_load
 from ._config import PrecisionError as PrecisionError
+from ._results import RESULTS as RESULTS
+from ._results import code_counts as code_counts
+from ._results import code_names as code_names
 from ._frequencies import SpectralLine as SpectralLine
 from ._frequencies import classic_frequencies as classic_frequencies
 from ._frequencies import principal_lines as principal_lines
@@ -44,12 +47,25 @@ try:
     __version__ = importlib.metadata.version("bearingjax")
 except importlib.metadata.PackageNotFoundError:  # pragma: no cover
     __version__ = "0.0.0"
-from ._dynamics import RotorModel as RotorModel  # noqa: E402
+from ._dynamics import AliasingWarning as AliasingWarning  # noqa: E402
+from ._dynamics import RotorModel as RotorModel
+from ._coefficients import BearingCoefficients as BearingCoefficients  # noqa: E402
+from ._coefficients import bearing_coefficients as bearing_coefficients
 from ._dynamics import SimulationResult as SimulationResult
 from ._dynamics import bearing_loads_at as bearing_loads_at
 from ._dynamics import prepare as prepare
 from ._dynamics import simulate as simulate
 from ._dynamics import vector_field as vector_field
+from ._files import ConfigError as ConfigError  # noqa: E402
+from ._files import Study as Study
+from ._files import load_config as load_config
+from ._files import save_config as save_config
+from ._files import to_toml as to_toml
+from ._formats import ChannelMap as ChannelMap  # noqa: E402
+from ._formats import MeasuredSignals as MeasuredSignals
+from ._formats import convert_quantity as convert_quantity
+from ._formats import read_measured as read_measured
+from ._formats import rotor_signal as rotor_signal
 from ._identify import IdentificationResult as IdentificationResult  # noqa: E402
 from ._identify import MeasuredSpectrum as MeasuredSpectrum
 from ._identify import Unknown as Unknown
@@ -61,18 +77,24 @@ from ._linear import LinearResponse as LinearResponse
 from ._linear import LineSpectrum as LineSpectrum
 from ._linear import linear_response as linear_response
 from ._linear import linearise as linearise
+from ._peaks import Peak as Peak  # noqa: E402
+from ._peaks import candidate_lines as candidate_lines
+from ._peaks import find_peaks as find_peaks
+from ._peaks import label_peaks as label_peaks
+from ._peaks import labelled_peaks as labelled_peaks
+from ._peaks import line_contexts as line_contexts
+from ._peaks import peak_table as peak_table
+from ._peaks import plot_spectrum as plot_spectrum
+from ._ross import to_ross as to_ross  # noqa: E402  (imports ross only when called)
 from ._solvers import RKF45 as RKF45  # noqa: E402
 from ._solvers import get_solver as get_solver
-from ._spectrum import Peak as Peak  # noqa: E402
+from ._spectrum import Band as Band  # noqa: E402
 from ._spectrum import Spectrum as Spectrum
+from ._spectrum import amplitude_core as amplitude_core
 from ._spectrum import amplitude_spectrum as amplitude_spectrum
-from ._spectrum import candidate_lines as candidate_lines
-from ._spectrum import find_peaks as find_peaks
-from ._spectrum import label_peaks as label_peaks
-from ._spectrum import labelled_peaks as labelled_peaks
-from ._spectrum import line_contexts as line_contexts
-from ._spectrum import peak_table as peak_table
-from ._spectrum import plot_spectrum as plot_spectrum
+from ._spectrum import band_rms as band_rms
+from ._spectrum import iso15242_bands as iso15242_bands
+from ._spectrum import spectrum_core as spectrum_core
 from ._waviness import BallWaviness as BallWaviness  # noqa: E402
 from ._waviness import RaceWaviness as RaceWaviness
 from ._waviness import Waviness as Waviness

@@ -266,6 +266,13 @@ class LineSpectrum(Spectrum):
     omits: str = OMITS
     lines: tuple = ()
 
+    def amplitude_at(self, frequency: float, bins: int = 1) -> float:
+        """Largest bin value within +-`bins` of `frequency` (each line sits on its nearest bin
+        with its exact amplitude: nothing to interpolate)."""
+        i = int(round(frequency / self.resolution))
+        lo, hi = max(i - bins, 0), min(i + bins + 1, len(self.amplitudes))
+        return float(np.max(self.amplitudes[lo:hi])) if hi > lo else 0.0
+
     def line_amplitude_at(self, frequency: float, tolerance: float = 1e-6) -> float:
         """Exact amplitude of the lines within `tolerance` (Hz) of `frequency` (0 if none)."""
         x = sum(
@@ -444,6 +451,8 @@ class LinearResponse(eqx.Module):
             name=channel if name is None else name,
             unit=unit,
             lines=tuple(lines),
+            complex_amplitudes=amps,
+            n_samples=n,
         )
 
     def spectral_lines(self) -> list:
