@@ -72,6 +72,11 @@ from ._identify import Unknown as Unknown
 from ._identify import identify as identify
 from ._io import save_figure as save_figure  # noqa: E402
 from ._io import write_json as write_json
+from ._linear import LinearModel as LinearModel  # noqa: E402
+from ._linear import LinearResponse as LinearResponse
+from ._linear import LineSpectrum as LineSpectrum
+from ._linear import linear_response as linear_response
+from ._linear import linearise as linearise
 from ._peaks import Peak as Peak  # noqa: E402
 from ._peaks import candidate_lines as candidate_lines
 from ._peaks import find_peaks as find_peaks
