@@ -28,8 +28,8 @@ from ._hertz import hertz_constant as hertz_constant
 from ._operating_point import OperatingPoint as OperatingPoint
 from ._operating_point import SolverError as SolverError
 from ._operating_point import operating_point as operating_point
-from ._operating_point import operating_point_traced as operating_point_traced
 from ._operating_point import spindle_operating_point as spindle_operating_point
+from ._results import RESULTS as RESULTS
 from ._rotor import ARRANGEMENTS as ARRANGEMENTS
 from ._rotor import NaturalMode as NaturalMode
 from ._rotor import Rotor as Rotor

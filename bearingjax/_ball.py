@@ -30,8 +30,12 @@ import optimistix as optx
 
 from ._custom_types import Array, Bool, Float
 
-NEWTON_STEPS = 10
-UNROLL = False
+# Most iterations of the statics' damped Newton (a cap, not a cost: it stops per ball at
+# round-off; the paper's bearing needs 4-12, see tests/test_convergence_map.py).
+_MAX_STEPS = 64
+_MAX_HALVINGS = 40  # line-search step halvings per iteration
+_ARMIJO = 1e-4  # sufficient decrease of |r|^2: |r(u - t d)|^2 <= (1 - 1e-4 t) |r(u)|^2
+_STEP_TOLERANCE = 1e-13  # full Newton step (units of A) that ends the iteration
 # Residuals are divided by a force scale and the unknowns by the groove-centre distance A,
 # so the convergence tolerance below is relative: 1e-9 of ~1 kN and of ~1 mm.
 _TOLERANCE = 1e-9
@@ -75,6 +79,18 @@ class BallInputs(eqx.Module):
     delta_r: Array
     delta_z: Array
     inner_offset: Array
+    outer_offset: Array
+
+
+class PressedInputs(eqx.Module):
+    """A ball pressed by a *given* inner contact force (used by the preload solve, where the
+    load per ball is known): inner contact angle as ``cos``/``sin``, the inner force (N) and
+    ``l_o`` (m). The unknowns are the same ball-centre coordinates; the inner race is wherever
+    this force puts it."""
+
+    cos_inner: Array
+    sin_inner: Array
+    inner_force: Array
     outer_offset: Array
 
 
@@ -137,13 +153,19 @@ def _ball_physics(x_r, x_z, inp: BallInputs, ctx: BallContext):
     inv_lo = 1.0 / lo_len
     cos_o, sin_o = x_r * inv_lo, x_z * inv_lo
     delta_o = lo_len - inp.outer_offset
-    # Inner contact from the ball centre to the inner groove centre.
-    vr, vz = inp.delta_r - x_r, inp.delta_z - x_z
-    li_len = jnp.sqrt(vr**2 + vz**2)
-    inv_li = 1.0 / li_len
-    cos_i, sin_i = vr * inv_li, vz * inv_li
-    delta_i = li_len - inp.inner_offset
-    f_i = ctx.inner_hertz_constant * _pos15(delta_i)  # Eq 13
+    if isinstance(inp, PressedInputs):
+        # The inner contact force is given (its deflection follows from Eq 13).
+        cos_i, sin_i, f_i = inp.cos_inner, inp.sin_inner, inp.inner_force
+        delta_i = (f_i / ctx.inner_hertz_constant) ** (2.0 / 3.0)
+        li_len = jnp.ones_like(x_r)
+    else:
+        # Inner contact from the ball centre to the inner groove centre.
+        vr, vz = inp.delta_r - x_r, inp.delta_z - x_z
+        li_len = jnp.sqrt(vr**2 + vz**2)
+        inv_li = 1.0 / li_len
+        cos_i, sin_i = vr * inv_li, vz * inv_li
+        delta_i = li_len - inp.inner_offset
+        f_i = ctx.inner_hertz_constant * _pos15(delta_i)  # Eq 13
     f_o = ctx.outer_hertz_constant * _pos15(delta_o)
     # Eq 18: d_m = d_m' + 2 X_r - 2 l_o cos(alpha_0) = 2 (R_o + X_r).
     dm = 2.0 * (ctx.outer_groove_centre_radius + x_r)
@@ -250,6 +272,16 @@ def initial_guess(inp: BallInputs, ctx: BallContext):
     With centrifugal force, the outer deflection is at least that which carries F_c alone,
     so that Newton starts on the loaded side of a lost inner contact.
     """
+    if isinstance(inp, PressedInputs):
+        # Outer contact along the resultant of the inner force and F_c (at the rigid cage
+        # speed), deflected by its magnitude.
+        wc0 = 0.5 * (ctx.inner_speed + ctx.outer_speed)
+        fc0 = 0.5 * ctx.ball_mass * 2.0 * ctx.outer_groove_centre_radius * wc0**2
+        fc0 = fc0 if ctx.centrifugal else 0.0 * fc0
+        f_r, f_z = inp.inner_force * inp.cos_inner + fc0, inp.inner_force * inp.sin_inner
+        f = jnp.sqrt(f_r**2 + f_z**2)
+        length = inp.outer_offset + (f / ctx.outer_hertz_constant) ** (2.0 / 3.0)
+        return length * f_r / f, length * f_z / f
     dist = jnp.sqrt(inp.delta_r**2 + inp.delta_z**2)
     overlap = jnp.maximum(dist - inp.inner_offset - inp.outer_offset, 0.0)
     share = 1.0 / (1.0 + (ctx.outer_hertz_constant / ctx.inner_hertz_constant) ** (2.0 / 3.0))
@@ -262,38 +294,87 @@ def initial_guess(inp: BallInputs, ctx: BallContext):
     return inp.delta_r * scale, inp.delta_z * scale
 
 
-def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess=None, unroll=None,
-            jacobian="exact", correction=None):
-    a = ctx.length_scale
-    x_r, x_z = initial_guess(inp, ctx) if guess is None else guess
-    u = (x_r / a, x_z / a)
-    if jacobian == "chord":
-        # Exact Jacobian once at the starting point, then residual-only steps: linear
-        # convergence at a rate set by the starting error (fast from a good guess).
-        _, j0 = _jacobian(u[0], u[1], inp, ctx)
-
-        def chord(_, u):
-            r_r, r_z = _scaled_residual(u[0], u[1], inp, ctx)
-            d_r, d_z = _solve2(j0, r_r, r_z)
-            return u[0] - d_r, u[1] - d_z
-
-        return jax.lax.fori_loop(0, steps, chord, u, unroll=UNROLL if unroll is None else unroll)
-    if jacobian == "corrected":
-        corr = correction
-
-        def jac(u_r, u_z, inp, ctx):
-            r, j = _contact_jacobian(u_r, u_z, inp, ctx)
-            return r, tuple(a + b for a, b in zip(j, corr))
-    else:
-        jac = {"exact": _jacobian, "contact": _contact_jacobian}[jacobian]
+def _corrected_newton(u, inp: BallInputs, ctx: BallContext, steps: int, unroll: bool,
+                      correction):
+    """Fixed-cost Newton for the vector field: the analytic contact Jacobian plus a constant
+    `correction`, `steps` iterations from a good (linear) guess, no globalisation."""
 
     def step(_, u):
-        (r_r, r_z), j = jac(u[0], u[1], inp, ctx)
+        (r_r, r_z), j = _contact_jacobian(u[0], u[1], inp, ctx)
+        j = tuple(a + b for a, b in zip(j, correction))
         d_r, d_z = _solve2(j, r_r, r_z)
         return u[0] - d_r, u[1] - d_z
 
     # A rolled loop keeps compile times short; unrolling gains little at run time.
-    return jax.lax.fori_loop(0, steps, step, u, unroll=UNROLL if unroll is None else unroll)
+    return jax.lax.fori_loop(0, steps, step, u, unroll=unroll)
+
+
+def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int):
+    """Globalised Newton for the statics: exact Jacobian, backtracking line search on the
+    squared residual norm (Armijo), iterated per ball until the full Newton step is below
+    ``_STEP_TOLERANCE`` (round-off) or `max_steps` is reached.
+
+    Plain Newton from the initial guess overshoots where a light load puts the start on the
+    open side of the inner contact (the Jacobian then holds the outer contact only, and the
+    first step lands ~1e3 force scales away); the line search halves such steps until the
+    residual falls, after which Newton converges quadratically.
+    """
+    shape = jnp.shape(u[0])
+
+    def sq(r_r, r_z):
+        f = r_r * r_r + r_z * r_z
+        return jnp.where(jnp.isfinite(f), f, jnp.inf)
+
+    def cond(c):
+        i, _, _, active = c
+        return (i < max_steps) & jnp.any(active)
+
+    def body(c):
+        i, u_r, u_z, active = c
+        (r_r, r_z), j = _jacobian(u_r, u_z, inp, ctx)
+        d_r, d_z = _solve2(j, r_r, r_z)
+        f0 = sq(r_r, r_z)
+
+        def trial(t):
+            return sq(*_scaled_residual(u_r - t * d_r, u_z - t * d_z, inp, ctx))
+
+        def accept(t, f):
+            return (f <= (1.0 - _ARMIJO * t) * f0) | ~active | (f0 == 0.0)
+
+        t = jnp.ones(shape)
+        ok = accept(t, trial(t))
+
+        def bt_cond(b):
+            k, _, ok = b
+            return (k < _MAX_HALVINGS) & jnp.any(~ok)
+
+        def bt_body(b):
+            k, t, ok = b
+            t = jnp.where(ok, t, 0.5 * t)
+            return k + 1, t, ok | accept(t, trial(t))
+
+        _, t, _ = jax.lax.while_loop(bt_cond, bt_body, (0, t, ok))
+        t = jnp.where(active, t, 0.0)
+        step_r, step_z = t * d_r, t * d_z
+        small = (t == 1.0) & (jnp.maximum(jnp.abs(step_r), jnp.abs(step_z)) < _STEP_TOLERANCE)
+        stuck = ~jnp.isfinite(step_r + step_z)
+        step_r = jnp.where(stuck, 0.0, step_r)
+        step_z = jnp.where(stuck, 0.0, step_z)
+        return i + 1, u_r - step_r, u_z - step_z, active & ~small & ~stuck
+
+    init = (0, u[0], u[1], jnp.ones(shape, bool))
+    _, u_r, u_z, _ = jax.lax.while_loop(cond, body, init)
+    return u_r, u_z
+
+
+def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess, unroll: bool, jacobian: str,
+            correction):
+    a = ctx.length_scale
+    x_r, x_z = initial_guess(inp, ctx) if guess is None else guess
+    u = (x_r / a, x_z / a)
+    if jacobian == "corrected":
+        return _corrected_newton(u, inp, ctx, steps, unroll, correction)
+    return _damped_newton(u, inp, ctx, steps)
 
 
 @eqx.filter_custom_jvp
@@ -350,7 +431,7 @@ def ball_state(x_r, x_z, inp: BallInputs, ctx: BallContext) -> BallState:
 
 
 def solve_balls(
-    inp: BallInputs, ctx: BallContext, steps: int = NEWTON_STEPS, guess=None, unroll=None,
+    inp: BallInputs, ctx: BallContext, steps: int | None = None, guess=None, unroll: bool = False,
     jacobian: str = "exact", correction=None,
 ) -> BallState:
     """Equilibrium of every ball (Eqs 11-20) by Newton iteration with implicit derivatives.
@@ -358,36 +439,36 @@ def solve_balls(
     **Arguments:**
     - `inp`: :class:`BallInputs`, arrays of any common shape (one entry per ball).
     - `ctx`: :class:`BallContext` of the bearing.
-    - `steps`: Newton iterations (fixed, so that the solve is cheap under jit and vmap;
-      convergence is quadratic and 10 steps reach round-off from the initial guess).
+    - `steps`: with ``jacobian="exact"`` the most iterations (default 64; each ball stops at
+      round-off, typically after 4-12); with ``"corrected"`` the fixed number of iterations
+      (required).
+    - `guess`: optional ``(x_r, x_z)`` starting point (m), e.g. a linear prediction from a
+      nearby equilibrium. It does not affect derivatives. Default: :func:`initial_guess`.
+    - `unroll`: unroll the fixed ``"corrected"`` loop (faster at run time, slower to compile).
+    - `jacobian`: ``"exact"`` (the statics): Newton with the forward-mode Jacobian of the full
+      residual and a backtracking line search on the residual norm, so that it converges from
+      any start that :func:`initial_guess` gives; or ``"corrected"`` (the vector field): the
+      analytic Hertz-contact Jacobian plus a constant `correction` (4 arrays: the rest of the
+      Jacobian at a nearby equilibrium, see :func:`jacobian_correction`), a fixed `steps`
+      iterations from a good `guess`, ~1 residual per step, no line search. Derivatives are
+      the same whichever is used.
 
     **Returns:** :class:`BallState`. ``converged`` is False where the force balance was not met
-    to 1e-9 of the force scale; top-level functions raise on it, the vector field flags it.
-    Derivatives with respect to `inp` and `ctx` come from the implicit function theorem.
-    - `guess`: optional ``(x_r, x_z)`` starting point (m), e.g. a linear prediction from a
-      nearby equilibrium; then 3-4 steps reach round-off. It does not affect derivatives.
-    - `unroll`: unroll the Newton loop (faster at run time, slower to compile); default
-      ``UNROLL``.
-    - `jacobian`: ``"exact"`` (forward-mode AD of the full residual at every step, quadratic
-      convergence), ``"chord"`` (exact Jacobian once at the start, then one residual per step;
-      for a good starting guess, as in the vector field) or ``"contact"`` (analytic
-      Hertz-contact part only), or ``"corrected"``: the analytic contact part plus a constant
-      `correction` (4 arrays: the rest of the Jacobian taken at a nearby equilibrium, see
-      :func:`jacobian_correction`), ~1 residual per step with fast linear convergence; the
-      vector field's choice. Derivatives are the same whichever is used.
+    to 1e-9 of the force scale; top-level functions turn it into a result code. Derivatives
+    with respect to `inp` and `ctx` come from the implicit function theorem (every order).
     """
-    if guess is not None:
-        guess = jax.tree_util.tree_map(jax.lax.stop_gradient, guess)
-    unroll = UNROLL if unroll is None else bool(unroll)
-    if jacobian not in ("exact", "contact", "chord", "corrected"):
-        raise ValueError(
-            f"jacobian must be 'exact', 'contact', 'chord' or 'corrected', got {jacobian!r}"
-        )
+    if jacobian not in ("exact", "corrected"):
+        raise ValueError(f"jacobian must be 'exact' or 'corrected', got {jacobian!r}")
     if (jacobian == "corrected") != (correction is not None):
         raise ValueError("correction is needed with, and only with, jacobian='corrected'")
+    if jacobian == "corrected" and steps is None:
+        raise ValueError("steps (a fixed iteration count) is needed with jacobian='corrected'")
+    steps = _MAX_STEPS if steps is None else int(steps)
+    if guess is not None:
+        guess = jax.tree_util.tree_map(jax.lax.stop_gradient, guess)
     if correction is not None:
         correction = tuple(jax.lax.stop_gradient(c) for c in correction)
-    u_r, u_z = _solve_scaled(inp, ctx, guess, correction, steps=steps, unroll=unroll,
+    u_r, u_z = _solve_scaled(inp, ctx, guess, correction, steps=steps, unroll=bool(unroll),
                              jacobian=jacobian)
     a = ctx.length_scale
     return ball_state(u_r * a, u_z * a, inp, ctx)

@@ -9,13 +9,17 @@ contact angles locally. ``s_k`` encodes the arrangement (see :class:`~bearingjax
 Rotor displacement ``q = (x, y, z, theta_x, theta_y)`` (m, rad). Small rotations, as Eq 10.
 """
 
+import math
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 
-from ._ball import BallInputs, BallState, context_from_bearing, solve_balls
+from ._ball import BallInputs, BallState, PressedInputs, context_from_bearing, solve_balls
 from ._custom_types import Array
 from ._geometry import BallBearing
+from ._implicit import scalar_root
+from ._results import RESULTS, first_failure, is_successful, raise_if_failed
 
 
 class ContactPerturbation(eqx.Module):
@@ -171,22 +175,116 @@ def centred_balls(
     rotating: str = "inner",
     centrifugal: bool = True,
     gyroscopic: bool = True,
+    guess=None,
 ) -> BallState:
-    """State of one ball (all balls alike) with the rotor centred, as an array of shape ``()``."""
+    """State of one ball (all balls alike) with the rotor centred, as an array of shape ``()``;
+    `guess` ``(x_r, x_z)`` (m) starts the ball solve (e.g. from the preload solve)."""
     wi, wo = race_speeds(speed, rotating)
     ctx = context_from_bearing(bearing, wi, wo, centrifugal, gyroscopic)
-    return _centred_balls(bearing, ctx, axial_offset, rotating)
-
-
-def _centred_balls(bearing, ctx, axial_offset, rotating):
     one = jnp.ones(())
     inp = ball_inputs(
         bearing, jnp.zeros(5), one, 0.0 * one, 0.0, 1.0, axial_offset, rotating=rotating
     )
+    return solve_balls(inp, ctx, guess=guess)
+
+
+def _pressed_ball(alpha, load, ctx, bearing):
+    """The centred ball carrying its share ``P / Z`` of the axial load through an inner contact
+    at angle `alpha`: inner force ``P / (Z sin(alpha))``, ball position from its equilibrium
+    against the outer race (F_c, M_G included)."""
+    c, s = jnp.cos(alpha), jnp.sin(alpha)
+    inp = PressedInputs(c, s, load / (bearing.n_balls * s), bearing.outer_ball_offset)
     return solve_balls(inp, ctx)
 
 
-PRELOAD_NEWTON_STEPS = 30
+def _preload_residual(alpha, args):
+    """Radial mismatch (units of A) between where the pressed ball puts the inner groove
+    centre and where it is, ``R_i - R_o`` from the outer one: zero at the operating point."""
+    load, ctx, bearing = args
+    b = _pressed_ball(alpha, load, ctx, bearing)
+    reach = bearing.inner_ball_offset + b.inner_deflection
+    delta_r = bearing.inner_groove_centre_radius - bearing.outer_groove_centre_radius
+    return (b.x_r + reach * jnp.cos(alpha) - delta_r) / bearing.curvature_centre_distance
+
+
+_PRELOAD_TOLERANCE = 1e-11  # radial mismatch / A at the accepted root (~1e-14 m)
+_PRELOAD_STEPS = 60
+_ALPHA_BRACKET = (1e-3, 0.5 * math.pi - 1e-3)  # inner contact angle (rad)
+
+
+def _rigid_angle(bearing, load):
+    """Inner contact angle (rad) carrying `load` without F_c, M_G: the contacts as two springs
+    in series along the contact line, a few fixed-point sweeps of
+    ``delta = (P / (Z K sin(alpha)))^(2/3)``, ``cos(alpha) = A cos(alpha_0) / (A + delta)``.
+    Finite at zero clearance (``alpha_0 = 0``): it starts from 15 degrees."""
+    sg = jax.lax.stop_gradient
+    big_a = sg(bearing.curvature_centre_distance)
+    dr = big_a * jnp.cos(sg(bearing.free_contact_angle))
+    k_i, k_o = sg(bearing.inner_hertz_constant), sg(bearing.outer_hertz_constant)
+    k = (k_i ** (-2.0 / 3.0) + k_o ** (-2.0 / 3.0)) ** -1.5
+    q = sg(load) / bearing.n_balls
+    s = jnp.maximum(jnp.sin(sg(bearing.free_contact_angle)), jnp.sin(0.26))
+    for _ in range(6):
+        dist = big_a + (q / (k * s)) ** (2.0 / 3.0)
+        s = jnp.sqrt(jnp.maximum(1.0 - (dr / dist) ** 2, 1e-6))
+    lo, hi = _ALPHA_BRACKET
+    return jnp.clip(jnp.arcsin(s), lo, hi)
+
+
+def _preload(bearing, axial_load, speed, rotating, centrifugal, gyroscopic):
+    """``(e, result, (x_r, x_z))``: offset, code and the centred ball position (a guess for
+    the ball solves at the operating point, which then land on the same equilibrium)."""
+    load = jnp.asarray(axial_load, float)
+    wi, wo = race_speeds(jnp.asarray(speed, float), rotating)
+    ctx = context_from_bearing(bearing, wi, wo, centrifugal, gyroscopic)
+    args = (load, ctx, bearing)
+    lo, hi = _ALPHA_BRACKET
+    alpha = scalar_root(_preload_residual, args, _rigid_angle(bearing, load), lo, hi,
+                        steps=_PRELOAD_STEPS, xtol=1e-14)
+    b = _pressed_ball(alpha, load, ctx, bearing)
+    dz = b.x_z + (bearing.inner_ball_offset + b.inner_deflection) * jnp.sin(alpha)
+    e = dz - bearing.curvature_centre_distance * jnp.sin(bearing.free_contact_angle)
+    sg = jax.lax.stop_gradient
+    resid = _preload_residual(sg(alpha), jax.tree_util.tree_map(sg, args))
+    g_lo = _preload_residual(jnp.asarray(lo), jax.tree_util.tree_map(sg, args))
+    g_hi = _preload_residual(jnp.asarray(hi), jax.tree_util.tree_map(sg, args))
+    result = first_failure(
+        (~jnp.all(b.converged), RESULTS.ball_equilibrium_not_converged),
+        (~((g_lo > 0) & (g_hi < 0)), RESULTS.preload_not_carried),
+        (~(jnp.abs(resid) <= _PRELOAD_TOLERANCE), RESULTS.preload_not_converged),
+    )
+    return e, result, (sg(b.x_r), sg(b.x_z))
+
+
+def preload_solve(
+    bearing: BallBearing,
+    axial_load,
+    speed,
+    rotating: str = "inner",
+    centrifugal: bool = True,
+    gyroscopic: bool = True,
+):
+    """Axial compression ``e`` (m) that makes the centred bearing carry `axial_load` (N), and
+    its result code: ``(e, result)``, jit/vmap/grad-safe; `speed` of the rotating ring in
+    rad/s.
+
+    With the rotor centred every ball carries ``P / Z`` axially through its inner contact, so
+    the unknown is the inner contact angle ``alpha_i`` on the bracket ``(0, pi/2)``: for each
+    ``alpha_i`` the inner force is known, the ball's equilibrium against the outer race (F_c,
+    M_G) gives its position, and the residual is the radial mismatch of the inner groove
+    centre; ``e`` follows from the axial one. :func:`bearingjax._implicit.scalar_root` solves
+    it (safeguarded Newton; derivatives of every order by the implicit function theorem). This
+    formulation is used because the axial load as a function of ``e`` folds back at light
+    preload and speed (two ball equilibria for one ``e``), where a root search in ``e``
+    fails; no division by ``sin(alpha_0)`` either, so zero clearance works. The axial load on
+    the outer ring is the same (``f_o sin(alpha_o) - 2 M_G cos(alpha_o) / D = f_i
+    sin(alpha_i)`` by the ball's axial balance), so `rotating` only sets the race speeds.
+
+    Codes: ``preload_not_carried`` (the residual does not change sign on the bracket),
+    ``ball_equilibrium_not_converged``, ``preload_not_converged``.
+    """
+    e, result, _ = _preload(bearing, axial_load, speed, rotating, centrifugal, gyroscopic)
+    return e, result
 
 
 def preload_offset(
@@ -196,55 +294,16 @@ def preload_offset(
     rotating: str = "inner",
     centrifugal: bool = True,
     gyroscopic: bool = True,
+    *,
+    throw: bool = True,
 ):
     """Axial compression ``e`` (m) that makes the bearing carry `axial_load` (N), rotor centred.
 
-    A scalar Newton solve of ``Z Q_z(e) = P`` over the nested ball equilibrium, differentiated
-    by the implicit function theorem: the iterations run under ``stop_gradient`` and one last
-    Newton step with live inputs carries the exact derivative ``de/dtheta = -g_theta / g_e``
-    (the same rule as ``optimistix.ImplicitAdjoint``, with a much smaller program to compile,
-    which matters for second derivatives such as d stiffness / d geometry). Newton starts from
-    the no-centrifugal estimate, above the root, where the load is convex in ``e``, so it
-    converges monotonically. Returns NaN if it did not converge (top-level callers raise).
-
-    **Arguments:** `bearing`, `axial_load` (N), `speed` of the rotating ring (rad/s),
-    `rotating`, `centrifugal`, `gyroscopic` as in :func:`~bearingjax.operating_point`.
+    See :func:`preload_solve` (which also returns the result code). `speed` of the rotating
+    ring is in rad/s. ``throw=True`` raises :class:`~bearingjax.SolverError` with the reason
+    (under ``jit`` at run time); ``throw=False`` returns NaN where the solve failed.
     """
-    big_a = bearing.curvature_centre_distance
-    a0 = bearing.free_contact_angle
-    z = bearing.n_balls
-    k = jax.lax.stop_gradient(bearing.inner_hertz_constant)
-    # Rigid-geometry estimate without centrifugal effects: two equal springs in series.
-    q_ball = axial_load / (z * jnp.sin(a0))
-    e0 = jax.lax.stop_gradient(2.0 * (q_ball / k) ** (2.0 / 3.0) / jnp.sin(a0))
-    e0 = jnp.maximum(e0, jax.lax.stop_gradient(1e-4 * big_a))
-    wi, wo = race_speeds(jnp.asarray(speed, float), rotating)
-    ctx = context_from_bearing(bearing, wi, wo, centrifugal, gyroscopic)
-    load = jnp.asarray(axial_load, float)
-
-    def g(u, load, ctx, bearing):
-        b = _centred_balls(bearing, ctx, u * e0, rotating)
-        if rotating == "inner":
-            total = z * b.inner_force * b.sin_inner
-        else:
-            # The outer ring (on the rotor) is pushed along +z_local by the balls.
-            total = z * rotor_load(
-                bearing, _expand(b), jnp.ones(1), jnp.zeros(1), 0.0, 1.0, u * e0, rotating
-            )[2]
-        return total / load - 1.0
-
-    dg = jax.grad(g)
-    sg = jax.lax.stop_gradient
-    args_sg = (sg(load), jax.tree_util.tree_map(sg, ctx), jax.tree_util.tree_map(sg, bearing))
-    u = jax.lax.fori_loop(
-        0, PRELOAD_NEWTON_STEPS, lambda _, u: u - g(u, *args_sg) / dg(u, *args_sg), jnp.ones(())
-    )
-    u = sg(u)
-    resid = g(u, *args_sg)
-    u = u - g(u, load, ctx, bearing) / sg(dg(u, *args_sg))
-    ok = jnp.isfinite(u) & (jnp.abs(resid) < 1e-10)
-    return jnp.where(ok, u * e0, jnp.nan)
-
-
-def _expand(b: BallState) -> BallState:
-    return jax.tree_util.tree_map(lambda x: jnp.reshape(x, (1,) + jnp.shape(x)), b)
+    e, result = preload_solve(bearing, axial_load, speed, rotating, centrifugal, gyroscopic)
+    if throw:
+        return raise_if_failed(result, "preload_offset", e)
+    return jnp.where(is_successful(result), e, jnp.nan)

@@ -1,10 +1,12 @@
 """Bearing geometry and material (paper Table 2), SI units inside, millimetres at the edge."""
 
 import math
+import numbers
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._custom_types import Scalar
 from ._hertz import hertz_constant, race_curvatures
@@ -13,9 +15,23 @@ from ._hertz import hertz_constant, race_curvatures
 def as_float(x):
     """Field converter: numbers become float64 JAX arrays (so that ``eqx.filter_jit`` traces
     them instead of baking them in as constants); arrays and tracers pass through."""
-    if isinstance(x, (int, float)) and not isinstance(x, bool):
+    if isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_)):
         return jnp.asarray(x, dtype=float)
     return x
+
+
+def _as_count(x):
+    """Field converter for a count: numpy integers become ``int``; anything else is left for
+    the check to refuse (a float such as 16.5, a bool)."""
+    if isinstance(x, np.integer):
+        return int(x)
+    return x
+
+
+def _require_flag(name: str, value):
+    """Refuse a static switch that is not a real bool (``"no"`` would be truthy)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
 
 
 def real_field(**kw):
@@ -33,10 +49,15 @@ def _concrete(x):
 
 
 def _require(name: str, value, low=None, high=None, low_open=True, high_open=True, hint=""):
+    """Refuse a value outside the range, non-finite, or not a number (where concrete)."""
+    if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
+        raise ValueError(f"{name} must be a real number, got {value!r}")
     v = _concrete(value)
     if v is None:
         return
-    bad = v != v  # NaN
+    if not math.isfinite(v):
+        raise ValueError(f"{name} = {v!r} must be finite")
+    bad = False
     if low is not None:
         bad |= v <= low if low_open else v < low
     if high is not None:
@@ -85,7 +106,7 @@ class BallBearing(eqx.Module):
     :meth:`from_mm` to build from millimetres.
     """
 
-    n_balls: int = eqx.field(static=True)
+    n_balls: int = eqx.field(static=True, converter=_as_count)
     ball_diameter: float | Scalar = real_field()
     pitch_diameter: float | Scalar = real_field()
     inner_groove_radius: float | Scalar = real_field()

@@ -1,19 +1,21 @@
 """Operating point of a bearing or a spindle: every ball's contact angles, deflections, forces,
-centrifugal force, gyroscopic moment, zeta, and the cage and ball spin frequencies."""
+centrifugal force, gyroscopic moment, zeta, and the cage and ball spin frequencies, with a
+result code saying whether (and why not) the equilibrium was found."""
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ._ball import BallState
-from ._bearing import centred_balls, preload_offset
+from ._bearing import _preload, centred_balls
 from ._config import check_float64
-from ._geometry import BallBearing, _require
-from ._rotor import Spindle, bearing_loads
+from ._geometry import BallBearing, _require, _require_flag
+from ._results import RESULTS, SolverError, raise_if_failed
+from ._rotor import Spindle, SpindleEquilibrium, ball_result, check_spindle, combine_results
 
-
-class SolverError(RuntimeError):
-    """A Newton solve (ball equilibrium or preload) did not converge."""
+__all__ = ["OperatingPoint", "SolverError", "SpindleEquilibrium", "check_spindle",
+           "convergence_map", "operating_point", "spindle_operating_point"]
 
 
 class OperatingPoint(eqx.Module):
@@ -21,14 +23,24 @@ class OperatingPoint(eqx.Module):
     ``(batch..., balls)`` under ``vmap``); SI units.
 
     The bearing-level properties (``cage_frequency`` etc.) are means over the balls (the last
-    axis; all balls are alike under a pure axial load).
+    axis; all balls are alike under a pure axial load). `result` is a
+    :class:`~bearingjax.RESULTS` code (one per sample under ``vmap``): ``successful``, or
+    ``preload_not_carried``, ``preload_not_converged``, ``ball_equilibrium_not_converged``,
+    ``contact_lost`` (a ball touches only one race, or none), ``nonfinite_value``. The other
+    fields of a failed point hold the values where the solve stopped.
     """
 
     bearing: BallBearing
     balls: BallState
     axial_offset: jnp.ndarray  # preload compression (m)
     speed: jnp.ndarray  # rotor speed (rad/s)
+    result: RESULTS
     rotating: str = eqx.field(static=True, default="inner")
+
+    @property
+    def success(self):
+        """True where `result` is ``successful``."""
+        return self.result == RESULTS.successful
 
     @property
     def inner_contact_angle(self):
@@ -89,23 +101,56 @@ class OperatingPoint(eqx.Module):
         }
 
 
-def _check(op: OperatingPoint, what: str) -> OperatingPoint:
-    b = op.balls
-    if not np.all(np.isfinite(np.asarray(op.axial_offset))):
-        raise SolverError(
-            f"{what}: the preload solve failed; the axial load cannot be carried by this "
-            "bearing at this speed (check axial_load > 0 and the geometry)"
-        )
-    if not bool(np.all(np.asarray(b.converged))):
-        worst = float(np.max(np.abs(np.asarray(b.residual))))
-        raise SolverError(f"{what}: ball equilibrium did not converge (residual {worst:.3g} N)")
-    if not bool(np.all(np.asarray(b.inner_deflection) > 0)):
-        n = int(np.sum(np.asarray(b.inner_deflection) <= 0))
-        raise ValueError(
-            f"{what}: {n} ball(s) lost contact with the inner race (unloaded balls); "
-            "increase the preload or reduce the speed"
-        )
-    return op
+def _detail(balls: BallState, result) -> str:
+    """Numbers behind a concrete failure, for the error message."""
+    if result.is_traced():
+        return ""
+    try:
+        if bool(np.any(np.asarray(result == RESULTS.ball_equilibrium_not_converged))):
+            worst = float(np.nanmax(np.abs(np.asarray(balls.residual))))
+            return f"(largest force-balance residual {worst:.3g} N)"
+        if bool(np.any(np.asarray(result == RESULTS.contact_lost))):
+            ni = int(np.sum(np.asarray(balls.inner_deflection) <= 0))
+            no = int(np.sum(np.asarray(balls.outer_deflection) <= 0))
+            return (f"({ni} ball(s) lost contact with the inner race, {no} with the outer race; "
+                    "unloaded balls)")
+    except (TypeError, ValueError):  # pragma: no cover - defensive, message only
+        pass
+    return ""
+
+
+def _check_throw(op: OperatingPoint, what: str, throw: bool) -> OperatingPoint:
+    _require_flag("throw", throw)
+    if not throw:
+        return op
+    return raise_if_failed(op.result, what, op, _detail(op.balls, op.result))
+
+
+def _require_number(name: str, value):
+    """Refuse a string, a bool or another non-number for a numeric argument."""
+    if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if not isinstance(value, jax.Array):
+        dt = np.asarray(value).dtype
+        if dt.kind not in "iuf":
+            raise ValueError(f"{name} must be a real number, got {value!r}")
+
+
+def _validate_op_args(bearing, axial_load, speed_rpm, centrifugal, gyroscopic, rotating,
+                      preload_mode):
+    check_float64()
+    if not isinstance(bearing, BallBearing):
+        raise ValueError(f"bearing must be a BallBearing, got {type(bearing).__name__}")
+    _require_number("axial_load (N)", axial_load)
+    _require_number("speed_rpm", speed_rpm)
+    _require("axial_load (N)", axial_load, 0.0)
+    _require("speed_rpm", speed_rpm, 0.0, low_open=False)
+    _require_flag("centrifugal", centrifugal)
+    _require_flag("gyroscopic", gyroscopic)
+    if rotating not in ("inner", "outer"):
+        raise ValueError(f"rotating must be 'inner' or 'outer', got {rotating!r}")
+    if preload_mode not in ("force", "position"):
+        raise ValueError(f"preload_mode must be 'force' or 'position', got {preload_mode!r}")
 
 
 def operating_point(
@@ -117,6 +162,7 @@ def operating_point(
     gyroscopic: bool = True,
     rotating: str = "inner",
     preload_mode: str = "force",
+    throw: bool = True,
 ) -> OperatingPoint:
     """Operating point of one bearing under a pure axial load at a speed.
 
@@ -128,69 +174,124 @@ def operating_point(
     - `rotating`: ``"inner"`` or ``"outer"``.
     - `preload_mode`: ``"force"`` (the load is carried at speed) or ``"position"`` (the axial
       offset that carries the load at rest is kept at speed).
+    - `throw`: True raises :class:`~bearingjax.SolverError` naming the reason when there is no
+      equilibrium (under ``jit``: at run time); False returns the point with its `result`
+      code. Works under ``jit``, ``vmap`` and ``grad`` (derivatives by the implicit function
+      theorem, every order).
 
     **Returns:** :class:`OperatingPoint`.
 
-    **Raises:** ``ValueError`` for an invalid load or speed or unloaded balls,
-    :class:`SolverError` if the equilibrium or preload solve does not converge.
+    **Raises:** ``ValueError`` for invalid arguments (checked where concrete).
 
-    Eqs 9-20; the preload is an implicit function solved by ``optimistix.root_find``.
+    Eqs 9-20; the preload is an implicit function solved by a bracketed Newton method.
     """
-    check_float64()
-    _require("axial_load (N)", axial_load, 0.0)
-    _require("speed_rpm", speed_rpm, 0.0, low_open=False)
-    if preload_mode not in ("force", "position"):
-        raise ValueError(f"preload_mode must be 'force' or 'position', got {preload_mode!r}")
-    op = operating_point_traced(
-        bearing, jnp.asarray(axial_load, float), jnp.asarray(speed_rpm * 2 * np.pi / 60, float), centrifugal=centrifugal,
-        gyroscopic=gyroscopic, rotating=rotating, preload_mode=preload_mode,
-    )
-    return _check(op, "operating_point")
+    _validate_op_args(bearing, axial_load, speed_rpm, centrifugal, gyroscopic, rotating,
+                      preload_mode)
+    speed = jnp.asarray(speed_rpm, float) * (2 * np.pi / 60)
+    op = _operating_point(bearing, jnp.asarray(axial_load, float), speed,
+                          centrifugal=centrifugal, gyroscopic=gyroscopic, rotating=rotating,
+                          preload_mode=preload_mode)
+    return _check_throw(op, "operating_point", throw)
 
 
 @eqx.filter_jit
-def operating_point_traced(
-    bearing, axial_load, speed, *, centrifugal=True, gyroscopic=True, rotating="inner",
-    preload_mode="force",
-) -> OperatingPoint:
-    """As :func:`operating_point` but with `speed` in rad/s and no checks: safe under
-    ``jit``/``vmap``/``grad`` (failures show as NaN offset and ``balls.converged``)."""
-    speed = jnp.asarray(speed, float)
+def _operating_point(bearing, axial_load, speed, *, centrifugal, gyroscopic, rotating,
+                     preload_mode) -> OperatingPoint:
     pre_speed = speed if preload_mode == "force" else 0.0 * speed
-    e = preload_offset(bearing, axial_load, pre_speed, rotating, centrifugal, gyroscopic)
-    one = centred_balls(bearing, speed, e, rotating, centrifugal, gyroscopic)
+    e, pre_result, guess = _preload(bearing, axial_load, pre_speed, rotating, centrifugal,
+                                    gyroscopic)
+    one = centred_balls(bearing, speed, e, rotating, centrifugal, gyroscopic, guess=guess)
     z = bearing.n_balls
-    balls = jax_tree_broadcast(one, (z,))
-    return OperatingPoint(bearing=bearing, balls=balls, axial_offset=e, speed=speed, rotating=rotating)
+    balls = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (z,) + jnp.shape(x)), one)
+    result = combine_results(pre_result, ball_result(balls))
+    return OperatingPoint(bearing=bearing, balls=balls, axial_offset=e, speed=speed,
+                          result=result, rotating=rotating)
 
 
-def jax_tree_broadcast(tree, shape):
-    import jax
-
-    return jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, shape + jnp.shape(x)), tree)
-
-
-def spindle_operating_point(spindle: Spindle, q=None) -> tuple:
+def spindle_operating_point(spindle: Spindle, q=None, *, throw: bool = True) -> tuple:
     """Operating point of every bearing of a spindle (rotor at displacement `q`, default centred).
 
-    **Returns:** tuple of :class:`OperatingPoint`, one per bearing. **Raises:** as
-    :func:`operating_point`.
+    **Returns:** tuple of :class:`OperatingPoint`, one per bearing, each with its own `result`
+    (from :func:`check_spindle`). **Raises:** as :func:`operating_point` with ``throw=True``,
+    naming the bearing.
     """
     check_float64()
+    if not isinstance(spindle, Spindle):
+        raise ValueError(f"spindle must be a Spindle, got {type(spindle).__name__}")
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
-    offsets, states = _spindle_state(spindle, q)
+    eq = _check_spindle_jit(spindle, q)
     ops = tuple(
         OperatingPoint(bearing=b, balls=s, axial_offset=e, speed=jnp.asarray(spindle.speed, float),
-                       rotating=spindle.rotating)
-        for b, s, e in zip(spindle.bearings, states, offsets)
+                       result=r, rotating=spindle.rotating)
+        for b, s, e, r in zip(spindle.bearings, eq.balls, eq.offsets, eq.results)
     )
-    for k, op in enumerate(ops):
-        _check(op, f"bearing {k}")
-    return ops
+    return tuple(_check_throw(op, f"spindle_operating_point, bearing {k}", throw)
+                 for k, op in enumerate(ops))
 
 
 @eqx.filter_jit
-def _spindle_state(spindle, q):
-    offsets = spindle.axial_offsets()
-    _, states = bearing_loads(spindle, q, offsets)
-    return offsets, states
+def _check_spindle_jit(spindle, q):
+    return check_spindle(spindle, q)
+
+
+def convergence_map(
+    bearing: BallBearing,
+    axial_loads,
+    speeds_rpm,
+    *,
+    centrifugal: bool = True,
+    gyroscopic: bool = True,
+    rotating: str = "inner",
+    preload_mode: str = "force",
+) -> dict:
+    """Operating points on a grid of loads x speeds as one compiled program (``vmap``), for
+    convergence maps and parameter sweeps.
+
+    **Arguments:** `axial_loads` (N) and `speeds_rpm` (rev/min), 1-D; the rest as
+    :func:`operating_point`.
+
+    **Returns:** dict of numpy arrays of shape ``(loads, speeds)``: ``"result"`` (code names,
+    e.g. ``"successful"``, ``"contact_lost"``), ``"success"`` (bool),
+    ``"inner_contact_angle_deg"``, ``"outer_contact_angle_deg"``, ``"cage_frequency_hz"``,
+    ``"shaft_frequency_hz"``, ``"axial_load_n"`` (carried), ``"residual_n"`` (largest ball
+    force-balance residual), ``"axial_offset_m"``, ``"inner_deflection_m"``,
+    ``"outer_deflection_m"``, ``"pitch_diameter_m"``, plus ``"axial_loads"`` and
+    ``"speeds_rpm"``. Values of failed points are where the solve stopped.
+    """
+    from ._results import code_names
+
+    _validate_op_args(bearing, 1.0, 0.0, centrifugal, gyroscopic, rotating, preload_mode)
+    loads = jnp.asarray(axial_loads, float)
+    speeds = jnp.asarray(speeds_rpm, float) * (2 * np.pi / 60)
+    out = _map(bearing, loads, speeds, centrifugal=centrifugal, gyroscopic=gyroscopic,
+               rotating=rotating, preload_mode=preload_mode)
+    res = out.pop("result")
+    out = {k: np.asarray(v) for k, v in out.items()}
+    out["result"] = code_names(res)
+    out["success"] = out["result"] == "successful"
+    out["axial_loads"] = np.asarray(loads)
+    out["speeds_rpm"] = np.asarray(speeds_rpm, float)
+    return out
+
+
+@eqx.filter_jit
+def _map(bearing, loads, speeds, **kw):
+    def one(p, w):
+        op = _operating_point(bearing, p, w, **kw)
+        b = op.balls
+        return {
+            "result": op.result,
+            "inner_contact_angle_deg": jnp.degrees(op.inner_contact_angle),
+            "outer_contact_angle_deg": jnp.degrees(op.outer_contact_angle),
+            "cage_frequency_hz": op.cage_frequency,
+            "shaft_frequency_hz": op.shaft_frequency,
+            "axial_load_n": op.axial_load,
+            "residual_n": jnp.max(jnp.abs(b.residual)),
+            "axial_offset_m": op.axial_offset,
+            "inner_deflection_m": b.inner_deflection[0],
+            "outer_deflection_m": b.outer_deflection[0],
+            "pitch_diameter_m": b.pitch_diameter[0],
+        }
+
+    return jax.vmap(lambda p: jax.vmap(lambda w: one(p, w))(speeds))(loads)
+

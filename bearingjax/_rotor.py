@@ -24,10 +24,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ball import context_from_bearing, solve_balls
-from ._bearing import ball_inputs, preload_offset, race_speeds, rotor_load
+from ._ball import BallState, context_from_bearing, solve_balls
+from ._bearing import _preload, ball_inputs, preload_offset, race_speeds, rotor_load
 from ._custom_types import Array
-from ._geometry import BallBearing, _concrete, _require, as_float, real_field
+from ._geometry import BallBearing, _concrete, _require, _require_flag, as_float, real_field
+from ._results import RESULTS, _item, first_failure, is_successful, raise_if_failed
 
 ARRANGEMENTS = {
     # Contact-angle signs (s_left, s_right) for two bearings, left at smaller z.
@@ -99,6 +100,16 @@ class Spindle(eqx.Module):
     gyroscopic: bool = eqx.field(static=True, default=True)
 
     def __check_init__(self):
+        if not isinstance(self.rotor, Rotor):
+            raise ValueError(f"rotor must be a Rotor, got {type(self.rotor).__name__}")
+        if not isinstance(self.bearings, tuple) or not all(
+            isinstance(b, BallBearing) for b in self.bearings
+        ):
+            raise ValueError("bearings must be a tuple of BallBearing")
+        _require_flag("centrifugal", self.centrifugal)
+        _require_flag("gyroscopic", self.gyroscopic)
+        for k, p in enumerate(self.positions):
+            _require(f"positions[{k}] (m)", p)
         n = len(self.bearings)
         if n < 2:
             raise ValueError(f"bearings: a rigid 5-DOF rotor needs two or more, got {n}")
@@ -162,11 +173,16 @@ class Spindle(eqx.Module):
         """(inner, outer) race speeds (rad/s)."""
         return race_speeds(self.speed, self.rotating)
 
-    def axial_offsets(self) -> tuple:
-        """Preload compression of each bearing (m): an implicit function of the inputs."""
+    def axial_offsets(self, throw: bool = True) -> tuple:
+        """Preload compression of each bearing (m): an implicit function of the inputs.
+
+        ``throw=True`` raises :class:`~bearingjax.SolverError` (under ``jit`` at run time) if a
+        preload cannot be carried or solved; ``throw=False`` gives NaN there (use
+        :func:`check_spindle` for the reasons)."""
         speed = self.speed if self.preload_mode == "force" else 0.0 * self.speed
         return tuple(
-            preload_offset(b, self.preload, speed, self.rotating, self.centrifugal, self.gyroscopic)
+            preload_offset(b, self.preload, speed, self.rotating, self.centrifugal,
+                           self.gyroscopic, throw=throw)
             for b in self.bearings
         )
 
@@ -181,7 +197,8 @@ def ball_azimuths(n_balls: int, cage_angle=0.0):
     return jnp.cos(psi), jnp.sin(psi)
 
 
-def bearing_loads(spindle: Spindle, q: Array, offsets=None, cage_angles=None, perturbations=None):
+def bearing_loads(spindle: Spindle, q: Array, offsets=None, cage_angles=None, perturbations=None,
+                  guesses=None):
     """Loads of every bearing on the rotor at displacement `q` (Eqs 10-22).
 
     **Arguments:**
@@ -189,11 +206,17 @@ def bearing_loads(spindle: Spindle, q: Array, offsets=None, cage_angles=None, pe
     - `offsets`: preload offsets (default: :meth:`Spindle.axial_offsets`).
     - `cage_angles`: azimuth of ball 1 in each bearing (rad), default 0.
     - `perturbations`: per bearing :class:`~bearingjax._bearing.ContactPerturbation` or None.
+    - `guesses`: per bearing ``(x_r, x_z)`` (m) starting the ball solves (broadcast over the
+      balls); default: the centred equilibrium of the preload solve when `offsets` is None,
+      else :func:`~bearingjax._ball.initial_guess`. At light preload and speed one groove
+      geometry can hold two ball equilibria; starting from the preload's picks the operating
+      point's.
 
     **Returns:** ``(loads, balls)``: ``loads`` of shape ``(bearings, 5)`` with
     ``(F_x, F_y, F_z, M_x, M_y)`` on the rotor (N, N m), and a tuple of :class:`BallState`.
     """
-    offsets = spindle.axial_offsets() if offsets is None else offsets
+    if offsets is None:
+        offsets, guesses = _offsets_and_guesses(spindle, throw=True)
     wi, wo = spindle.race_speeds
     loads, states = [], []
     for k, b in enumerate(spindle.bearings):
@@ -207,7 +230,9 @@ def bearing_loads(spindle: Spindle, q: Array, offsets=None, cage_angles=None, pe
             rotating=spindle.rotating, **kw,
         )
         ctx = context_from_bearing(b, wi, wo, spindle.centrifugal, spindle.gyroscopic)
-        balls = solve_balls(inp, ctx)
+        guess = None if guesses is None else tuple(
+            jnp.broadcast_to(g, jnp.shape(c)) for g in guesses[k])
+        balls = solve_balls(inp, ctx, guess=guess)
         loads.append(
             rotor_load(b, balls, c, s, spindle.positions[k], spindle.contact_signs[k],
                        offsets[k], spindle.rotating)
@@ -216,9 +241,93 @@ def bearing_loads(spindle: Spindle, q: Array, offsets=None, cage_angles=None, pe
     return jnp.stack(loads), tuple(states)
 
 
+def combine_results(*results):
+    """The first failure among result codes (in the order given), elementwise."""
+    ok = RESULTS.successful._value
+    value = jnp.asarray(ok)
+    for res in reversed(results):
+        value = jnp.where(res._value != ok, res._value, value)
+    return _item(value)
+
+
+def ball_result(balls: BallState, batch_ndim: int = 1):
+    """Code of a set of solved balls (the last `batch_ndim` axes are the balls):
+    ``ball_equilibrium_not_converged`` if a force balance failed, else ``contact_lost`` if a
+    converged ball touches only one race (or none), else ``nonfinite_value`` if a value is
+    NaN/inf."""
+    axes = tuple(range(-batch_ndim, 0))
+    finite = jnp.isfinite(balls.inner_force) & jnp.isfinite(balls.outer_force) & jnp.isfinite(
+        balls.cage_speed
+    )
+    return first_failure(
+        (~jnp.all(balls.converged, axis=axes), RESULTS.ball_equilibrium_not_converged),
+        (~jnp.all(balls.loaded, axis=axes), RESULTS.contact_lost),
+        (~jnp.all(finite, axis=axes), RESULTS.nonfinite_value),
+    )
+
+
+class SpindleEquilibrium(eqx.Module):
+    """Result of :func:`check_spindle`: preload offsets (m), ball states, one code per
+    bearing (`results`) and the spindle's code (`result`, the first failing bearing's)."""
+
+    offsets: tuple
+    balls: tuple
+    results: tuple
+    guesses: tuple | None = None  # centred ball positions of the preload solve, per bearing
+
+    @property
+    def result(self):
+        return combine_results(*self.results)
+
+    @property
+    def success(self):
+        return is_successful(self.result)
+
+
+def check_spindle(spindle: "Spindle", q=None, offsets=None) -> SpindleEquilibrium:
+    """THE equilibrium check of a spindle ("is there an operating point, and if not, why"),
+    shared by :func:`spindle_operating_point`, :func:`natural_frequencies`, :func:`campbell`
+    and :func:`~bearingjax.prepare`. Traceable (``jit``/``vmap``/``grad``), never raises.
+
+    Solves every bearing's preload (unless `offsets` are given) and the ball equilibrium at
+    rotor displacement `q` (default centred). Per bearing: the preload's code
+    (``preload_not_carried``, ``preload_not_converged``, ``ball_equilibrium_not_converged``),
+    else :func:`ball_result` of its balls (``ball_equilibrium_not_converged``,
+    ``contact_lost``, ``nonfinite_value``).
+    """
+    q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
+    if offsets is None:
+        offsets, guesses, pre_results = _offsets_and_guesses(spindle, throw=False)
+    else:
+        offsets = tuple(jnp.asarray(e, float) for e in offsets)
+        guesses = None
+        pre_results = [first_failure((~jnp.isfinite(e), RESULTS.nonfinite_value))
+                       for e in offsets]
+    _, states = bearing_loads(spindle, q, offsets, guesses=guesses)
+    results = tuple(combine_results(p, ball_result(s)) for p, s in zip(pre_results, states))
+    return SpindleEquilibrium(offsets=offsets, balls=states, results=results, guesses=guesses)
+
+
 @eqx.filter_jit
-def _stiffness_jit(spindle, q, offsets):
-    jac = jax.jacfwd(lambda q_: bearing_loads(spindle, q_, offsets)[0])(q)  # (k, 5, 5)
+def _check_jit(spindle, offsets):
+    return check_spindle(spindle, None, offsets)
+
+
+def _offsets_and_guesses(spindle, throw: bool):
+    """Preload offsets, codes and centred ball positions of every bearing."""
+    speed = spindle.speed if spindle.preload_mode == "force" else 0.0 * spindle.speed
+    pre = [_preload(b, spindle.preload, speed, spindle.rotating, spindle.centrifugal,
+                    spindle.gyroscopic) for b in spindle.bearings]
+    offsets = tuple(e for e, _, _ in pre)
+    if throw:
+        offsets = tuple(raise_if_failed(r, "preload", e) for e, r, _ in pre)
+        return offsets, tuple(g for _, _, g in pre)
+    return offsets, tuple(g for _, _, g in pre), tuple(r for _, r, _ in pre)
+
+
+@eqx.filter_jit
+def _stiffness_jit(spindle, q, offsets, guesses=None):
+    jac = jax.jacfwd(lambda q_: bearing_loads(spindle, q_, offsets, guesses=guesses)[0])(q)
     return -jac
 
 
@@ -229,13 +338,16 @@ def bearing_stiffness(spindle: Spindle, q=None, offsets=None) -> Array:
     **Returns:** shape ``(bearings, 5, 5)`` (N/m, N/rad, N m/m, N m/rad).
     """
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
-    offsets = _offsets_jit(spindle) if offsets is None else offsets
-    return _stiffness_jit(spindle, q, tuple(jnp.asarray(e, float) for e in offsets))
+    if offsets is None:
+        offsets, guesses = _offsets_jit(spindle)
+    else:
+        offsets, guesses = tuple(jnp.asarray(e, float) for e in offsets), None
+    return _stiffness_jit(spindle, q, offsets, guesses)
 
 
 @eqx.filter_jit
 def _offsets_jit(spindle):
-    return spindle.axial_offsets()
+    return _offsets_and_guesses(spindle, throw=True)
 
 
 def rotor_stiffness(spindle: Spindle, q=None, offsets=None) -> Array:
@@ -299,33 +411,77 @@ def _modes_from_matrices(m, g, k, speed, length):
     return modes
 
 
-def natural_frequencies(spindle: Spindle, offsets=None) -> list:
+class NaturalModes(list):
+    """List of :class:`NaturalMode` with the equilibrium's `result` code (empty on failure)."""
+
+    result: RESULTS = RESULTS.successful
+
+    @property
+    def success(self) -> bool:
+        return bool(is_successful(self.result))
+
+
+def natural_frequencies(spindle: Spindle, offsets=None, *, throw: bool = True) -> NaturalModes:
     """Natural modes of the spindle about its preloaded operating point, with gyroscopic
     coupling (Eq 23 linearised: ``M q'' + G q' + K q = 0``, K by AD).
 
-    **Returns:** a list of :class:`NaturalMode`, ascending in frequency; degenerate pairs (the
-    radial translation of an axisymmetric spindle) appear once with ``multiplicity=2``. The
-    paper quotes 657 (backward rocking), 745 (forward rocking), 2361 (radial) and 3073 Hz
-    (axial) at 10000 rpm.
+    **Returns:** a :class:`NaturalModes` list of :class:`NaturalMode`, ascending in
+    frequency; degenerate pairs (the radial translation of an axisymmetric spindle) appear once
+    with ``multiplicity=2``. The paper quotes 657 (backward rocking), 745 (forward rocking),
+    2361 (radial) and 3073 Hz (axial) at 10000 rpm. Its ``result`` is the code of
+    :func:`check_spindle`.
+
+    **Raises:** with ``throw=True``, :class:`~bearingjax.SolverError` naming the reason when the
+    spindle has no operating point (e.g. ``contact_lost``); with ``throw=False`` the list is
+    empty there and ``result`` holds the code.
     """
-    k = rotor_stiffness(spindle, offsets=offsets)
+    _require_flag("throw", throw)
+    if not isinstance(spindle, Spindle):
+        raise ValueError(f"spindle must be a Spindle, got {type(spindle).__name__}")
+    eq = _check_jit(spindle, None if offsets is None else tuple(offsets))
+    result = eq.result
+    k = None
+    if bool(is_successful(result)):
+        k = np.asarray(_stiffness_jit(spindle, jnp.zeros(5), eq.offsets, eq.guesses).sum(axis=0))
+        if not np.all(np.isfinite(k)):
+            result = RESULTS.nonfinite_value
+    if throw:
+        raise_if_failed(result, "natural_frequencies")
+    out = NaturalModes()
+    out.result = result
+    if k is None or not bool(is_successful(result)):
+        return out
     m = spindle.rotor.mass_matrix
     g = spindle.rotor.gyroscopic_matrix(spindle.speed)
     span = max(float(p) for p in spindle.positions) - min(float(p) for p in spindle.positions)
-    return _modes_from_matrices(m, g, k, float(spindle.speed), 0.5 * span)
+    out.extend(_modes_from_matrices(m, g, k, float(spindle.speed), 0.5 * span))
+    return out
 
 
-def campbell(spindle: Spindle, speeds_rpm) -> dict:
+def campbell(spindle: Spindle, speeds_rpm, *, throw: bool = True) -> dict:
     """Natural frequencies over speed (the Campbell diagram's data).
 
-    **Returns:** ``{"speed_rpm": array, mode name: array of Hz}`` with the operating point (preload
-    offsets, contact angles, stiffness) recomputed at every speed.
+    **Returns:** ``{"speed_rpm": array, "result": tuple of codes (one per speed), mode name:
+    array of Hz}`` with the operating point (preload offsets, contact angles, stiffness)
+    recomputed at every speed. With ``throw=False`` a speed without an operating point gives
+    NaN for every mode and its code in ``"result"``; ``throw=True`` raises
+    :class:`~bearingjax.SolverError` naming the speed and the reason.
     """
-    out: dict = {"speed_rpm": np.asarray(speeds_rpm, float)}
-    for n in speeds_rpm:
-        for mode in natural_frequencies(spindle.with_speed_rpm(float(n))):
-            out.setdefault(mode.name, []).append(mode.frequency)
-    return {k: np.asarray(v) for k, v in out.items()}
-
-
-
+    _require_flag("throw", throw)
+    speeds = [float(n) for n in np.atleast_1d(np.asarray(speeds_rpm, float))]
+    for n in speeds:
+        _require("speeds_rpm", n, 0.0, low_open=False)
+    per_speed, results = [], []
+    for n in speeds:
+        modes = natural_frequencies(spindle.with_speed_rpm(n), throw=False)
+        if throw and not modes.success:
+            raise_if_failed(modes.result, f"campbell at {n:g} rpm")
+        per_speed.append({m.name: m.frequency for m in modes})
+        results.append(modes.result)
+    names = []
+    for d in per_speed:
+        names += [k for k in d if k not in names]
+    out: dict = {"speed_rpm": np.asarray(speeds), "result": tuple(results)}
+    for name in names:
+        out[name] = np.asarray([d.get(name, np.nan) for d in per_speed])
+    return out
