@@ -167,8 +167,9 @@ def test_unloaded_balls_raise(paper_spindle, paper_bearing):
     # radially by 60 um (the contact deflections are ~8 um) unloads the balls on one side.
     # (With F_c the balls stay wedged between the races even at 200 um, a real effect.)
     still = bj.presets.jang_jeong_2004(centrifugal=False, gyroscopic=False)
-    with pytest.raises(ValueError, match="lost contact with the inner race"):
+    with pytest.raises(bj.SolverError, match="lost contact with the inner race") as info:
         bj.spindle_operating_point(still, q=[60e-6, 0.0, 0.0, 0.0, 0.0])
+    assert info.value.result == bj.RESULTS.contact_lost
     # A position preload set at rest is *tightened* at speed: centrifugal force wedges the
     # balls between the races (a known effect of rigid preload), so the load rises.
     op = bj.operating_point(paper_bearing, 1e3, 20000.0, preload_mode="position")
@@ -178,16 +179,16 @@ def test_unloaded_balls_raise(paper_spindle, paper_bearing):
 # ---- implicit gradients against central finite differences (1e-5 relative) ------------
 
 def test_grad_cage_frequency_wrt_preload(paper_bearing):
-    f = lambda p: bj.operating_point_traced(paper_bearing, p, W).cage_frequency
+    f = lambda p: bj.operating_point(paper_bearing, p, RPM, throw=False).cage_frequency
     g = jax.grad(f)(10e3)
     assert_rel(g, central_difference(f, 10e3, 10.0), 1e-5, "d f_c / d preload")
     assert float(g) != 0.0
 
 
 def test_grad_inner_contact_angle_wrt_speed(paper_bearing):
-    f = lambda w: bj.operating_point_traced(paper_bearing, 10e3, w).inner_contact_angle
-    g = jax.grad(f)(W)
-    assert_rel(g, central_difference(f, W, 1e-2), 1e-5, "d alpha_i / d speed")
+    f = lambda n: bj.operating_point(paper_bearing, 10e3, n, throw=False).inner_contact_angle
+    g = jax.grad(f)(RPM)
+    assert_rel(g, central_difference(f, RPM, 0.1), 1e-5, "d alpha_i / d speed")
     assert float(g) > 0
 
 
