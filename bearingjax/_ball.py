@@ -17,15 +17,23 @@ With this sign the friction at the outer contact opposes the gyroscopic spin and
 with the centrifugal force, raises the inner contact angle and lowers the outer one, which is
 what the paper reports (Section 3.2).
 
-Derivatives: :func:`solve_balls` is a fixed-iteration Newton method wrapped in a
-``custom_jvp`` whose rule is the implicit function theorem, ``dX = -J^-1 (dr/dtheta) dtheta``
-(never the derivative of the iterations). :func:`solve_balls_optimistix` is the reference
-route through ``optimistix.root_find`` with ``ImplicitAdjoint``; the tests compare them.
+Solvers: the statics (``jacobian="exact"``) use Newton's method with the exact Jacobian and a
+backtracking line search on the residual norm, iterated per ball to round-off; it converges
+from :func:`initial_guess` where plain Newton overshoots (light loads, where the start lies on
+the open side of the inner contact). The vector field (``jacobian="corrected"``) uses a fixed
+number of cheap steps from a linear prediction. :class:`PressedInputs` poses the ball pressed
+by a known inner force (the preload solve, :func:`bearingjax._bearing.preload_solve`).
+
+Derivatives: :func:`solve_balls` is wrapped in a ``custom_jvp`` whose rule is the implicit
+function theorem, ``dX = -J^-1 (dr/dtheta) dtheta`` (never the derivative of the iterations),
+recursively (every order). :func:`solve_balls_optimistix` is the reference route through
+``optimistix.root_find`` with ``ImplicitAdjoint``; the tests compare them.
 """
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 import optimistix as optx
 
 from ._custom_types import Array, Bool, Float
@@ -60,6 +68,11 @@ class BallContext(eqx.Module):
     outer_speed: Array
     centrifugal: bool = eqx.field(static=True, default=True)
     gyroscopic: bool = eqx.field(static=True, default=True)
+
+    def __check_init__(self):
+        for name in ("centrifugal", "gyroscopic"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
 
     @property
     def force_scale(self):
@@ -539,6 +552,7 @@ def context_from_bearing(bearing, inner_speed, outer_speed, centrifugal=True, gy
 __all__ = [
     "BallContext",
     "BallInputs",
+    "PressedInputs",
     "BallState",
     "Float",
     "context_from_bearing",

@@ -188,6 +188,23 @@ def centred_balls(
     return solve_balls(inp, ctx, guess=guess)
 
 
+def continued_guess(bearing, speed, axial_offset, guess, rotating, centrifugal, gyroscopic,
+                    stages: int = 8):
+    """Centred ball position (m) at `speed` by continuation from `guess` (the position at rest,
+    e.g. of the preload solve in ``"position"`` mode): `stages` ball solves at speeds rising
+    linearly to `speed`, each started from the last. Not differentiated (a starting point)."""
+    sg = jax.lax.stop_gradient
+    bearing, speed, axial_offset = jax.tree_util.tree_map(sg, (bearing, speed, axial_offset))
+
+    def stage(k, g):
+        w = speed * (k + 1.0) / stages
+        b = centred_balls(bearing, w, axial_offset, rotating, centrifugal, gyroscopic, guess=g)
+        ok = b.converged
+        return jnp.where(ok, b.x_r, g[0]), jnp.where(ok, b.x_z, g[1])
+
+    return jax.lax.fori_loop(0, stages, stage, tuple(sg(g) for g in guess))
+
+
 def _pressed_ball(alpha, load, ctx, bearing):
     """The centred ball carrying its share ``P / Z`` of the axial load through an inner contact
     at angle `alpha`: inner force ``P / (Z sin(alpha))``, ball position from its equilibrium
@@ -238,20 +255,39 @@ def _preload(bearing, axial_load, speed, rotating, centrifugal, gyroscopic):
     wi, wo = race_speeds(jnp.asarray(speed, float), rotating)
     ctx = context_from_bearing(bearing, wi, wo, centrifugal, gyroscopic)
     args = (load, ctx, bearing)
-    lo, hi = _ALPHA_BRACKET
-    alpha = scalar_root(_preload_residual, args, _rigid_angle(bearing, load), lo, hi,
-                        steps=_PRELOAD_STEPS, xtol=1e-14)
+    # F_c raises alpha_i above the rigid estimate: half of it is safely below the root, with
+    # at most twice the rigid contact forces (a much smaller angle would press the ball with
+    # nonsense forces).
+    alpha0 = _rigid_angle(bearing, load)
+    lo, hi = jnp.maximum(0.5 * alpha0, _ALPHA_BRACKET[0]), _ALPHA_BRACKET[1]
+    alpha = scalar_root(_preload_residual, args, alpha0, lo, hi, steps=_PRELOAD_STEPS,
+                        xtol=1e-14)
     b = _pressed_ball(alpha, load, ctx, bearing)
     dz = b.x_z + (bearing.inner_ball_offset + b.inner_deflection) * jnp.sin(alpha)
     e = dz - bearing.curvature_centre_distance * jnp.sin(bearing.free_contact_angle)
     sg = jax.lax.stop_gradient
-    resid = _preload_residual(sg(alpha), jax.tree_util.tree_map(sg, args))
-    g_lo = _preload_residual(jnp.asarray(lo), jax.tree_util.tree_map(sg, args))
-    g_hi = _preload_residual(jnp.asarray(hi), jax.tree_util.tree_map(sg, args))
+    args_sg = jax.tree_util.tree_map(sg, args)
+    resid = _preload_residual(sg(alpha), args_sg)
+    ends_ok, ends_carry = [], []
+    for a_end in (lo, hi):
+        a_end = jnp.asarray(a_end, float)
+        end = _pressed_ball(a_end, *args_sg)
+        ends_ok.append(jnp.all(end.converged))
+        ends_carry.append(_preload_residual(a_end, args_sg))
+    g_lo, g_hi = ends_carry
+    # (the bracket's expansion may find a "root" beyond 90 deg: not a bearing's contact)
+    found = (jnp.all(b.converged) & (jnp.abs(resid) <= _PRELOAD_TOLERANCE) & (alpha > 0)
+             & (alpha < 0.5 * math.pi))
+    # A root that holds is the answer; otherwise the bracket's ends say why there is none.
     result = first_failure(
-        (~jnp.all(b.converged), RESULTS.ball_equilibrium_not_converged),
+        (~(load > 0), RESULTS.preload_not_carried),  # a pull (or NaN) is not a preload
+        (found, RESULTS.successful),
+        (~(ends_ok[0] & ends_ok[1]), RESULTS.ball_equilibrium_not_converged),
+        # No inner contact angle in (0, 90) deg carries P / Z: at light preload and high speed
+        # F_c pushes the ball radially beyond the inner groove centre.
         (~((g_lo > 0) & (g_hi < 0)), RESULTS.preload_not_carried),
-        (~(jnp.abs(resid) <= _PRELOAD_TOLERANCE), RESULTS.preload_not_converged),
+        (~jnp.all(b.converged), RESULTS.ball_equilibrium_not_converged),
+        (True, RESULTS.preload_not_converged),
     )
     return e, result, (sg(b.x_r), sg(b.x_z))
 

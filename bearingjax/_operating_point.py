@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._ball import BallState
-from ._bearing import _preload, centred_balls
+from ._bearing import _preload, centred_balls, continued_guess
 from ._config import check_float64
 from ._geometry import BallBearing, _require, _require_flag
 from ._results import RESULTS, SolverError, raise_if_failed
@@ -109,6 +109,9 @@ def _detail(balls: BallState, result) -> str:
         if bool(np.any(np.asarray(result == RESULTS.ball_equilibrium_not_converged))):
             worst = float(np.nanmax(np.abs(np.asarray(balls.residual))))
             return f"(largest force-balance residual {worst:.3g} N)"
+        if bool(np.any(np.asarray(result == RESULTS.preload_not_carried))):
+            return ("(no inner contact angle in (0, 90) deg balances P/Z: the centrifugal force "
+                    "pushes the balls radially beyond the inner groove centre, or P <= 0)")
         if bool(np.any(np.asarray(result == RESULTS.contact_lost))):
             ni = int(np.sum(np.asarray(balls.inner_deflection) <= 0))
             no = int(np.sum(np.asarray(balls.outer_deflection) <= 0))
@@ -200,6 +203,8 @@ def _operating_point(bearing, axial_load, speed, *, centrifugal, gyroscopic, rot
     pre_speed = speed if preload_mode == "force" else 0.0 * speed
     e, pre_result, guess = _preload(bearing, axial_load, pre_speed, rotating, centrifugal,
                                     gyroscopic)
+    if preload_mode == "position":
+        guess = continued_guess(bearing, speed, e, guess, rotating, centrifugal, gyroscopic)
     one = centred_balls(bearing, speed, e, rotating, centrifugal, gyroscopic, guess=guess)
     z = bearing.n_balls
     balls = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (z,) + jnp.shape(x)), one)

@@ -25,7 +25,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._ball import BallState, context_from_bearing, solve_balls
-from ._bearing import _preload, ball_inputs, preload_offset, race_speeds, rotor_load
+from ._bearing import (
+    _preload,
+    ball_inputs,
+    continued_guess,
+    preload_offset,
+    race_speeds,
+    rotor_load,
+)
 from ._custom_types import Array
 from ._geometry import BallBearing, _concrete, _require, _require_flag, as_float, real_field
 from ._results import RESULTS, _item, first_failure, is_successful, raise_if_failed
@@ -61,7 +68,8 @@ class Rotor(eqx.Module):
         return jnp.diag(jnp.array([m, m, m, it, it], dtype=float))
 
     def gyroscopic_matrix(self, speed) -> Array:
-        """``G`` of ``M q'' + G q' + K q = 0`` (Eq 23, corrected): ``I_p Omega`` couples the tilts."""
+        """``G`` of ``M q'' + G q' + K q = 0`` (Eq 23, corrected): ``I_p Omega`` couples the
+        tilts."""
         g = self.polar_inertia * speed
         z = jnp.zeros((), dtype=float)
         row = lambda *v: jnp.stack([jnp.asarray(x, float) for x in v])  # noqa: E731
@@ -124,7 +132,9 @@ class Spindle(eqx.Module):
         if self.rotating not in ("inner", "outer"):
             raise ValueError(f"rotating must be 'inner' or 'outer', got {self.rotating!r}")
         if self.preload_mode not in ("force", "position"):
-            raise ValueError(f"preload_mode must be 'force' or 'position', got {self.preload_mode!r}")
+            raise ValueError(
+                f"preload_mode must be 'force' or 'position', got {self.preload_mode!r}"
+            )
         if sum(self.contact_signs) != 0:
             raise ValueError(
                 "contact_signs: with preload only (no external axial load) the bearings must "
@@ -319,6 +329,10 @@ def _offsets_and_guesses(spindle, throw: bool):
     pre = [_preload(b, spindle.preload, speed, spindle.rotating, spindle.centrifugal,
                     spindle.gyroscopic) for b in spindle.bearings]
     offsets = tuple(e for e, _, _ in pre)
+    if spindle.preload_mode == "position":
+        pre = [(e, res, continued_guess(b, spindle.speed, e, g, spindle.rotating,
+                                        spindle.centrifugal, spindle.gyroscopic))
+               for b, (e, res, g) in zip(spindle.bearings, pre)]
     if throw:
         offsets = tuple(raise_if_failed(r, "preload", e) for e, r, _ in pre)
         return offsets, tuple(g for _, _, g in pre)
@@ -331,7 +345,7 @@ def _stiffness_jit(spindle, q, offsets, guesses=None):
     return -jac
 
 
-def bearing_stiffness(spindle: Spindle, q=None, offsets=None) -> Array:
+def bearing_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> Array:
     """5x5 stiffness of each bearing, ``K_k = -d(load on rotor)/dq``, by forward-mode AD
     through the implicit ball equilibrium (not finite differences).
 
@@ -341,7 +355,7 @@ def bearing_stiffness(spindle: Spindle, q=None, offsets=None) -> Array:
     if offsets is None:
         offsets, guesses = _offsets_jit(spindle)
     else:
-        offsets, guesses = tuple(jnp.asarray(e, float) for e in offsets), None
+        offsets = tuple(jnp.asarray(e, float) for e in offsets)
     return _stiffness_jit(spindle, q, offsets, guesses)
 
 
@@ -350,9 +364,11 @@ def _offsets_jit(spindle):
     return _offsets_and_guesses(spindle, throw=True)
 
 
-def rotor_stiffness(spindle: Spindle, q=None, offsets=None) -> Array:
-    """Sum of the bearing stiffnesses (5x5) seen by the rotor."""
-    return bearing_stiffness(spindle, q, offsets).sum(axis=0)
+def rotor_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> Array:
+    """Sum of the bearing stiffnesses (5x5) seen by the rotor. `guesses`: per bearing
+    ``(x_r, x_z)`` starting the ball solves (see :func:`bearing_loads`; with `offsets` from
+    :func:`check_spindle`, pass its ``guesses`` too)."""
+    return bearing_stiffness(spindle, q, offsets, guesses).sum(axis=0)
 
 
 @dataclass(frozen=True)
@@ -393,7 +409,8 @@ def _modes_from_matrices(m, g, k, speed, length):
         w = np.abs(v) ** 2 * np.array([1, 1, 1, length**2, length**2])
         parts = {"radial": w[0] + w[1], "axial": w[2], "rocking": w[3] + w[4]}
         kind = max(parts, key=parts.get)
-        close = [j for j in range(i, len(freqs)) if not used[j] and abs(freqs[j] - f) <= 1e-6 * max(f, 1)]
+        close = [j for j in range(i, len(freqs))
+                 if not used[j] and abs(freqs[j] - f) <= 1e-6 * max(f, 1)]
         mult = len(close)
         for j in close:
             used[j] = True

@@ -10,11 +10,12 @@ import pytest
 from scipy.optimize import brentq
 
 import bearingjax as bj
+from bearingjax import _bearing
 from bearingjax._operating_point import _map, convergence_map
 from bearingjax._results import code_names
 from bearingjax._rotor import check_spindle
 
-LOADS = np.geomspace(20.0, 50e3, 10)
+LOADS = np.sort(np.append(np.geomspace(20.0, 50e3, 10), 1e3))
 SPEEDS = np.array([0.0, 1.0, 1000.0, 2000.0, 2500.0, 5000.0, 9000.0, 15000.0, 30000.0])
 FLAGS = [(True, True), (True, False), (False, False)]
 
@@ -58,10 +59,10 @@ def test_paper_bearing_map_converges(paper_bearing, centrifugal, gyroscopic):
     assert _physics_checks(m, d, centrifugal, f"flags {centrifugal, gyroscopic}") == len(LOADS)
     # The issue's independent solution at 1 kN, 2000 rpm (F_c and M_G on).
     if centrifugal and gyroscopic:
-        op = bj.operating_point(paper_bearing, 1e3, 2000.0)
-        np.testing.assert_allclose(np.degrees(float(op.inner_contact_angle)), 43.21, atol=5e-3)
-        np.testing.assert_allclose(np.degrees(float(op.outer_contact_angle)), 31.98, atol=5e-3)
-        np.testing.assert_allclose(float(op.cage_frequency), 14.652, atol=5e-4)
+        i, j = list(LOADS).index(1e3), list(SPEEDS).index(2000.0)
+        np.testing.assert_allclose(m["inner_contact_angle_deg"][i, j], 43.21, atol=5e-3)
+        np.testing.assert_allclose(m["outer_contact_angle_deg"][i, j], 31.98, atol=5e-3)
+        np.testing.assert_allclose(m["cage_frequency_hz"][i, j], 14.652, atol=5e-4)
 
 
 def _random_bearings(n, seed=0):
@@ -87,12 +88,13 @@ def test_random_bearings_converge():
     # The centred problem depends on Z only through the load per ball P / Z, so every bearing
     # runs as one batch with a common (static) ball count: load P * 7 / Z. Each bearing was
     # validated with its own Z above.
-    base = cases[0][0]
+    base = bj.BallBearing.from_mm(7, 10.0, 100.0, 5.2, 5.2, 0.1)  # any valid 7-ball bearing
     names = ("ball_diameter", "pitch_diameter", "inner_groove_radius", "outer_groove_radius",
              "diametral_clearance")
     stacked = [jnp.asarray([float(getattr(c[0], k)) for c in cases]) for k in names]
-    batch = eqx.tree_at(lambda b: [getattr(b, k) for k in names], eqx.tree_at(
-        lambda b: b.n_balls, base, 7, is_leaf=lambda x: x is None), stacked)
+    mat = [jnp.full(len(cases), float(x)) for x in jax.tree_util.tree_leaves(base.material)]
+    batch = eqx.tree_at(lambda b: [getattr(b, k) for k in names]
+                        + jax.tree_util.tree_leaves(b.material), base, stacked + mat)
     loads = jnp.asarray([c[1] * 7 / c[0].n_balls for c in cases])
     speeds = jnp.asarray([c[2] * 2 * np.pi / 60 for c in cases])
     for centrifugal, gyroscopic in [(True, True)]:
@@ -104,7 +106,20 @@ def test_random_bearings_converge():
         m["result"] = code_names(out["result"])[:, 0, 0]
         m["success"] = m["result"] == "successful"
         m["axial_loads"] = np.asarray(loads)
-        assert np.all(m["success"]), dict(zip(*np.unique(m["result"], return_counts=True)))
+        counts = dict(zip(*np.unique(m["result"], return_counts=True)))
+        # Every failure has a true reason: the preload cannot be carried with an inner contact
+        # angle below 90 deg (F_c at light preload pushes the ball radially beyond the inner
+        # groove centre: the bracket's residual is positive at both ends, checked on the
+        # pressed ball directly) -- and it is a light-preload, high-speed case.
+        assert set(counts) <= {"successful", "preload_not_carried"}, counts
+        assert counts["successful"] >= 0.95 * len(cases), counts
+        for k in np.flatnonzero(~m["success"]):
+            b, p, rpm = cases[k]
+            args = (jnp.asarray(p), bj.context_from_bearing(b, rpm * np.pi / 30, 0.0), b)
+            for a in (1e-3, 0.5 * np.pi - 1e-3, 0.5 * np.pi - 1e-6):
+                assert float(_bearing._preload_residual(jnp.asarray(a), args)) > 0, (k, a)
+            fc = float(_bearing._pressed_ball(jnp.asarray(1.5), *args).centrifugal_force)
+            assert fc > 2 * p / b.n_balls, (k, fc, p / b.n_balls)
         _physics_checks(m, np.asarray(stacked[0]), centrifugal, "random bearings")
 
 
@@ -114,7 +129,8 @@ def _hertz_deflection_sum(b, p):
     (A cos(alpha_0))^2 + dz^2``; returns dz (m)."""
     a = float(b.curvature_centre_distance)
     dr = a * np.cos(float(b.free_contact_angle))
-    k = (float(b.inner_hertz_constant) ** (-2 / 3) + float(b.outer_hertz_constant) ** (-2 / 3)) ** -1.5
+    k_i, k_o = float(b.inner_hertz_constant), float(b.outer_hertz_constant)
+    k = (k_i ** (-2 / 3) + k_o ** (-2 / 3)) ** -1.5
 
     def g(dz):
         dist = np.hypot(dr, dz)
@@ -144,15 +160,17 @@ def test_preload_offset_second_derivatives(paper_bearing):
 
     theta = jnp.asarray([10e3, 10000 * 2 * np.pi / 60, float(paper_bearing.pitch_diameter)])
     grad = jax.jit(jax.grad(e))
-    hess = jax.jit(jax.hessian(e))(theta)
-    for i, h in enumerate(np.asarray(theta) * 1e-3):
+    hess = np.asarray(jax.jit(jax.hessian(e))(theta))
+    fd = np.zeros((3, 3))
+    for i, h in enumerate(np.asarray(theta) * np.array([1e-3, 1e-3, 1e-4])):
         dt = jnp.zeros(3).at[i].set(h)
-        fd = (grad(theta + dt) - grad(theta - dt)) / (2 * h)
-        scale = np.abs(np.asarray(hess[i])).max()
-        np.testing.assert_allclose(np.asarray(hess[i]), np.asarray(fd), rtol=0, atol=1e-5 * scale,
-                                   err_msg=f"d2e / d theta_{i} d theta")
+        fd[:, i] = np.asarray(grad(theta + dt) - grad(theta - dt)) / (2 * h)
+    # every entry to 1e-5 of its natural scale sqrt(|H_ii H_jj|) (the units differ)
+    scale = np.sqrt(np.outer(np.abs(np.diag(hess)), np.abs(np.diag(hess))))
+    assert np.all(np.abs(hess - fd) <= 1e-5 * scale), (hess, fd)
+    assert np.all(np.abs(np.diag(hess) - np.diag(fd)) <= 1e-5 * np.abs(np.diag(fd)))
     # the issue's value: e'' w.r.t. the load by finite differences -1.55e-12 m/N^2
-    np.testing.assert_allclose(float(hess[0, 0]), -1.55e-12, rtol=0.02)
+    np.testing.assert_allclose(hess[0, 0], -1.55e-12, rtol=0.02)
 
 
 def test_codes_under_vmap_and_throw(paper_bearing):
