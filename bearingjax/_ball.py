@@ -39,7 +39,7 @@ import optimistix as optx
 from ._custom_types import Array, Bool, Float
 
 # Most iterations of the statics' damped Newton (a cap, not a cost: it stops per ball at
-# round-off; the paper's bearing needs 4-12, see tests/test_convergence_map.py).
+# round-off).
 _MAX_STEPS = 64
 _MAX_HALVINGS = 40  # line-search step halvings per iteration
 _ARMIJO = 1e-4  # sufficient decrease of |r|^2: |r(u - t d)|^2 <= (1 - 1e-4 t) |r(u)|^2
@@ -453,7 +453,7 @@ def solve_balls(
     - `inp`: :class:`BallInputs`, arrays of any common shape (one entry per ball).
     - `ctx`: :class:`BallContext` of the bearing.
     - `steps`: with ``jacobian="exact"`` the most iterations (default 64; each ball stops at
-      round-off, typically after 4-12); with ``"corrected"`` the fixed number of iterations
+      round-off); with ``"corrected"`` the fixed number of iterations
       (required).
     - `guess`: optional ``(x_r, x_z)`` starting point (m), e.g. a linear prediction from a
       nearby equilibrium. It does not affect derivatives. Default: :func:`initial_guess`.

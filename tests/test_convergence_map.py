@@ -162,7 +162,7 @@ def test_preload_offset_second_derivatives(paper_bearing):
     grad = jax.jit(jax.grad(e))
     hess = np.asarray(jax.jit(jax.hessian(e))(theta))
     fd = np.zeros((3, 3))
-    for i, h in enumerate(np.asarray(theta) * np.array([1e-3, 1e-3, 1e-4])):
+    for i, h in enumerate(np.asarray(theta) * 1e-4):
         dt = jnp.zeros(3).at[i].set(h)
         fd[:, i] = np.asarray(grad(theta + dt) - grad(theta - dt)) / (2 * h)
     # every entry to 1e-5 of its natural scale sqrt(|H_ii H_jj|) (the units differ)
