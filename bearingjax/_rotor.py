@@ -478,11 +478,11 @@ def natural_frequencies(spindle: Spindle, offsets=None, *, throw: bool = True) -
 def campbell(spindle: Spindle, speeds_rpm, *, throw: bool = True) -> dict:
     """Natural frequencies over speed (the Campbell diagram's data).
 
-    **Returns:** ``{"speed_rpm": array, "result": tuple of codes (one per speed), mode name:
-    array of Hz}`` with the operating point (preload offsets, contact angles, stiffness)
-    recomputed at every speed. With ``throw=False`` a speed without an operating point gives
-    NaN for every mode and its code in ``"result"``; ``throw=True`` raises
-    :class:`~bearingjax.SolverError` naming the speed and the reason.
+    **Returns:** ``{"speed_rpm": array, mode name: array of Hz}`` with the operating point
+    (preload offsets, contact angles, stiffness) recomputed at every speed. ``throw=True``
+    raises :class:`~bearingjax.SolverError` naming the speed and the reason where there is no
+    operating point; with ``throw=False`` such a speed gives NaN for every mode and the dict
+    has one more key, ``"result"``: a tuple of codes, one per speed.
     """
     _require_flag("throw", throw)
     speeds = [float(n) for n in np.atleast_1d(np.asarray(speeds_rpm, float))]
@@ -498,7 +498,9 @@ def campbell(spindle: Spindle, speeds_rpm, *, throw: bool = True) -> dict:
     names = []
     for d in per_speed:
         names += [k for k in d if k not in names]
-    out: dict = {"speed_rpm": np.asarray(speeds), "result": tuple(results)}
+    out: dict = {"speed_rpm": np.asarray(speeds)}
     for name in names:
         out[name] = np.asarray([d.get(name, np.nan) for d in per_speed])
+    if not throw:
+        out["result"] = tuple(results)
     return out

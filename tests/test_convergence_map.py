@@ -17,7 +17,10 @@ from bearingjax._rotor import check_spindle
 
 LOADS = np.sort(np.append(np.geomspace(20.0, 50e3, 10), 1e3))
 SPEEDS = np.array([0.0, 1.0, 1000.0, 2000.0, 2500.0, 5000.0, 9000.0, 15000.0, 30000.0])
-FLAGS = [(True, True), (True, False), (False, False)]
+# One compiled map per flag combination (~20-70 s each on the loaded 2-core machine): the
+# paper's case runs by default, the others with the slow tests.
+FLAGS = [(True, True), pytest.param(True, False, marks=pytest.mark.slow),
+         pytest.param(False, False, marks=pytest.mark.slow)]
 
 
 def _physics_checks(m, bearing_d, centrifugal, where=""):
@@ -83,6 +86,7 @@ def _random_bearings(n, seed=0):
     return out
 
 
+@pytest.mark.slow  # ~170 s on the loaded 2-core machine (one compiled batch of 300)
 def test_random_bearings_converge():
     cases = _random_bearings(300)
     # The centred problem depends on Z only through the load per ball P / Z, so every bearing
