@@ -44,6 +44,7 @@ _MAX_STEPS = 64
 _MAX_HALVINGS = 40  # line-search step halvings per iteration
 _ARMIJO = 1e-4  # sufficient decrease of |r|^2: |r(u - t d)|^2 <= (1 - 1e-4 t) |r(u)|^2
 _STEP_TOLERANCE = 1e-13  # full Newton step (units of A) that ends the iteration
+_POLISH_RESIDUAL = 1e-10  # predicted scaled residual after the fixed steps (0.1 x tolerance)
 # Residuals are divided by a force scale and the unknowns by the groove-centre distance A,
 # so the convergence tolerance below is relative: 1e-9 of ~1 kN and of ~1 mm.
 _TOLERANCE = 1e-9
@@ -310,19 +311,37 @@ def initial_guess(inp: BallInputs, ctx: BallContext):
 def _corrected_newton(u, inp: BallInputs, ctx: BallContext, steps: int, unroll: bool,
                       correction):
     """Fixed-cost Newton for the vector field: the analytic contact Jacobian plus a constant
-    `correction`, `steps` iterations from a good (linear) guess, no globalisation."""
+    `correction`, `steps` iterations from a good (linear) guess.
 
-    def step(_, u):
+    Where the guess is far off (waviness of several um against a light preload) those steps do
+    not converge; the balls whose residual before the last step was not yet below
+    ``_POLISH_RESIDUAL`` then continue with the globalised Newton of the statics. That loop
+    runs no iteration when every ball has converged, so the usual cost is unchanged (under
+    ``vmap`` it runs while any member needs it)."""
+
+    def step(_, c):
+        u, _, r_prev = c
         (r_r, r_z), j = _contact_jacobian(u[0], u[1], inp, ctx)
         j = tuple(a + b for a, b in zip(j, correction))
         d_r, d_z = _solve2(j, r_r, r_z)
-        return u[0] - d_r, u[1] - d_z
+        return (u[0] - d_r, u[1] - d_z), r_prev, jnp.maximum(jnp.abs(r_r), jnp.abs(r_z))
 
     # A rolled loop keeps compile times short; unrolling gains little at run time.
-    return jax.lax.fori_loop(0, steps, step, u, unroll=unroll)
+    r0 = jnp.full(jnp.shape(u[0]), jnp.inf)
+    u0 = u
+    u, r_prev, r_last = jax.lax.fori_loop(0, steps, step, (u, r0, r0), unroll=unroll)
+    # Convergence is linear near the root: the last two residuals give the rate, and rate x
+    # the residual before the last step predicts the residual after it. Balls predicted above
+    # the tolerance are polished; those that had not come near (the fixed steps may diverge
+    # from a poor guess) restart from the guess.
+    rate = jnp.minimum(r_last / jnp.where(r_prev > 0, r_prev, 1.0), 1.0)
+    need = ~(rate * r_last < _POLISH_RESIDUAL)
+    restart = ~(r_last < 1e-3)
+    u = (jnp.where(restart, u0[0], u[0]), jnp.where(restart, u0[1], u[1]))
+    return _damped_newton(u, inp, ctx, _MAX_STEPS, active=need)
 
 
-def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int):
+def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int, active=None):
     """Globalised Newton for the statics: exact Jacobian, backtracking line search on the
     squared residual norm (Armijo), iterated per ball until the full Newton step is below
     ``_STEP_TOLERANCE`` (round-off) or `max_steps` is reached.
@@ -375,7 +394,8 @@ def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int):
         step_z = jnp.where(stuck, 0.0, step_z)
         return i + 1, u_r - step_r, u_z - step_z, active & ~small & ~stuck
 
-    init = (0, u[0], u[1], jnp.ones(shape, bool))
+    active = jnp.ones(shape, bool) if active is None else active
+    init = (0, u[0], u[1], active)
     _, u_r, u_z, _ = jax.lax.while_loop(cond, body, init)
     return u_r, u_z
 

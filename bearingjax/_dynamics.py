@@ -34,7 +34,7 @@ from ._config import check_float64
 from ._custom_types import Array
 from ._geometry import _concrete, _require
 from ._results import RESULTS, first_failure, is_successful, raise_if_failed
-from ._rotor import Spindle, rotor_stiffness
+from ._rotor import Spindle, check_spindle, rotor_stiffness
 from ._solvers import get_solver
 from ._waviness import Waviness
 
@@ -199,49 +199,38 @@ def _concrete_array(x):
 def _prepare(spindle: Spindle, numerical_damping, damping, newton_steps, layout) -> RotorModel:
     """Jitted body of :func:`prepare`."""
     TRACE_COUNTS["prepare"] += 1
-    offsets = spindle.axial_offsets()
+    # The one equilibrium judgement shared with operating_point, natural_frequencies, campbell.
+    eq = check_spindle(spindle)
+    offsets, guesses = eq.offsets, eq.guesses
     wi, wo = spindle.race_speeds
-    bms, fails = [], []
-    for b, e in zip(spindle.bearings, offsets):
+    bms = []
+    for k_, (b, e) in enumerate(zip(spindle.bearings, offsets)):
+        g = None if guesses is None else guesses[k_]
         ctx = context_from_bearing(b, wi, wo, spindle.centrifugal, spindle.gyroscopic)
         st = centred_balls(b, spindle.speed, e, spindle.rotating, spindle.centrifugal,
-                           spindle.gyroscopic)
+                           spindle.gyroscopic, guess=g)
         inp = ball_inputs(b, jnp.zeros(5), jnp.ones(()), jnp.zeros(()), 0.0, 1.0, e,
                           rotating=spindle.rotating)
         d0 = jnp.stack([inp.delta_r, inp.delta_z, inp.inner_offset, inp.outer_offset])
 
-        def sol(d, b=b, ctx=ctx):
-            s_ = solve_balls(BallInputs(d[0], d[1], d[2], d[3]), ctx)
+        def sol(d, ctx=ctx, g=g):
+            s_ = solve_balls(BallInputs(d[0], d[1], d[2], d[3]), ctx, guess=g)
             return jnp.stack([s_.x_r, s_.x_z])
 
         sens = jax.jacfwd(sol)(d0)
-        fails.append(_balls_failure(st, e))
         corr = jacobian_correction(st.x_r, st.x_z, BallInputs(d0[0], d0[1], d0[2], d0[3]), ctx)
         bms.append(BearingModel(
             offset=jnp.asarray(e, float), cage_speed=st.cage_speed, spin_speed=jnp.abs(st.ball_speed),
             x0=jnp.stack([st.x_r, st.x_z]), d0=d0, sens=sens, ctx=ctx, corr=corr,
         ))
-    k = rotor_stiffness(spindle, offsets=offsets)
+    k = rotor_stiffness(spindle, offsets=offsets, guesses=guesses)
     c = jnp.asarray(numerical_damping, float)
     cmat = jnp.diag(jnp.concatenate([c * jnp.diag(k)[:3], jnp.zeros(2)])) + damping
     m = spindle.rotor.mass_matrix
-    result = first_failure(*[f for fs in zip(*fails) for f in fs])
     return RotorModel(
         spindle=spindle, bearings=tuple(bms), stiffness=k, damping=cmat, numerical_damping=c,
         mass_inv=jnp.linalg.inv(m), gyro=spindle.rotor.gyroscopic_matrix(spindle.speed),
-        result=result, newton_steps=newton_steps, layout=layout,
-    )
-
-
-def _balls_failure(st, offset):
-    """``(failed, code)`` checks of a centred bearing's ball state, in order of priority.
-
-    Interim: the one equilibrium judgement shared with ``operating_point`` replaces this when
-    the statics land (see ``bearingjax._operating_point``)."""
-    return (
-        (~jnp.isfinite(offset), RESULTS.preload_not_carried),
-        (~jnp.all(st.converged), RESULTS.ball_equilibrium_not_converged),
-        (~jnp.all((st.inner_deflection > 0) & (st.outer_deflection > 0)), RESULTS.contact_lost),
+        result=eq.result, newton_steps=newton_steps, layout=layout,
     )
 
 
