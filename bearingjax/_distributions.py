@@ -72,8 +72,9 @@ class OrderLaw(eqx.Module):
             raise ValueError(f"OrderLaw spread must be finite and >= 0, got {sp}")
 
     @classmethod
-    def power_law(cls, orders, exponent: float, total_rms: float, law: str = "rayleigh",
-                  spread: float = 0.5) -> "OrderLaw":
+    def power_law(
+        cls, orders, exponent: float, total_rms: float, law: str = "rayleigh", spread: float = 0.5
+    ) -> "OrderLaw":
         """Orders with mean-square amplitude ``E[A_l^2] ~ l^(-2 exponent)`` (amplitude ``~
         l^-p``), scaled so that the profile's expected total RMS ``sqrt(sum_l E[A_l^2] / 2)``
         is `total_rms` (m). With ``law="rayleigh"`` the scale is the per-order RMS; for the
@@ -83,8 +84,12 @@ class OrderLaw(eqx.Module):
         lv = np.asarray(orders, float)
         ms = lv ** (-2.0 * float(exponent))
         ms = ms * (2.0 * float(total_rms) ** 2 / np.sum(ms))  # E[A_l^2]
-        factor = {"rayleigh": 1.0, "fixed": 1.0, "uniform": 3.0,
-                  "lognormal": float(np.exp(-2 * spread**2))}
+        factor = {
+            "rayleigh": 1.0,
+            "fixed": 1.0,
+            "uniform": 3.0,
+            "lognormal": float(np.exp(-2 * spread**2)),
+        }
         if law not in factor:
             raise ValueError(f"law must be one of {LAWS}, got {law!r}")
         return cls(orders, law, np.sqrt(ms * factor[law]), spread)
@@ -94,8 +99,14 @@ class OrderLaw(eqx.Module):
         out = []
         for i, law in enumerate(self.laws):
             s, sp = self.scale[i], self.spread[i]
-            out.append({"fixed": s**2, "uniform": s**2 / 3, "rayleigh": s**2,
-                        "lognormal": s**2 * jnp.exp(2 * sp**2)}[law])
+            out.append(
+                {
+                    "fixed": s**2,
+                    "uniform": s**2 / 3,
+                    "rayleigh": s**2,
+                    "lognormal": s**2 * jnp.exp(2 * sp**2),
+                }[law]
+            )
         return jnp.stack(out) if out else jnp.zeros(0)
 
     def sample_amplitudes(self, key, shape=()) -> Array:
@@ -142,8 +153,16 @@ class WavinessDistribution(eqx.Module):
     balls: OrderLaw | None
     oversize_std: Array
 
-    def __init__(self, n_balls, inner_radial=None, outer_radial=None, inner_axial=None,
-                 outer_axial=None, balls=None, oversize_std=0.0):
+    def __init__(
+        self,
+        n_balls,
+        inner_radial=None,
+        outer_radial=None,
+        inner_axial=None,
+        outer_axial=None,
+        balls=None,
+        oversize_std=0.0,
+    ):
         if isinstance(n_balls, bool) or not isinstance(n_balls, (int, np.integer)) or n_balls < 3:
             raise ValueError(f"n_balls = {n_balls!r} must be an integer >= 3")
         self.n_balls = int(n_balls)
@@ -155,8 +174,9 @@ class WavinessDistribution(eqx.Module):
         self.oversize_std = jnp.asarray(oversize_std, float)
         o = _concrete(self.oversize_std)
         if self.oversize_std.shape != ():
-            raise ValueError(f"oversize_std must be a scalar (m), got shape "
-                             f"{self.oversize_std.shape}")
+            raise ValueError(
+                f"oversize_std must be a scalar (m), got shape {self.oversize_std.shape}"
+            )
         if o is not None and (not np.isfinite(o) or o < 0):
             raise ValueError(f"oversize_std = {o} m must be finite and >= 0")
 
@@ -170,15 +190,18 @@ class WavinessDistribution(eqx.Module):
                 continue
             ka, kp = jax.random.split(jax.random.fold_in(key, c))
             kw[name] = RaceWaviness(
-                law.orders, law.sample_amplitudes(ka),
-                jax.random.uniform(kp, (len(law.orders),), float, 0.0, 2 * jnp.pi))
+                law.orders,
+                law.sample_amplitudes(ka),
+                jax.random.uniform(kp, (len(law.orders),), float, 0.0, 2 * jnp.pi),
+            )
         if self.balls is not None:
             ka, kp = jax.random.split(jax.random.fold_in(key, 4))
             shape = (self.n_balls,)
             kw["balls"] = BallWaviness(
-                self.balls.orders, self.balls.sample_amplitudes(ka, shape),
-                jax.random.uniform(kp, shape + (len(self.balls.orders),), float, 0.0,
-                                   2 * jnp.pi))
+                self.balls.orders,
+                self.balls.sample_amplitudes(ka, shape),
+                jax.random.uniform(kp, shape + (len(self.balls.orders),), float, 0.0, 2 * jnp.pi),
+            )
         z = jax.random.normal(jax.random.fold_in(key, 5), (self.n_balls,), dtype=float)
         kw["oversize"] = self.oversize_std * z
         return Waviness(self.n_balls, **kw)
@@ -210,10 +233,14 @@ def sample_waviness(distribution, key):
     if isinstance(distribution, WavinessDistribution):
         return distribution.sample(key)
     if not isinstance(distribution, (tuple, list)):
-        raise TypeError("distribution must be a WavinessDistribution or a tuple of them (or None "
-                        f"per bearing), got {type(distribution).__name__}")
-    return tuple(None if d is None else d.sample(jax.random.fold_in(key, k))
-                 for k, d in enumerate(distribution))
+        raise TypeError(
+            "distribution must be a WavinessDistribution or a tuple of them (or None "
+            f"per bearing), got {type(distribution).__name__}"
+        )
+    return tuple(
+        None if d is None else d.sample(jax.random.fold_in(key, k))
+        for k, d in enumerate(distribution)
+    )
 
 
 def parameter_names(distribution) -> list:

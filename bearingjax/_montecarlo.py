@@ -58,8 +58,9 @@ def modal_damping(model_or_spindle, zeta=0.02) -> np.ndarray:
     elif isinstance(model_or_spindle, Spindle):
         spindle, k = model_or_spindle, np.asarray(rotor_stiffness(model_or_spindle))
     else:
-        raise TypeError("modal_damping needs a Spindle or RotorModel, got "
-                        f"{type(model_or_spindle).__name__}")
+        raise TypeError(
+            f"modal_damping needs a Spindle or RotorModel, got {type(model_or_spindle).__name__}"
+        )
     z = np.broadcast_to(np.asarray(zeta, float), (5,))
     if not np.all(np.isfinite(z)) or np.any(z < 0) or np.any(z >= 1):
         raise ValueError(f"zeta = {zeta!r} must be in [0, 1)")
@@ -96,7 +97,8 @@ def _bands(bands, sample_rate):
         if sample_rate < 2 * 10_000.0:
             raise ValueError(
                 f"sample_rate = {sample_rate:g} Hz: the ISO 15242 high band (1.8-10 kHz) needs "
-                ">= 20 kHz; sample faster or pass bands=")
+                ">= 20 kHz; sample faster or pass bands="
+            )
     names, edges = [], []
     for i, b in enumerate(bands):
         if isinstance(b, Band):
@@ -108,8 +110,10 @@ def _bands(bands, sample_rate):
             edges.append((float(lo), float(hi)))
     for (lo, hi), name in zip(edges, names):
         if not 0 <= lo < hi or hi > 0.5 * sample_rate * (1 + 1e-9):
-            raise ValueError(f"band {name!r} [{lo}, {hi}) Hz must satisfy 0 <= low < high <= "
-                             f"Nyquist = {0.5 * sample_rate:g} Hz")
+            raise ValueError(
+                f"band {name!r} [{lo}, {hi}) Hz must satisfy 0 <= low < high <= "
+                f"Nyquist = {0.5 * sample_rate:g} Hz"
+            )
     return tuple(names), tuple(edges)
 
 
@@ -124,7 +128,7 @@ def _lines(model, distribution, duration, sample_rate, harmonics=1):
     out = []
     for k, d in enumerate(dists):
         lines, seen = [], set()
-        for comp, order in ([] if d is None else d.components()):
+        for comp, order in [] if d is None else d.components():
             for ln in principal_lines(ctxs[k], comp, order, harmonics):
                 f = float(ln.frequency)
                 if not (2.0 / duration <= f < 0.5 * sample_rate):
@@ -171,8 +175,15 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
     w = sample_waviness(distribution, key)
     if isinstance(w, Waviness_):
         w = (w,)
-    res = simulate(model, w, spec.duration, transient=spec.transient,
-                   sample_rate=spec.sample_rate, throw=False, **dict(spec.simulate_options))
+    res = simulate(
+        model,
+        w,
+        spec.duration,
+        transient=spec.transient,
+        sample_rate=spec.sample_rate,
+        throw=False,
+        **dict(spec.simulate_options),
+    )
     ok = is_successful(res.result)
     qd = jnp.where(ok, res.qdot, 0.0)
     loads = jnp.where(ok, res.loads, 0.0)
@@ -188,7 +199,7 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
             for i, name in enumerate(spec.band_names):
                 out[f"b{k}.{what}_radial.{name}"] = rad[i]
                 out[f"b{k}.{what}_axial.{name}"] = lv[2, i]
-        for name, freq, direction in (spec.lines[k] if k < len(spec.lines) else ()):
+        for name, freq, direction in spec.lines[k] if k < len(spec.lines) else ():
             if direction == "axial":
                 re, im = _project(v[2], freq, dt, spec.window)
                 out[name] = _safe_sqrt(re**2 + im**2)
@@ -224,8 +235,11 @@ def _chunk_sharded(model, distribution, spec, base_key, indices, n_devices):
         keys = jax.vmap(lambda i: jax.random.fold_in(base_key, i))(idx)
         return jax.vmap(lambda k: sample_summary(m, d, spec, k))(keys)
 
-    f = jax.jit(jax.shard_map(body, mesh=mesh, in_specs=(P(), P(), P("batch")),
-                              out_specs=P("batch"), check_vma=False))
+    f = jax.jit(
+        jax.shard_map(
+            body, mesh=mesh, in_specs=(P(), P(), P("batch")), out_specs=P("batch"), check_vma=False
+        )
+    )
     return f(params, base_key, indices)
 
 
@@ -238,8 +252,9 @@ def run_chunk(model, distribution, spec, seed, chunk, chunk_size, n_samples, dev
     idx = np.minimum(idx, stop - 1)  # pad with the last sample: same compiled size
     idx = jnp.asarray(idx, dtype=jnp.uint32)
     if devices and devices > 1:
-        out = _chunk_sharded(model, distribution, spec, jax.random.key(int(seed)), idx,
-                             int(devices))
+        out = _chunk_sharded(
+            model, distribution, spec, jax.random.key(int(seed)), idx, int(devices)
+        )
     else:
         out = _chunk(model, distribution, spec, jax.random.key(int(seed)), idx)
     out = {k: np.asarray(v)[: stop - start] for k, v in out.items()}
@@ -287,8 +302,12 @@ def _versions():
 
     from . import __version__
 
-    return {"bearingjax": __version__, "jax": jax.__version__, "diffrax": diffrax.__version__,
-            "numpy": np.__version__}
+    return {
+        "bearingjax": __version__,
+        "jax": jax.__version__,
+        "diffrax": diffrax.__version__,
+        "numpy": np.__version__,
+    }
 
 
 def _open_store(store, arguments, n_chunks):
@@ -297,14 +316,22 @@ def _open_store(store, arguments, n_chunks):
     if man_path.exists():
         man = json.loads(man_path.read_text())
         if man.get("arguments") != arguments:
-            diff = sorted(k for k in set(arguments) | set(man.get("arguments", {}))
-                          if arguments.get(k) != man.get("arguments", {}).get(k))
+            diff = sorted(
+                k
+                for k in set(arguments) | set(man.get("arguments", {}))
+                if arguments.get(k) != man.get("arguments", {}).get(k)
+            )
             raise ValueError(
                 f"store {store}: holds a run with other arguments (differing: {diff}); use a new "
-                "store directory or the same arguments to resume")
+                "store directory or the same arguments to resume"
+            )
     else:
-        man = {"store_version": STORE_VERSION, "arguments": arguments, "versions": _versions(),
-               "completed_chunks": []}
+        man = {
+            "store_version": STORE_VERSION,
+            "arguments": arguments,
+            "versions": _versions(),
+            "completed_chunks": [],
+        }
     done = sorted(c for c in range(n_chunks) if _chunk_path(store, c).exists())
     man["completed_chunks"] = done
     atomic_write_bytes(man_path, json.dumps(man, indent=1).encode())
@@ -372,13 +399,16 @@ class MonteCarloResult:
         ok = self.success
         for k in self.levels():
             x = self.table[k][ok]
-            row = {"mean": float(np.mean(x)) if x.size else math.nan,
-                   "percentiles": percentiles(x, (50, 90, 99), confidence)}
+            row = {
+                "mean": float(np.mean(x)) if x.size else math.nan,
+                "percentiles": percentiles(x, (50, 90, 99), confidence),
+            }
             if limits and k in limits:
                 row["exceedance"] = exceedance(x, limits[k], confidence)
             out[k] = row
-        out["_failures"] = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-                            for k, v in self.failures.items()}
+        out["_failures"] = {
+            k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.failures.items()
+        }
         return out
 
 
@@ -461,12 +491,15 @@ def monte_carlo(
         distribution = (distribution,) + (None,) * (len(model.spindle.bearings) - 1)
     distribution = tuple(distribution)
     if len(distribution) != len(model.spindle.bearings):
-        raise ValueError(f"distribution has {len(distribution)} entries, the spindle "
-                         f"{len(model.spindle.bearings)} bearings")
+        raise ValueError(
+            f"distribution has {len(distribution)} entries, the spindle "
+            f"{len(model.spindle.bearings)} bearings"
+        )
     for k, (d, b) in enumerate(zip(distribution, model.spindle.bearings)):
         if d is not None and d.n_balls != b.n_balls:
-            raise ValueError(f"distribution[{k}] is for {d.n_balls} balls, bearing {k} has "
-                             f"{b.n_balls}")
+            raise ValueError(
+                f"distribution[{k}] is for {d.n_balls} balls, bearing {k} has {b.n_balls}"
+            )
     for name, v in (("n_samples", n_samples), ("chunk_size", chunk_size)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ValueError(f"{name} = {v!r} must be an integer >= 1")
@@ -479,16 +512,26 @@ def monte_carlo(
     if workers is not None and client is not None:
         raise ValueError("give workers= or client=, not both")
     names, edges = _bands(bands, float(sample_rate))
-    spec = SummarySpec(float(duration), float(transient), float(sample_rate), names, edges,
-                       _lines(model, distribution, float(duration), float(sample_rate)), window,
-                       tuple(sorted((simulate_options or {}).items())))
+    spec = SummarySpec(
+        float(duration),
+        float(transient),
+        float(sample_rate),
+        names,
+        edges,
+        _lines(model, distribution, float(duration), float(sample_rate)),
+        window,
+        tuple(sorted((simulate_options or {}).items())),
+    )
     n_chunks = -(-int(n_samples) // int(chunk_size))
     chunks = {}
     if store is not None:
         arguments = {
-            "n_samples": int(n_samples), "seed": int(seed), "chunk_size": int(chunk_size),
+            "n_samples": int(n_samples),
+            "seed": int(seed),
+            "chunk_size": int(chunk_size),
             "spec": json.loads(json.dumps(dataclasses.asdict(spec), default=str)),
-            "model": _fingerprint(model), "distribution": _fingerprint(distribution),
+            "model": _fingerprint(model),
+            "distribution": _fingerprint(distribution),
         }
         man = _open_store(store, arguments, n_chunks)
         for c in man["completed_chunks"]:
@@ -503,8 +546,16 @@ def monte_carlo(
         if store is not None:
             _update_manifest(store, chunks)
 
-    payload = lambda c: (model, distribution, spec, int(seed), c, int(chunk_size),  # noqa: E731
-                         int(n_samples), None if store is None else str(store))
+    payload = lambda c: (
+        model,
+        distribution,
+        spec,
+        int(seed),
+        c,
+        int(chunk_size),  # noqa: E731
+        int(n_samples),
+        None if store is None else str(store),
+    )
     try:
         if client is not None:
             from dask.distributed import as_completed
@@ -521,8 +572,7 @@ def monte_carlo(
                     done(*fut.result())
         else:
             for c in todo:
-                data = run_chunk(model, distribution, spec, seed, c, chunk_size, n_samples,
-                                 devices)
+                data = run_chunk(model, distribution, spec, seed, c, chunk_size, n_samples, devices)
                 if store is not None:
                     write_chunk(store, c, data)
                 done(c, data)
@@ -541,15 +591,19 @@ def _bar(progress, total, initial):
         from tqdm.auto import tqdm
     except ImportError:
         return None
-    return tqdm(total=int(total), initial=int(initial), unit="sample", desc="monte_carlo",
-                disable=os.environ.get("BEARINGJAX_NO_PROGRESS") == "1")
+    return tqdm(
+        total=int(total),
+        initial=int(initial),
+        unit="sample",
+        desc="monte_carlo",
+        disable=os.environ.get("BEARINGJAX_NO_PROGRESS") == "1",
+    )
 
 
 # --------------------------------------------------------------------------- sensitivity
 
 
-def mean_level(model, distribution, spec: SummarySpec, column: str, keys, limit=None,
-               width=None):
+def mean_level(model, distribution, spec: SummarySpec, column: str, keys, limit=None, width=None):
     """Mean of summary `column` over the samples of `keys` (or, with `limit` and `width`, the
     smoothed exceedance probability ``mean(sigmoid((level - limit) / width))``); the function
     whose gradient :func:`sensitivity` takes. Differentiable in `distribution`."""
@@ -565,9 +619,22 @@ def _value_and_grad(model, distribution, spec, column, keys, limit, width):
     return eqx.filter_value_and_grad(f)(distribution)
 
 
-def sensitivity(model, distribution, column: str, n_samples: int, seed: int = 0, *,
-                duration=0.01, transient=0.005, sample_rate=20_000.0, bands=None, window="hann",
-                limit=None, width=None, simulate_options=None):
+def sensitivity(
+    model,
+    distribution,
+    column: str,
+    n_samples: int,
+    seed: int = 0,
+    *,
+    duration=0.01,
+    transient=0.005,
+    sample_rate=20_000.0,
+    bands=None,
+    window="hann",
+    limit=None,
+    width=None,
+    simulate_options=None,
+):
     """Pathwise derivative of the mean of `column` (or of the smoothed exceedance probability
     of `limit`, with sigmoid `width`) with respect to every parameter of `distribution`, at
     fixed keys ``sample_key(seed, i)``, through the vmapped simulation and the implicit ball
@@ -584,9 +651,16 @@ def sensitivity(model, distribution, column: str, n_samples: int, seed: int = 0,
         distribution = (distribution,) + (None,) * (len(model.spindle.bearings) - 1)
     distribution = tuple(distribution)
     names, edges = _bands(bands, float(sample_rate))
-    spec = SummarySpec(float(duration), float(transient), float(sample_rate), names, edges,
-                       _lines(model, distribution, float(duration), float(sample_rate)), window,
-                       tuple(sorted((simulate_options or {}).items())))
+    spec = SummarySpec(
+        float(duration),
+        float(transient),
+        float(sample_rate),
+        names,
+        edges,
+        _lines(model, distribution, float(duration), float(sample_rate)),
+        window,
+        tuple(sorted((simulate_options or {}).items())),
+    )
     keys = jax.vmap(lambda i: sample_key(seed, i))(jnp.arange(n_samples, dtype=jnp.uint32))
     lim = None if limit is None else jnp.asarray(limit, float)
     wid = None if width is None else jnp.asarray(width, float)
