@@ -90,6 +90,16 @@ from ._spectrum import amplitude_spectrum as amplitude_spectrum
 from ._spectrum import band_rms as band_rms
 from ._spectrum import iso15242_bands as iso15242_bands
 from ._spectrum import spectrum_core as spectrum_core
+from ._distributions import OrderLaw as OrderLaw  # noqa: E402
+from ._distributions import WavinessDistribution as WavinessDistribution
+from ._distributions import sample_key as sample_key
+from ._distributions import sample_waviness as sample_waviness
+from ._mc_statistics import exceedance as exceedance  # noqa: E402
+from ._mc_statistics import percentiles as percentiles
+from ._montecarlo import MonteCarloResult as MonteCarloResult  # noqa: E402
+from ._montecarlo import modal_damping as modal_damping
+from ._montecarlo import monte_carlo as monte_carlo
+from ._montecarlo import sensitivity as sensitivity
 from ._waviness import BallWaviness as BallWaviness  # noqa: E402
 from ._waviness import RaceWaviness as RaceWaviness
 from ._waviness import Waviness as Waviness

@@ -1,0 +1,254 @@
+"""Monte Carlo runner: failed samples masked, linear line amplitudes, store resume (in process
+and after SIGKILL), processes, Dask, devices, modal damping, pathwise sensitivities vs
+finite differences with common random numbers."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+import _mc_job as job  # noqa: E402
+
+import bearingjax as bj  # noqa: E402
+from bearingjax._distributions import sample_key, sample_waviness  # noqa: E402
+from bearingjax._montecarlo import modal_damping, monte_carlo  # noqa: E402
+
+ROOT = Path(__file__).parent.parent
+N = 3  # seed 77: inner l=16 amplitudes 30.6 um (unloads a ball), 0.17 um, 0.20 um
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return job.setup()
+
+
+@pytest.fixture(scope="module")
+def mc(setup, tmp_path_factory):
+    store = tmp_path_factory.mktemp("mc")
+    model, dist = setup
+    res = monte_carlo(model, dist, N, job.SEED, chunk_size=job.CHUNK, store=store, **job.OPTIONS)
+    return res, store
+
+
+def amplitudes(dist, n=N):
+    return np.array(
+        [
+            float(sample_waviness(dist, sample_key(job.SEED, i))[0].inner_radial.amplitudes[0])
+            for i in range(n)
+        ]
+    )
+
+
+def test_modal_damping_gives_the_ratios(paper_spindle):
+    c = modal_damping(paper_spindle, 0.02)
+    m = np.asarray(paper_spindle.rotor.mass_matrix)
+    k = np.asarray(bj.rotor_stiffness(paper_spindle))
+    lam, phi = np.linalg.eigh(np.linalg.inv(np.sqrt(m)) @ k @ np.linalg.inv(np.sqrt(m)))
+    phi = np.linalg.inv(np.sqrt(m)) @ phi
+    zeta = np.diag(phi.T @ c @ phi) / (2 * np.sqrt(lam))
+    np.testing.assert_allclose(zeta, 0.02, rtol=1e-8)
+    assert np.allclose(c, c.T) and np.min(np.linalg.eigvalsh(c)) > -1e-9 * np.abs(c).max()
+
+
+def test_failed_sample_is_masked_not_poisoning(mc, setup):
+    res, _ = mc
+    assert res.n_samples == N and list(res.table["index"]) == [0, 1, 2]
+    f = res.failures
+    assert f["count"] == 1 and list(f["indices"]) == [0], f
+    assert "contact_lost" in f["codes"] or "ball_equilibrium_not_converged" in f["codes"]
+    for k in res.levels():
+        assert np.isnan(res.table[k][0]), k
+        assert np.all(np.isfinite(res.table[k][1:])), k
+    assert res.table["steps"][0] < res.table["steps"][1]  # stopped early
+
+
+def test_line_amplitude_is_linear_in_the_waviness(mc, setup):
+    """Inner l = Z waviness gives the axial line Z (f - f_c) (Table 3); in the linear range its
+    velocity amplitude is proportional to the sampled waviness amplitude (so a Rayleigh
+    tolerance gives a Rayleigh line amplitude), whatever the phase."""
+    res, _ = mc
+    a = amplitudes(setup[1])
+    name = [k for k in res.levels() if k.startswith("b0.line.I.axial")]
+    assert len(name) == 1, res.levels()
+    ratio = res.table[name[0]][1:] / a[1:]
+    assert ratio[0] == pytest.approx(ratio[1], rel=0.05), ratio
+    assert float(name[0].split(".")[-1][:-2].replace("Hz", "")) == pytest.approx(
+        16 * (10_000 / 60 - float(setup[0].bearings[0].cage_speed) / (2 * np.pi)), rel=1e-3
+    )
+
+
+def test_resume_reads_back_and_recomputes_only_missing_chunks(mc, setup):
+    res, store = mc
+    model, dist = setup
+    again = monte_carlo(model, dist, N, job.SEED, chunk_size=job.CHUNK, store=store, **job.OPTIONS)
+    assert again.wall_time < 0.5 * res.wall_time
+    (store / "chunk_000001.npz").unlink()
+    redo = monte_carlo(model, dist, N, job.SEED, chunk_size=job.CHUNK, store=store, **job.OPTIONS)
+    for k in res.table:
+        np.testing.assert_array_equal(again.table[k], res.table[k])
+        np.testing.assert_array_equal(redo.table[k], res.table[k])
+    with pytest.raises(ValueError, match="other arguments"):
+        monte_carlo(model, dist, N, job.SEED + 1, chunk_size=job.CHUNK, store=store, **job.OPTIONS)
+    s = res.summary(limits={k: 0.0 for k in res.levels()})
+    assert s["_failures"]["count"] == 1
+    row = s[res.levels()[0]]
+    assert row["exceedance"]["n"] == 2 and row["exceedance"]["p"] == 1.0
+
+
+def test_bad_arguments_refused(setup):
+    model, dist = setup
+    with pytest.raises(ValueError, match="20 kHz"):
+        monte_carlo(model, dist, 2, 0, sample_rate=10_000.0)
+    with pytest.raises(ValueError, match="n_samples"):
+        monte_carlo(model, dist, 0, 0, **job.OPTIONS)
+    with pytest.raises(ValueError, match="entries"):
+        monte_carlo(model, dist + (None,), 2, 0, **job.OPTIONS)
+
+
+def _job(store, n, mode, out, env=None, wait=True):
+    cmd = [sys.executable, str(ROOT / "tests" / "_mc_job.py"), str(store), str(n), mode, str(out)]
+    e = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
+    p = subprocess.Popen(cmd, cwd=ROOT, env=e, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    if wait:
+        out_, _ = p.communicate(timeout=900)
+        assert p.returncode == 0, out_.decode()[-3000:]
+    return p
+
+
+def _same(a, b):
+    assert set(a) == set(b)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+@pytest.mark.slow
+def test_sigkill_and_resume_is_bit_identical(tmp_path, mc):
+    """A run killed after its first chunk file and restarted ends identical to an
+    uninterrupted run (the module fixture's, in this process)."""
+    res, _ = mc
+    store = tmp_path / "store"
+    p = _job(store, N, "plain", tmp_path / "a.npz", wait=False)
+    t0 = time.time()
+    while not (store / "chunk_000000.npz").exists():
+        assert p.poll() is None, p.stdout.read().decode()[-3000:]
+        assert time.time() - t0 < 900
+        time.sleep(0.2)
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    assert not (tmp_path / "a.npz").exists()
+    _job(store, N, "plain", tmp_path / "b.npz")
+    _same(dict(np.load(tmp_path / "b.npz")), res.table)
+
+
+@pytest.mark.slow
+def test_two_processes_match_in_process(tmp_path, mc):
+    res, _ = mc
+    _job(tmp_path / "s", N, "workers", tmp_path / "w.npz")
+    _same(dict(np.load(tmp_path / "w.npz")), res.table)
+
+
+@pytest.mark.slow
+def test_two_devices_shard_map_match(tmp_path):
+    env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
+    _job("-", N, "devices", tmp_path / "d.npz", env=env)
+    _job("-", N, "plain", tmp_path / "p.npz", env=env)
+    d, p = dict(np.load(tmp_path / "d.npz")), dict(np.load(tmp_path / "p.npz"))
+    for k in p:
+        np.testing.assert_allclose(d[k], p[k], rtol=1e-10, atol=0, err_msg=k)
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_matches_in_process(tmp_path, mc, setup):
+    distributed = pytest.importorskip("dask.distributed")
+    res, _ = mc
+    model, dist = setup
+    with (
+        distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1) as cl,
+        distributed.Client(cl) as client,
+    ):
+        out = monte_carlo(
+            model,
+            dist,
+            N,
+            job.SEED,
+            chunk_size=job.CHUNK,
+            store=tmp_path / "s",
+            client=client,
+            **job.OPTIONS,
+        )
+    _same(out.table, res.table)
+    assert sorted(p.name for p in (tmp_path / "s").glob("chunk_*.npz")) == [
+        "chunk_000000.npz",
+        "chunk_000001.npz",
+    ]
+
+
+@pytest.mark.slow
+def test_sensitivity_matches_central_differences(setup):
+    """d mean(line level) / d(median) by the pathwise derivative through the vmapped
+    simulation equals central differences with the same keys (common random numbers)."""
+    from bearingjax._distributions import OrderLaw, WavinessDistribution
+    from bearingjax._montecarlo import mean_level, sensitivity
+
+    model, _ = setup
+    d = WavinessDistribution(
+        16, inner_radial=OrderLaw((16,), "rayleigh", 0.2e-6), oversize_std=0.05e-6
+    )
+    column = "b0.velocity_axial.band1"
+    kw = dict(
+        duration=0.005,
+        transient=0.004,
+        sample_rate=10_000.0,
+        bands=[(50.0, 1000.0), (1000.0, 5000.0)],
+    )
+    value, grad, rows = sensitivity(model, (d, None), column, 2, 3, **kw)
+    names = [r[0] for r in rows]
+    assert set(names) == {
+        "b0.inner_radial.scale[l=16]",
+        "b0.inner_radial.spread[l=16]",
+        "b0.oversize_std",
+    }
+    g = float(grad[0].inner_radial.scale[0])
+    spec = _spec(model, (d, None), kw)
+    keys = jax.vmap(lambda i: sample_key(3, i))(jnp.arange(2, dtype=jnp.uint32))
+    f = jax.jit(
+        lambda s: mean_level(
+            model,
+            (
+                WavinessDistribution(
+                    16, inner_radial=OrderLaw((16,), "rayleigh", s), oversize_std=0.05e-6
+                ),
+                None,
+            ),
+            spec,
+            column,
+            keys,
+        )
+    )
+    h = 1e-3 * 0.2e-6
+    fd = (float(f(jnp.asarray(0.2e-6 + h))) - float(f(jnp.asarray(0.2e-6 - h)))) / (2 * h)
+    assert g == pytest.approx(fd, rel=1e-3)
+    assert value == pytest.approx(float(f(jnp.asarray(0.2e-6))), rel=1e-12)
+    assert names[0] == "b0.inner_radial.scale[l=16]"  # the tolerance that matters here
+
+
+def _spec(model, dist, kw):
+    from bearingjax._montecarlo import SummarySpec, _bands, _lines
+
+    names, edges = _bands(kw["bands"], kw["sample_rate"])
+    return SummarySpec(
+        kw["duration"],
+        kw["transient"],
+        kw["sample_rate"],
+        names,
+        edges,
+        _lines(model, dist, kw["duration"], kw["sample_rate"]),
+    )
