@@ -9,7 +9,7 @@ import bearingjax as bj
 from bearingjax._distributions import OrderLaw, WavinessDistribution
 from bearingjax._montecarlo import modal_damping, monte_carlo
 
-SEED, CHUNK = 77, 2
+SEED, CHUNK = 354, 2
 OPTIONS = dict(
     duration=0.005,
     transient=0.004,
@@ -22,7 +22,10 @@ OPTIONS = dict(
 def setup():
     sp = bj.presets.jang_jeong_2004()
     model = bj.prepare(sp, damping=modal_damping(sp, 0.05))
-    dist = WavinessDistribution(16, inner_radial=OrderLaw((16,), "lognormal", 0.1e-6, 2.0))
+    # Inner race l = 2 (lognormal, wide) and l = Z (Rayleigh): seed 354 draws l = 2 amplitudes
+    # 51 um (no equilibrium: the sample fails), 0.05 um and 0.03 um.
+    law = OrderLaw((2, 16), ("lognormal", "rayleigh"), (0.05e-6, 0.2e-6), (2.5, 0.0))
+    dist = WavinessDistribution(16, inner_radial=law)
     return model, (dist, None)
 
 
