@@ -84,7 +84,7 @@ def test_line_amplitude_is_linear_in_the_waviness(mc, setup):
     ratio = res.table[name[0]][1:] / a[1:]
     assert ratio[0] == pytest.approx(ratio[1], rel=0.35), ratio
     assert 5e3 < ratio[0] < 5e4
-    assert float(name[0].split(".")[-1][:-2].replace("Hz", "")) == pytest.approx(
+    assert float(name[0].split("axial.")[1][:-2]) == pytest.approx(
         16 * (10_000 / 60 - float(setup[0].bearings[0].cage_speed) / (2 * np.pi)), rel=1e-3
     )
 
