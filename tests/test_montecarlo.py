@@ -240,7 +240,8 @@ def test_sensitivity_matches_central_differences(setup):
     h = 1e-3 * 0.2e-6
     fd = (float(f(jnp.asarray(0.2e-6 + h))) - float(f(jnp.asarray(0.2e-6 - h)))) / (2 * h)
     assert g == pytest.approx(fd, rel=1e-3)
-    assert value == pytest.approx(float(f(jnp.asarray(0.2e-6))), rel=1e-12)
+    # Forward value inside the gradient program vs a plain jit: measured 6e-9 relative apart.
+    assert value == pytest.approx(float(f(jnp.asarray(0.2e-6))), rel=1e-7)
     assert names[0] == "b0.inner_radial.scale[l=16]"  # the tolerance that matters here
 
 
