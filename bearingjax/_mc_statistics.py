@@ -1,7 +1,7 @@
 """Statistics of Monte Carlo levels: distribution-free percentile intervals (order statistics),
 exceedance probabilities with Wilson / Clopper-Pearson intervals, convergence with n.
 
-All in numpy (no SciPy): binomial tail sums through ``lgamma``.
+All in numpy (no SciPy): binomial tail sums through log-factorials.
 """
 
 import math
@@ -17,11 +17,8 @@ def _binom_cdf(k, n, p):
     if p >= 1:
         return np.where(k >= n, 1.0, 0.0)
     j = np.arange(n + 1)
-    logpmf = (
-        np.array([math.lgamma(n + 1) - math.lgamma(i + 1) - math.lgamma(n - i + 1) for i in j])
-        + j * math.log(p)
-        + (n - j) * math.log1p(-p)
-    )
+    logfact = np.concatenate([[0.0], np.cumsum(np.log(np.arange(1, n + 1)))])
+    logpmf = logfact[n] - logfact[j] - logfact[n - j] + j * math.log(p) + (n - j) * math.log1p(-p)
     cdf = np.cumsum(np.exp(logpmf - np.max(logpmf))) * math.exp(np.max(logpmf))
     cdf = np.minimum(cdf, 1.0)
     kk = np.clip(k, -1, n)

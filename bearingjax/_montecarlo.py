@@ -240,6 +240,12 @@ def _chunk_sharded(model, distribution, spec, base_key, indices, n_devices):
             body, mesh=mesh, in_specs=(P(), P(), P("batch")), out_specs=P("batch"), check_vma=False
         )
     )
+    from jax.sharding import NamedSharding
+
+    rep = NamedSharding(mesh, P())
+    params = jax.device_put(params, rep)
+    base_key = jax.device_put(base_key, rep)
+    indices = jax.device_put(indices, NamedSharding(mesh, P("batch")))
     return f(params, base_key, indices)
 
 
