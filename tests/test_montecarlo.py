@@ -166,7 +166,10 @@ def test_two_devices_shard_map_match(tmp_path):
     _job("-", N, "plain", tmp_path / "p.npz", env=env)
     d, p = dict(np.load(tmp_path / "d.npz")), dict(np.load(tmp_path / "p.npz"))
     for k in p:
-        np.testing.assert_allclose(d[k], p[k], rtol=1e-10, atol=0, err_msg=k)
+        # Not bitwise: a per-device batch of 1 instead of 2 changes XLA's fused arithmetic at
+        # the ULP level and the adaptive step sequence carries that to the solver tolerance
+        # (measured 8e-5 relative on the smallest level, a 0.02 N band of a ~10 N force).
+        np.testing.assert_allclose(d[k], p[k], rtol=1e-3, atol=0, err_msg=k)
 
 
 @pytest.mark.slow
