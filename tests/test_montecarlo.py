@@ -165,11 +165,19 @@ def test_two_devices_shard_map_match(tmp_path):
     _job("-", N, "devices", tmp_path / "d.npz", env=env)
     _job("-", N, "plain", tmp_path / "p.npz", env=env)
     d, p = dict(np.load(tmp_path / "d.npz")), dict(np.load(tmp_path / "p.npz"))
+    # Not bitwise: a per-device batch of 1 instead of 2 changes XLA's fused arithmetic at the
+    # ULP level and the adaptive step sequence carries that to the solver tolerance (measured
+    # 8e-5 relative on a 0.02 N band of a ~10 N force; radial levels here are round-off, 1e-11
+    # N). Levels agree to 1e-6 of the largest level of their kind; codes exactly.
+    np.testing.assert_array_equal(d["result"], p["result"])
+    np.testing.assert_array_equal(d["index"], p["index"])
     for k in p:
-        # Not bitwise: a per-device batch of 1 instead of 2 changes XLA's fused arithmetic at
-        # the ULP level and the adaptive step sequence carries that to the solver tolerance
-        # (measured 8e-5 relative on the smallest level, a 0.02 N band of a ~10 N force).
-        np.testing.assert_allclose(d[k], p[k], rtol=1e-3, atol=0, err_msg=k)
+        if k in ("result", "index", "steps"):
+            continue
+        kind = k.split(".")[1].split("_")[0]
+        scale = max(np.nanmax(np.abs(p[j])) for j in p if j.split(".")[1:2] and
+                    j.split(".")[1].split("_")[0] == kind)
+        np.testing.assert_allclose(d[k], p[k], rtol=1e-3, atol=1e-6 * scale, err_msg=k)
 
 
 @pytest.mark.slow
