@@ -175,8 +175,11 @@ def test_two_devices_shard_map_match(tmp_path):
         if k in ("result", "index", "steps"):
             continue
         kind = k.split(".")[1].split("_")[0]
-        scale = max(np.nanmax(np.abs(p[j])) for j in p if j.split(".")[1:2] and
-                    j.split(".")[1].split("_")[0] == kind)
+        scale = max(
+            np.nanmax(np.abs(p[j]))
+            for j in p
+            if j.split(".")[1:2] and j.split(".")[1].split("_")[0] == kind
+        )
         np.testing.assert_allclose(d[k], p[k], rtol=1e-3, atol=1e-6 * scale, err_msg=k)
 
 
