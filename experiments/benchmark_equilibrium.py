@@ -10,7 +10,7 @@ of Eqs 11-20, Eqs 21-22) for N = 1000 random small rotor states q inside ONE com
    constant correction, ``NEWTON_STEPS_DYNAMIC`` steps. The headline number.
 2. Its gradient: ``jax.grad`` of ``sum(w * loads)`` w.r.t. q (reverse mode, implicit derivative).
 3. bearingjax statics path: ``bj.bearing_loads(spindle, q, offsets)``, per bearing, cold start
-   (``initial_guess``), exact Newton (forward-mode Jacobian), ``NEWTON_STEPS`` steps.
+   (``initial_guess``), exact Newton (forward-mode Jacobian), ``STATIC_NEWTON_STEPS`` steps.
 4. optimistix reference: route 3 with ``solve_balls_optimistix`` (``optx.root_find``, Newton).
 5. numpy (``bearingjax._reference.ReferenceRotor``, the independent reference model),
    vectorised over the 32 balls, in a Python loop over the same states (sequential, as the
@@ -18,7 +18,7 @@ of Eqs 11-20, Eqs 21-22) for N = 1000 random small rotor states q inside ONE com
    (a) the SAME ALGORITHM as route 1 (linear warm start about the operating point, contact
    Jacobian + constant correction, same number of steps; the reference computes its own warm
    start and correction): the like-for-like baseline of the ">= 30x" target;
-   (b) cold start + exact Newton by complex step, ``NEWTON_STEPS`` steps, as route 3.
+   (b) cold start + exact Newton by complex step, ``STATIC_NEWTON_STEPS`` steps, as route 3.
 6. One PROTOTYPE row (not library code): route 1 with ONE shared scalar ``BallContext`` and
    correction instead of the per-ball copies that ``bearing_loads_at`` concatenates (valid for
    identical bearings, as here): what those copies cost.
@@ -49,6 +49,8 @@ from bearingjax._ball import context_from_bearing, solve_balls, solve_balls_opti
 from bearingjax._bearing import ball_inputs, rotor_load
 from bearingjax._reference import ReferenceRotor
 from bearingjax._rotor import ball_azimuths
+
+STATIC_NEWTON_STEPS = 10  # the numpy route's fixed exact-Newton steps (a cold start converges in 6-8)
 
 TARGET_US, TARGET_GRAD_RATIO, TARGET_NUMPY_SPEEDUP = 10.0, 3.0, 30.0
 OUT = Path(__file__).resolve().parent / "out" / "benchmark_equilibrium.json"
@@ -85,11 +87,11 @@ def np_loads(q, ref, warm):
 
     `warm`: route 1's algorithm (linear prediction about the operating point, analytic contact
     Jacobian + constant correction, ``NEWTON_STEPS_DYNAMIC`` steps); otherwise route 3's (cold
-    start, exact Jacobian by complex step, ``NEWTON_STEPS`` steps)."""
+    start, exact Jacobian by complex step, ``STATIC_NEWTON_STEPS`` steps)."""
     if warm:
         kw = dict(steps=_dynamics.NEWTON_STEPS_DYNAMIC, jacobian="corrected", start="warm")
     else:
-        kw = dict(steps=_ball.NEWTON_STEPS, jacobian="exact", start="cold")
+        kw = dict(steps=STATIC_NEWTON_STEPS, jacobian="exact", start="cold")
     loads, _ = ref.loads(0.0, q, waviness=False, **kw)
     return loads, ref.last_residual
 
@@ -169,7 +171,7 @@ def main(argv=None):
     t_start, load_start, n = time.perf_counter(), os.getloadavg(), args.states
     print(f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs, load "
           f"average {load_start[0]:.2f}; NEWTON_STEPS_DYNAMIC={_dynamics.NEWTON_STEPS_DYNAMIC}, "
-          f"NEWTON_STEPS={_ball.NEWTON_STEPS}", flush=True)
+          f"NEWTON_STEPS={STATIC_NEWTON_STEPS}", flush=True)
     spindle = bj.presets.jang_jeong_2004()
     n_balls = sum(b.n_balls for b in spindle.bearings)
     t0 = time.perf_counter()
@@ -276,7 +278,7 @@ def main(argv=None):
         "description": "us per solve of all balls of the paper's spindle; see the docstring",
         "states": n, "repeats": args.repeats, "numpy_repeats": args.numpy_repeats,
         "n_balls": n_balls, "newton_steps_dynamic": _dynamics.NEWTON_STEPS_DYNAMIC,
-        "newton_steps_statics": _ball.NEWTON_STEPS, "routes": res,
+        "newton_steps_statics": STATIC_NEWTON_STEPS, "routes": res,
         "targets": {k: {"measured": v, "pass": bool(ok)} for k, (v, ok) in targets.items()},
         "converged_on_all_states": converged,
         "numpy_max_scaled_residual": {"5a": max(npw_res), "5b": max(npc_res)},

@@ -104,11 +104,14 @@ def main(argv=None):
 
     # Sweep over speed, vmapped in one compiled program.
     speeds = np.linspace(0.0, 15000.0, args.speeds)
-    w = jnp.asarray(speeds * 2 * np.pi / 60)
     sweep = {}
     for label, kw in (("with", {}), ("without", dict(centrifugal=False, gyroscopic=False))):
-        f = jax.vmap(lambda s: bj.operating_point_traced(bearing, 10e3, s, **kw))
-        op = f(w)
+        f = jax.vmap(lambda s: bj.operating_point(bearing, 10e3, s, throw=False, **kw))
+        op = f(jnp.asarray(speeds))
+        bad = ~np.asarray(op.success)
+        if bad.any():
+            raise SystemExit(f"operating point failed at {speeds[bad]} rpm: "
+                             f"{bj.code_names(op.result)[bad]}")
         sweep[label] = {
             "inner_contact_angle_deg": np.degrees(np.asarray(op.balls.inner_contact_angle[:, 0])),
             "outer_contact_angle_deg": np.degrees(np.asarray(op.balls.outer_contact_angle[:, 0])),
