@@ -184,7 +184,7 @@ def cmd_operating_point(ctx):
         s["bearing"] = k
         s["axial_load_n"] = float(sp.preload)
         rows.append(s)
-    out = bj.write_json(
+    out = bj.io.write_json(
         study.output / "operating_point.json", {"config": str(study.path), "bearings": rows}
     )
     ctx.say(f"operating point at {rpm:.1f} rpm, preload {float(sp.preload):.1f} N")
@@ -219,7 +219,7 @@ def cmd_modes(ctx):
         for m in modes
     ]
     files = [
-        bj.write_json(
+        bj.io.write_json(
             study.output / "modes.json",
             {"config": str(study.path), "speed_rpm": _speed_rpm(sp), "modes": table},
         )
@@ -237,7 +237,7 @@ def cmd_modes(ctx):
         data = _campbell(bj, sp, speeds)
         names = [k for k in data if k != "speed_rpm"]
         files.append(
-            bj.write_json(
+            bj.io.write_json(
                 study.output / "campbell.json",
                 {k: [None if x != x else float(x) for x in v] for k, v in data.items()},
             )
@@ -261,7 +261,7 @@ def cmd_modes(ctx):
             ax.plot(speeds, speeds / 60.0, "k:", label="1x shaft")
             ax.set(xlabel="speed (rpm)", ylabel="frequency (Hz)", title="Campbell diagram")
             ax.legend(fontsize=8)
-            files.append(bj.save_figure(fig, study.output / "campbell.png", dpi=120))
+            files.append(bj.io.save_figure(fig, study.output / "campbell.png", dpi=120))
             plt.close(fig)
         ctx.say(f"Campbell diagram over {len(speeds)} speeds, {speeds[0]:.0f}-{speeds[-1]:.0f} rpm")
     for f in files:
@@ -325,7 +325,7 @@ def cmd_simulate(ctx):
             import matplotlib.pyplot as plt
 
             ax = bj.plot_spectrum(spec, pk, title=f"{c}: {study.title}")
-            files.append(bj.save_figure(ax.figure, out / f"spectrum_{_safe(c)}.png", dpi=110))
+            files.append(bj.io.save_figure(ax.figure, out / f"spectrum_{_safe(c)}.png", dpi=110))
             plt.close(ax.figure)
     f0 = next(iter(spectra.values())).frequencies
     files.append(
@@ -340,7 +340,7 @@ def cmd_simulate(ctx):
             out / "spectra.npz", frequency_hz=f0, **{c: spectra[c].amplitudes for c in channels}
         )
     )
-    files.append(bj.write_json(out / "peaks.json", peaks))
+    files.append(bj.io.write_json(out / "peaks.json", peaks))
     files.append(
         _write_csv(
             out / "peaks.csv",
@@ -360,7 +360,7 @@ def cmd_simulate(ctx):
         "channels": channels,
         **{k: v for k, v in s.items()},
     }
-    files.append(bj.write_json(out / "summary.json", summary))
+    files.append(bj.io.write_json(out / "summary.json", summary))
     ctx.say(
         f"simulated {duration} s ({summary['samples']} samples, {summary['steps']} steps) "
         f"in {wall:.1f} s"
@@ -437,7 +437,7 @@ def cmd_identify(ctx):
         for u, v, e, ok in zip(fit.unknowns, fit.values, fit.standard_errors, fit.identifiable)
     ]
     files = [
-        bj.write_json(
+        bj.io.write_json(
             out / "identification.json",
             {
                 "config": str(study.path),
@@ -463,7 +463,7 @@ def cmd_identify(ctx):
         fig = getattr(fig, "figure", fig)
         if isinstance(fig, tuple):
             fig = fig[0]
-        files.append(bj.save_figure(fig, out / "identification.png", dpi=110))
+        files.append(bj.io.save_figure(fig, out / "identification.png", dpi=110))
         plt.close("all")
     ctx.say(fit.table())
     for f in files:
@@ -492,7 +492,7 @@ def cmd_export_ross(ctx):
     )
     out = study.output
     files = [
-        bj.write_json(
+        bj.io.write_json(
             out / "bearing_coefficients.json",
             {"config": str(study.path), "bearings": [c.as_dict() for c in coefs]},
         )

@@ -289,7 +289,7 @@ def main(argv=None):
                         "xla_flags": os.environ.get("XLA_FLAGS"), **git_state()},
         "total_s": time.perf_counter() - t_start,
     }
-    os.chmod(bj.write_json(OUT, result), 0o644)  # atomic; bj.write_json leaves mode 0600
+    os.chmod(bj.io.write_json(OUT, result), 0o644)  # atomic; bj.io.write_json leaves mode 0600
     print(f"wrote {OUT}")
     return result
 

@@ -165,7 +165,7 @@ def main(argv=None):
         print(f"| {c['experiment']} | {c['unknowns']} | {c['forward_s']:.3f} | "
               f"{c['gradient_ratio']:.2f}x | {c['jacobian_ratio']:.2f}x | "
               f"{'PASS' if c['gradient_ratio'] <= 5 else 'MISS'} |")
-    bj.write_json(args.out / "benchmark_identify.json",
+    bj.io.write_json(args.out / "benchmark_identify.json",
                   {"runs": rows, "costs": costs, "args": vars(args) | {"out": str(args.out)}})
     return 0
 

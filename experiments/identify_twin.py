@@ -138,7 +138,7 @@ def main(argv=None):
               f"within 2: {f2:.2f} (0.95); RMS |err|/se {np.sqrt(np.mean(cover**2)):.2f} (1)")
         results.append({"name": "experiment 4", "z": cover, "coverage_1se": f1,
                         "coverage_2se": f2, "pass": f2 >= 0.75})
-    bj.write_json(Path(args.out) / "identify_twin.json", results)
+    bj.io.write_json(Path(args.out) / "identify_twin.json", results)
     return 0
 
 

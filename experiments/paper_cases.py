@@ -96,7 +96,7 @@ def run_case(case, args, out):
     for text, ok, detail in checks:
         print(f"      [{'agrees' if ok else 'DIFFERS'}] {text} ({detail})")
     plot_case(case, specs, peaks, out)
-    bj.write_json(
+    bj.io.write_json(
         out / f"case{case}_peaks.json",
         {
             "case": case,
@@ -235,7 +235,7 @@ def plot_case(case, specs, peaks, out):
             bj.plot_spectrum(specs[k], peaks[k], ax=ax, fmax=4000)
         fig.suptitle(f"Case {case}: spectra ({gname})")
         fig.tight_layout()
-        bj.save_figure(fig, out / f"case{case}_{gname}.png", dpi=110)
+        bj.io.save_figure(fig, out / f"case{case}_{gname}.png", dpi=110)
         plt.close(fig)
 
 

@@ -118,7 +118,7 @@ def main(argv=None):
             "cage_frequency_hz": np.asarray(op.balls.cage_speed[:, 0]) / (2 * np.pi),
             "ball_spin_frequency_hz": np.abs(np.asarray(op.balls.ball_speed[:, 0])) / (2 * np.pi),
         }
-    paths = [bj.write_json(out / "table6.json", {
+    paths = [bj.io.write_json(out / "table6.json", {
         "table6": rows, "natural_frequencies": mode_rows,
         "operating_point_with": op_with.summary(), "operating_point_without": op_without.summary(),
         "speed_sweep": {"speed_rpm": speeds, **sweep},
@@ -149,7 +149,7 @@ def plot_sweep(speeds, sweep, path):
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
     fig.tight_layout()
-    p = bj.save_figure(fig, path, dpi=120)
+    p = bj.io.save_figure(fig, path, dpi=120)
     plt.close(fig)
     return p
 
