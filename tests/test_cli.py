@@ -120,7 +120,8 @@ def test_physics_failure_exits_1(tmp_path, capsys):
     code = main(
         ["operating-point", CASE1, "--speed-rpm", "300000", "--no-cache", "--out", str(tmp_path)]
     )
-    assert code == 1 and "the preload solve failed" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 1 and "preload" in err and "centrifugal force" in err, err
 
 
 def test_version_and_help(capsys):
