@@ -263,14 +263,29 @@ def _contact_jacobian(u_r, u_z, inp, ctx):
         t = f / length
         return k * c * c + t * sn * sn, (k - t) * c * sn, k * sn * sn + t * c * c
 
-    i_rr, i_rz, i_zz = contact(ctx.inner_hertz_constant, e["inner_deflection"], e["inner_force"],
-                               e["inner_length"], e["cos_i"], e["sin_i"])
-    o_rr, o_rz, o_zz = contact(ctx.outer_hertz_constant, e["outer_deflection"], e["outer_force"],
-                               e["outer_length"], e["cos_o"], e["sin_o"])
+    i_rr, i_rz, i_zz = contact(
+        ctx.inner_hertz_constant,
+        e["inner_deflection"],
+        e["inner_force"],
+        e["inner_length"],
+        e["cos_i"],
+        e["sin_i"],
+    )
+    o_rr, o_rz, o_zz = contact(
+        ctx.outer_hertz_constant,
+        e["outer_deflection"],
+        e["outer_force"],
+        e["outer_length"],
+        e["cos_o"],
+        e["sin_o"],
+    )
     sa = -s * a
     eps = _REGULARISATION
     return (r_r * s, r_z * s), (
-        sa * (i_rr + o_rr) + eps, sa * (i_rz + o_rz), sa * (i_rz + o_rz), sa * (i_zz + o_zz) + eps
+        sa * (i_rr + o_rr) + eps,
+        sa * (i_rz + o_rz),
+        sa * (i_rz + o_rz),
+        sa * (i_zz + o_zz) + eps,
     )
 
 
@@ -308,8 +323,7 @@ def initial_guess(inp: BallInputs, ctx: BallContext):
     return inp.delta_r * scale, inp.delta_z * scale
 
 
-def _corrected_newton(u, inp: BallInputs, ctx: BallContext, steps: int, unroll: bool,
-                      correction):
+def _corrected_newton(u, inp: BallInputs, ctx: BallContext, steps: int, unroll: bool, correction):
     """Fixed-cost Newton for the vector field: the analytic contact Jacobian plus a constant
     `correction`, `steps` iterations from a good (linear) guess.
 
@@ -400,8 +414,9 @@ def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int, active=
     return u_r, u_z
 
 
-def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess, unroll: bool, jacobian: str,
-            correction):
+def _newton(
+    inp: BallInputs, ctx: BallContext, steps: int, guess, unroll: bool, jacobian: str, correction
+):
     a = ctx.length_scale
     x_r, x_z = initial_guess(inp, ctx) if guess is None else guess
     u = (x_r / a, x_z / a)
@@ -411,8 +426,9 @@ def _newton(inp: BallInputs, ctx: BallContext, steps: int, guess, unroll: bool, 
 
 
 @eqx.filter_custom_jvp
-def _solve_scaled(inp: BallInputs, ctx: BallContext, guess, correction, *, steps: int,
-                  unroll: bool, jacobian: str):
+def _solve_scaled(
+    inp: BallInputs, ctx: BallContext, guess, correction, *, steps: int, unroll: bool, jacobian: str
+):
     return _newton(inp, ctx, steps, guess, unroll, jacobian, correction)
 
 
@@ -422,8 +438,9 @@ def _solve_scaled_jvp(primals, tangents, *, steps, unroll, jacobian):
     t_inp, t_ctx, _, _ = tangents  # the guess and the iteration matrix do not move the solution
     # Calling the custom-JVP function itself (not `_newton`) makes higher derivatives (e.g.
     # d stiffness / d geometry) use this rule recursively instead of the iterations.
-    u_r, u_z = _solve_scaled(inp, ctx, guess, correction, steps=steps, unroll=unroll,
-                             jacobian=jacobian)
+    u_r, u_z = _solve_scaled(
+        inp, ctx, guess, correction, steps=steps, unroll=unroll, jacobian=jacobian
+    )
     # Implicit function theorem: J du = -(dr/dtheta) dtheta at the solution.
     _, j = _jacobian(u_r, u_z, inp, ctx)
 
@@ -464,8 +481,13 @@ def ball_state(x_r, x_z, inp: BallInputs, ctx: BallContext) -> BallState:
 
 
 def solve_balls(
-    inp: BallInputs, ctx: BallContext, steps: int | None = None, guess=None, unroll: bool = False,
-    jacobian: str = "exact", correction=None,
+    inp: BallInputs,
+    ctx: BallContext,
+    steps: int | None = None,
+    guess=None,
+    unroll: bool = False,
+    jacobian: str = "exact",
+    correction=None,
 ) -> BallState:
     """Equilibrium of every ball (Eqs 11-20) by Newton iteration with implicit derivatives.
 
@@ -501,8 +523,9 @@ def solve_balls(
         guess = jax.tree_util.tree_map(jax.lax.stop_gradient, guess)
     if correction is not None:
         correction = tuple(jax.lax.stop_gradient(c) for c in correction)
-    u_r, u_z = _solve_scaled(inp, ctx, guess, correction, steps=steps, unroll=bool(unroll),
-                             jacobian=jacobian)
+    u_r, u_z = _solve_scaled(
+        inp, ctx, guess, correction, steps=steps, unroll=bool(unroll), jacobian=jacobian
+    )
     a = ctx.length_scale
     return ball_state(u_r * a, u_z * a, inp, ctx)
 

@@ -188,8 +188,9 @@ def centred_balls(
     return solve_balls(inp, ctx, guess=guess)
 
 
-def continued_guess(bearing, speed, axial_offset, guess, rotating, centrifugal, gyroscopic,
-                    stages: int = 8):
+def continued_guess(
+    bearing, speed, axial_offset, guess, rotating, centrifugal, gyroscopic, stages: int = 8
+):
     """Centred ball position (m) at `speed` by continuation from `guess` (the position at rest,
     e.g. of the preload solve in ``"position"`` mode): `stages` ball solves at speeds rising
     linearly to `speed`, each started from the last. Not differentiated (a starting point)."""
@@ -260,8 +261,7 @@ def _preload(bearing, axial_load, speed, rotating, centrifugal, gyroscopic):
     # nonsense forces).
     alpha0 = _rigid_angle(bearing, load)
     lo, hi = jnp.maximum(0.5 * alpha0, _ALPHA_BRACKET[0]), _ALPHA_BRACKET[1]
-    alpha = scalar_root(_preload_residual, args, alpha0, lo, hi, steps=_PRELOAD_STEPS,
-                        xtol=1e-14)
+    alpha = scalar_root(_preload_residual, args, alpha0, lo, hi, steps=_PRELOAD_STEPS, xtol=1e-14)
     b = _pressed_ball(alpha, load, ctx, bearing)
     dz = b.x_z + (bearing.inner_ball_offset + b.inner_deflection) * jnp.sin(alpha)
     e = dz - bearing.curvature_centre_distance * jnp.sin(bearing.free_contact_angle)
@@ -276,8 +276,12 @@ def _preload(bearing, axial_load, speed, rotating, centrifugal, gyroscopic):
         ends_carry.append(_preload_residual(a_end, args_sg))
     g_lo, g_hi = ends_carry
     # (the bracket's expansion may find a "root" beyond 90 deg: not a bearing's contact)
-    found = (jnp.all(b.converged) & (jnp.abs(resid) <= _PRELOAD_TOLERANCE) & (alpha > 0)
-             & (alpha < 0.5 * math.pi))
+    found = (
+        jnp.all(b.converged)
+        & (jnp.abs(resid) <= _PRELOAD_TOLERANCE)
+        & (alpha > 0)
+        & (alpha < 0.5 * math.pi)
+    )
     # A root that holds is the answer; otherwise the bracket's ends say why there is none.
     result = first_failure(
         (~(load > 0), RESULTS.preload_not_carried),  # a pull (or NaN) is not a preload

@@ -119,11 +119,15 @@ def prepare(
     if not isinstance(spindle, Spindle):
         raise TypeError(
             f"prepare: spindle must be a bearingjax.Spindle, got {type(spindle).__name__}"
-            + (" (build one with Spindle.two_bearing(rotor, bearing, ...))"
-               if type(spindle).__name__ == "BallBearing" else "")
+            + (
+                " (build one with Spindle.two_bearing(rotor, bearing, ...))"
+                if type(spindle).__name__ == "BallBearing"
+                else ""
+            )
         )
-    c = jnp.asarray(_real("numerical_damping (s)", numerical_damping, low=0.0, low_open=False),
-                    dtype=float)
+    c = jnp.asarray(
+        _real("numerical_damping (s)", numerical_damping, low=0.0, low_open=False), dtype=float
+    )
     if damping is None:
         dmat = jnp.zeros((5, 5))
     else:
@@ -141,8 +145,11 @@ def prepare(
                 raise ValueError("damping must be symmetric")
             if np.min(np.linalg.eigvalsh(0.5 * (d + d.T))) < -1e-9 * np.max(np.abs(d)):
                 raise ValueError("damping must be positive semi-definite (it would feed energy in)")
-    if isinstance(newton_steps, bool) or not isinstance(newton_steps, (int, np.integer)) \
-            or newton_steps < 1:
+    if (
+        isinstance(newton_steps, bool)
+        or not isinstance(newton_steps, (int, np.integer))
+        or newton_steps < 1
+    ):
         raise ValueError(f"newton_steps = {newton_steps!r} must be an integer >= 1")
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
@@ -183,8 +190,10 @@ def _static_real(name, value, **kw):
     """:func:`_real` for arguments that fix shapes or solver settings: must be concrete."""
     v = _real(name, value, **kw)
     if isinstance(v, jax.core.Tracer):
-        raise TypeError(f"{name} must be a concrete number (it sets sizes/solver settings), "
-                        "not a traced value: pass it as a Python float")
+        raise TypeError(
+            f"{name} must be a concrete number (it sets sizes/solver settings), "
+            "not a traced value: pass it as a Python float"
+        )
     return float(v)
 
 
@@ -207,10 +216,12 @@ def _prepare(spindle: Spindle, numerical_damping, damping, newton_steps, layout)
     for k_, (b, e) in enumerate(zip(spindle.bearings, offsets)):
         g = None if guesses is None else guesses[k_]
         ctx = context_from_bearing(b, wi, wo, spindle.centrifugal, spindle.gyroscopic)
-        st = centred_balls(b, spindle.speed, e, spindle.rotating, spindle.centrifugal,
-                           spindle.gyroscopic, guess=g)
-        inp = ball_inputs(b, jnp.zeros(5), jnp.ones(()), jnp.zeros(()), 0.0, 1.0, e,
-                          rotating=spindle.rotating)
+        st = centred_balls(
+            b, spindle.speed, e, spindle.rotating, spindle.centrifugal, spindle.gyroscopic, guess=g
+        )
+        inp = ball_inputs(
+            b, jnp.zeros(5), jnp.ones(()), jnp.zeros(()), 0.0, 1.0, e, rotating=spindle.rotating
+        )
         d0 = jnp.stack([inp.delta_r, inp.delta_z, inp.inner_offset, inp.outer_offset])
 
         def sol(d, ctx=ctx, g=g):
@@ -219,18 +230,33 @@ def _prepare(spindle: Spindle, numerical_damping, damping, newton_steps, layout)
 
         sens = jax.jacfwd(sol)(d0)
         corr = jacobian_correction(st.x_r, st.x_z, BallInputs(d0[0], d0[1], d0[2], d0[3]), ctx)
-        bms.append(BearingModel(
-            offset=jnp.asarray(e, float), cage_speed=st.cage_speed, spin_speed=jnp.abs(st.ball_speed),
-            x0=jnp.stack([st.x_r, st.x_z]), d0=d0, sens=sens, ctx=ctx, corr=corr,
-        ))
+        bms.append(
+            BearingModel(
+                offset=jnp.asarray(e, float),
+                cage_speed=st.cage_speed,
+                spin_speed=jnp.abs(st.ball_speed),
+                x0=jnp.stack([st.x_r, st.x_z]),
+                d0=d0,
+                sens=sens,
+                ctx=ctx,
+                corr=corr,
+            )
+        )
     k = rotor_stiffness(spindle, offsets=offsets, guesses=guesses)
     c = jnp.asarray(numerical_damping, float)
     cmat = jnp.diag(jnp.concatenate([c * jnp.diag(k)[:3], jnp.zeros(2)])) + damping
     m = spindle.rotor.mass_matrix
     return RotorModel(
-        spindle=spindle, bearings=tuple(bms), stiffness=k, damping=cmat, numerical_damping=c,
-        mass_inv=jnp.linalg.inv(m), gyro=spindle.rotor.gyroscopic_matrix(spindle.speed),
-        result=eq.result, newton_steps=newton_steps, layout=layout,
+        spindle=spindle,
+        bearings=tuple(bms),
+        stiffness=k,
+        damping=cmat,
+        numerical_damping=c,
+        mass_inv=jnp.linalg.inv(m),
+        gyro=spindle.rotor.gyroscopic_matrix(spindle.speed),
+        result=eq.result,
+        newton_steps=newton_steps,
+        layout=layout,
     )
 
 
@@ -255,8 +281,9 @@ def _perturbation(model: RotorModel, k: int, t, psi, waviness):
 
 
 def _inputs_and_guess(b, bm, position, sign, q, cos_psi, sin_psi, pert, sp: Spindle):
-    inp = ball_inputs(b, q, cos_psi, sin_psi, position, sign, bm.offset, perturbation=pert,
-                      rotating=sp.rotating)
+    inp = ball_inputs(
+        b, q, cos_psi, sin_psi, position, sign, bm.offset, perturbation=pert, rotating=sp.rotating
+    )
     dd = jnp.stack([inp.delta_r, inp.delta_z, inp.inner_offset, inp.outer_offset]) - bm.d0[:, None]
     guess = bm.x0[:, None] + bm.sens @ dd  # linear prediction about the operating point
     return inp, (guess[0], guess[1])
@@ -307,38 +334,65 @@ def _loads_and_contacts(model: RotorModel, t, q, wavinesses):
     ctxs = [bm.ctx for bm in model.bearings]
     steps = model.newton_steps
     struct = jax.tree_util.tree_structure(ctxs[0])
-    if (model.layout == "grid" and len(set(sizes)) == 1
-            and all(jax.tree_util.tree_structure(x) == struct for x in ctxs)):
+    if (
+        model.layout == "grid"
+        and len(set(sizes)) == 1
+        and all(jax.tree_util.tree_structure(x) == struct for x in ctxs)
+    ):
         # Layout (bearings, balls); per-bearing constants of shape (bearings, 1) broadcast:
         # 10-25 % faster single runs, but vmapped batches gain less (benchmark_simulate.py).
         stack = lambda *xs: jnp.stack(xs)  # noqa: E731
         col = lambda *xs: jnp.stack(xs)[:, None]  # noqa: E731
         balls_all = solve_balls(
-            jax.tree_util.tree_map(stack, *inps), jax.tree_util.tree_map(col, *ctxs),
-            steps, guess=jax.tree_util.tree_map(stack, *guesses),
+            jax.tree_util.tree_map(stack, *inps),
+            jax.tree_util.tree_map(col, *ctxs),
+            steps,
+            guess=jax.tree_util.tree_map(stack, *guesses),
             jacobian="corrected",
             correction=jax.tree_util.tree_map(col, *[bm.corr for bm in model.bearings]),
         )
         balls = [jax.tree_util.tree_map(lambda x, k=k: x[k], balls_all) for k in range(nb)]
     elif all(jax.tree_util.tree_structure(x) == struct for x in ctxs):
         balls_all = solve_balls(
-            _concat(inps, sizes), _concat(ctxs, sizes), steps,
-            guess=_concat(guesses, sizes), jacobian="corrected",
+            _concat(inps, sizes),
+            _concat(ctxs, sizes),
+            steps,
+            guess=_concat(guesses, sizes),
+            jacobian="corrected",
             correction=_concat([bm.corr for bm in model.bearings], sizes),
         )
         edges = np.cumsum([0] + sizes)
-        balls = [jax.tree_util.tree_map(lambda x, a=a, e=e: x[a:e], balls_all)
-                 for a, e in zip(edges[:-1], edges[1:])]
+        balls = [
+            jax.tree_util.tree_map(lambda x, a=a, e=e: x[a:e], balls_all)
+            for a, e in zip(edges[:-1], edges[1:])
+        ]
     else:
-        balls = [solve_balls(inps[k], ctxs[k], steps, guess=guesses[k],
-                             jacobian="corrected", correction=model.bearings[k].corr)
-                 for k in range(nb)]
-    loads = [rotor_load(sp.bearings[k], balls[k], azim[k][0], azim[k][1], sp.positions[k],
-                        signs[k], model.bearings[k].offset, sp.rotating) for k in range(nb)]
+        balls = [
+            solve_balls(
+                inps[k],
+                ctxs[k],
+                steps,
+                guess=guesses[k],
+                jacobian="corrected",
+                correction=model.bearings[k].corr,
+            )
+            for k in range(nb)
+        ]
+    loads = [
+        rotor_load(
+            sp.bearings[k],
+            balls[k],
+            azim[k][0],
+            azim[k][1],
+            sp.positions[k],
+            signs[k],
+            model.bearings[k].offset,
+            sp.rotating,
+        )
+        for k in range(nb)
+    ]
     ok = jnp.all(jnp.stack([jnp.all(bl.converged) for bl in balls]))
-    contact = jnp.stack([
-        jnp.min(jnp.minimum(bl.inner_force, bl.outer_force)) for bl in balls
-    ])
+    contact = jnp.stack([jnp.min(jnp.minimum(bl.inner_force, bl.outer_force)) for bl in balls])
     return jnp.stack(loads), ok, contact
 
 
@@ -354,14 +408,23 @@ def _contact_lost_near(model: RotorModel, t, q, wavinesses):
             psi, c, s = _azimuths(bm, b.n_balls, t_)
             w = None if wavinesses is None else wavinesses[k]
             pert = _perturbation(model, k, t_, psi, w)
-            inp = ball_inputs(b, q, c, s, sp.positions[k],
-                              jnp.asarray(sp.contact_signs[k], float), bm.offset,
-                              perturbation=pert, rotating=sp.rotating)
+            inp = ball_inputs(
+                b,
+                q,
+                c,
+                s,
+                sp.positions[k],
+                jnp.asarray(sp.contact_signs[k], float),
+                bm.offset,
+                perturbation=pert,
+                rotating=sp.rotating,
+            )
             st = solve_balls(inp, bm.ctx, 30)
             # No loaded equilibrium: the static solve (which converges wherever one exists)
             # fails, or finds a contact open.
-            out.append(jnp.any(~st.converged | (st.inner_deflection <= 0)
-                               | (st.outer_deflection <= 0)))
+            out.append(
+                jnp.any(~st.converged | (st.inner_deflection <= 0) | (st.outer_deflection <= 0))
+            )
         return jnp.any(jnp.stack(out))
 
     return jnp.any(jax.vmap(lost_at)(t + jnp.linspace(0.0, 1e-4, 9)))
@@ -434,8 +497,13 @@ class SimulationResult(eqx.Module):
 
     def channels(self) -> dict:
         """Named signals (1-D arrays) for spectra: rotor displacements and per-bearing loads."""
-        out = {"x": self.q[:, 0], "y": self.q[:, 1], "z": self.q[:, 2],
-               "theta_x": self.q[:, 3], "theta_y": self.q[:, 4]}
+        out = {
+            "x": self.q[:, 0],
+            "y": self.q[:, 1],
+            "z": self.q[:, 2],
+            "theta_x": self.q[:, 3],
+            "theta_y": self.q[:, 4],
+        }
         for k in range(self.loads.shape[1]):
             for i, n in enumerate(["Fx", "Fy", "Fz", "Mx", "My"]):
                 out[f"{n}[{k}]"] = self.loads[:, k, i]
@@ -622,23 +690,34 @@ def simulate(
             raise ValueError("y0 contains NaN or inf")
     if max_steps is None:
         max_steps = default_max_steps(t1)
-    elif isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) \
-            or max_steps < 1:
+    elif (
+        isinstance(max_steps, bool) or not isinstance(max_steps, (int, np.integer)) or max_steps < 1
+    ):
         raise ValueError(f"max_steps = {max_steps!r} must be an integer >= 1")
     max_steps = int(max_steps)
     if adjoint is None:
         adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=max(max_steps // 16, 16))
     meter = _progress_meter(progress)
     if stepsize_controller is None:
-        stepsize_controller = diffrax.PIDController(rtol=rtol, atol=atol, dtmin=_DT_MIN,
-                                                    force_dtmin=False)
-    res = _simulate_impl(model, waviness, transient + jnp.arange(n, dtype=float) / sample_rate,
-                         solver, stepsize_controller, y0, max_steps, adjoint, dt0, meter)
+        stepsize_controller = diffrax.PIDController(
+            rtol=rtol, atol=atol, dtmin=_DT_MIN, force_dtmin=False
+        )
+    res = _simulate_impl(
+        model,
+        waviness,
+        transient + jnp.arange(n, dtype=float) / sample_rate,
+        solver,
+        stepsize_controller,
+        y0,
+        max_steps,
+        adjoint,
+        dt0,
+        meter,
+    )
     if throw:
         detail = ""
         if not res.result.is_traced():
-            detail = (f"(after {int(np.max(np.asarray(res.steps)))} steps; max_steps = "
-                      f"{max_steps})")
+            detail = f"(after {int(np.max(np.asarray(res.steps)))} steps; max_steps = {max_steps})"
         token = raise_if_failed(res.result, "simulate", token=res.q, detail=detail)
         if res.result.is_traced():
             res = eqx.tree_at(lambda r: r.q, res, token)
@@ -700,8 +779,11 @@ def _simulate_impl(model, waviness, ts, solver, controller, y0, max_steps, adjoi
     any_saved = jnp.any(finite)
     t_last = jnp.where(any_saved, ts[last], 0.0)
     q_last = jnp.where(any_saved, q[last], y0s[:5] * sq)
-    unloading = jax.lax.cond(collapsed, lambda: _contact_lost_near(model, t_last, q_last, waviness),
-                             lambda: jnp.zeros((), bool))
+    unloading = jax.lax.cond(
+        collapsed,
+        lambda: _contact_lost_near(model, t_last, q_last, waviness),
+        lambda: jnp.zeros((), bool),
+    )
     result = first_failure(
         (collapsed & unloading, RESULTS.contact_lost),
         (collapsed, RESULTS.ball_equilibrium_not_converged),
@@ -711,9 +793,16 @@ def _simulate_impl(model, waviness, ts, solver, controller, y0, max_steps, adjoi
         (~jnp.all(jnp.isfinite(loads)), RESULTS.nonfinite_value),
     )
     return SimulationResult(
-        ts=ts, q=q, qdot=v, loads=loads, min_contact_load=min_contact, model=model,
-        steps=st["num_accepted_steps"], rejected_steps=st["num_rejected_steps"],
-        rhs_evaluations=st["num_steps"] * _stages(solver) + ts.shape[0], result=result,
+        ts=ts,
+        q=q,
+        qdot=v,
+        loads=loads,
+        min_contact_load=min_contact,
+        model=model,
+        steps=st["num_accepted_steps"],
+        rejected_steps=st["num_rejected_steps"],
+        rhs_evaluations=st["num_steps"] * _stages(solver) + ts.shape[0],
+        result=result,
     )
 
 

@@ -61,7 +61,7 @@ from __future__ import annotations
 
 import difflib
 import math
-import sys
+import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -71,11 +71,6 @@ from ._geometry import BallBearing, Material
 from ._io import atomic_write_bytes
 from ._rotor import ARRANGEMENTS, Rotor, Spindle
 from ._waviness import BallWaviness, RaceWaviness, Waviness
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 RACE_COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial")
 COMPONENTS = RACE_COMPONENTS + ("balls",)

@@ -165,12 +165,12 @@ def sideband_lines(op, first: tuple, second: tuple, i_max: int = 2, j_max: int =
 
     lines = []
     seen = set()
-    for (ca, cb) in ((first, second), (second, first)):
+    for ca, cb in ((first, second), (second, first)):
         for direction, base, offset in carriers(*ca):
             for m in modulations(*cb):
                 for i in range(1, i_max + 1):
                     for j in range(1, j_max + 1):
-                        for so in ((0.0,) if offset == 0 else (-offset, offset)):
+                        for so in (0.0,) if offset == 0 else (-offset, offset):
                             for sj in (-1, 1):
                                 # Negative combinations fold to |f| (a real signal's line).
                                 fr_ = abs(i * base + so + sj * j * m)
@@ -179,8 +179,14 @@ def sideband_lines(op, first: tuple, second: tuple, i_max: int = 2, j_max: int =
                                     continue
                                 seen.add(key)
                                 lines.append(
-                                    SpectralLine(fr_, f"({i},{j})", direction,
-                                                 f"{ca[0]} l={ca[1]} x {cb[0]} l={cb[1]}", i, j)
+                                    SpectralLine(
+                                        fr_,
+                                        f"({i},{j})",
+                                        direction,
+                                        f"{ca[0]} l={ca[1]} x {cb[0]} l={cb[1]}",
+                                        i,
+                                        j,
+                                    )
                                 )
     return sorted(lines, key=lambda l: l.frequency)
 
@@ -215,5 +221,9 @@ def classic_frequencies(bearing, speed_rpm: float, contact_angle=None) -> dict:
     return {
         "shaft": f,
         "cage": 0.5 * f * (1 - g),
-        "ball_spin": 0.5 * f * float(bearing.pitch_diameter) / float(bearing.ball_diameter) * (1 - g * g),
+        "ball_spin": 0.5
+        * f
+        * float(bearing.pitch_diameter)
+        / float(bearing.ball_diameter)
+        * (1 - g * g),
     }

@@ -4,7 +4,8 @@ The load-deflection law of a ball on a raceway is ``Q = K delta**1.5`` (paper Eq
 follows from classical Hertz theory (Harris & Kotzalas, *Rolling Bearing Analysis*, ch. 6):
 
 - curvature sum ``sum_rho`` and difference ``F(rho)`` of the two bodies,
-- the ellipticity ``kappa = a/b`` solves ``F(rho) = ((kappa^2+1) E(e) - 2 K(e)) / ((kappa^2-1) E(e))``
+- the ellipticity ``kappa = a/b`` solves
+  ``F(rho) = ((kappa^2+1) E(e) - 2 K(e)) / ((kappa^2-1) E(e))``
   with ``e^2 = 1 - 1/kappa^2`` (exact, no curve fit),
 - ``delta* = (2 K(e)/pi) (pi / (2 kappa^2 E(e)))^(1/3)`` and
   ``K = (E'/3) (2/delta*)^(3/2) / sqrt(sum_rho)`` with ``E' = E/(1-nu^2)`` for two bodies of one
@@ -73,8 +74,9 @@ def ellipticity(curvature_difference: ScalarLike) -> Scalar:
     u0 = jnp.log(1.0339) + 0.636 * jnp.log((1.0 + f) / (1.0 - f))
     # F(kappa) rises from 0 at kappa = 1 towards 1; the bracket [1e-9, 2 u0] is expanded
     # upward by the solver if needed.
-    u = scalar_root(_ellipticity_residual, f, u0, 1e-9, jnp.maximum(2.0 * u0, 1e-3),
-                    steps=_KAPPA_NEWTON_STEPS)
+    u = scalar_root(
+        _ellipticity_residual, f, u0, 1e-9, jnp.maximum(2.0 * u0, 1e-3), steps=_KAPPA_NEWTON_STEPS
+    )
     return jnp.exp(u)
 
 

@@ -29,7 +29,6 @@ from ._misfit import (
     set_values,
     template_values,
 )
-
 from ._peaks import candidate_lines
 
 # A line is seen when its strongest bin stands this far above the channel's noise floor (the

@@ -67,8 +67,9 @@ def _safeguarded_newton(fn, args, x0, lo, hi, steps, expand, xtol):
 @eqx.filter_custom_jvp
 def _root(args, x0, lo, hi, *, fn, steps, expand, xtol):
     sg = jax.lax.stop_gradient
-    return _safeguarded_newton(fn, jax.tree_util.tree_map(sg, args), sg(x0), sg(lo), sg(hi),
-                               steps, expand, xtol)
+    return _safeguarded_newton(
+        fn, jax.tree_util.tree_map(sg, args), sg(x0), sg(lo), sg(hi), steps, expand, xtol
+    )
 
 
 @_root.def_jvp
@@ -81,8 +82,7 @@ def _root_jvp(primals, tangents, *, fn, steps, expand, xtol):
     return x, -g_t / g_x
 
 
-def scalar_root(fn, args, x0, lo, hi, *, steps: int = 60, expand: float = 2.0,
-                xtol: float = 1e-15):
+def scalar_root(fn, args, x0, lo, hi, *, steps: int = 60, expand: float = 2.0, xtol: float = 1e-15):
     """Root ``x`` of ``fn(x, args) = 0``, differentiable to every order in `args`.
 
     **Arguments:**

@@ -22,7 +22,6 @@ import numpy as np
 from ._dynamics import RotorModel, simulate
 from ._frequencies import principal_lines
 from ._measured import _spectrum_jnp
-
 from ._peaks import line_contexts
 
 COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")

@@ -14,8 +14,15 @@ from ._geometry import BallBearing, _require, _require_flag
 from ._results import RESULTS, SolverError, raise_if_failed
 from ._rotor import Spindle, SpindleEquilibrium, ball_result, check_spindle, combine_results
 
-__all__ = ["OperatingPoint", "SolverError", "SpindleEquilibrium", "check_spindle",
-           "convergence_map", "operating_point", "spindle_operating_point"]
+__all__ = [
+    "OperatingPoint",
+    "SolverError",
+    "SpindleEquilibrium",
+    "check_spindle",
+    "convergence_map",
+    "operating_point",
+    "spindle_operating_point",
+]
 
 
 class OperatingPoint(eqx.Module):
@@ -110,13 +117,17 @@ def _detail(balls: BallState, result) -> str:
             worst = float(np.nanmax(np.abs(np.asarray(balls.residual))))
             return f"(largest force-balance residual {worst:.3g} N)"
         if bool(np.any(np.asarray(result == RESULTS.preload_not_carried))):
-            return ("(no inner contact angle in (0, 90) deg balances P/Z: the centrifugal force "
-                    "pushes the balls radially beyond the inner groove centre, or P <= 0)")
+            return (
+                "(no inner contact angle in (0, 90) deg balances P/Z: the centrifugal force "
+                "pushes the balls radially beyond the inner groove centre, or P <= 0)"
+            )
         if bool(np.any(np.asarray(result == RESULTS.contact_lost))):
             ni = int(np.sum(np.asarray(balls.inner_deflection) <= 0))
             no = int(np.sum(np.asarray(balls.outer_deflection) <= 0))
-            return (f"({ni} ball(s) lost contact with the inner race, {no} with the outer race; "
-                    "unloaded balls)")
+            return (
+                f"({ni} ball(s) lost contact with the inner race, {no} with the outer race; "
+                "unloaded balls)"
+            )
     except (TypeError, ValueError):  # pragma: no cover - defensive, message only
         pass
     return ""
@@ -139,8 +150,9 @@ def _require_number(name: str, value):
             raise ValueError(f"{name} must be a real number, got {value!r}")
 
 
-def _validate_op_args(bearing, axial_load, speed_rpm, centrifugal, gyroscopic, rotating,
-                      preload_mode):
+def _validate_op_args(
+    bearing, axial_load, speed_rpm, centrifugal, gyroscopic, rotating, preload_mode
+):
     check_float64()
     if not isinstance(bearing, BallBearing):
         raise ValueError(f"bearing must be a BallBearing, got {type(bearing).__name__}")
@@ -188,29 +200,39 @@ def operating_point(
 
     Eqs 9-20; the preload is an implicit function solved by a bracketed Newton method.
     """
-    _validate_op_args(bearing, axial_load, speed_rpm, centrifugal, gyroscopic, rotating,
-                      preload_mode)
+    _validate_op_args(
+        bearing, axial_load, speed_rpm, centrifugal, gyroscopic, rotating, preload_mode
+    )
     speed = jnp.asarray(speed_rpm, float) * (2 * np.pi / 60)
-    op = _operating_point(bearing, jnp.asarray(axial_load, float), speed,
-                          centrifugal=centrifugal, gyroscopic=gyroscopic, rotating=rotating,
-                          preload_mode=preload_mode)
+    op = _operating_point(
+        bearing,
+        jnp.asarray(axial_load, float),
+        speed,
+        centrifugal=centrifugal,
+        gyroscopic=gyroscopic,
+        rotating=rotating,
+        preload_mode=preload_mode,
+    )
     return _check_throw(op, "operating_point", throw)
 
 
 @eqx.filter_jit
-def _operating_point(bearing, axial_load, speed, *, centrifugal, gyroscopic, rotating,
-                     preload_mode) -> OperatingPoint:
+def _operating_point(
+    bearing, axial_load, speed, *, centrifugal, gyroscopic, rotating, preload_mode
+) -> OperatingPoint:
     pre_speed = speed if preload_mode == "force" else 0.0 * speed
-    e, pre_result, guess = _preload(bearing, axial_load, pre_speed, rotating, centrifugal,
-                                    gyroscopic)
+    e, pre_result, guess = _preload(
+        bearing, axial_load, pre_speed, rotating, centrifugal, gyroscopic
+    )
     if preload_mode == "position":
         guess = continued_guess(bearing, speed, e, guess, rotating, centrifugal, gyroscopic)
     one = centred_balls(bearing, speed, e, rotating, centrifugal, gyroscopic, guess=guess)
     z = bearing.n_balls
     balls = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (z,) + jnp.shape(x)), one)
     result = combine_results(pre_result, ball_result(balls))
-    return OperatingPoint(bearing=bearing, balls=balls, axial_offset=e, speed=speed,
-                          result=result, rotating=rotating)
+    return OperatingPoint(
+        bearing=bearing, balls=balls, axial_offset=e, speed=speed, result=result, rotating=rotating
+    )
 
 
 def spindle_operating_point(spindle: Spindle, q=None, *, throw: bool = True) -> tuple:
@@ -226,12 +248,19 @@ def spindle_operating_point(spindle: Spindle, q=None, *, throw: bool = True) -> 
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
     eq = _check_spindle_jit(spindle, q)
     ops = tuple(
-        OperatingPoint(bearing=b, balls=s, axial_offset=e, speed=jnp.asarray(spindle.speed, float),
-                       result=r, rotating=spindle.rotating)
+        OperatingPoint(
+            bearing=b,
+            balls=s,
+            axial_offset=e,
+            speed=jnp.asarray(spindle.speed, float),
+            result=r,
+            rotating=spindle.rotating,
+        )
         for b, s, e, r in zip(spindle.bearings, eq.balls, eq.offsets, eq.results)
     )
-    return tuple(_check_throw(op, f"spindle_operating_point, bearing {k}", throw)
-                 for k, op in enumerate(ops))
+    return tuple(
+        _check_throw(op, f"spindle_operating_point, bearing {k}", throw) for k, op in enumerate(ops)
+    )
 
 
 @eqx.filter_jit
@@ -268,8 +297,15 @@ def convergence_map(
     _validate_op_args(bearing, 1.0, 0.0, centrifugal, gyroscopic, rotating, preload_mode)
     loads = jnp.asarray(axial_loads, float)
     speeds = jnp.asarray(speeds_rpm, float) * (2 * np.pi / 60)
-    out = _map(bearing, loads, speeds, centrifugal=centrifugal, gyroscopic=gyroscopic,
-               rotating=rotating, preload_mode=preload_mode)
+    out = _map(
+        bearing,
+        loads,
+        speeds,
+        centrifugal=centrifugal,
+        gyroscopic=gyroscopic,
+        rotating=rotating,
+        preload_mode=preload_mode,
+    )
     res = out.pop("result")
     out = {k: np.asarray(v) for k, v in out.items()}
     out["result"] = code_names(res)
@@ -299,4 +335,3 @@ def _map(bearing, loads, speeds, **kw):
         }
 
     return jax.vmap(lambda p: jax.vmap(lambda w: one(p, w))(speeds))(loads)
-

@@ -122,11 +122,22 @@ def where_failed(result, value, fill):
     """``value`` where `result` is successful, else `fill` (for masking per-sample summaries)."""
     ok = is_successful(result)
     return jax.tree_util.tree_map(
-        lambda v: jnp.where(jnp.reshape(ok, jnp.shape(ok) + (1,) * (jnp.ndim(v) - jnp.ndim(ok))),
-                            v, fill),
+        lambda v: jnp.where(
+            jnp.reshape(ok, jnp.shape(ok) + (1,) * (jnp.ndim(v) - jnp.ndim(ok))), v, fill
+        ),
         value,
     )
 
 
-__all__ = ["RESULTS", "SolverError", "code_counts", "code_names", "eqx", "first_failure",
-           "is_successful", "message", "raise_if_failed", "where_failed"]
+__all__ = [
+    "RESULTS",
+    "SolverError",
+    "code_counts",
+    "code_names",
+    "eqx",
+    "first_failure",
+    "is_successful",
+    "message",
+    "raise_if_failed",
+    "where_failed",
+]

@@ -74,8 +74,13 @@ class Rotor(eqx.Module):
         z = jnp.zeros((), dtype=float)
         row = lambda *v: jnp.stack([jnp.asarray(x, float) for x in v])  # noqa: E731
         return jnp.stack(
-            [row(z, z, z, z, z), row(z, z, z, z, z), row(z, z, z, z, z),
-             row(z, z, z, z, g), row(z, z, z, -g, z)]
+            [
+                row(z, z, z, z, z),
+                row(z, z, z, z, z),
+                row(z, z, z, z, z),
+                row(z, z, z, z, g),
+                row(z, z, z, -g, z),
+            ]
         )
 
 
@@ -191,8 +196,15 @@ class Spindle(eqx.Module):
         :func:`check_spindle` for the reasons)."""
         speed = self.speed if self.preload_mode == "force" else 0.0 * self.speed
         return tuple(
-            preload_offset(b, self.preload, speed, self.rotating, self.centrifugal,
-                           self.gyroscopic, throw=throw)
+            preload_offset(
+                b,
+                self.preload,
+                speed,
+                self.rotating,
+                self.centrifugal,
+                self.gyroscopic,
+                throw=throw,
+            )
             for b in self.bearings
         )
 
@@ -207,8 +219,9 @@ def ball_azimuths(n_balls: int, cage_angle=0.0):
     return jnp.cos(psi), jnp.sin(psi)
 
 
-def bearing_loads(spindle: Spindle, q: Array, offsets=None, cage_angles=None, perturbations=None,
-                  guesses=None):
+def bearing_loads(
+    spindle: Spindle, q: Array, offsets=None, cage_angles=None, perturbations=None, guesses=None
+):
     """Loads of every bearing on the rotor at displacement `q` (Eqs 10-22).
 
     **Arguments:**
@@ -232,20 +245,40 @@ def bearing_loads(spindle: Spindle, q: Array, offsets=None, cage_angles=None, pe
     for k, b in enumerate(spindle.bearings):
         cang = 0.0 if cage_angles is None else cage_angles[k]
         c, s = ball_azimuths(b.n_balls, cang)
-        kw = {} if perturbations is None or perturbations[k] is None else {
-            "perturbation": perturbations[k]
-        }
+        kw = (
+            {}
+            if perturbations is None or perturbations[k] is None
+            else {"perturbation": perturbations[k]}
+        )
         inp = ball_inputs(
-            b, q, c, s, spindle.positions[k], spindle.contact_signs[k], offsets[k],
-            rotating=spindle.rotating, **kw,
+            b,
+            q,
+            c,
+            s,
+            spindle.positions[k],
+            spindle.contact_signs[k],
+            offsets[k],
+            rotating=spindle.rotating,
+            **kw,
         )
         ctx = context_from_bearing(b, wi, wo, spindle.centrifugal, spindle.gyroscopic)
-        guess = None if guesses is None else tuple(
-            jnp.broadcast_to(g, jnp.shape(c)) for g in guesses[k])
+        guess = (
+            None
+            if guesses is None
+            else tuple(jnp.broadcast_to(g, jnp.shape(c)) for g in guesses[k])
+        )
         balls = solve_balls(inp, ctx, guess=guess)
         loads.append(
-            rotor_load(b, balls, c, s, spindle.positions[k], spindle.contact_signs[k],
-                       offsets[k], spindle.rotating)
+            rotor_load(
+                b,
+                balls,
+                c,
+                s,
+                spindle.positions[k],
+                spindle.contact_signs[k],
+                offsets[k],
+                spindle.rotating,
+            )
         )
         states.append(balls)
     return jnp.stack(loads), tuple(states)
@@ -266,8 +299,10 @@ def ball_result(balls: BallState, batch_ndim: int = 1):
     converged ball touches only one race (or none), else ``nonfinite_value`` if a value is
     NaN/inf."""
     axes = tuple(range(-batch_ndim, 0))
-    finite = jnp.isfinite(balls.inner_force) & jnp.isfinite(balls.outer_force) & jnp.isfinite(
-        balls.cage_speed
+    finite = (
+        jnp.isfinite(balls.inner_force)
+        & jnp.isfinite(balls.outer_force)
+        & jnp.isfinite(balls.cage_speed)
     )
     return first_failure(
         (~jnp.all(balls.converged, axis=axes), RESULTS.ball_equilibrium_not_converged),
@@ -311,8 +346,7 @@ def check_spindle(spindle: "Spindle", q=None, offsets=None) -> SpindleEquilibriu
     else:
         offsets = tuple(jnp.asarray(e, float) for e in offsets)
         guesses = None
-        pre_results = [first_failure((~jnp.isfinite(e), RESULTS.nonfinite_value))
-                       for e in offsets]
+        pre_results = [first_failure((~jnp.isfinite(e), RESULTS.nonfinite_value)) for e in offsets]
     _, states = bearing_loads(spindle, q, offsets, guesses=guesses)
     results = tuple(combine_results(p, ball_result(s)) for p, s in zip(pre_results, states))
     return SpindleEquilibrium(offsets=offsets, balls=states, results=results, guesses=guesses)
@@ -326,13 +360,30 @@ def _check_jit(spindle, offsets):
 def _offsets_and_guesses(spindle, throw: bool):
     """Preload offsets, codes and centred ball positions of every bearing."""
     speed = spindle.speed if spindle.preload_mode == "force" else 0.0 * spindle.speed
-    pre = [_preload(b, spindle.preload, speed, spindle.rotating, spindle.centrifugal,
-                    spindle.gyroscopic) for b in spindle.bearings]
+    pre = [
+        _preload(
+            b, spindle.preload, speed, spindle.rotating, spindle.centrifugal, spindle.gyroscopic
+        )
+        for b in spindle.bearings
+    ]
     offsets = tuple(e for e, _, _ in pre)
     if spindle.preload_mode == "position":
-        pre = [(e, res, continued_guess(b, spindle.speed, e, g, spindle.rotating,
-                                        spindle.centrifugal, spindle.gyroscopic))
-               for b, (e, res, g) in zip(spindle.bearings, pre)]
+        pre = [
+            (
+                e,
+                res,
+                continued_guess(
+                    b,
+                    spindle.speed,
+                    e,
+                    g,
+                    spindle.rotating,
+                    spindle.centrifugal,
+                    spindle.gyroscopic,
+                ),
+            )
+            for b, (e, res, g) in zip(spindle.bearings, pre)
+        ]
     if throw:
         offsets = tuple(raise_if_failed(r, "preload", e) for e, r, _ in pre)
         return offsets, tuple(g for _, _, g in pre)
@@ -409,8 +460,9 @@ def _modes_from_matrices(m, g, k, speed, length):
         w = np.abs(v) ** 2 * np.array([1, 1, 1, length**2, length**2])
         parts = {"radial": w[0] + w[1], "axial": w[2], "rocking": w[3] + w[4]}
         kind = max(parts, key=parts.get)
-        close = [j for j in range(i, len(freqs))
-                 if not used[j] and abs(freqs[j] - f) <= 1e-6 * max(f, 1)]
+        close = [
+            j for j in range(i, len(freqs)) if not used[j] and abs(freqs[j] - f) <= 1e-6 * max(f, 1)
+        ]
         mult = len(close)
         for j in close:
             used[j] = True

@@ -31,7 +31,11 @@ def _hermite(t0, t1, y0, y1, k):
     # Fehlberg's last stage sits at c = 1/2; the stage at c = 1 (index 4) is the right one
     # (error 2e-6 instead of 5e-4 on y'' = -y at rtol 1e-8, benchmark_simulate.py).
     return diffrax.ThirdOrderHermitePolynomialInterpolation(
-        t0=t0, t1=t1, y0=y0, y1=y1, k0=jax.tree_util.tree_map(lambda x: x[0], k),
+        t0=t0,
+        t1=t1,
+        y0=y0,
+        y1=y1,
+        k0=jax.tree_util.tree_map(lambda x: x[0], k),
         k1=jax.tree_util.tree_map(lambda x: x[4], k),
     )
 
@@ -41,8 +45,8 @@ class RKF45(diffrax.AbstractERK):
     embedded 5th-order error estimate, cubic Hermite dense output."""
 
     tableau: ClassVar[diffrax.ButcherTableau] = _RKF45_TABLEAU
-    interpolation_cls: ClassVar[Callable[..., diffrax.AbstractLocalInterpolation]] = (
-        staticmethod(lambda *, t0, t1, y0, y1, k: _hermite(t0, t1, y0, y1, k))
+    interpolation_cls: ClassVar[Callable[..., diffrax.AbstractLocalInterpolation]] = staticmethod(
+        lambda *, t0, t1, y0, y1, k: _hermite(t0, t1, y0, y1, k)
     )
 
     def order(self, terms):
@@ -59,12 +63,14 @@ SOLVERS = {
 
 
 def get_solver(name_or_solver):
-    """A Diffrax solver from a name (``"tsit5"``, ``"dopri5"``, ``"dopri8"``, ``"rkf45"``) or as is."""
+    """A Diffrax solver from a name (``"tsit5"``, ``"dopri5"``, ``"dopri8"``, ``"rkf45"``), or
+    a Diffrax solver as it is."""
     if isinstance(name_or_solver, str):
         try:
             return SOLVERS[name_or_solver.lower()]()
         except KeyError:
             raise ValueError(
-                f"solver must be one of {sorted(SOLVERS)} or a diffrax solver, got {name_or_solver!r}"
+                f"solver must be one of {sorted(SOLVERS)} or a diffrax solver, "
+                f"got {name_or_solver!r}"
             ) from None
     return name_or_solver

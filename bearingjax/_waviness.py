@@ -7,8 +7,9 @@ Race waviness of order ``l`` is a sinusoid fixed to the race: the ball ``j`` at 
            = sum_l A_l cos(-l (omega_r - omega_c) t + 2 pi l (j-1)/Z + alpha_l)      (Eqs 1-4)
 
 Ball waviness spins with the ball; the outer contact is half a ball turn ahead (Eqs 5-6):
-``w_ij = sum_l C_jl cos(l omega_b t + gamma_jl)``, ``w_oj = sum_l C_jl cos(l omega_b (t + pi/omega_b)
-+ gamma_jl)``. Amplitudes and phases are differentiable leaves; orders are static.
+``w_ij = sum_l C_jl cos(l omega_b t + gamma_jl)``,
+``w_oj = sum_l C_jl cos(l omega_b (t + pi/omega_b) + gamma_jl)``. Amplitudes and phases are
+differentiable leaves; orders are static.
 
 Sign conventions (the bearing's local frame), as Eq 10 states them: race waviness ``(p, q)``
 displaces the race's groove-curvature centre along local ``+r`` and ``+z``, and enters the
@@ -40,8 +41,9 @@ def _check_orders(orders, what):
 
 def _order(order, what):
     """An integer waviness order from an int or an integral float; 16.5 is refused."""
-    if isinstance(order, (bool, np.bool_)) or not isinstance(order, (int, float, np.integer,
-                                                                     np.floating)):
+    if isinstance(order, (bool, np.bool_)) or not isinstance(
+        order, (int, float, np.integer, np.floating)
+    ):
         raise ValueError(f"{what} order must be an integer >= 1, got {order!r}")
     if float(order) != int(order) or order < 1:
         raise ValueError(f"{what} order must be an integer >= 1, got {order!r}")
@@ -83,8 +85,8 @@ class RaceWaviness(eqx.Module):
         n = len(self.orders)
         if self.amplitudes.shape != (n,) or self.phases.shape != (n,):
             raise ValueError(
-                f"amplitudes {self.amplitudes.shape} and phases {self.phases.shape} must have shape "
-                f"({n},), one per order {self.orders}"
+                f"amplitudes {self.amplitudes.shape} and phases {self.phases.shape} must have "
+                f"shape ({n},), one per order {self.orders}"
             )
         _check_values(self.amplitudes, self.phases, "race waviness")
 
@@ -96,8 +98,11 @@ class RaceWaviness(eqx.Module):
     def single(cls, order: int, amplitude: float, phase: float = 0.0) -> "RaceWaviness":
         """One order with amplitude (m) and phase (rad)."""
         order = _order(order, "race waviness")
-        return cls((order,), jnp.reshape(jnp.asarray(amplitude, float), (1,)),
-                   jnp.reshape(jnp.asarray(phase, float), (1,)))
+        return cls(
+            (order,),
+            jnp.reshape(jnp.asarray(amplitude, float), (1,)),
+            jnp.reshape(jnp.asarray(phase, float), (1,)),
+        )
 
     def at(self, ball_angle_on_race: Array) -> Array:
         """Waviness (m) under balls whose position on the race is `ball_angle_on_race` (rad)."""
@@ -118,7 +123,9 @@ class BallWaviness(eqx.Module):
 
     def __check_init__(self):
         _check_orders(self.orders, "ball waviness")
-        if self.amplitudes.shape != self.phases.shape or self.amplitudes.shape[-1:] != (len(self.orders),):
+        if self.amplitudes.shape != self.phases.shape or self.amplitudes.shape[-1:] != (
+            len(self.orders),
+        ):
             raise ValueError(
                 f"ball waviness amplitudes {self.amplitudes.shape} and phases {self.phases.shape} "
                 f"must both have shape (balls, {len(self.orders)})"
@@ -130,8 +137,9 @@ class BallWaviness(eqx.Module):
         return cls((), jnp.zeros((n_balls, 0)), jnp.zeros((n_balls, 0)))
 
     @classmethod
-    def uniform(cls, n_balls: int, order: int, amplitude: float, phases="random", seed: int = 0,
-                balls=None) -> "BallWaviness":
+    def uniform(
+        cls, n_balls: int, order: int, amplitude: float, phases="random", seed: int = 0, balls=None
+    ) -> "BallWaviness":
         """All balls (or the listed `balls`) with one waviness order of one amplitude (m).
 
         `phases`: ``"random"`` (uniform in [0, 2 pi), reproducible with `seed`; the default
@@ -143,7 +151,9 @@ class BallWaviness(eqx.Module):
             elif phases == "identical":
                 ph = np.zeros(n_balls)
             else:
-                raise ValueError(f"phases must be 'random', 'identical' or an array, got {phases!r}")
+                raise ValueError(
+                    f"phases must be 'random', 'identical' or an array, got {phases!r}"
+                )
         else:
             ph = np.asarray(phases, float)
         amp = np.full(n_balls, float(amplitude))
@@ -151,8 +161,9 @@ class BallWaviness(eqx.Module):
             mask = np.zeros(n_balls, bool)
             mask[list(balls)] = True
             amp = np.where(mask, amp, 0.0)
-        return cls((_order(order, "ball waviness"),), jnp.asarray(amp[:, None]),
-                   jnp.asarray(ph[:, None]))
+        return cls(
+            (_order(order, "ball waviness"),), jnp.asarray(amp[:, None]), jnp.asarray(ph[:, None])
+        )
 
     def at(self, spin_angle: Array) -> tuple[Array, Array]:
         """``(w_i, w_o)`` (m) of every ball for a ball spin angle ``omega_b t`` (Eqs 5-6)."""
@@ -182,8 +193,16 @@ class Waviness(eqx.Module):
     balls: BallWaviness
     oversize: Array
 
-    def __init__(self, n_balls: int, inner_radial=None, outer_radial=None, inner_axial=None,
-                 outer_axial=None, balls=None, oversize=None):
+    def __init__(
+        self,
+        n_balls: int,
+        inner_radial=None,
+        outer_radial=None,
+        inner_axial=None,
+        outer_axial=None,
+        balls=None,
+        oversize=None,
+    ):
         self.inner_radial = inner_radial or RaceWaviness.none()
         self.outer_radial = outer_radial or RaceWaviness.none()
         self.inner_axial = inner_axial or RaceWaviness.none()
@@ -194,8 +213,9 @@ class Waviness(eqx.Module):
             raise ValueError(f"n_balls = {n_balls!r} must be an integer >= 3")
         for name in ("inner_radial", "outer_radial", "inner_axial", "outer_axial"):
             if not isinstance(getattr(self, name), RaceWaviness):
-                raise TypeError(f"{name} must be a RaceWaviness, got "
-                                f"{type(getattr(self, name)).__name__}")
+                raise TypeError(
+                    f"{name} must be a RaceWaviness, got {type(getattr(self, name)).__name__}"
+                )
         if not isinstance(self.balls, BallWaviness):
             raise TypeError(f"balls must be a BallWaviness, got {type(self.balls).__name__}")
         if self.balls.amplitudes.shape[0] != n_balls or self.oversize.shape != (n_balls,):
@@ -229,15 +249,23 @@ class Waviness(eqx.Module):
     def components(self) -> list:
         """``(component, order)`` pairs present, for labelling spectra."""
         out = []
-        for name, w in (("inner", self.inner_radial), ("outer", self.outer_radial),
-                        ("inner", self.inner_axial), ("outer", self.outer_axial)):
+        for name, w in (
+            ("inner", self.inner_radial),
+            ("outer", self.outer_radial),
+            ("inner", self.inner_axial),
+            ("outer", self.outer_axial),
+        ):
             out += [(name, o) for o in w.orders if (name, o) not in out]
         out += [("ball", o) for o in self.balls.orders]
-        if not isinstance(self.oversize, jnp.ndarray) or bool(np.any(np.asarray(self.oversize) != 0)):
+        if not isinstance(self.oversize, jnp.ndarray) or bool(
+            np.any(np.asarray(self.oversize) != 0)
+        ):
             out.append(("oversize", 1))
         return out
 
-    def perturbation(self, cage_angles: Array, inner_angle, outer_angle, spin_angle) -> ContactPerturbation:
+    def perturbation(
+        self, cage_angles: Array, inner_angle, outer_angle, spin_angle
+    ) -> ContactPerturbation:
         """:class:`ContactPerturbation` at one instant.
 
         **Arguments:** `cage_angles` the ball azimuths ``psi_j`` (rad, shape ``(balls,)``),

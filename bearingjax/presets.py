@@ -1,6 +1,7 @@
 """Ready-made systems from the literature."""
 
 from ._geometry import BallBearing, Material
+from ._rotor import Rotor, Spindle
 
 # The paper's Table 6 (Hz): (prior model [3], proposed without F_c/M_G, proposed with F_c/M_G).
 JANG_JEONG_2004_TABLE6 = {
@@ -17,9 +18,12 @@ JANG_JEONG_2004_TABLE6 = {
     "ball l=2, 2f_b + f_c (radial)": (992.23, 994.39, 1078.54),
 }
 # Natural frequencies quoted in Section 3.1 at 10000 rpm (Hz).
-JANG_JEONG_2004_MODES = {"backward rocking": 657.0, "forward rocking": 745.0, "radial": 2361.0,
-                         "axial": 3073.0}
-from ._rotor import Rotor, Spindle
+JANG_JEONG_2004_MODES = {
+    "backward rocking": 657.0,
+    "forward rocking": 745.0,
+    "radial": 2361.0,
+    "axial": 3073.0,
+}
 
 
 def jang_jeong_2004_bearing(material: Material | None = None) -> BallBearing:
@@ -89,9 +93,13 @@ def jang_jeong_2004_case(case: int, amplitude: float = 1e-6, ball_phases="random
 
     z = 16
     if case == 1:
-        return (Waviness(z, balls=BallWaviness.uniform(z, 2, amplitude, ball_phases, seed)),
-                Waviness(z, inner_radial=RaceWaviness.single(16, amplitude)))
+        return (
+            Waviness(z, balls=BallWaviness.uniform(z, 2, amplitude, ball_phases, seed)),
+            Waviness(z, inner_radial=RaceWaviness.single(16, amplitude)),
+        )
     if case == 2:
-        return (Waviness(z, inner_radial=RaceWaviness.single(15, amplitude)),
-                Waviness(z, outer_radial=RaceWaviness.single(16, amplitude)))
+        return (
+            Waviness(z, inner_radial=RaceWaviness.single(15, amplitude)),
+            Waviness(z, outer_radial=RaceWaviness.single(16, amplitude)),
+        )
     raise ValueError(f"case must be 1 or 2, got {case!r}")

@@ -44,21 +44,28 @@ import jax.numpy as jnp
 import numpy as np
 
 import bearingjax as bj
-from bearingjax import _ball, _dynamics
+from bearingjax import _dynamics
 from bearingjax._ball import context_from_bearing, solve_balls, solve_balls_optimistix
 from bearingjax._bearing import ball_inputs, rotor_load
 from bearingjax._reference import ReferenceRotor
 from bearingjax._rotor import ball_azimuths
 
-STATIC_NEWTON_STEPS = 10  # the numpy route's fixed exact-Newton steps (a cold start converges in 6-8)
+STATIC_NEWTON_STEPS = (
+    10  # the numpy route's fixed exact-Newton steps (a cold start converges in 6-8)
+)
 
 TARGET_US, TARGET_GRAD_RATIO, TARGET_NUMPY_SPEEDUP = 10.0, 3.0, 30.0
 OUT = Path(__file__).resolve().parent / "out" / "benchmark_equilibrium.json"
-R1, R1G, R3, R4 = ("1 bearingjax vector-field path", "2 gradient of route 1 (reverse mode)",
-                   "3 bearingjax statics path (cold, exact Newton, per bearing)",
-                   "4 optimistix reference (statics path)")
-NPW, NPC = ("5a numpy, same algorithm as route 1 (warm, corrected J)",
-            "5b numpy, cold start + exact Newton (as route 3)")
+R1, R1G, R3, R4 = (
+    "1 bearingjax vector-field path",
+    "2 gradient of route 1 (reverse mode)",
+    "3 bearingjax statics path (cold, exact Newton, per bearing)",
+    "4 optimistix reference (statics path)",
+)
+NPW, NPC = (
+    "5a numpy, same algorithm as route 1 (warm, corrected J)",
+    "5b numpy, cold start + exact Newton (as route 3)",
+)
 PROTO, OVERHEAD = "PROTO: route 1 with one shared scalar BallContext", "loop overhead (q -> 2q)"
 
 
@@ -111,13 +118,20 @@ def proto_loads_shared_ctx(model, t, q):
         inp, guess = D._inputs_and_guess(b, bm, sp.positions[k], signs[k], q, c, s, pert, sp)
         inps.append(inp), guesses.append(guess), azim.append((c, s))
     bm0 = model.bearings[0]
-    balls = solve_balls(D._concat(inps, sizes), bm0.ctx, D.NEWTON_STEPS_DYNAMIC,
-                        guess=D._concat(guesses, sizes), jacobian="corrected", correction=bm0.corr)
+    balls = solve_balls(
+        D._concat(inps, sizes),
+        bm0.ctx,
+        D.NEWTON_STEPS_DYNAMIC,
+        guess=D._concat(guesses, sizes),
+        jacobian="corrected",
+        correction=bm0.corr,
+    )
     edges, loads = np.cumsum([0] + sizes), []
     for k, (b, bm) in enumerate(zip(sp.bearings, model.bearings)):
-        part = jax.tree_util.tree_map(lambda x: x[edges[k]:edges[k + 1]], balls)
-        loads.append(rotor_load(b, part, *azim[k], sp.positions[k], signs[k], bm.offset,
-                                sp.rotating))
+        part = jax.tree_util.tree_map(lambda x: x[edges[k] : edges[k + 1]], balls)
+        loads.append(
+            rotor_load(b, part, *azim[k], sp.positions[k], signs[k], bm.offset, sp.rotating)
+        )
     ok = jnp.all(balls.converged)[None].astype(float)
     return jnp.concatenate([jnp.stack(loads).reshape(-1), ok])
 
@@ -125,8 +139,9 @@ def proto_loads_shared_ctx(model, t, q):
 def shared_context_valid(model):
     """True if all bearings have the same BallContext and correction (the paper's spindle)."""
     leaves = [jax.tree_util.tree_leaves((bm.ctx, bm.corr)) for bm in model.bearings]
-    return all(len(lv) == len(leaves[0]) and all(map(np.array_equal, lv, leaves[0]))
-               for lv in leaves)
+    return all(
+        len(lv) == len(leaves[0]) and all(map(np.array_equal, lv, leaves[0])) for lv in leaves
+    )
 
 
 # ---- Utilities and main --------------------------------------------------------------------------
@@ -139,8 +154,11 @@ def loads_optimistix(sp, q, offsets):
         pos, sign = sp.positions[k], sp.contact_signs[k]
         inp = ball_inputs(b, q, c, s, pos, sign, offsets[k], rotating=sp.rotating)
         ctx = context_from_bearing(b, wi, wo, sp.centrifugal, sp.gyroscopic)
-        out.append(rotor_load(b, solve_balls_optimistix(inp, ctx), c, s, pos, sign, offsets[k],
-                              sp.rotating))
+        out.append(
+            rotor_load(
+                b, solve_balls_optimistix(inp, ctx), c, s, pos, sign, offsets[k], sp.rotating
+            )
+        )
     return jnp.stack(out)
 
 
@@ -153,11 +171,14 @@ def rel_diffs(a, b):
 
 def git_state():
     root = Path(__file__).resolve().parents[1]
-    run = lambda *c: subprocess.run(c, cwd=root, capture_output=True, text=True,
-                                    timeout=10).stdout.strip()
+    run = lambda *c: subprocess.run(
+        c, cwd=root, capture_output=True, text=True, timeout=10
+    ).stdout.strip()
     try:
-        return {"commit": run("git", "rev-parse", "HEAD"),
-                "bearingjax_dirty": bool(run("git", "status", "--porcelain", "bearingjax"))}
+        return {
+            "commit": run("git", "rev-parse", "HEAD"),
+            "bearingjax_dirty": bool(run("git", "status", "--porcelain", "bearingjax")),
+        }
     except Exception as e:  # noqa: BLE001
         return {"error": repr(e)}
 
@@ -169,9 +190,12 @@ def main(argv=None):
     ap.add_argument("--numpy-repeats", type=int, default=5, help="timing rounds of numpy")
     args = ap.parse_args(argv)
     t_start, load_start, n = time.perf_counter(), os.getloadavg(), args.states
-    print(f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs, load "
-          f"average {load_start[0]:.2f}; NEWTON_STEPS_DYNAMIC={_dynamics.NEWTON_STEPS_DYNAMIC}, "
-          f"NEWTON_STEPS={STATIC_NEWTON_STEPS}", flush=True)
+    print(
+        f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs, load "
+        f"average {load_start[0]:.2f}; NEWTON_STEPS_DYNAMIC={_dynamics.NEWTON_STEPS_DYNAMIC}, "
+        f"NEWTON_STEPS={STATIC_NEWTON_STEPS}",
+        flush=True,
+    )
     spindle = bj.presets.jang_jeong_2004()
     n_balls = sum(b.n_balls for b in spindle.bearings)
     t0 = time.perf_counter()
@@ -206,8 +230,11 @@ def main(argv=None):
 
     out = {k: np.asarray(r["fn"](*r["args"])) for k, r in routes.items()}
     out1 = out[R1][:, :-1].reshape(n, -1, 5)
-    converged = {name: bool(np.all(out[k][:, -1] == 1.0))
-                 for name, k in (("route 1", R1), ("PROTO", PROTO)) if k in out}
+    converged = {
+        name: bool(np.all(out[k][:, -1] == 1.0))
+        for name, k in (("route 1", R1), ("PROTO", PROTO))
+        if k in out
+    }
     p = ReferenceRotor.from_model(model)
     npw, npw_res = zip(*(np_loads(q, p, True) for q in qs_np))
     npc, npc_res = zip(*(np_loads(q, p, False) for q in qs_np))
@@ -220,8 +247,11 @@ def main(argv=None):
     if PROTO in out:
         agreement["PROTO vs route 1"] = rel_diffs(out[PROTO][:, :-1].reshape(out1.shape), out1)
 
-    print(f"timing: {args.repeats} interleaved rounds of {n} states per JAX route, "
-          f"{args.numpy_repeats} for numpy ...", flush=True)
+    print(
+        f"timing: {args.repeats} interleaved rounds of {n} states per JAX route, "
+        f"{args.numpy_repeats} for numpy ...",
+        flush=True,
+    )
     times = {k: [] for k in [*routes, NPW, NPC]}
     calls = {k: (lambda r=r: r["fn"](*r["args"]).block_until_ready()) for k, r in routes.items()}
     calls[NPW] = lambda: [np_loads(q, p, True) for q in qs_np]
@@ -234,59 +264,93 @@ def main(argv=None):
                 times[k].append(timeit.Timer(call).timeit(number=1))
 
     base = 1e6 * min(times[R1]) / n
-    res = {k: {"best_us": 1e6 * min(v) / n, "median_us": 1e6 * float(np.median(v)) / n,
-               "ratio_vs_route_1": 1e6 * min(v) / n / base, "rounds": len(v),
-               "trace_lower_s": routes.get(k, {}).get("trace_s"),
-               "compile_s": routes.get(k, {}).get("compile_s")} for k, v in times.items()}
+    res = {
+        k: {
+            "best_us": 1e6 * min(v) / n,
+            "median_us": 1e6 * float(np.median(v)) / n,
+            "ratio_vs_route_1": 1e6 * min(v) / n / base,
+            "rounds": len(v),
+            "trace_lower_s": routes.get(k, {}).get("trace_s"),
+            "compile_s": routes.get(k, {}).get("compile_s"),
+        }
+        for k, v in times.items()
+    }
 
     order = [R1, R1G, R3, R4, NPW, NPC, PROTO, OVERHEAD]
     width = max(len(k) for k in order) + 1
-    print(f"\nBall equilibrium of the paper's spindle ({len(spindle.bearings)} bearings x "
-          f"{spindle.bearings[0].n_balls} balls = {n_balls} balls), {n} rotor states, CPU float64")
-    head = (f"{'route':{width}s}| {'us/solve best':>13s} | {'median':>8s} | {'x route 1':>9s} | "
-            f"{'compile s (trace+XLA)':>21s}")
+    print(
+        f"\nBall equilibrium of the paper's spindle ({len(spindle.bearings)} bearings x "
+        f"{spindle.bearings[0].n_balls} balls = {n_balls} balls), {n} rotor states, CPU float64"
+    )
+    head = (
+        f"{'route':{width}s}| {'us/solve best':>13s} | {'median':>8s} | {'x route 1':>9s} | "
+        f"{'compile s (trace+XLA)':>21s}"
+    )
     print(head + "\n" + "-" * len(head))
     for k in [k for k in order if k in res]:
         v = res[k]
         comp = "" if v["compile_s"] is None else f"{v['trace_lower_s']:.1f} + {v['compile_s']:.1f}"
-        print(f"{k:{width}s}| {v['best_us']:13.2f} | {v['median_us']:8.2f} | "
-              f"{v['ratio_vs_route_1']:9.2f} | {comp:>21s}")
+        print(
+            f"{k:{width}s}| {v['best_us']:13.2f} | {v['median_us']:8.2f} | "
+            f"{v['ratio_vs_route_1']:9.2f} | {comp:>21s}"
+        )
     g_ratio, np_speedup = res[R1G]["ratio_vs_route_1"], res[NPW]["ratio_vs_route_1"]
     targets = {
         f"route 1, all {n_balls} balls < {TARGET_US:g} us": (base, base < TARGET_US),
         f"gradient < {TARGET_GRAD_RATIO:g}x route 1": (g_ratio, g_ratio < TARGET_GRAD_RATIO),
-        f"route 1 >= {TARGET_NUMPY_SPEEDUP:g}x faster than numpy 5a":
-            (np_speedup, np_speedup >= TARGET_NUMPY_SPEEDUP),
+        f"route 1 >= {TARGET_NUMPY_SPEEDUP:g}x faster than numpy 5a": (
+            np_speedup,
+            np_speedup >= TARGET_NUMPY_SPEEDUP,
+        ),
     }
     print("\nTargets (issue), from the best-of times:")
     for k, (val, ok) in targets.items():
         print(f"  {'PASS' if ok else 'MISS'}  {k:44s} (measured {val:.2f})")
-    print(f"  info  numpy 5b / route 1: {res[NPC]['ratio_vs_route_1']:.0f}x; numpy 5b / statics "
-          f"path: {res[NPC]['best_us'] / res[R3]['best_us']:.0f}x; optimistix / statics path: "
-          f"{res[R4]['best_us'] / res[R3]['best_us']:.2f}x")
-    print(f"\nConverged flag on all states: {converged}; numpy max scaled residual 5a "
-          f"{max(npw_res):.1e}, 5b {max(npc_res):.1e} (tolerance 1e-9)")
+    print(
+        f"  info  numpy 5b / route 1: {res[NPC]['ratio_vs_route_1']:.0f}x; numpy 5b / statics "
+        f"path: {res[NPC]['best_us'] / res[R3]['best_us']:.0f}x; optimistix / statics path: "
+        f"{res[R4]['best_us'] / res[R3]['best_us']:.2f}x"
+    )
+    print(
+        f"\nConverged flag on all states: {converged}; numpy max scaled residual 5a "
+        f"{max(npw_res):.1e}, 5b {max(npc_res):.1e} (tolerance 1e-9)"
+    )
     print("Agreement of loads (max elementwise rel. diff, max diff / component scale):")
     for k, v in agreement.items():
         print(f"  {k:40s} {v[0]:.2e}, {v[1]:.2e}")
     load_end = os.getloadavg()
-    print(f"Setup: bj.prepare {t_prepare:.1f} s. Load average (1 min) {load_start[0]:.2f} at "
-          f"start, {load_end[0]:.2f} at end, on {os.cpu_count()} shared CPUs; "
-          f"total {time.perf_counter() - t_start:.0f} s")
+    print(
+        f"Setup: bj.prepare {t_prepare:.1f} s. Load average (1 min) {load_start[0]:.2f} at "
+        f"start, {load_end[0]:.2f} at end, on {os.cpu_count()} shared CPUs; "
+        f"total {time.perf_counter() - t_start:.0f} s"
+    )
 
     result = {
         "description": "us per solve of all balls of the paper's spindle; see the docstring",
-        "states": n, "repeats": args.repeats, "numpy_repeats": args.numpy_repeats,
-        "n_balls": n_balls, "newton_steps_dynamic": _dynamics.NEWTON_STEPS_DYNAMIC,
-        "newton_steps_statics": STATIC_NEWTON_STEPS, "routes": res,
+        "states": n,
+        "repeats": args.repeats,
+        "numpy_repeats": args.numpy_repeats,
+        "n_balls": n_balls,
+        "newton_steps_dynamic": _dynamics.NEWTON_STEPS_DYNAMIC,
+        "newton_steps_statics": STATIC_NEWTON_STEPS,
+        "routes": res,
         "targets": {k: {"measured": v, "pass": bool(ok)} for k, (v, ok) in targets.items()},
         "converged_on_all_states": converged,
         "numpy_max_scaled_residual": {"5a": max(npw_res), "5b": max(npc_res)},
-        "agreement": agreement, "offsets_m": [float(e) for e in offsets], "prepare_s": t_prepare,
-        "environment": {"jax": jax.__version__, "numpy": np.__version__, "python": sys.version,
-                        "platform": platform.platform(), "cpus": os.cpu_count(),
-                        "load_average_start": load_start, "load_average_end": load_end,
-                        "xla_flags": os.environ.get("XLA_FLAGS"), **git_state()},
+        "agreement": agreement,
+        "offsets_m": [float(e) for e in offsets],
+        "prepare_s": t_prepare,
+        "environment": {
+            "jax": jax.__version__,
+            "numpy": np.__version__,
+            "python": sys.version,
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "load_average_start": load_start,
+            "load_average_end": load_end,
+            "xla_flags": os.environ.get("XLA_FLAGS"),
+            **git_state(),
+        },
         "total_s": time.perf_counter() - t_start,
     }
     os.chmod(bj.io.write_json(OUT, result), 0o644)  # atomic; bj.io.write_json leaves mode 0600

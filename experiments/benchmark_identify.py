@@ -73,8 +73,9 @@ def optimistix_lm(model, meas, unk, template, initial, transient, steps=40):
 
     @eqx.filter_jit
     def solve(theta0, pb):
-        return optx.least_squares(residuals, solver, theta0, pb, options=dict(jac="fwd"),
-                                  max_steps=steps, throw=False)
+        return optx.least_squares(
+            residuals, solver, theta0, pb, options=dict(jac="fwd"), max_steps=steps, throw=False
+        )
 
     times = []
     for _ in range(2):
@@ -102,13 +103,19 @@ def main(argv=None):
     ap.add_argument("--transient", type=float, default=0.01)
     ap.add_argument("--sample-rate", type=float, default=10000.0)
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--optimistix", action="store_true",
-                    help="also run optimistix's LevenbergMarquardt on the same residuals")
+    ap.add_argument(
+        "--optimistix",
+        action="store_true",
+        help="also run optimistix's LevenbergMarquardt on the same residuals",
+    )
     ap.add_argument("--no-costs", action="store_true", help="skip (b)")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
-    print(f"benchmark_identify: jax {jax.__version__}, {os.cpu_count()} CPUs, load average "
-          f"{os.getloadavg()[0]:.2f}", flush=True)
+    print(
+        f"benchmark_identify: jax {jax.__version__}, {os.cpu_count()} CPUs, load average "
+        f"{os.getloadavg()[0]:.2f}",
+        flush=True,
+    )
     model = bj.prepare(bj.presets.jang_jeong_2004())
     setups = {1: experiment_1, 2: experiment_2}
     rows, costs = [], []
@@ -116,25 +123,57 @@ def main(argv=None):
         meas, unk, template, initial, truth = setups[e](model, args)
         for opt in args.optimisers.split(","):
             for call in ("first", "warm"):
-                out = bj.identify(model, meas, unk, template, initial=initial,
-                                  transient=args.transient, optimiser=opt, progress=False)
+                out = bj.identify(
+                    model,
+                    meas,
+                    unk,
+                    template,
+                    initial=initial,
+                    transient=args.transient,
+                    optimiser=opt,
+                    progress=False,
+                )
                 err = float(np.max(np.abs(out.values - truth) / truth))
-                rows.append({"experiment": e, "optimiser": opt, "call": call,
-                             "wall_s": out.wall_seconds, "iterations": out.iterations,
-                             "evaluations": out.evaluations, "max_error": err,
-                             "converged": out.converged, "load": os.getloadavg()[0]})
-                print(f"  experiment {e} {opt:20s} {call:5s}: {out.wall_seconds:7.1f} s, "
-                      f"{out.iterations:2d} iterations, {out.evaluations:2d} evaluations, "
-                      f"max error {100 * err:.3f} %", flush=True)
+                rows.append(
+                    {
+                        "experiment": e,
+                        "optimiser": opt,
+                        "call": call,
+                        "wall_s": out.wall_seconds,
+                        "iterations": out.iterations,
+                        "evaluations": out.evaluations,
+                        "max_error": err,
+                        "converged": out.converged,
+                        "load": os.getloadavg()[0],
+                    }
+                )
+                print(
+                    f"  experiment {e} {opt:20s} {call:5s}: {out.wall_seconds:7.1f} s, "
+                    f"{out.iterations:2d} iterations, {out.evaluations:2d} evaluations, "
+                    f"max error {100 * err:.3f} %",
+                    flush=True,
+                )
         if args.optimistix:
             t1, t2, it, vals = optimistix_lm(model, meas, unk, template, initial, args.transient)
             for call, t in (("first", t1), ("warm", t2)):
-                rows.append({"experiment": e, "optimiser": "optimistix-lm", "call": call,
-                             "wall_s": t, "iterations": it, "evaluations": it,
-                             "max_error": float(np.max(np.abs(vals - truth) / truth)),
-                             "converged": True, "load": os.getloadavg()[0]})
-                print(f"  experiment {e} optimistix-lm        {call:5s}: {t:7.1f} s, {it:2d} "
-                      f"steps, max error {100 * rows[-1]['max_error']:.3f} %", flush=True)
+                rows.append(
+                    {
+                        "experiment": e,
+                        "optimiser": "optimistix-lm",
+                        "call": call,
+                        "wall_s": t,
+                        "iterations": it,
+                        "evaluations": it,
+                        "max_error": float(np.max(np.abs(vals - truth) / truth)),
+                        "converged": True,
+                        "load": os.getloadavg()[0],
+                    }
+                )
+                print(
+                    f"  experiment {e} optimistix-lm        {call:5s}: {t:7.1f} s, {it:2d} "
+                    f"steps, max error {100 * rows[-1]['max_error']:.3f} %",
+                    flush=True,
+                )
         if args.no_costs:
             continue
         # (b) cost of one evaluation of each program at the start point, warm
@@ -143,30 +182,54 @@ def main(argv=None):
         _, t_f = best_of(lambda: misfit.forward(th, pb)[0], args.repeats)
         _, t_g = best_of(lambda: misfit.values_and_grads(th, pb)[:2], args.repeats)
         _, t_j = best_of(lambda: misfit.jacobians(th, pb)[:2], args.repeats)
-        costs.append({"experiment": e, "unknowns": len(unk), "forward_s": t_f,
-                      "loss_and_gradient_s": t_g, "jacobian_s": t_j,
-                      "gradient_ratio": t_g / t_f, "jacobian_ratio": t_j / t_f})
-        print(f"  experiment {e}: forward {t_f:.3f} s, loss+gradient {t_g:.3f} s "
-              f"({t_g / t_f:.2f}x), Jacobian of {len(unk)} columns {t_j:.3f} s "
-              f"({t_j / t_f:.2f}x)", flush=True)
+        costs.append(
+            {
+                "experiment": e,
+                "unknowns": len(unk),
+                "forward_s": t_f,
+                "loss_and_gradient_s": t_g,
+                "jacobian_s": t_j,
+                "gradient_ratio": t_g / t_f,
+                "jacobian_ratio": t_j / t_f,
+            }
+        )
+        print(
+            f"  experiment {e}: forward {t_f:.3f} s, loss+gradient {t_g:.3f} s "
+            f"({t_g / t_f:.2f}x), Jacobian of {len(unk)} columns {t_j:.3f} s "
+            f"({t_j / t_f:.2f}x)",
+            flush=True,
+        )
 
-    print("\n| experiment | optimiser | call | wall (s) | iterations | evaluations | max error |"
-          " target |\n|---|---|---|---|---|---|---|---|")
+    print(
+        "\n| experiment | optimiser | call | wall (s) | iterations | evaluations | max error |"
+        " target |\n|---|---|---|---|---|---|---|---|"
+    )
     for r in rows:
         tgt = TARGET_S[r["experiment"]]
-        verdict = "" if r["call"] == "warm" else (
-            f"< {tgt:.0f} s: {'PASS' if r['wall_s'] < tgt and r['converged'] else 'MISS'}")
-        print(f"| {r['experiment']} | {r['optimiser']} | {r['call']} | {r['wall_s']:.1f} | "
-              f"{r['iterations']} | {r['evaluations']} | {100 * r['max_error']:.3f} % | "
-              f"{verdict} |")
-    print("\n| experiment | unknowns | forward (s) | loss + gradient | Jacobian (forward mode) |"
-          " target gradient <= 5x |\n|---|---|---|---|---|---|")
+        verdict = (
+            ""
+            if r["call"] == "warm"
+            else (f"< {tgt:.0f} s: {'PASS' if r['wall_s'] < tgt and r['converged'] else 'MISS'}")
+        )
+        print(
+            f"| {r['experiment']} | {r['optimiser']} | {r['call']} | {r['wall_s']:.1f} | "
+            f"{r['iterations']} | {r['evaluations']} | {100 * r['max_error']:.3f} % | "
+            f"{verdict} |"
+        )
+    print(
+        "\n| experiment | unknowns | forward (s) | loss + gradient | Jacobian (forward mode) |"
+        " target gradient <= 5x |\n|---|---|---|---|---|---|"
+    )
     for c in costs:
-        print(f"| {c['experiment']} | {c['unknowns']} | {c['forward_s']:.3f} | "
-              f"{c['gradient_ratio']:.2f}x | {c['jacobian_ratio']:.2f}x | "
-              f"{'PASS' if c['gradient_ratio'] <= 5 else 'MISS'} |")
-    bj.io.write_json(args.out / "benchmark_identify.json",
-                  {"runs": rows, "costs": costs, "args": vars(args) | {"out": str(args.out)}})
+        print(
+            f"| {c['experiment']} | {c['unknowns']} | {c['forward_s']:.3f} | "
+            f"{c['gradient_ratio']:.2f}x | {c['jacobian_ratio']:.2f}x | "
+            f"{'PASS' if c['gradient_ratio'] <= 5 else 'MISS'} |"
+        )
+    bj.io.write_json(
+        args.out / "benchmark_identify.json",
+        {"runs": rows, "costs": costs, "args": vars(args) | {"out": str(args.out)}},
+    )
     return 0
 
 

@@ -103,18 +103,32 @@ def true_stages(solver) -> int:
 def git_state():
     root = Path(__file__).resolve().parents[1]
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
-                                text=True, timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "bearingjax"], cwd=root,
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-        diff = subprocess.run(["git", "diff", "HEAD", "--", "bearingjax"], cwd=root,
-                              capture_output=True, timeout=10).stdout
-        untracked = subprocess.run(["git", "ls-files", "--others", "--exclude-standard",
-                                    "bearingjax"], cwd=root, capture_output=True, text=True,
-                                   timeout=10).stdout.split()
-        return {"commit": commit, "bearingjax_dirty": bool(dirty),
-                "bearingjax_diff_sha1": hashlib.sha1(diff).hexdigest() if diff else None,
-                "bearingjax_untracked": untracked}
+        commit = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "bearingjax"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
+        diff = subprocess.run(
+            ["git", "diff", "HEAD", "--", "bearingjax"], cwd=root, capture_output=True, timeout=10
+        ).stdout
+        untracked = subprocess.run(
+            ["git", "ls-files", "--others", "--exclude-standard", "bearingjax"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.split()
+        return {
+            "commit": commit,
+            "bearingjax_dirty": bool(dirty),
+            "bearingjax_diff_sha1": hashlib.sha1(diff).hexdigest() if diff else None,
+            "bearingjax_untracked": untracked,
+        }
     except Exception as e:  # noqa: BLE001
         return {"error": repr(e)}
 
@@ -160,9 +174,16 @@ def dense_output_check(solvers):
     f = lambda t, y, a: jnp.stack([y[1], -y[0]])  # noqa: E731
     ts = jnp.linspace(0.0, 10.0, 1001)
     for name in solvers:
-        kw = dict(terms=diffrax.ODETerm(f), solver=get_solver(name), t0=0.0, t1=10.0, dt0=0.01,
-                  y0=jnp.array([1.0, 0.0]), max_steps=100_000,
-                  stepsize_controller=diffrax.PIDController(rtol=1e-8, atol=1e-10))
+        kw = dict(
+            terms=diffrax.ODETerm(f),
+            solver=get_solver(name),
+            t0=0.0,
+            t1=10.0,
+            dt0=0.01,
+            y0=jnp.array([1.0, 0.0]),
+            max_steps=100_000,
+            stepsize_controller=diffrax.PIDController(rtol=1e-8, atol=1e-10),
+        )
         dense = diffrax.diffeqsolve(saveat=diffrax.SaveAt(ts=ts), **kw)
         steps = diffrax.diffeqsolve(saveat=diffrax.SaveAt(steps=True), **kw)
         n = int(steps.stats["num_accepted_steps"])
@@ -174,11 +195,20 @@ def dense_output_check(solvers):
 
 def random_case1(rng, z=16, lo=0.5e-6, hi=1.5e-6):
     """Case-1 structure with random amplitudes (uniform lo..hi) and phases (uniform 0..2 pi)."""
-    left = bj.Waviness(z, balls=bj.BallWaviness(
-        (2,), jnp.asarray(rng.uniform(lo, hi, (z, 1))),
-        jnp.asarray(rng.uniform(0, 2 * np.pi, (z, 1)))))
-    right = bj.Waviness(z, inner_radial=bj.RaceWaviness(
-        (16,), jnp.asarray(rng.uniform(lo, hi, 1)), jnp.asarray(rng.uniform(0, 2 * np.pi, 1))))
+    left = bj.Waviness(
+        z,
+        balls=bj.BallWaviness(
+            (2,),
+            jnp.asarray(rng.uniform(lo, hi, (z, 1))),
+            jnp.asarray(rng.uniform(0, 2 * np.pi, (z, 1))),
+        ),
+    )
+    right = bj.Waviness(
+        z,
+        inner_radial=bj.RaceWaviness(
+            (16,), jnp.asarray(rng.uniform(lo, hi, 1)), jnp.asarray(rng.uniform(0, 2 * np.pi, 1))
+        ),
+    )
     return (left, right)
 
 
@@ -196,12 +226,20 @@ def main(argv=None):
     ap.add_argument("--batch-sizes", type=str, default="8,32")
     ap.add_argument("--sample-rate", type=float, default=20_000.0)
     ap.add_argument("--repeats", type=int, default=5, help="warm calls per setting (best-of)")
-    ap.add_argument("--numpy-newton-steps", type=int, default=3,
-                    help="exact-Jacobian Newton steps of the numpy ball solve from the linear "
-                         "guess (quadratic convergence: 2 already converge; every call is "
-                         "checked against the 1e-9 tolerance)")
-    ap.add_argument("--numpy-repeats", type=int, default=3,
-                    help="timed numpy/scipy runs in the rounds (best-of, with the first run)")
+    ap.add_argument(
+        "--numpy-newton-steps",
+        type=int,
+        default=3,
+        help="exact-Jacobian Newton steps of the numpy ball solve from the linear "
+        "guess (quadratic convergence: 2 already converge; every call is "
+        "checked against the 1e-9 tolerance)",
+    )
+    ap.add_argument(
+        "--numpy-repeats",
+        type=int,
+        default=3,
+        help="timed numpy/scipy runs in the rounds (best-of, with the first run)",
+    )
     ap.add_argument("--no-extra-dopri5", action="store_true")
     ap.add_argument("--skip-numpy", action="store_true")
     ap.add_argument("--skip-batch", action="store_true")
@@ -212,11 +250,13 @@ def main(argv=None):
     load_start = load()
     git_at_start = git_state()  # the library is imported now: this is the code that is timed
     sr = args.sample_rate
-    print(f"benchmark_simulate: jax {jax.__version__}, diffrax {diffrax.__version__}, "
-          f"{os.cpu_count()} CPUs, load average {os.getloadavg()}; bearingjax at "
-          f"{str(git_at_start.get('commit'))[:7]}"
-          f"{' + uncommitted changes' if git_at_start.get('bearingjax_dirty') else ''}",
-          flush=True)
+    print(
+        f"benchmark_simulate: jax {jax.__version__}, diffrax {diffrax.__version__}, "
+        f"{os.cpu_count()} CPUs, load average {os.getloadavg()}; bearingjax at "
+        f"{str(git_at_start.get('commit'))[:7]}"
+        f"{' + uncommitted changes' if git_at_start.get('bearingjax_dirty') else ''}",
+        flush=True,
+    )
 
     spindle = bj.presets.jang_jeong_2004()
     model = bj.prepare(spindle)
@@ -225,8 +265,17 @@ def main(argv=None):
     issues = []  # API problems met on the way (also printed)
 
     def sim(solver, rtol, atol, duration, w=wav, **kw):
-        return bj.simulate(model, w, duration=duration, transient=0.0, sample_rate=sr,
-                           solver=solver, rtol=rtol, atol=atol, **kw)
+        return bj.simulate(
+            model,
+            w,
+            duration=duration,
+            transient=0.0,
+            sample_rate=sr,
+            solver=solver,
+            rtol=rtol,
+            atol=atol,
+            **kw,
+        )
 
     # ---- (b1) numpy right-hand side against bj.vector_field ----------------------------------
     steps_np = args.numpy_newton_steps
@@ -234,8 +283,13 @@ def main(argv=None):
     vf = eqx.filter_jit(bj.vector_field)
     rng = np.random.default_rng(1)
     # Random states: q ~ 1 (um, urad), rates ~ 1 unit (1 um/ms) in scaled units; times in span.
-    states = [(float(rng.uniform(0, args.span)),
-               np.concatenate([rng.normal(0, 1.0, 5), rng.normal(0, 1.0, 5)])) for _ in range(4)]
+    states = [
+        (
+            float(rng.uniform(0, args.span)),
+            np.concatenate([rng.normal(0, 1.0, 5), rng.normal(0, 1.0, 5)]),
+        )
+        for _ in range(4)
+    ]
 
     # ---- (a) bearingjax, solver settings ----------------------------------------------------
     configs = [c for c in CONFIGS if not (args.no_extra_dopri5 and c[0] == "dopri5")]
@@ -250,14 +304,26 @@ def main(argv=None):
         acc, rej = int(res.steps), int(res.rejected_steps)
         evals_true = (acc + rej) * true_stages(solver) + 1
         runs[name] = dict(
-            solver=solver, rtol=rtol, atol=atol, span_s=t1_span, first_call_s=t_first,
-            steps=acc, rejected_steps=rej, rhs_evaluations_reported=int(res.rhs_evaluations),
-            rhs_evaluations_counted=evals_true, success=bool(res.success),
-            reference=cfg == REFERENCE, warm_all_s=[], _res=res,
+            solver=solver,
+            rtol=rtol,
+            atol=atol,
+            span_s=t1_span,
+            first_call_s=t_first,
+            steps=acc,
+            rejected_steps=rej,
+            rhs_evaluations_reported=int(res.rhs_evaluations),
+            rhs_evaluations_counted=evals_true,
+            success=bool(res.success),
+            reference=cfg == REFERENCE,
+            warm_all_s=[],
+            _res=res,
         )
-        print(f"(a) {name}: first call (compile + run) {t_first:.2f} s; {acc}+{rej} steps, "
-              f"{evals_true} RHS evaluations (library reports {int(res.rhs_evaluations)}); "
-              f"load {load()}", flush=True)
+        print(
+            f"(a) {name}: first call (compile + run) {t_first:.2f} s; {acc}+{rej} steps, "
+            f"{evals_true} RHS evaluations (library reports {int(res.rhs_evaluations)}); "
+            f"load {load()}",
+            flush=True,
+        )
         seen = any(m.startswith(f"SimulationResult.rhs_evaluations for {solver} ") for m in issues)
         if int(res.rhs_evaluations) != evals_true - 1 + n_span and not seen:
             issues.append(
@@ -265,7 +331,8 @@ def main(argv=None):
                 f"{_dynamics._stages(solver)} + samples, but the {solver} tableau takes "
                 f"{true_stages(solver)} new evaluations per step attempt ({true_stages(solver)} x "
                 f"{acc + rej} + 1 = {evals_true} vector-field calls vs {int(res.rhs_evaluations)}"
-                f" - {n_span} samples reported): _dynamics._stages is off for {solver}")
+                f" - {n_span} samples reported): _dynamics._stages is off for {solver}"
+            )
     base_name = label(*BASELINE)
     ref_name = label(*REFERENCE)
     base_res = runs[base_name]["_res"]
@@ -287,12 +354,20 @@ def main(argv=None):
         l_bj, _ = bj.bearing_loads_at(model, jnp.asarray(t), jnp.asarray(y[:5] * sq), wav)
         l_bj = np.asarray(l_bj)
         load_rel.append(float(np.max(np.abs(l_np - l_bj) / np.max(np.abs(l_bj), axis=0))))
-    rhs_check = dict(states=len(states), max_elementwise_rel=max(rel_el),
-                     max_normwise_rel=max(rel_norm), loads_max_rel_to_component_scale=max(load_rel),
-                     unconverged_numpy_calls=nrot.unconverged_calls, newton_steps=steps_np)
-    print(f"(b) numpy RHS vs bj.vector_field at {len(states)} states: max elementwise rel diff "
-          f"{max(rel_el):.2e}, normwise {max(rel_norm):.2e}; loads {max(load_rel):.2e} "
-          f"[{'OK' if max(rel_el) < 1e-8 else 'FAIL (> 1e-8)'}]", flush=True)
+    rhs_check = dict(
+        states=len(states),
+        max_elementwise_rel=max(rel_el),
+        max_normwise_rel=max(rel_norm),
+        loads_max_rel_to_component_scale=max(load_rel),
+        unconverged_numpy_calls=nrot.unconverged_calls,
+        newton_steps=steps_np,
+    )
+    print(
+        f"(b) numpy RHS vs bj.vector_field at {len(states)} states: max elementwise rel diff "
+        f"{max(rel_el):.2e}, normwise {max(rel_norm):.2e}; loads {max(load_rel):.2e} "
+        f"[{'OK' if max(rel_el) < 1e-8 else 'FAIL (> 1e-8)'}]",
+        flush=True,
+    )
 
     # ---- (c) accuracy of the spectra ------------------------------------------------------
     fz_ref = np.asarray(ref_res.axial_force(0))
@@ -312,11 +387,23 @@ def main(argv=None):
         t1_np = (n_np - 1) / sr
         nrot.unconverged_calls = 0
         cfg_np = BASELINE
-        print(f"(b) numpy/scipy solve_ivp RK45 rtol {cfg_np[1]:.0e} atol {cfg_np[2]:.0e} over "
-              f"{t1_np:.4f} s ...", flush=True)
+        print(
+            f"(b) numpy/scipy solve_ivp RK45 rtol {cfg_np[1]:.0e} atol {cfg_np[2]:.0e} over "
+            f"{t1_np:.4f} s ...",
+            flush=True,
+        )
+
         def numpy_solve():
-            return solve_ivp(nrot.rhs, (0.0, t1_np), np.zeros(10), method="RK45",
-                             rtol=cfg_np[1], atol=cfg_np[2], dense_output=True, first_step=1e-7)
+            return solve_ivp(
+                nrot.rhs,
+                (0.0, t1_np),
+                np.zeros(10),
+                method="RK45",
+                rtol=cfg_np[1],
+                atol=cfg_np[2],
+                dense_output=True,
+                first_step=1e-7,
+            )
 
         t0 = time.perf_counter()
         sol = numpy_solve()
@@ -333,18 +420,26 @@ def main(argv=None):
             return float(np.max(np.abs(fz_np - fz_bj)) / np.ptp(fz_bj))
 
         numpy_run = dict(
-            method="scipy.integrate.solve_ivp RK45", rtol=cfg_np[1], atol=cfg_np[2], span_s=t1_np,
-            nfev=int(sol.nfev), accepted_steps=accepted,
+            method="scipy.integrate.solve_ivp RK45",
+            rtol=cfg_np[1],
+            atol=cfg_np[2],
+            span_s=t1_np,
+            nfev=int(sol.nfev),
+            accepted_steps=accepted,
             rejected_steps_est=max(int(round((sol.nfev - 2) / 6 - accepted)), 0),
-            status=int(sol.status), unconverged_numpy_calls=unconverged, load=load(),
+            status=int(sol.status),
+            unconverged_numpy_calls=unconverged,
+            load=load(),
             fz_left_maxdiff_rel_ptp_vs_baseline=agreement(base_res),
             fz_left_maxdiff_rel_ptp_vs_reference=agreement(ref_res),
         )
-        print(f"    first run {t_all[0]:.2f} s; unconverged ball solves {unconverged}; nfev "
-              f"{sol.nfev}, {accepted} accepted steps; left F_z max diff / p-p vs bearingjax "
-              f"{base_name}: {numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.2e}, vs reference: "
-              f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.2e}; load {load()}",
-              flush=True)
+        print(
+            f"    first run {t_all[0]:.2f} s; unconverged ball solves {unconverged}; nfev "
+            f"{sol.nfev}, {accepted} accepted steps; left F_z max diff / p-p vs bearingjax "
+            f"{base_name}: {numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.2e}, vs reference: "
+            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.2e}; load {load()}",
+            flush=True,
+        )
 
     # ---- timing rounds for (a) and (b), interleaved ----------------------------------------
     # Warm calls in interleaved rounds (every bearingjax setting, then the numpy/scipy solve),
@@ -363,18 +458,32 @@ def main(argv=None):
         print(f"    round {i + 1}: load {load()}", flush=True)
     for name, r in runs.items():
         w = min(r["warm_all_s"])
-        r.update(warm_s=w, second_call_s=r["warm_all_s"][0], compile_s_est=r["first_call_s"] - w,
-                 s_per_sim_s=w / t1_span, us_per_rhs=1e6 * w / r["rhs_evaluations_counted"])
+        r.update(
+            warm_s=w,
+            second_call_s=r["warm_all_s"][0],
+            compile_s_est=r["first_call_s"] - w,
+            s_per_sim_s=w / t1_span,
+            us_per_rhs=1e6 * w / r["rhs_evaluations_counted"],
+        )
         rounds = ", ".join(f"{x:.3f}" for x in r["warm_all_s"])
-        print(f"    {name}: warm {w:.3f} s (rounds {rounds})"
-              f" -> {w / t1_span:.2f} s per simulated s", flush=True)
+        print(
+            f"    {name}: warm {w:.3f} s (rounds {rounds}) -> {w / t1_span:.2f} s per simulated s",
+            flush=True,
+        )
     if numpy_run:
         t_np = min(t_all)
-        numpy_run.update(wall_s=t_np, wall_all_s=t_all, s_per_sim_s=t_np / numpy_run["span_s"],
-                         us_per_rhs=1e6 * t_np / numpy_run["nfev"])
+        numpy_run.update(
+            wall_s=t_np,
+            wall_all_s=t_all,
+            s_per_sim_s=t_np / numpy_run["span_s"],
+            us_per_rhs=1e6 * t_np / numpy_run["nfev"],
+        )
         rounds = ", ".join(f"{x:.2f}" for x in t_all)
-        print(f"    numpy/scipy: {t_np:.2f} s (runs {rounds}) -> {numpy_run['s_per_sim_s']:.1f} s "
-              f"per simulated s", flush=True)
+        print(
+            f"    numpy/scipy: {t_np:.2f} s (runs {rounds}) -> {numpy_run['s_per_sim_s']:.1f} s "
+            f"per simulated s",
+            flush=True,
+        )
 
     # ---- (d) vmapped batch ------------------------------------------------------------------
     batch = {}
@@ -383,8 +492,13 @@ def main(argv=None):
     t1_b = (n_b - 1) / sr
     if not args.skip_batch:
         r1, tf = timed(lambda: sim(*BASELINE, args.batch_span))
-        single_b = dict(span_s=t1_b, first_call_s=tf, warm_all_s=[], steps=int(r1.steps),
-                        rejected_steps=int(r1.rejected_steps))
+        single_b = dict(
+            span_s=t1_b,
+            first_call_s=tf,
+            warm_all_s=[],
+            steps=int(r1.steps),
+            rejected_steps=int(r1.rejected_steps),
+        )
         print(f"(d) single run of {t1_b:.4f} s ({base_name}): first call {tf:.2f} s", flush=True)
         brng = np.random.default_rng(2024)
         fns = {}
@@ -393,8 +507,9 @@ def main(argv=None):
             ws = stack(cases)
             route = "bj.simulate"
             try:
-                fn = eqx.filter_jit(jax.vmap(lambda w: sim(*BASELINE, args.batch_span, w=w,
-                                                           throw=False)))
+                fn = eqx.filter_jit(
+                    jax.vmap(lambda w: sim(*BASELINE, args.batch_span, w=w, throw=False))
+                )
                 out, tf = timed(fn, ws)
             except Exception as e:  # noqa: BLE001
                 msg = f"jax.vmap(bj.simulate(..., throw=False)) failed: {type(e).__name__}: {e}"
@@ -404,25 +519,38 @@ def main(argv=None):
                 ts_b = jnp.arange(n_b, dtype=float) / sr
                 ms = _dynamics.default_max_steps(t1_b)
                 adj = diffrax.RecursiveCheckpointAdjoint(checkpoints=max(ms // 16, 16))
-                fn = eqx.filter_jit(jax.vmap(lambda w: _dynamics._simulate_impl(
-                    model, w, ts_b, ts_b[-1], "dopri8", 1e-7, 1e-9, None, ms, adj, 1e-7)))
+                fn = eqx.filter_jit(
+                    jax.vmap(
+                        lambda w: _dynamics._simulate_impl(
+                            model, w, ts_b, ts_b[-1], "dopri8", 1e-7, 1e-9, None, ms, adj, 1e-7
+                        )
+                    )
+                )
                 out, tf = timed(fn, ws)
             fns[bsize] = (fn, ws)
             # Member 0 against a single (unbatched) run of the same waviness.
             r0 = sim(*BASELINE, args.batch_span, w=cases[0])
-            diff0 = float(np.max(np.abs(np.asarray(out.loads[0]) - np.asarray(r0.loads)))
-                          / np.max(np.abs(np.asarray(r0.loads))))
+            diff0 = float(
+                np.max(np.abs(np.asarray(out.loads[0]) - np.asarray(r0.loads)))
+                / np.max(np.abs(np.asarray(r0.loads)))
+            )
             steps_b = np.asarray(out.steps)
             batch[bsize] = dict(
-                route=route, span_s=t1_b, first_call_s=tf, warm_all_s=[],
+                route=route,
+                span_s=t1_b,
+                first_call_s=tf,
+                warm_all_s=[],
                 all_success=bool(np.all(np.asarray(out.success))),
-                steps_mean=float(steps_b.mean()), steps_max=int(steps_b.max()),
+                steps_mean=float(steps_b.mean()),
+                steps_max=int(steps_b.max()),
                 member0_vs_single_max_rel=diff0,
             )
-            print(f"    batch {bsize} ({route}): first call {tf:.2f} s; steps mean "
-                  f"{steps_b.mean():.0f} max {steps_b.max()}; all success "
-                  f"{batch[bsize]['all_success']}; member 0 vs its single run {diff0:.1e}",
-                  flush=True)
+            print(
+                f"    batch {bsize} ({route}): first call {tf:.2f} s; steps mean "
+                f"{steps_b.mean():.0f} max {steps_b.max()}; all success "
+                f"{batch[bsize]['all_success']}; member 0 vs its single run {diff0:.1e}",
+                flush=True,
+            )
         for _ in range(args.repeats):  # interleaved rounds
             single_b["warm_all_s"].append(timed(lambda: sim(*BASELINE, args.batch_span))[1])
             for bsize, (fn, ws) in fns.items():
@@ -432,10 +560,18 @@ def main(argv=None):
         print(f"    single: warm {single_b['warm_s']:.3f} s", flush=True)
         for bsize, r in batch.items():
             tw = min(r["warm_all_s"])
-            r.update(warm_s=tw, per_sample_s=tw / bsize, per_sample_s_per_sim_s=tw / bsize / t1_b,
-                     per_sample_over_single=(tw / bsize) / single_b["warm_s"], load=load())
-            print(f"    batch {bsize}: warm {tw:.3f} s -> {tw / bsize:.4f} s per sample = "
-                  f"{r['per_sample_over_single']:.2f} x single; load {load()}", flush=True)
+            r.update(
+                warm_s=tw,
+                per_sample_s=tw / bsize,
+                per_sample_s_per_sim_s=tw / bsize / t1_b,
+                per_sample_over_single=(tw / bsize) / single_b["warm_s"],
+                load=load(),
+            )
+            print(
+                f"    batch {bsize}: warm {tw:.3f} s -> {tw / bsize:.4f} s per sample = "
+                f"{r['per_sample_over_single']:.2f} x single; load {load()}",
+                flush=True,
+            )
 
     # ---- (e) gradient ---------------------------------------------------------------------
     grad_run = None
@@ -444,8 +580,11 @@ def main(argv=None):
         t1_g = (n_g - 1) / sr
 
         def loss(a_ball, a_inner):
-            w = eqx.tree_at(lambda w: (w[0].balls.amplitudes, w[1].inner_radial.amplitudes),
-                            wav, (a_ball, a_inner))
+            w = eqx.tree_at(
+                lambda w: (w[0].balls.amplitudes, w[1].inner_radial.amplitudes),
+                wav,
+                (a_ball, a_inner),
+            )
             res = sim(*BASELINE, args.grad_span, w=w, throw=False)
             fz = res.axial_force(0)
             return jnp.sum((fz - jnp.mean(fz)) ** 2)
@@ -472,19 +611,32 @@ def main(argv=None):
         fd = (fp - fm) / (2 * h)
         ad = float(jnp.sum(g[0] * d_b) + jnp.sum(g[1] * d_i))
         grad_run = dict(
-            span_s=t1_g, loss=float(v0), forward_first_s=tff, forward_warm_s=tfw,
-            grad_first_s=tgf, grad_warm_s=tgw, grad_compile_s_est=tgf - tgw,
-            forward_warm_all_s=tfws, grad_warm_all_s=tgws,
-            grad_over_forward=tgw / tfw, directional_ad=ad, directional_fd=fd,
-            fd_rel_diff=abs(ad - fd) / max(abs(fd), 1e-300), all_finite=bool(
-                np.all(np.isfinite(np.asarray(g[0]))) and np.all(np.isfinite(np.asarray(g[1])))),
+            span_s=t1_g,
+            loss=float(v0),
+            forward_first_s=tff,
+            forward_warm_s=tfw,
+            grad_first_s=tgf,
+            grad_warm_s=tgw,
+            grad_compile_s_est=tgf - tgw,
+            forward_warm_all_s=tfws,
+            grad_warm_all_s=tgws,
+            grad_over_forward=tgw / tfw,
+            directional_ad=ad,
+            directional_fd=fd,
+            fd_rel_diff=abs(ad - fd) / max(abs(fd), 1e-300),
+            all_finite=bool(
+                np.all(np.isfinite(np.asarray(g[0]))) and np.all(np.isfinite(np.asarray(g[1])))
+            ),
             load=load(),
         )
-        print(f"    forward warm {tfw:.3f} s; gradient first {tgf:.2f} s, warm {tgw:.3f} s -> "
-              f"{tgw / tfw:.2f} x forward; "
-              f"directional derivative AD {ad:.6e} vs FD {fd:.6e} "
-              f"(rel {grad_run['fd_rel_diff']:.1e});"
-              f" load {load()}", flush=True)
+        print(
+            f"    forward warm {tfw:.3f} s; gradient first {tgf:.2f} s, warm {tgw:.3f} s -> "
+            f"{tgw / tfw:.2f} x forward; "
+            f"directional derivative AD {ad:.6e} vs FD {fd:.6e} "
+            f"(rel {grad_run['fd_rel_diff']:.1e});"
+            f" load {load()}",
+            flush=True,
+        )
 
     # ---- (f) dense-output sanity check of each solver ------------------------------------
     dense = dense_output_check(sorted({c[0] for c in configs}))
@@ -493,129 +645,247 @@ def main(argv=None):
             issues.append(
                 f"{k}: dense output (SaveAt(ts), used for every sample of bj.simulate) is "
                 f"{v['ratio']:.0f}x less accurate than the solution at the step points "
-                f"({v['dense_err']:.1e} vs {v['step_err']:.1e} on y''=-y, rtol 1e-8)")
+                f"({v['dense_err']:.1e} vs {v['step_err']:.1e} on y''=-y, rtol 1e-8)"
+            )
 
     # ---- report ---------------------------------------------------------------------------
     np_spss = numpy_run["s_per_sim_s"] if numpy_run else float("nan")
     rows = []
     for name, r in runs.items():
         ref = r["reference"]
-        rows.append((("REF  " if ref else "bj   ") + name, r["span_s"], r["first_call_s"],
-                     r["warm_s"], r["s_per_sim_s"], f"{r['steps']}+{r['rejected_steps']}",
-                     f"{r['rhs_evaluations_counted']} ({r['rhs_evaluations_reported']})",
-                     r["us_per_rhs"], "(ref)" if ref else r["spectrum_err_db"],
-                     "(ref)" if ref else r["time_err_rel_ptp"], np_spss / r["s_per_sim_s"]))
+        rows.append(
+            (
+                ("REF  " if ref else "bj   ") + name,
+                r["span_s"],
+                r["first_call_s"],
+                r["warm_s"],
+                r["s_per_sim_s"],
+                f"{r['steps']}+{r['rejected_steps']}",
+                f"{r['rhs_evaluations_counted']} ({r['rhs_evaluations_reported']})",
+                r["us_per_rhs"],
+                "(ref)" if ref else r["spectrum_err_db"],
+                "(ref)" if ref else r["time_err_rel_ptp"],
+                np_spss / r["s_per_sim_s"],
+            )
+        )
     if numpy_run:
-        rows.append((f"np   scipy RK45 rtol {numpy_run['rtol']:.0e} atol {numpy_run['atol']:.0e}",
-                     numpy_run["span_s"], None, numpy_run["wall_s"], np_spss,
-                     f"{numpy_run['accepted_steps']}+~{numpy_run['rejected_steps_est']}",
-                     f"{numpy_run['nfev']}", numpy_run["us_per_rhs"], None,
-                     numpy_run["fz_left_maxdiff_rel_ptp_vs_reference"], 1.0))
+        rows.append(
+            (
+                f"np   scipy RK45 rtol {numpy_run['rtol']:.0e} atol {numpy_run['atol']:.0e}",
+                numpy_run["span_s"],
+                None,
+                numpy_run["wall_s"],
+                np_spss,
+                f"{numpy_run['accepted_steps']}+~{numpy_run['rejected_steps_est']}",
+                f"{numpy_run['nfev']}",
+                numpy_run["us_per_rhs"],
+                None,
+                numpy_run["fz_left_maxdiff_rel_ptp_vs_reference"],
+                1.0,
+            )
+        )
     if single_b:
-        rows.append((f"bj   {base_name}, single", t1_b, single_b["first_call_s"],
-                     single_b["warm_s"], single_b["s_per_sim_s"],
-                     f"{single_b['steps']}+{single_b['rejected_steps']}", "", None, None, None,
-                     np_spss / single_b["s_per_sim_s"]))
+        rows.append(
+            (
+                f"bj   {base_name}, single",
+                t1_b,
+                single_b["first_call_s"],
+                single_b["warm_s"],
+                single_b["s_per_sim_s"],
+                f"{single_b['steps']}+{single_b['rejected_steps']}",
+                "",
+                None,
+                None,
+                None,
+                np_spss / single_b["s_per_sim_s"],
+            )
+        )
     for b, r in batch.items():
-        rows.append((f"bj   vmap batch {b} (random case-1 waviness), per sample", t1_b,
-                     r["first_call_s"], r["per_sample_s"], r["per_sample_s_per_sim_s"],
-                     f"mean {r['steps_mean']:.0f}", "", None, None, None,
-                     np_spss / r["per_sample_s_per_sim_s"]))
+        rows.append(
+            (
+                f"bj   vmap batch {b} (random case-1 waviness), per sample",
+                t1_b,
+                r["first_call_s"],
+                r["per_sample_s"],
+                r["per_sample_s_per_sim_s"],
+                f"mean {r['steps_mean']:.0f}",
+                "",
+                None,
+                None,
+                None,
+                np_spss / r["per_sample_s_per_sim_s"],
+            )
+        )
     if grad_run:
-        rows.append(("bj   loss sum (Fz[0]-mean)^2, forward", grad_run["span_s"],
-                     grad_run["forward_first_s"], grad_run["forward_warm_s"],
-                     grad_run["forward_warm_s"] / grad_run["span_s"], "", "", None, None, None,
-                     np_spss / (grad_run["forward_warm_s"] / grad_run["span_s"])))
-        rows.append(("bj   jax.grad of it wrt 17 amplitudes", grad_run["span_s"],
-                     grad_run["grad_first_s"], grad_run["grad_warm_s"],
-                     grad_run["grad_warm_s"] / grad_run["span_s"], "", "", None, None, None, None))
+        rows.append(
+            (
+                "bj   loss sum (Fz[0]-mean)^2, forward",
+                grad_run["span_s"],
+                grad_run["forward_first_s"],
+                grad_run["forward_warm_s"],
+                grad_run["forward_warm_s"] / grad_run["span_s"],
+                "",
+                "",
+                None,
+                None,
+                None,
+                np_spss / (grad_run["forward_warm_s"] / grad_run["span_s"]),
+            )
+        )
+        rows.append(
+            (
+                "bj   jax.grad of it wrt 17 amplitudes",
+                grad_run["span_s"],
+                grad_run["grad_first_s"],
+                grad_run["grad_warm_s"],
+                grad_run["grad_warm_s"] / grad_run["span_s"],
+                "",
+                "",
+                None,
+                None,
+                None,
+                None,
+            )
+        )
 
     def fmt(v, spec):
         return "" if v is None else (v if isinstance(v, str) else format(v, spec))
 
-    head = ["route", "span s", "1st call s", "warm s", "s/sim-s", "steps acc+rej",
-            "RHS evals (lib)", "us/RHS", "spec err dB", "t err/p-p", "ratio vs baseline"]
+    head = [
+        "route",
+        "span s",
+        "1st call s",
+        "warm s",
+        "s/sim-s",
+        "steps acc+rej",
+        "RHS evals (lib)",
+        "us/RHS",
+        "spec err dB",
+        "t err/p-p",
+        "ratio vs baseline",
+    ]
     specs = ["", ".4f", ".2f", ".3f", ".2f", "", "", ".1f", ".1f", ".1e", ".1f"]
     cells = [[fmt(v, s) for v, s in zip(row, specs)] for row in rows]
     widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
     print()
-    print(f"Case 1 (Jang & Jeong 2004), transient 0, {sr:g} Hz output, CPU x{os.cpu_count()}; "
-          f"warm = best of {args.repeats}; ratio vs baseline = numpy/scipy s-per-sim-s / row's")
+    print(
+        f"Case 1 (Jang & Jeong 2004), transient 0, {sr:g} Hz output, CPU x{os.cpu_count()}; "
+        f"warm = best of {args.repeats}; ratio vs baseline = numpy/scipy s-per-sim-s / row's"
+    )
+
     def joined(cs):
-        return " | ".join(x.ljust(w) if i == 0 else x.rjust(w)
-                          for i, (x, w) in enumerate(zip(cs, widths)))
+        return " | ".join(
+            x.ljust(w) if i == 0 else x.rjust(w) for i, (x, w) in enumerate(zip(cs, widths))
+        )
 
     line = joined(head)
     print(line)
     print("-" * len(line))
     for c in cells:
         print(joined(c))
-    print(f"spec err dB: 20 log10(max|A - A_ref| / max A_ref) of the left axial force spectrum "
-          f"(Hann, {1 / args.span:.0f} Hz bins) vs REF; strongest line at {strongest:.0f} Hz. "
-          f"-80 dB lines resolved to 10 % where err < -100 dB: "
-          + ", ".join(f"{n} [{'yes' if r['spectrum_err_db'] < -100 else 'no'}, "
-                      f"{r['spectrum_err_db']:.0f} dB]"
-                      for n, r in runs.items() if not r["reference"]))
-    print("t err/p-p: max |F_z[0] - F_z[0],REF| / peak-to-peak of REF over the span (the numpy "
-          "row: over its shorter span, scipy's dense output at the same sample times).")
-    print("RHS evals: recounted from the tableau (stages per step x attempts + 1); in brackets "
-          "SimulationResult.rhs_evaluations (adds one per output sample).")
-    print("Dense-output check (y'' = -y, 10 s, rtol 1e-8; max error at 1001 output times / at the "
-          "step points): " + ", ".join(f"{k} {v['ratio']:.3g}" for k, v in dense.items()))
+    print(
+        f"spec err dB: 20 log10(max|A - A_ref| / max A_ref) of the left axial force spectrum "
+        f"(Hann, {1 / args.span:.0f} Hz bins) vs REF; strongest line at {strongest:.0f} Hz. "
+        f"-80 dB lines resolved to 10 % where err < -100 dB: "
+        + ", ".join(
+            f"{n} [{'yes' if r['spectrum_err_db'] < -100 else 'no'}, {r['spectrum_err_db']:.0f} dB]"
+            for n, r in runs.items()
+            if not r["reference"]
+        )
+    )
+    print(
+        "t err/p-p: max |F_z[0] - F_z[0],REF| / peak-to-peak of REF over the span (the numpy "
+        "row: over its shorter span, scipy's dense output at the same sample times)."
+    )
+    print(
+        "RHS evals: recounted from the tableau (stages per step x attempts + 1); in brackets "
+        "SimulationResult.rhs_evaluations (adds one per output sample)."
+    )
+    print(
+        "Dense-output check (y'' = -y, 10 s, rtol 1e-8; max error at 1001 output times / at the "
+        "step points): " + ", ".join(f"{k} {v['ratio']:.3g}" for k, v in dense.items())
+    )
 
     base = runs[base_name]
     targets = {}
     targets[f"one simulated second of case 1 <= {TARGET_S_PER_SIM_S:g} s wall ({base_name})"] = (
-        base["s_per_sim_s"], base["s_per_sim_s"] <= TARGET_S_PER_SIM_S, "s")
-    best_name = min((n for n, r in runs.items() if not r["reference"]),
-                    key=lambda n: runs[n]["s_per_sim_s"])
-    targets[f"  ... fastest setting ({best_name}, spec err "
-            f"{runs[best_name]['spectrum_err_db']:.0f} dB)"] = (
-        runs[best_name]["s_per_sim_s"], runs[best_name]["s_per_sim_s"] <= TARGET_S_PER_SIM_S, "s")
+        base["s_per_sim_s"],
+        base["s_per_sim_s"] <= TARGET_S_PER_SIM_S,
+        "s",
+    )
+    best_name = min(
+        (n for n, r in runs.items() if not r["reference"]), key=lambda n: runs[n]["s_per_sim_s"]
+    )
+    targets[
+        f"  ... fastest setting ({best_name}, spec err {runs[best_name]['spectrum_err_db']:.0f} dB)"
+    ] = (runs[best_name]["s_per_sim_s"], runs[best_name]["s_per_sim_s"] <= TARGET_S_PER_SIM_S, "s")
     if numpy_run:
         sp_ = np_spss / base["s_per_sim_s"]
         targets[f">= {TARGET_NUMPY_SPEEDUP:g}x faster than numpy/scipy (same rtol/atol)"] = (
-            sp_, sp_ >= TARGET_NUMPY_SPEEDUP, "x")
+            sp_,
+            sp_ >= TARGET_NUMPY_SPEEDUP,
+            "x",
+        )
         if label("dopri5", 1e-7, 1e-9) in runs:
             sp5 = np_spss / runs[label("dopri5", 1e-7, 1e-9)]["s_per_sim_s"]
             targets["  ... same method (bj dopri5 vs scipy RK45)"] = (
-                sp5, sp5 >= TARGET_NUMPY_SPEEDUP, "x")
+                sp5,
+                sp5 >= TARGET_NUMPY_SPEEDUP,
+                "x",
+            )
     for b, r in batch.items():
         targets[f"batch {b}: cost per sample <= {TARGET_BATCH_FRACTION:g} x single run"] = (
-            r["per_sample_over_single"], r["per_sample_over_single"] <= TARGET_BATCH_FRACTION, "x")
+            r["per_sample_over_single"],
+            r["per_sample_over_single"] <= TARGET_BATCH_FRACTION,
+            "x",
+        )
     if grad_run:
         targets[f"gradient <= {TARGET_GRADIENT_RATIO:g}x forward solve"] = (
-            grad_run["grad_over_forward"], grad_run["grad_over_forward"] <= TARGET_GRADIENT_RATIO,
-            "x")
+            grad_run["grad_over_forward"],
+            grad_run["grad_over_forward"] <= TARGET_GRADIENT_RATIO,
+            "x",
+        )
     print()
     print("Targets (issue):")
     for k, (v, ok, unit) in targets.items():
         print(f"  {'PASS' if ok else 'MISS'}  {k:72s} measured {v:.2f} {unit}")
     print()
-    print("Checks: numpy RHS vs bj.vector_field max rel diff "
-          f"{rhs_check['max_elementwise_rel']:.1e} "
-          f"({'OK' if rhs_check['max_elementwise_rel'] < 1e-8 else 'FAIL'}, < 1e-8 required)"
-          + (f"; numpy vs bearingjax left F_z over {numpy_run['span_s']:g} s: max diff / p-p "
-             f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e} (baseline), "
-             f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.1e} (REF)" if numpy_run else "")
-          + "".join(f"; batch {b} member 0 vs single {r['member0_vs_single_max_rel']:.1e}"
-                    for b, r in batch.items())
-          + (f"; gradient vs central FD {grad_run['fd_rel_diff']:.1e}" if grad_run else ""))
+    print(
+        "Checks: numpy RHS vs bj.vector_field max rel diff "
+        f"{rhs_check['max_elementwise_rel']:.1e} "
+        f"({'OK' if rhs_check['max_elementwise_rel'] < 1e-8 else 'FAIL'}, < 1e-8 required)"
+        + (
+            f"; numpy vs bearingjax left F_z over {numpy_run['span_s']:g} s: max diff / p-p "
+            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e} (baseline), "
+            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.1e} (REF)"
+            if numpy_run
+            else ""
+        )
+        + "".join(
+            f"; batch {b} member 0 vs single {r['member0_vs_single_max_rel']:.1e}"
+            for b, r in batch.items()
+        )
+        + (f"; gradient vs central FD {grad_run['fd_rel_diff']:.1e}" if grad_run else "")
+    )
     if grad_run:
-        print(f"Gradient: compile ~{grad_run['grad_compile_s_est']:.0f} s (forward "
-              f"~{grad_run['forward_first_s'] - grad_run['forward_warm_s']:.0f} s)")
+        print(
+            f"Gradient: compile ~{grad_run['grad_compile_s_est']:.0f} s (forward "
+            f"~{grad_run['forward_first_s'] - grad_run['forward_warm_s']:.0f} s)"
+        )
     for m in issues:
         print(f"ISSUE: {m}")
     load_end = load()
     total = time.perf_counter() - t_start
-    print(f"load average: start {load_start}, end {load_end} ({os.cpu_count()} CPUs, shared); "
-          f"total {total:.0f} s")
+    print(
+        f"load average: start {load_start}, end {load_end} ({os.cpu_count()} CPUs, shared); "
+        f"total {total:.0f} s"
+    )
 
     for r in runs.values():
         r.pop("_res")
     result = {
         "description": "case 1 time simulation: bearingjax solvers, numpy/scipy, vmap, grad; "
-                       "see the docstring of experiments/benchmark_simulate.py",
+        "see the docstring of experiments/benchmark_simulate.py",
         "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
         "bearingjax_runs": runs,
         "numpy_scipy": numpy_run,
@@ -625,15 +895,23 @@ def main(argv=None):
         "batch_single": single_b,
         "batch": {str(k): v for k, v in batch.items()},
         "gradient": grad_run,
-        "targets": {k.strip(" ."): {"measured": v, "pass": bool(ok), "unit": u}
-                    for k, (v, ok, u) in targets.items()},
+        "targets": {
+            k.strip(" ."): {"measured": v, "pass": bool(ok), "unit": u}
+            for k, (v, ok, u) in targets.items()
+        },
         "issues": issues,
         "environment": {
-            "jax": jax.__version__, "diffrax": diffrax.__version__, "equinox": eqx.__version__,
-            "numpy": np.__version__, "scipy": scipy.__version__,
-            "python": sys.version.split()[0], "platform": platform.platform(),
-            "cpus": os.cpu_count(), "load_average_start": load_start,
-            "load_average_end": load_end, **git_at_start,
+            "jax": jax.__version__,
+            "diffrax": diffrax.__version__,
+            "equinox": eqx.__version__,
+            "numpy": np.__version__,
+            "scipy": scipy.__version__,
+            "python": sys.version.split()[0],
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            "load_average_start": load_start,
+            "load_average_end": load_end,
+            **git_at_start,
         },
         "total_s": total,
     }

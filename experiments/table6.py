@@ -20,7 +20,9 @@ import bearingjax as bj
 
 TABLE6 = bj.presets.JANG_JEONG_2004_TABLE6
 NOTES = {
-    "outer l=15 (radial)": "paper: 16 x 72.06 = 1152.96, not 1146.52 (column copies the prior model)",
+    "outer l=15 (radial)": (
+        "paper: 16 x 72.06 = 1152.96, not 1146.52 (column copies the prior model)"
+    ),
     "outer l=16 (axial)": "paper: copies the prior model's 1146.10",
     "outer l=17 (radial)": "paper: copies the prior model's 1146.10",
     "inner l=15 (radial)": "paper typo: 1650.47 should read 1350.47 (= 1517.15 - 166.67)",
@@ -31,8 +33,19 @@ PAPER_MODES = bj.presets.JANG_JEONG_2004_MODES
 def prior_rows(bearing, rpm):
     c = bj.classic_frequencies(bearing, rpm)
     f, fc, fb, z = c["shaft"], c["cage"], c["ball_spin"], bearing.n_balls
-    vals = [fc, fb, z * fc, z * fc, z * fc, z * (f - fc) - f, z * (f - fc), z * (f - fc) + f,
-            2 * fb - fc, 2 * fb, 2 * fb + fc]
+    vals = [
+        fc,
+        fb,
+        z * fc,
+        z * fc,
+        z * fc,
+        z * (f - fc) - f,
+        z * (f - fc),
+        z * (f - fc) + f,
+        2 * fb - fc,
+        2 * fb,
+        2 * fb + fc,
+    ]
     return dict(zip(TABLE6, vals))
 
 
@@ -58,8 +71,10 @@ def main(argv=None):
     op_with = bj.operating_point(bearing, 10e3, rpm)
     ours = (prior_rows(bearing, rpm), bj.table6_lines(op_without), bj.table6_lines(op_with))
 
-    hdr = (f"{'row':32s} | {'prior':>8s} {'ours':>8s} {'%':>6s} | {'w/o Fc,MG':>9s} {'ours':>8s} "
-           f"{'%':>6s} | {'with Fc,MG':>10s} {'ours':>8s} {'%':>6s}")
+    hdr = (
+        f"{'row':32s} | {'prior':>8s} {'ours':>8s} {'%':>6s} | {'w/o Fc,MG':>9s} {'ours':>8s} "
+        f"{'%':>6s} | {'with Fc,MG':>10s} {'ours':>8s} {'%':>6s}"
+    )
     print()
     print(hdr)
     print("-" * len(hdr))
@@ -67,11 +82,20 @@ def main(argv=None):
     for name, paper in TABLE6.items():
         vals = [o[name] for o in ours]
         diffs = [pct(v, p) for v, p in zip(vals, paper)]
-        print(f"{name:32s} | {paper[0]:8.2f} {vals[0]:8.2f} {diffs[0]:+6.2f} | {paper[1]:9.2f} "
-              f"{vals[1]:8.2f} {diffs[1]:+6.2f} | {paper[2]:10.2f} {vals[2]:8.2f} {diffs[2]:+6.2f}"
-              + ("  *" if name in NOTES else ""))
-        rows.append({"row": name, "paper": paper, "ours": vals, "diff_percent": diffs,
-                     "note": NOTES.get(name, "")})
+        print(
+            f"{name:32s} | {paper[0]:8.2f} {vals[0]:8.2f} {diffs[0]:+6.2f} | {paper[1]:9.2f} "
+            f"{vals[1]:8.2f} {diffs[1]:+6.2f} | {paper[2]:10.2f} {vals[2]:8.2f} {diffs[2]:+6.2f}"
+            + ("  *" if name in NOTES else "")
+        )
+        rows.append(
+            {
+                "row": name,
+                "paper": paper,
+                "ours": vals,
+                "diff_percent": diffs,
+                "note": NOTES.get(name, ""),
+            }
+        )
     print()
     for k, v in NOTES.items():
         print(f"  * {k}: {v}")
@@ -81,10 +105,12 @@ def main(argv=None):
     print("\nOperating point (per ball):")
     for label, op in (("without F_c, M_G", op_without), ("with F_c, M_G", op_with)):
         s = op.summary()
-        print(f"  {label:17s} alpha_i {s['inner_contact_angle_deg']:6.2f} deg  alpha_o "
-              f"{s['outer_contact_angle_deg']:6.2f} deg  Q_i {s['inner_force_n']:7.1f} N  Q_o "
-              f"{s['outer_force_n']:7.1f} N  F_c {s['centrifugal_force_n']:6.1f} N  M_G "
-              f"{s['gyroscopic_moment_nm']:+.3f} N m")
+        print(
+            f"  {label:17s} alpha_i {s['inner_contact_angle_deg']:6.2f} deg  alpha_o "
+            f"{s['outer_contact_angle_deg']:6.2f} deg  Q_i {s['inner_force_n']:7.1f} N  Q_o "
+            f"{s['outer_force_n']:7.1f} N  F_c {s['centrifugal_force_n']:6.1f} N  M_G "
+            f"{s['gyroscopic_moment_nm']:+.3f} N m"
+        )
 
     print("\nNatural frequencies of the spindle at 10000 rpm (face-to-face pair):", flush=True)
     spindle = bj.presets.jang_jeong_2004(speed_rpm=rpm)
@@ -94,13 +120,24 @@ def main(argv=None):
     print(f"  {'mode':18s} {'paper':>8s} {'ours':>9s} {'%':>7s} {'ours w/o Fc,MG':>15s}")
     mode_rows = []
     for name, paper in PAPER_MODES.items():
-        print(f"  {name:18s} {paper:8.1f} {modes[name]:9.1f} {pct(modes[name], paper):+7.2f} "
-              f"{modes0[name]:15.1f}")
-        mode_rows.append({"mode": name, "paper_hz": paper, "ours_hz": modes[name],
-                          "diff_percent": pct(modes[name], paper), "ours_without_fc_mg_hz": modes0[name]})
+        print(
+            f"  {name:18s} {paper:8.1f} {modes[name]:9.1f} {pct(modes[name], paper):+7.2f} "
+            f"{modes0[name]:15.1f}"
+        )
+        mode_rows.append(
+            {
+                "mode": name,
+                "paper_hz": paper,
+                "ours_hz": modes[name],
+                "diff_percent": pct(modes[name], paper),
+                "ours_without_fc_mg_hz": modes0[name],
+            }
+        )
     k = np.asarray(bj.rotor_stiffness(spindle))
-    print(f"  rotor stiffness: k_radial {k[0, 0]:.4g} N/m, k_axial {k[2, 2]:.4g} N/m, "
-          f"k_tilt {k[3, 3]:.4g} N m/rad")
+    print(
+        f"  rotor stiffness: k_radial {k[0, 0]:.4g} N/m, k_axial {k[2, 2]:.4g} N/m, "
+        f"k_tilt {k[3, 3]:.4g} N m/rad"
+    )
 
     # Sweep over speed, vmapped in one compiled program.
     speeds = np.linspace(0.0, 15000.0, args.speeds)
@@ -110,19 +147,27 @@ def main(argv=None):
         op = f(jnp.asarray(speeds))
         bad = ~np.asarray(op.success)
         if bad.any():
-            raise SystemExit(f"operating point failed at {speeds[bad]} rpm: "
-                             f"{bj.code_names(op.result)[bad]}")
+            raise SystemExit(
+                f"operating point failed at {speeds[bad]} rpm: {bj.code_names(op.result)[bad]}"
+            )
         sweep[label] = {
             "inner_contact_angle_deg": np.degrees(np.asarray(op.balls.inner_contact_angle[:, 0])),
             "outer_contact_angle_deg": np.degrees(np.asarray(op.balls.outer_contact_angle[:, 0])),
             "cage_frequency_hz": np.asarray(op.balls.cage_speed[:, 0]) / (2 * np.pi),
             "ball_spin_frequency_hz": np.abs(np.asarray(op.balls.ball_speed[:, 0])) / (2 * np.pi),
         }
-    paths = [bj.io.write_json(out / "table6.json", {
-        "table6": rows, "natural_frequencies": mode_rows,
-        "operating_point_with": op_with.summary(), "operating_point_without": op_without.summary(),
-        "speed_sweep": {"speed_rpm": speeds, **sweep},
-    })]
+    paths = [
+        bj.io.write_json(
+            out / "table6.json",
+            {
+                "table6": rows,
+                "natural_frequencies": mode_rows,
+                "operating_point_with": op_with.summary(),
+                "operating_point_without": op_without.summary(),
+                "speed_sweep": {"speed_rpm": speeds, **sweep},
+            },
+        )
+    ]
     paths.append(plot_sweep(speeds, sweep, out / "operating_point_vs_speed.png"))
     print(f"\nwrote {', '.join(str(p) for p in paths)} in {time.perf_counter() - t0:.1f} s")
     return 0

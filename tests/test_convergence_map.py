@@ -19,15 +19,20 @@ LOADS = np.sort(np.append(np.geomspace(20.0, 50e3, 10), 1e3))
 SPEEDS = np.array([0.0, 1.0, 1000.0, 2000.0, 2500.0, 5000.0, 9000.0, 15000.0, 30000.0])
 # One compiled map per flag combination (~20-70 s each on the loaded 2-core machine): the
 # paper's case runs by default, the others with the slow tests.
-FLAGS = [(True, True), pytest.param(True, False, marks=pytest.mark.slow),
-         pytest.param(False, False, marks=pytest.mark.slow)]
+FLAGS = [
+    (True, True),
+    pytest.param(True, False, marks=pytest.mark.slow),
+    pytest.param(False, False, marks=pytest.mark.slow),
+]
 
 
 def _physics_checks(m, bearing_d, centrifugal, where=""):
     """Checks on every converged point of a map `m` (arrays of one shape)."""
     ok = m["success"]
-    p = np.broadcast_to(m["axial_loads"].reshape(m["axial_loads"].shape + (1,) * (
-        ok.ndim - m["axial_loads"].ndim)), ok.shape)
+    p = np.broadcast_to(
+        m["axial_loads"].reshape(m["axial_loads"].shape + (1,) * (ok.ndim - m["axial_loads"].ndim)),
+        ok.shape,
+    )
     f = m["shaft_frequency_hz"]
     # The load is carried, the ball force balances hold.
     np.testing.assert_allclose(m["axial_load_n"][ok], p[ok], rtol=1e-8, err_msg=where)
@@ -52,12 +57,14 @@ def _physics_checks(m, bearing_d, centrifugal, where=""):
 
 @pytest.mark.parametrize("centrifugal, gyroscopic", FLAGS)
 def test_paper_bearing_map_converges(paper_bearing, centrifugal, gyroscopic):
-    m = convergence_map(paper_bearing, LOADS, SPEEDS, centrifugal=centrifugal,
-                        gyroscopic=gyroscopic)
+    m = convergence_map(
+        paper_bearing, LOADS, SPEEDS, centrifugal=centrifugal, gyroscopic=gyroscopic
+    )
     # Under a pure axial load in force mode an equilibrium exists everywhere (the load per ball
     # is P/Z > 0 through both contacts): every point must converge.
-    assert np.all(m["success"]), {k: int(v) for k, v in zip(*np.unique(m["result"],
-                                                                       return_counts=True))}
+    assert np.all(m["success"]), {
+        k: int(v) for k, v in zip(*np.unique(m["result"], return_counts=True))
+    }
     d = np.full(m["success"].shape, float(paper_bearing.ball_diameter))
     assert _physics_checks(m, d, centrifugal, f"flags {centrifugal, gyroscopic}") == len(LOADS)
     # The issue's independent solution at 1 kN, 2000 rpm (F_c and M_G on).
@@ -93,18 +100,33 @@ def test_random_bearings_converge():
     # runs as one batch with a common (static) ball count: load P * 7 / Z. Each bearing was
     # validated with its own Z above.
     base = bj.BallBearing.from_mm(7, 10.0, 100.0, 5.2, 5.2, 0.1)  # any valid 7-ball bearing
-    names = ("ball_diameter", "pitch_diameter", "inner_groove_radius", "outer_groove_radius",
-             "diametral_clearance")
+    names = (
+        "ball_diameter",
+        "pitch_diameter",
+        "inner_groove_radius",
+        "outer_groove_radius",
+        "diametral_clearance",
+    )
     stacked = [jnp.asarray([float(getattr(c[0], k)) for c in cases]) for k in names]
     mat = [jnp.full(len(cases), float(x)) for x in jax.tree_util.tree_leaves(base.material)]
-    batch = eqx.tree_at(lambda b: [getattr(b, k) for k in names]
-                        + jax.tree_util.tree_leaves(b.material), base, stacked + mat)
+    batch = eqx.tree_at(
+        lambda b: [getattr(b, k) for k in names] + jax.tree_util.tree_leaves(b.material),
+        base,
+        stacked + mat,
+    )
     loads = jnp.asarray([c[1] * 7 / c[0].n_balls for c in cases])
     speeds = jnp.asarray([c[2] * 2 * np.pi / 60 for c in cases])
     for centrifugal, gyroscopic in [(True, True)]:
         out = jax.vmap(
-            lambda b, p, w: _map(b, p[None], w[None], centrifugal=centrifugal,
-                                 gyroscopic=gyroscopic, rotating="inner", preload_mode="force")
+            lambda b, p, w: _map(
+                b,
+                p[None],
+                w[None],
+                centrifugal=centrifugal,
+                gyroscopic=gyroscopic,
+                rotating="inner",
+                preload_mode="force",
+            )
         )(batch, loads, speeds)
         m = {k: np.asarray(v)[:, 0, 0] for k, v in out.items() if k != "result"}
         m["result"] = code_names(out["result"])[:, 0, 0]
@@ -179,8 +201,9 @@ def test_preload_offset_second_derivatives(paper_bearing):
 
 def test_codes_under_vmap_and_throw(paper_bearing):
     # throw=False: one code per sample under vmap (a negative load cannot be carried).
-    f = jax.jit(jax.vmap(lambda p: bj.operating_point(paper_bearing, p, 5000.0,
-                                                      throw=False).result))
+    f = jax.jit(
+        jax.vmap(lambda p: bj.operating_point(paper_bearing, p, 5000.0, throw=False).result)
+    )
     codes = code_names(f(jnp.asarray([1e3, -1e3, 5e3])))
     assert list(codes) == ["successful", "preload_not_carried", "successful"]
     # jit with throw=True raises at run time, naming the reason.
@@ -196,7 +219,8 @@ def test_codes_under_vmap_and_throw(paper_bearing):
     # contact_lost is true: the pushed bearing has balls with an open inner contact.
     eq = check_spindle(still, qs[1])
     assert np.any(np.asarray(eq.balls[0].inner_deflection) <= 0) or np.any(
-        np.asarray(eq.balls[1].inner_deflection) <= 0)
+        np.asarray(eq.balls[1].inner_deflection) <= 0
+    )
     assert bool(np.all(np.asarray(eq.balls[0].converged)))
 
 
@@ -218,26 +242,40 @@ def test_natural_frequencies_without_equilibrium(paper_spindle):
         (lambda b: bj.BallBearing.from_mm(np.int64(16), 22.23, 125.26, 11.63, 11.63, 0.43), None),
         (lambda b: bj.BallBearing.from_mm(16.5, 22.23, 125.26, 11.63, 11.63, 0.43), "n_balls"),
         (lambda b: bj.BallBearing.from_mm(True, 22.23, 125.26, 11.63, 11.63, 0.43), "n_balls"),
-        (lambda b: bj.BallBearing.from_mm(16, 22.23, np.inf, 11.63, 11.63, 0.43),
-         "pitch_diameter .* must be finite"),
-        (lambda b: bj.BallBearing.from_mm(16, 22.23, 125.26, np.inf, 11.63, 0.43),
-         "inner_groove_radius .* must be finite"),
-        (lambda b: bj.BallBearing.from_mm(16, 22.23, 125.26, 11.63, 11.63, np.nan),
-         "diametral_clearance"),
+        (
+            lambda b: bj.BallBearing.from_mm(16, 22.23, np.inf, 11.63, 11.63, 0.43),
+            "pitch_diameter .* must be finite",
+        ),
+        (
+            lambda b: bj.BallBearing.from_mm(16, 22.23, 125.26, np.inf, 11.63, 0.43),
+            "inner_groove_radius .* must be finite",
+        ),
+        (
+            lambda b: bj.BallBearing.from_mm(16, 22.23, 125.26, 11.63, 11.63, np.nan),
+            "diametral_clearance",
+        ),
         (lambda b: bj.Material(density=np.inf), "density .* must be finite"),
         (lambda b: bj.Rotor(mass=np.inf, transverse_inertia=1.0, polar_inertia=1.0), "mass"),
-        (lambda b: bj.Rotor(mass="1", transverse_inertia=1.0, polar_inertia=1.0),
-         "mass .* must be a real number"),
+        (
+            lambda b: bj.Rotor(mass="1", transverse_inertia=1.0, polar_inertia=1.0),
+            "mass .* must be a real number",
+        ),
         (lambda b: bj.presets.jang_jeong_2004(centrifugal="no"), "centrifugal must be True or"),
-        (lambda b: bj.Spindle.two_bearing(bj.presets.jang_jeong_2004_rotor(), b, 0.08, 1e4,
-                                          np.inf), "speed"),
+        (
+            lambda b: bj.Spindle.two_bearing(
+                bj.presets.jang_jeong_2004_rotor(), b, 0.08, 1e4, np.inf
+            ),
+            "speed",
+        ),
         (lambda b: bj.operating_point(b, 1e3, "1000"), "speed_rpm must be a real number"),
         (lambda b: bj.operating_point(b, "1000", 1e3), r"axial_load \(N\) must be a real"),
         (lambda b: bj.operating_point(b, np.inf, 1e3), r"axial_load \(N\) = inf"),
         (lambda b: bj.operating_point(b, 1e3, 1e3, gyroscopic="no"), "gyroscopic must be True"),
         (lambda b: bj.operating_point(b, 1e3, 1e3, throw="yes"), "throw must be True"),
-        (lambda b: bj.operating_point(bj.presets.jang_jeong_2004(), 1e3, 1e3),
-         "bearing must be a BallBearing"),
+        (
+            lambda b: bj.operating_point(bj.presets.jang_jeong_2004(), 1e3, 1e3),
+            "bearing must be a BallBearing",
+        ),
         (lambda b: bj.natural_frequencies(b), "spindle must be a Spindle"),
         (lambda b: bj.spindle_operating_point(b), "spindle must be a Spindle"),
     ],

@@ -21,14 +21,23 @@ def universal(n_balls, amps=None, ball_phases=None, oversize=None, outer=OUTER, 
     `amps` maps (component, order) -> amplitude (m)."""
     amps = amps or {}
     race = lambda comp, orders: bj.RaceWaviness(  # noqa: E731
-        orders, jnp.array([amps.get((comp, o), 0.0) for o in orders]), jnp.zeros(len(orders)))
-    ph = np.random.default_rng(3).uniform(0, 2 * np.pi, (n_balls, 2)) if ball_phases is None else ball_phases
+        orders, jnp.array([amps.get((comp, o), 0.0) for o in orders]), jnp.zeros(len(orders))
+    )
+    ph = (
+        np.random.default_rng(3).uniform(0, 2 * np.pi, (n_balls, 2))
+        if ball_phases is None
+        else ball_phases
+    )
     ba = np.zeros((n_balls, 2))
     for i, o in enumerate(BALL):
         ba[:, i] = amps.get(("ball", o), 0.0)
-    return bj.Waviness(n_balls, inner_radial=race("inner", inner), outer_radial=race("outer", outer),
-                       balls=bj.BallWaviness(BALL, jnp.asarray(ba), jnp.asarray(ph)),
-                       oversize=jnp.zeros(n_balls) if oversize is None else jnp.asarray(oversize))
+    return bj.Waviness(
+        n_balls,
+        inner_radial=race("inner", inner),
+        outer_radial=race("outer", outer),
+        balls=bj.BallWaviness(BALL, jnp.asarray(ba), jnp.asarray(ph)),
+        oversize=jnp.zeros(n_balls) if oversize is None else jnp.asarray(oversize),
+    )
 
 
 def damped_model(spindle, zeta=0.05):
@@ -51,7 +60,10 @@ def run(model, w0, n_balls=Z, **kw):
 
 def spectra(res, k=0):
     dt = float(res.dt)
-    return (bj.amplitude_spectrum(res.loads[:, k, 0], dt), bj.amplitude_spectrum(res.loads[:, k, 2], dt))
+    return (
+        bj.amplitude_spectrum(res.loads[:, k, 0], dt),
+        bj.amplitude_spectrum(res.loads[:, k, 2], dt),
+    )
 
 
 def strongest(spec, fmax=4000.0):
@@ -79,15 +91,27 @@ TABLE3 = [
     ("outer", 16, "axial", lambda c: Z * c.cage_frequency),
     ("outer", 17, "radial", lambda c: Z * c.cage_frequency),
     ("inner", 1, "radial", lambda c: c.shaft_frequency),
-    ("inner", 15, "radial", lambda c: Z * (c.shaft_frequency - c.cage_frequency) - c.shaft_frequency),
+    (
+        "inner",
+        15,
+        "radial",
+        lambda c: Z * (c.shaft_frequency - c.cage_frequency) - c.shaft_frequency,
+    ),
     ("inner", 16, "axial", lambda c: Z * (c.shaft_frequency - c.cage_frequency)),
-    ("inner", 17, "radial", lambda c: Z * (c.shaft_frequency - c.cage_frequency) + c.shaft_frequency),
+    (
+        "inner",
+        17,
+        "radial",
+        lambda c: Z * (c.shaft_frequency - c.cage_frequency) + c.shaft_frequency,
+    ),
     ("ball", 2, "axial", lambda c: 2 * c.ball_spin_frequency),
     ("ball", 4, "axial", lambda c: 4 * c.ball_spin_frequency),
 ]
 
 
-@pytest.mark.parametrize("comp, order, direction, freq", TABLE3, ids=[f"{c}-{o}" for c, o, _, _ in TABLE3])
+@pytest.mark.parametrize(
+    "comp, order, direction, freq", TABLE3, ids=[f"{c}-{o}" for c, o, _, _ in TABLE3]
+)
 def test_table3_principal_line(model, comp, order, direction, freq):
     res = run(model, universal(Z, {(comp, order): 1e-6}))
     fr, fz = spectra(res)
@@ -96,9 +120,16 @@ def test_table3_principal_line(model, comp, order, direction, freq):
     f_peak, a_peak = strongest(spec)
     assert abs(f_peak - f0) <= spec.resolution, (f_peak, f0)
     # The line lies in the predicted direction: stronger there than in the other direction.
-    assert spec.amplitude_at(f0) > 3 * other.amplitude_at(f0), (spec.amplitude_at(f0), other.amplitude_at(f0))
+    assert spec.amplitude_at(f0) > 3 * other.amplitude_at(f0), (
+        spec.amplitude_at(f0),
+        other.amplitude_at(f0),
+    )
     # The predicted table agrees with the library's own line generator.
-    predicted = [ln.frequency for ln in bj.principal_lines(ctx(model), comp, order, 1) if ln.direction == direction]
+    predicted = [
+        ln.frequency
+        for ln in bj.principal_lines(ctx(model), comp, order, 1)
+        if ln.direction == direction
+    ]
     assert min(abs(p - f0) for p in predicted) < 1e-6
 
 
@@ -148,9 +179,16 @@ def test_other_ball_count():
     m = damped_model(sp)
     c = bj.line_contexts(m)[0]
     z = 12
-    res = bj.simulate(m, (universal(z, {("inner", 13): 1e-6}, outer=(5,), inner=(12, 13)),
-                          universal(z, outer=(5,), inner=(12, 13))),
-                      duration=DURATION, transient=TRANSIENT, sample_rate=RATE)
+    res = bj.simulate(
+        m,
+        (
+            universal(z, {("inner", 13): 1e-6}, outer=(5,), inner=(12, 13)),
+            universal(z, outer=(5,), inner=(12, 13)),
+        ),
+        duration=DURATION,
+        transient=TRANSIENT,
+        sample_rate=RATE,
+    )
     fr, fz = spectra(res)
     f0 = z * (c.shaft_frequency - c.cage_frequency) + c.shaft_frequency
     assert abs(strongest(fr)[0] - f0) <= fr.resolution
@@ -185,9 +223,18 @@ def _line(model, amp_left, phase_right, duration=0.02, transient=0.005):
     """|rotor z| at Z(f - f_c) with inner-race l = 16 on both bearings: the axial forces of the
     two bearings combine, so the line depends on the right bearing's phase."""
     wl = bj.Waviness(Z, inner_radial=bj.RaceWaviness((16,), jnp.stack([amp_left]), jnp.zeros(1)))
-    wr = bj.Waviness(Z, inner_radial=bj.RaceWaviness((16,), jnp.array([1e-6]), jnp.stack([phase_right])))
-    res = bj.simulate(model, (wl, wr), duration=duration, transient=transient, sample_rate=RATE,
-                      rtol=1e-10, atol=1e-12)
+    wr = bj.Waviness(
+        Z, inner_radial=bj.RaceWaviness((16,), jnp.array([1e-6]), jnp.stack([phase_right]))
+    )
+    res = bj.simulate(
+        model,
+        (wl, wr),
+        duration=duration,
+        transient=transient,
+        sample_rate=RATE,
+        rtol=1e-10,
+        atol=1e-12,
+    )
     x = res.q[:, 2] - jnp.mean(res.q[:, 2])
     n = x.shape[0]
     w = jnp.hanning(n)
@@ -216,14 +263,28 @@ def test_rkf45_is_fourth_order():
     exact = 0.5 * (np.sin(2.0) + np.cos(2.0) - np.exp(-2.0))
     errs = []
     for h in (0.1, 0.05, 0.025):
-        sol = diffrax.diffeqsolve(term, bj.RKF45(), 0.0, 2.0, h, jnp.asarray(0.0),
-                                  stepsize_controller=diffrax.ConstantStepSize())
+        sol = diffrax.diffeqsolve(
+            term,
+            bj.RKF45(),
+            0.0,
+            2.0,
+            h,
+            jnp.asarray(0.0),
+            stepsize_controller=diffrax.ConstantStepSize(),
+        )
         errs.append(abs(float(sol.ys[-1]) - exact))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))
     assert np.all((orders > 3.8) & (orders < 4.3)), orders
     # and adaptively it reaches a tolerance
-    sol = diffrax.diffeqsolve(term, bj.RKF45(), 0.0, 2.0, 0.1, jnp.asarray(0.0),
-                              stepsize_controller=diffrax.PIDController(rtol=1e-10, atol=1e-12))
+    sol = diffrax.diffeqsolve(
+        term,
+        bj.RKF45(),
+        0.0,
+        2.0,
+        0.1,
+        jnp.asarray(0.0),
+        stepsize_controller=diffrax.PIDController(rtol=1e-10, atol=1e-12),
+    )
     assert abs(float(sol.ys[-1]) - exact) < 1e-8
 
 
@@ -246,10 +307,16 @@ def test_waviness_matches_equations():
 
 
 def test_paper_phase_convention():
-    l = bj.Waviness(Z, inner_radial=bj.RaceWaviness.single(16, 1e-6, 0.4),
-                    inner_axial=bj.RaceWaviness.single(16, 1e-6, 0.4))
-    r = bj.Waviness(Z, inner_radial=bj.RaceWaviness.single(16, 1e-6, 2.0),
-                    inner_axial=bj.RaceWaviness.single(16, 1e-6, 2.0))
+    l = bj.Waviness(
+        Z,
+        inner_radial=bj.RaceWaviness.single(16, 1e-6, 0.4),
+        inner_axial=bj.RaceWaviness.single(16, 1e-6, 0.4),
+    )
+    r = bj.Waviness(
+        Z,
+        inner_radial=bj.RaceWaviness.single(16, 1e-6, 2.0),
+        inner_axial=bj.RaceWaviness.single(16, 1e-6, 2.0),
+    )
     _, r2 = bj.paper_phase_convention(l, r)
     assert float(r2.inner_radial.phases[0]) == pytest.approx(0.4)
     assert float(r2.inner_axial.phases[0]) == pytest.approx(0.4 + np.pi)
@@ -257,5 +324,11 @@ def test_paper_phase_convention():
 
 def test_max_steps_error_is_clear(model):
     with pytest.raises(RuntimeError, match="max_steps"):
-        bj.simulate(model, (universal(Z, {("inner", 16): 1e-6}), universal(Z)), duration=0.01,
-                    transient=0.0, sample_rate=RATE, max_steps=20)
+        bj.simulate(
+            model,
+            (universal(Z, {("inner", 16): 1e-6}), universal(Z)),
+            duration=0.01,
+            transient=0.0,
+            sample_rate=RATE,
+            max_steps=20,
+        )

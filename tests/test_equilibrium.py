@@ -32,11 +32,16 @@ def _prior_rows(bearing):
     c = bj.classic_frequencies(bearing, RPM)
     f, fc, fb, z = c["shaft"], c["cage"], c["ball_spin"], bearing.n_balls
     return {
-        "cage f_c": fc, "ball spin f_b": fb,
-        "outer l=15 (radial)": z * fc, "outer l=16 (axial)": z * fc, "outer l=17 (radial)": z * fc,
-        "inner l=15 (radial)": z * (f - fc) - f, "inner l=16 (axial)": z * (f - fc),
+        "cage f_c": fc,
+        "ball spin f_b": fb,
+        "outer l=15 (radial)": z * fc,
+        "outer l=16 (axial)": z * fc,
+        "outer l=17 (radial)": z * fc,
+        "inner l=15 (radial)": z * (f - fc) - f,
+        "inner l=16 (axial)": z * (f - fc),
         "inner l=17 (radial)": z * (f - fc) + f,
-        "ball l=2, 2f_b - f_c (radial)": 2 * fb - fc, "ball l=2, 2f_b (axial)": 2 * fb,
+        "ball l=2, 2f_b - f_c (radial)": 2 * fb - fc,
+        "ball l=2, 2f_b (axial)": 2 * fb,
         "ball l=2, 2f_b + f_c (radial)": 2 * fb + fc,
     }
 
@@ -118,10 +123,12 @@ def test_hand_newton_matches_optimistix(paper_bearing):
     np.testing.assert_allclose(a.x_r, b.x_r, rtol=1e-12)
     np.testing.assert_allclose(a.x_z, b.x_z, rtol=1e-12)
     np.testing.assert_allclose(a.inner_force, b.inner_force, rtol=1e-10)
+
     # and their derivatives w.r.t. the geometry
     def f(route, dz):
         i = eqx.tree_at(lambda t: t.delta_z, inp, inp.delta_z + dz)
         return jnp.sum(route(i, ctx).inner_force)
+
     ga = jax.grad(lambda d: f(bj.solve_balls, d))(0.0)
     gb = jax.grad(lambda d: f(bj.solve_balls_optimistix, d))(0.0)
     assert_rel(ga, gb, 1e-8, "d force / d delta_z, two routes")
@@ -134,7 +141,9 @@ def test_contact_loss_gives_zero_force_and_finite_gradient(paper_bearing):
     li, lo = paper_bearing.inner_ball_offset, paper_bearing.outer_ball_offset
 
     def force(gap):  # gap < 0: the groove centres are closer than in contact: no load
-        inp = bj.BallInputs(a * jnp.cos(a0)[None], (a * jnp.sin(a0) + gap)[None], li[None], lo[None])
+        inp = bj.BallInputs(
+            a * jnp.cos(a0)[None], (a * jnp.sin(a0) + gap)[None], li[None], lo[None]
+        )
         st = bj.solve_balls(inp, ctx)
         return st.inner_force[0], st
 
@@ -156,9 +165,16 @@ def test_contact_loss_gives_zero_force_and_finite_gradient(paper_bearing):
     inp = bj.BallInputs(a * jnp.cos(a0)[None], (a * jnp.sin(a0) - 3e-4)[None], li[None], lo[None])
     st = bj.solve_balls(inp, ctx_c)
     assert bool(st.converged[0]) and float(st.inner_force[0]) == 0.0
-    assert_rel(st.outer_force[0] * jnp.cos(st.outer_contact_angle[0])
-               + 2 * st.gyroscopic_moment[0] / paper_bearing.ball_diameter * jnp.sin(st.outer_contact_angle[0]),
-               st.centrifugal_force[0], 1e-9, "outer contact carries F_c")
+    assert_rel(
+        st.outer_force[0] * jnp.cos(st.outer_contact_angle[0])
+        + 2
+        * st.gyroscopic_moment[0]
+        / paper_bearing.ball_diameter
+        * jnp.sin(st.outer_contact_angle[0]),
+        st.centrifugal_force[0],
+        1e-9,
+        "outer contact carries F_c",
+    )
     assert abs(float(st.outer_contact_angle[0])) < 1e-6
 
 
@@ -177,6 +193,7 @@ def test_unloaded_balls_raise(paper_spindle, paper_bearing):
 
 
 # ---- implicit gradients against central finite differences (1e-5 relative) ------------
+
 
 def test_grad_cage_frequency_wrt_preload(paper_bearing):
     f = lambda p: bj.operating_point(paper_bearing, p, RPM, throw=False).cage_frequency

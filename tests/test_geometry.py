@@ -5,8 +5,14 @@ import pytest
 
 import bearingjax as bj
 
-GOOD = dict(n_balls=16, ball_diameter=22.23, pitch_diameter=125.26, inner_groove_radius=11.63,
-            outer_groove_radius=11.63, diametral_clearance=0.43)
+GOOD = dict(
+    n_balls=16,
+    ball_diameter=22.23,
+    pitch_diameter=125.26,
+    inner_groove_radius=11.63,
+    outer_groove_radius=11.63,
+    diametral_clearance=0.43,
+)
 
 
 def make(**kw):
@@ -19,13 +25,22 @@ def test_paper_geometry_derived_quantities():
     assert abs(float(b.curvature_centre_distance) - 1.03e-3) < 1e-12
     assert abs(float(b.ball_mass) - 7850 * np.pi / 6 * 0.02223**3) < 1e-12
     # R_i - R_o = A cos(alpha_0) = A - P_d/2.
-    assert abs(float(b.inner_groove_centre_radius - b.outer_groove_centre_radius) - (1.03e-3 - 0.215e-3)) < 1e-12
+    assert (
+        abs(
+            float(b.inner_groove_centre_radius - b.outer_groove_centre_radius)
+            - (1.03e-3 - 0.215e-3)
+        )
+        < 1e-12
+    )
 
 
 @pytest.mark.parametrize(
     "kw, match",
     [
-        (dict(ball_diameter=-1.0), r"ball_diameter \(m\) = -0.001 is outside the valid range \(0, "),
+        (
+            dict(ball_diameter=-1.0),
+            r"ball_diameter \(m\) = -0.001 is outside the valid range \(0, ",
+        ),
         (dict(pitch_diameter=0.0), r"pitch_diameter \(m\) = 0 is outside the valid range"),
         (dict(inner_groove_radius=11.0), r"inner_groove_radius \(m\) = 0.011 .*\(> D/2\)"),
         (dict(outer_groove_radius=11.115), r"outer_groove_radius"),
@@ -41,14 +56,18 @@ def test_invalid_geometry_is_refused(kw, match):
 
 
 def test_invalid_material_is_refused():
-    with pytest.raises(ValueError, match=r"poisson_ratio = 0.6 is outside the valid range \(-1, 0.5\)"):
+    with pytest.raises(
+        ValueError, match=r"poisson_ratio = 0.6 is outside the valid range \(-1, 0.5\)"
+    ):
         bj.Material(poisson_ratio=0.6)
     with pytest.raises(ValueError, match=r"youngs_modulus"):
         bj.Material(youngs_modulus=-1.0)
 
 
 def test_invalid_loads_and_spindles_are_refused(paper_bearing):
-    with pytest.raises(ValueError, match=r"axial_load \(N\) = -5 is outside the valid range \(0, inf\)"):
+    with pytest.raises(
+        ValueError, match=r"axial_load \(N\) = -5 is outside the valid range \(0, inf\)"
+    ):
         bj.operating_point(paper_bearing, axial_load=-5.0, speed_rpm=1000)
     with pytest.raises(ValueError, match=r"speed_rpm = -1 "):
         bj.operating_point(paper_bearing, axial_load=1e3, speed_rpm=-1)

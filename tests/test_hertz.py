@@ -68,7 +68,9 @@ def test_paper_hertz_constants_magnitude(paper_bearing):
     b = paper_bearing
     for race, k in (("inner", b.inner_hertz_constant), ("outer", b.outer_hertz_constant)):
         r = b.inner_groove_radius if race == "inner" else b.outer_groove_radius
-        rho = np.array(race_curvatures(b.ball_diameter, r, b.pitch_diameter, b.free_contact_angle, race))
+        rho = np.array(
+            race_curvatures(b.ball_diameter, r, b.pitch_diameter, b.free_contact_angle, race)
+        )
         rho_mm = rho * 1e-3
         kappa = bj.ellipticity(abs(rho[2] - rho[3]) / rho.sum())
         kk, ee = bj.ellipk_ellipe(1 - 1 / kappa**2)

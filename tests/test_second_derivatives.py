@@ -172,7 +172,6 @@ def test_simulate_hessian_vector_product(paper_spindle):
     step choices are not differentiated, so its second derivatives are only approximate: about
     0.6 % off here at rtol 1e-9)."""
 
-
     model = bj.prepare(paper_spindle)
     adjoint = diffrax.DirectAdjoint()  # forward mode over reverse needs a differentiable loop
     grad = jax.jit(jax.grad(lambda a: _ac_power(a, model, adjoint)))

@@ -92,9 +92,20 @@ def test_outer_race_rotation_runs_and_differs(paper_bearing):
     # With the outer ring rotating the cage runs faster (f (1 + gamma)/2 at low speed).
     assert op_o.cage_frequency > op_i.cage_frequency
     low = bj.operating_point(paper_bearing, 10e3, 60.0, rotating="outer")
-    g = float(paper_bearing.ball_diameter * jnp.cos(low.inner_contact_angle) / jnp.mean(low.balls.pitch_diameter))
+    g = float(
+        paper_bearing.ball_diameter
+        * jnp.cos(low.inner_contact_angle)
+        / jnp.mean(low.balls.pitch_diameter)
+    )
     assert_rel(low.cage_frequency, 0.5 * (1 + g), 1e-6, "outer-rotating cage limit")
-    sp_o = bj.Spindle.two_bearing(bj.presets.jang_jeong_2004_rotor(), paper_bearing, 0.08, 10e3,
-                                  10000.0, "face_to_face", rotating="outer")
+    sp_o = bj.Spindle.two_bearing(
+        bj.presets.jang_jeong_2004_rotor(),
+        paper_bearing,
+        0.08,
+        10e3,
+        10000.0,
+        "face_to_face",
+        rotating="outer",
+    )
     names = {m.name for m in bj.natural_frequencies(sp_o)}
     assert "forward rocking" in names

@@ -114,8 +114,9 @@ def test_aliasing_warns_with_the_line(model):
 def slow_model():
     """1000 N at 1000 rpm without F_c and M_G: a ball whose groove centres come apart has no
     equilibrium (with F_c the ball wedges outward and keeps both contacts)."""
-    sp = bj.presets.jang_jeong_2004(speed_rpm=1000.0, preload=1000.0, centrifugal=False,
-                                    gyroscopic=False)
+    sp = bj.presets.jang_jeong_2004(
+        speed_rpm=1000.0, preload=1000.0, centrifugal=False, gyroscopic=False
+    )
     return bj.prepare(sp)
 
 
@@ -141,17 +142,25 @@ def test_codes_per_sample_under_vmap(slow_model):
     amps = jnp.array([0.5e-6, 10e-6, 1e-6])
 
     def run(a):
-        return bj.simulate(slow_model, (one(a), None), duration=0.004, transient=0.0,
-                           sample_rate=10_000, throw=False)
+        return bj.simulate(
+            slow_model,
+            (one(a), None),
+            duration=0.004,
+            transient=0.0,
+            sample_rate=10_000,
+            throw=False,
+        )
 
     batch = jax.vmap(run)(amps)
     assert list(bj.code_names(batch.result)) == ["successful", "contact_lost", "successful"]
     alone = run(amps[2])
     loads = np.asarray(alone.loads)
-    np.testing.assert_allclose(np.asarray(batch.loads[2]), loads, rtol=1e-6,
-                               atol=1e-6 * float(np.ptp(loads)))
-    np.testing.assert_allclose(np.asarray(batch.min_contact_load[2]),
-                               np.asarray(alone.min_contact_load), rtol=1e-6)
+    np.testing.assert_allclose(
+        np.asarray(batch.loads[2]), loads, rtol=1e-6, atol=1e-6 * float(np.ptp(loads))
+    )
+    np.testing.assert_allclose(
+        np.asarray(batch.min_contact_load[2]), np.asarray(alone.min_contact_load), rtol=1e-6
+    )
     # Larger waviness, smaller smallest contact load (bearing 0 carries it).
     assert 0 < float(batch.min_contact_load[2, 0]) < float(batch.min_contact_load[0, 0])
 

@@ -16,7 +16,12 @@ EPS = 1e-7
 @pytest.mark.parametrize("rotating", ["inner", "outer"])
 @pytest.mark.parametrize(
     "component, d_r, d_z",
-    [("inner_radial", 1, 0), ("outer_radial", -1, 0), ("inner_axial", 0, 1), ("outer_axial", 0, -1)],
+    [
+        ("inner_radial", 1, 0),
+        ("outer_radial", -1, 0),
+        ("inner_axial", 0, 1),
+        ("outer_axial", 0, -1),
+    ],
 )
 def test_groove_centre_distance_follows_eq10(paper_bearing, component, d_r, d_z, sign, rotating):
     c, s = jnp.cos(jnp.arange(4.0)), jnp.sin(jnp.arange(4.0))
@@ -54,7 +59,8 @@ def test_outer_radial_and_axial_waviness_add_up_on_the_axial_line(paper_spindle)
 
     def line(radial, axial):
         w = bj.Waviness(
-            z, outer_radial=bj.RaceWaviness.single(16, radial),
+            z,
+            outer_radial=bj.RaceWaviness.single(16, radial),
             outer_axial=bj.RaceWaviness.single(16, axial),
         )
         res = bj.simulate(model, (w, None), duration=0.02, transient=0.01, sample_rate=20_000)
