@@ -283,7 +283,7 @@ def cmd_simulate(ctx):
     ctx.compiling("the time simulation")
     t0 = time.perf_counter()
     model = bj.prepare(study.spindle, numerical_damping=nd)
-    res = bj.simulate(model, study.waviness, duration, **s)
+    res = bj.simulate(model, study.waviness, duration, progress=not ctx.quiet, **s)
     wall = time.perf_counter() - t0
     chans = res.channels()
     if channels is None:
@@ -543,12 +543,84 @@ def cmd_export_ross(ctx):
 
 
 def cmd_monte_carlo(ctx):
-    print(
-        "bearingjax monte-carlo: not available yet (Monte Carlo studies come in a later "
-        "release; the [monte_carlo] table name is reserved)",
-        file=sys.stderr,
+    import numpy as np
+
+    import bearingjax as bj
+
+    study = _load(ctx)
+    mc = study.monte_carlo
+    if mc is None:
+        raise ValueError(f"{study.path}: no [monte_carlo] table (see `bearingjax monte-carlo -h`)")
+    s = dict(study.simulation)
+    duration = s.pop("duration", 0.1)
+    transient = s.pop("transient", 0.05)
+    sample_rate = s.pop("sample_rate", 20_000.0)
+    for k in ("channels", "numerical_damping"):
+        s.pop(k, None)
+    n = ctx.args.samples or mc["samples"]
+    store = mc["store"] or str(study.output / "store")
+    ctx.compiling("the vmapped Monte Carlo chunk")
+    model = bj.prepare(study.spindle, damping=bj.modal_damping(study.spindle, mc["damping_ratio"]))
+    res = bj.monte_carlo(
+        model,
+        mc["distribution"],
+        n,
+        mc["seed"],
+        chunk_size=mc["chunk_size"],
+        duration=duration,
+        transient=transient,
+        sample_rate=sample_rate,
+        store=store,
+        progress=not ctx.quiet,
+        workers=None if mc["workers"] == 1 else mc["workers"],
+        simulate_options=s or None,
     )
-    return EXIT_INPUT
+    out = study.output
+    files = [_write_npz(out / "monte_carlo_table.npz", **res.table)]
+    summary = res.summary(mc["limits"] or None)
+    failures = res.failures
+    files.append(
+        bj.io.write_json(
+            out / "monte_carlo_summary.json",
+            {
+                "samples": res.n_samples,
+                "seed": mc["seed"],
+                "store": store,
+                "failures": failures,
+                "summary": summary,
+            },
+        )
+    )
+    cols = [c for c in res.levels() if "velocity" in c][:6]
+    if cols and not ctx.args.no_plots:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, len(cols), figsize=(3.2 * len(cols), 3), squeeze=False)
+        ok = np.asarray(res.success)
+        for ax, c in zip(axes[0], cols):
+            x = np.asarray(res.table[c])[ok] * 1e6
+            ax.hist(x, bins=max(5, min(30, x.size // 3)), color="C0", alpha=0.8)
+            if c in mc["limits"]:
+                ax.axvline(mc["limits"][c] * 1e6, color="C3", label="limit")
+                ax.legend(fontsize=7)
+            ax.set(xlabel=f"{c} (um/s)", ylabel="samples")
+        fig.tight_layout()
+        files.append(bj.io.save_figure(fig, out / "monte_carlo_levels.png", dpi=110))
+    n_bad = int(np.sum(~np.asarray(res.success)))
+    ctx.say(f"{res.n_samples} samples, {n_bad} failed; store {store} (rerun to resume)")
+    for c in cols[:3]:
+        v = summary.get(c, {})
+        p90 = v.get("p90", v.get("P90"))
+        if isinstance(p90, dict):
+            p90 = p90.get("value")
+        if p90 is not None:
+            ctx.say(f"  {c}: P90 {float(p90) * 1e6:.4g} um/s")
+    for f in files:
+        ctx.say(f"wrote {f}")
+    return EXIT_OK if n_bad < res.n_samples else EXIT_PHYSICS
 
 
 # ---- parser -------------------------------------------------------------------------------------
@@ -605,9 +677,15 @@ _COMMANDS = {
     ),
     "monte-carlo": (
         cmd_monte_carlo,
-        "Monte Carlo over waviness (not available yet)",
-        "Reserved: prints 'not available yet' and exits 2.",
-        f"bearingjax monte-carlo {_EXAMPLE}",
+        "Monte Carlo over random waviness: band levels, percentiles, exceedance",
+        "Reads [monte_carlo] (samples, seed, chunk_size, workers, damping_ratio, store,\n"
+        "limits, [[monte_carlo.laws]], [[monte_carlo.oversize]]) and the record from\n"
+        "[simulation] (duration_s, transient_s, sample_rate_hz). Writes monte_carlo_table.npz\n"
+        "(one row per sample: band levels, line amplitudes, smallest contact load, result\n"
+        "code), monte_carlo_summary.json (P50/P90/P99 with intervals, exceedance of the\n"
+        "limits, failures) and monte_carlo_levels.png. The store (one .npz per chunk and a\n"
+        "manifest) makes a killed run resume where it stopped, bit-identical.",
+        "bearingjax monte-carlo examples/monte_carlo_tolerance.toml --samples 16",
     ),
 }
 
@@ -646,7 +724,14 @@ def build_parser() -> argparse.ArgumentParser:
             "($BEARINGJAX_CACHE_DIR or ~/.cache/bearingjax/jax)",
         )
         sp.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
-        if name in ("operating-point", "modes", "simulate", "identify", "export-ross"):
+        if name in (
+            "operating-point",
+            "modes",
+            "simulate",
+            "identify",
+            "export-ross",
+            "monte-carlo",
+        ):
             sp.add_argument(
                 "--speed-rpm",
                 type=float,
@@ -656,12 +741,17 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument(
                 "--campbell", metavar="GRID", help="speed grid (rpm) 'start:stop:count' or 'a,b,c'"
             )
-        if name == "simulate":
+        if name in ("simulate", "monte-carlo"):
             sp.add_argument("--duration", type=float, help="kept simulated time (s)")
             sp.add_argument("--transient", type=float, help="discarded time first (s)")
             sp.add_argument("--sample-rate", type=float, help="output sample rate (Hz)")
             sp.add_argument("--solver", help="dopri8 (default), tsit5, dopri5, rkf45")
+        if name == "simulate":
             sp.add_argument("--channels", help="comma list, e.g. Fz[0],Fx[0],x")
+        if name == "monte-carlo":
+            sp.add_argument(
+                "--samples", type=int, help="number of samples (overrides [monte_carlo])"
+            )
         if name == "export-ross":
             sp.add_argument(
                 "--speeds-rpm",
@@ -674,7 +764,7 @@ def build_parser() -> argparse.ArgumentParser:
                 action="store_true",
                 help="write the coefficients only (no ROSS elements)",
             )
-        if name in ("modes", "simulate", "identify"):
+        if name in ("modes", "simulate", "identify", "monte-carlo"):
             sp.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     return p
 
@@ -693,7 +783,7 @@ def main(argv=None) -> int:
     SolverError = (_PublicSolverError, _SolverError)
 
     try:
-        if not args.no_cache and args.command != "monte-carlo":
+        if not args.no_cache:
             ctx.cache = enable_compilation_cache()
         return args.func(ctx)
     except SolverError as e:

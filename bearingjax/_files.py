@@ -51,7 +51,16 @@ Schema (every table and key optional unless noted; ``examples/*.toml`` are compl
     [output]
     folder = "out"               # relative to this file
 
-    [monte_carlo]                # reserved: refused ("not available yet")
+    [monte_carlo]                # a tolerance study (bearingjax monte-carlo; bj.monte_carlo)
+    samples = 64, seed = 0, chunk_size = 8, workers = 1, damping_ratio = 0.02 (modal),
+    store = "mc_store"           # relative to this file (default <output>/store); resumable
+    limits = {"b0.velocity_radial.high" = 5e-5}   # SI limits of summary columns (m/s, N)
+    [[monte_carlo.laws]]         # one per bearing ("all" or an index) and component
+    bearing = "all", component = "inner_radial" (or outer_radial, inner_axial, outer_axial,
+    balls), orders = [2, 3, 4] or order_range = [2, 40], law = "rayleigh" (fixed, uniform,
+    lognormal), scale_um = 0.05 (one or one per order), spread = 0.5 (lognormal), or
+    power_law_exponent = 1.0 with total_rms_um = 0.05 instead of scale_um
+    [[monte_carlo.oversize]]     bearing = "all", std_um = 0.1
 
 Unknown keys are refused with the closest valid name; a bad value gets the constructor's message
 with the file, the table and the key.
@@ -172,6 +181,10 @@ class Study:
     - `measured`: dict of the ``[measured]`` table (paths absolute) or None.
     - `output`: absolute output folder (default ``<config folder>/out``).
     - `path`: the file read (None when built in Python); `title`.
+    - `monte_carlo`: dict of the ``[monte_carlo]`` table (``distribution``: a tuple of
+      :class:`~bearingjax.WavinessDistribution`/None per bearing; ``samples``, ``seed``,
+      ``chunk_size``, ``workers``, ``damping_ratio``, ``store`` (absolute, or None for
+      ``<output>/store``), ``limits``) or None.
     """
 
     spindle: Spindle
@@ -182,6 +195,7 @@ class Study:
     output: Path | None = None
     path: Path | None = None
     title: str = ""
+    monte_carlo: dict | None = None
 
 
 # ---- reading ------------------------------------------------------------------------------------
@@ -491,11 +505,6 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
     src = str(source)
     base = Path.cwd() if base is None else Path(base)
     _check_keys(src, "top level", data, _TOP)
-    if "monte_carlo" in data:
-        raise ConfigError(
-            f"{src}: [monte_carlo]: Monte Carlo studies are not available yet "
-            "(the table name is reserved); remove the table"
-        )
     spindle = _spindle_from(src, data)
     waviness = _waviness_from(src, data, spindle)
     sim = _si(
@@ -521,6 +530,9 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
     out = data.get("output", {})
     _check_keys(src, "output", out, ["folder"])
     folder = (base / out.get("folder", "out")).resolve()
+    mc = None
+    if "monte_carlo" in data:
+        mc = _monte_carlo_from(src, data["monte_carlo"], spindle, base, folder)
     return Study(
         spindle,
         waviness,
@@ -530,7 +542,133 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
         folder,
         None if source == "<config>" else Path(source).resolve(),
         str(data.get("title", "")),
+        mc,
     )
+
+
+MONTE_CARLO_KEYS = (
+    "samples",
+    "seed",
+    "chunk_size",
+    "workers",
+    "damping_ratio",
+    "store",
+    "limits",
+    "laws",
+    "oversize",
+)
+_LAW_KEYS = (
+    "bearing",
+    "component",
+    "orders",
+    "order_range",
+    "law",
+    "scale_um",
+    "spread",
+    "power_law_exponent",
+    "total_rms_um",
+)
+_LAW_COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
+
+
+def _monte_carlo_from(src, d, spindle, base, folder):
+    """The ``[monte_carlo]`` table: a :class:`~bearingjax.WavinessDistribution` per bearing
+    and the run's settings."""
+    from ._distributions import LAWS, OrderLaw, WavinessDistribution
+
+    _check_keys(src, "monte_carlo", d, MONTE_CARLO_KEYS)
+    nb = len(spindle.bearings)
+
+    def bearings_of(table, v):
+        if v == "all":
+            return list(range(nb))
+        b = _num(src, table, "bearing", v, integer=True)
+        if not 0 <= b < nb:
+            raise ConfigError(f"{_where(src, table)} bearing: {b} is not a bearing index")
+        return [b]
+
+    parts = [{} for _ in range(nb)]
+    for i, law in enumerate(d.get("laws", [])):
+        table = f"monte_carlo.laws #{i + 1}"
+        _check_keys(src, table, law, _LAW_KEYS)
+        _require_keys(src, table, law, ["component"])
+        comp = _choice(src, table, "component", law["component"], _LAW_COMPONENTS)
+        if ("orders" in law) == ("order_range" in law):
+            raise ConfigError(f"{_where(src, table)}: give orders = [...] or order_range = [a, b]")
+        if "orders" in law:
+            orders = _num_list(src, table, "orders", law["orders"], integer=True)
+        else:
+            lo, hi = _num_list(src, table, "order_range", law["order_range"], integer=True)
+            orders = list(range(lo, hi + 1))
+        kind = _choice(src, table, "law", law.get("law", "rayleigh"), LAWS)
+        spread = float(_num(src, table, "spread", law.get("spread", 0.5)))
+        if "power_law_exponent" in law:
+            if "scale_um" in law or "total_rms_um" not in law:
+                raise ConfigError(
+                    f"{_where(src, table)}: power_law_exponent goes with "
+                    "total_rms_um (and without scale_um)"
+                )
+            p = float(_num(src, table, "power_law_exponent", law["power_law_exponent"]))
+            rms = float(_num(src, table, "total_rms_um", law["total_rms_um"])) * 1e-6
+            ctor = lambda: OrderLaw.power_law(orders, p, rms, kind, spread)  # noqa: E731
+        else:
+            _require_keys(src, table, law, ["scale_um"])
+            sc = law["scale_um"]
+            sc = (
+                _num_list(src, table, "scale_um", sc)
+                if isinstance(sc, list)
+                else _num(src, table, "scale_um", sc)
+            )
+            scale = [x * 1e-6 for x in sc] if isinstance(sc, list) else sc * 1e-6
+            ctor = lambda: OrderLaw(tuple(orders), kind, scale, spread)  # noqa: E731
+        order_law = _build(src, table, {}, ctor, law)
+        for b in bearings_of(table, law.get("bearing", "all")):
+            if comp in parts[b]:
+                raise ConfigError(f"{_where(src, table)}: bearing {b} {comp} given twice")
+            parts[b][comp] = order_law
+    oversize = [0.0] * nb
+    for i, o in enumerate(d.get("oversize", [])):
+        table = f"monte_carlo.oversize #{i + 1}"
+        _check_keys(src, table, o, ("bearing", "std_um"))
+        _require_keys(src, table, o, ["std_um"])
+        for b in bearings_of(table, o.get("bearing", "all")):
+            oversize[b] = float(_num(src, table, "std_um", o["std_um"])) * 1e-6
+    if not any(parts) and not any(oversize):
+        raise ConfigError(
+            f"{_where(src, 'monte_carlo')}: no [[monte_carlo.laws]] or "
+            "[[monte_carlo.oversize]]: nothing is random"
+        )
+    dist = tuple(
+        _build(
+            src,
+            "monte_carlo",
+            {},
+            lambda b=b, k=k: WavinessDistribution(b.n_balls, oversize_std=oversize[k], **parts[k]),
+            d,
+        )
+        if parts[k] or oversize[k]
+        else None
+        for k, b in enumerate(spindle.bearings)
+    )
+    limits = d.get("limits", {})
+    _check_keys(src, "monte_carlo.limits", limits, list(limits))
+    out = {
+        "distribution": dist,
+        "samples": _num(src, "monte_carlo", "samples", d.get("samples", 64), integer=True),
+        "seed": _num(src, "monte_carlo", "seed", d.get("seed", 0), integer=True),
+        "chunk_size": _num(src, "monte_carlo", "chunk_size", d.get("chunk_size", 8), integer=True),
+        "workers": _num(src, "monte_carlo", "workers", d.get("workers", 1), integer=True),
+        "damping_ratio": float(
+            _num(src, "monte_carlo", "damping_ratio", d.get("damping_ratio", 0.02))
+        ),
+        # Default: <output folder>/store, decided when the run starts (--out moves it too).
+        "store": str((base / d["store"]).resolve()) if "store" in d else None,
+        "limits": {k: float(_num(src, "monte_carlo.limits", k, v)) for k, v in limits.items()},
+    }
+    for k in ("samples", "chunk_size", "workers"):
+        if out[k] < 1:
+            raise ConfigError(f"{_where(src, 'monte_carlo')} {k}: {out[k]} must be >= 1")
+    return out
 
 
 def _unknowns_from(src, entries, spindle):

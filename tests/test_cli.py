@@ -148,9 +148,40 @@ def test_version_and_help(capsys):
             assert w in text, (cmd, w)
 
 
-def test_monte_carlo_is_not_available_yet(capsys):
-    assert main(["monte-carlo", CASE1]) == 2
-    assert "not available yet" in capsys.readouterr().err
+def test_monte_carlo_needs_its_table(capsys):
+    assert main(["monte-carlo", CASE1, "--no-cache"]) == 2
+    assert "no [monte_carlo] table" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_monte_carlo_end_to_end(tmp_path, cache):
+    """The shipped tolerance study, 4 samples of 4 ms: per-sample table, summary, figure; a
+    second run resumes from the store and gives the same table."""
+    cfg = str(ROOT / "examples" / "monte_carlo_tolerance.toml")
+    args = [
+        "monte-carlo",
+        cfg,
+        "--samples",
+        "4",
+        "--duration",
+        "0.004",
+        "--transient",
+        "0.002",
+        "--out",
+        str(tmp_path),
+    ]
+    r = run(args, cache)
+    assert r.returncode == 0, r.stderr
+    table = dict(np.load(tmp_path / "monte_carlo_table.npz"))
+    assert table["index"].tolist() == [0, 1, 2, 3]
+    v = table["b0.velocity_radial.high"]
+    assert np.all(np.isfinite(v) & (v > 0)), v
+    summary = json.loads((tmp_path / "monte_carlo_summary.json").read_text())
+    assert summary["samples"] == 4 and (tmp_path / "monte_carlo_levels.png").stat().st_size > 0
+    r2 = run(args, cache)
+    assert r2.returncode == 0, r2.stderr
+    again = dict(np.load(tmp_path / "monte_carlo_table.npz"))
+    np.testing.assert_array_equal(again["b0.velocity_radial.high"], v)
 
 
 def test_missing_file_and_bad_grid(tmp_path, capsys):

@@ -124,8 +124,32 @@ def test_bad_value_gets_the_constructor_message_with_table_and_key():
         )
 
 
-def test_monte_carlo_table_is_reserved():
-    with pytest.raises(ConfigError, match="not available yet"):
+def test_monte_carlo_table():
+    """[monte_carlo] builds one WavinessDistribution per bearing in SI; mistakes are refused
+    with the file, the table and the key."""
+    mc = BASE + (
+        '\n[monte_carlo]\nsamples = 10\nlimits = { "b0.velocity_radial.high" = 1e-4 }\n'
+        '[[monte_carlo.laws]]\nbearing = 1\ncomponent = "inner_radial"\norder_range = [2, 5]\n'
+        'law = "uniform"\nscale_um = 0.2\n'
+        '[[monte_carlo.laws]]\nbearing = "all"\ncomponent = "balls"\norders = [2]\n'
+        "power_law_exponent = 1.0\ntotal_rms_um = 0.1\n"
+        "[[monte_carlo.oversize]]\nbearing = 0\nstd_um = 0.3\n"
+    )
+    s = _parse(mc)
+    d0, d1 = s.monte_carlo["distribution"]
+    assert s.monte_carlo["samples"] == 10 and s.monte_carlo["limits"] == {
+        "b0.velocity_radial.high": 1e-4
+    }
+    assert d1.inner_radial.orders == (2, 3, 4, 5) and d0.inner_radial is None
+    assert float(d1.inner_radial.scale[0]) == pytest.approx(0.2e-6, rel=1e-12)
+    assert float(d0.oversize_std) == pytest.approx(0.3e-6) and float(d1.oversize_std) == 0.0
+    # power law of one order: its RMS sqrt(E[A^2]/2) is the total RMS
+    assert float(np.sqrt(d0.balls.mean_square()[0] / 2)) == pytest.approx(0.1e-6, rel=1e-9)
+    with pytest.raises(ConfigError, match=r"\[monte_carlo.laws #1\].*'compnent'.*'component'"):
+        _parse(mc.replace('component = "inner_radial"', 'compnent = "inner_radial"'))
+    with pytest.raises(ConfigError, match=r"\[monte_carlo.laws #1\] law: 'gauss' is not one"):
+        _parse(mc.replace('law = "uniform"', 'law = "gauss"'))
+    with pytest.raises(ConfigError, match="nothing is random"):
         _parse(BASE + "\n[monte_carlo]\nsamples = 10\n")
 
 
