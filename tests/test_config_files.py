@@ -146,7 +146,11 @@ def test_monte_carlo_table():
     # power law of one order: its RMS sqrt(E[A^2]/2) is the total RMS
     assert float(np.sqrt(d0.balls.mean_square()[0] / 2)) == pytest.approx(0.1e-6, rel=1e-9)
     with pytest.raises(ConfigError, match=r"\[monte_carlo.laws #1\].*'compnent'.*'component'"):
-        _parse(mc.replace('component = "inner_radial"', 'compnent = "inner_radial"'))
+        _parse(
+            mc.replace(
+                'component = "inner_radial"\norder_range', 'compnent = "inner_radial"\norder_range'
+            )
+        )
     with pytest.raises(ConfigError, match=r"\[monte_carlo.laws #1\] law: 'gauss' is not one"):
         _parse(mc.replace('law = "uniform"', 'law = "gauss"'))
     with pytest.raises(ConfigError, match="nothing is random"):
