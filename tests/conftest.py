@@ -14,3 +14,11 @@ def paper_bearing():
 @pytest.fixture(scope="session")
 def paper_spindle():
     return bearingjax.presets.jang_jeong_2004()
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _free_compiled_programs():
+    """Drop compiled programs after each test file: a long session otherwise holds every
+    executable it ever compiled (several GB)."""
+    yield
+    jax.clear_caches()
