@@ -23,7 +23,7 @@ def setup():
     sp = bj.presets.jang_jeong_2004()
     model = bj.prepare(sp, damping=modal_damping(sp, 0.05))
     # Inner race l = 2 (lognormal, wide) and l = Z (Rayleigh): seed 354 draws l = 2 amplitudes
-    # 51 um (no equilibrium: the sample fails), 0.05 um and 0.03 um.
+    # 51 um, 0.05 um and 0.03 um (the large one runs too: F_c keeps the balls loaded).
     law = OrderLaw((2, 16), ("lognormal", "rayleigh"), (0.05e-6, 0.2e-6), (2.5, 0.0))
     dist = WavinessDistribution(16, inner_radial=law)
     return model, (dist, None)

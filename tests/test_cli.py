@@ -49,6 +49,7 @@ def test_operating_point_of_the_paper(tmp_path, cache):
     assert any(cache.iterdir())  # the persistent cache was written
 
 
+@pytest.mark.slow
 def test_simulate_end_to_end(tmp_path, cache):
     r = run(
         [

@@ -177,6 +177,7 @@ def test_zero_clearance_deep_groove():
     assert float(op.inner_contact_angle) > float(op.outer_contact_angle) > 0
 
 
+@pytest.mark.slow
 def test_preload_offset_second_derivatives(paper_bearing):
     # e(P, Omega, d_m) at 10 kN, 10000 rpm: d2e from the recursive implicit rule against central
     # differences of the (implicit) first derivative.
@@ -199,6 +200,7 @@ def test_preload_offset_second_derivatives(paper_bearing):
     np.testing.assert_allclose(hess[0, 0], -1.55e-12, rtol=0.02)
 
 
+@pytest.mark.slow
 def test_codes_under_vmap_and_throw(paper_bearing):
     # throw=False: one code per sample under vmap (a negative load cannot be carried).
     f = jax.jit(

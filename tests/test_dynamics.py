@@ -172,6 +172,7 @@ def test_linearity_small_waviness(model):
     assert_rel(a2 / a1, 0.5, 0.02, "halving the amplitude halves the line")
 
 
+@pytest.mark.slow
 def test_other_ball_count():
     """A 12-ball bearing: the inner race l = Z + 1 line at Z (f - f_c) + f, radial."""
     b = bj.BallBearing.from_mm(12, 15.875, 80.0, 8.26, 8.26, 0.2)
@@ -195,6 +196,7 @@ def test_other_ball_count():
     assert fr.amplitude_at(f0) > 3 * fz.amplitude_at(f0)
 
 
+@pytest.mark.slow
 def test_vmap_equals_loop_and_jit(model):
     amps = [1e-6, 0.4e-6, 0.7e-6]
     ws = [universal(Z, {("inner", 16): a, ("ball", 2): 0.5 * a}) for a in amps]
@@ -246,6 +248,7 @@ def _line(model, amp_left, phase_right, duration=0.02, transient=0.005):
     return jnp.sqrt(re**2 + im**2) * 2 / jnp.sum(w) * 1e9  # |DFT at f0| in nm
 
 
+@pytest.mark.slow
 def test_gradient_of_line_amplitude_through_solve(model):
     a0, p0 = 1e-6, 1.0
     g_a, g_p = jax.grad(_line, argnums=(1, 2))(model, a0, p0)

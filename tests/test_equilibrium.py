@@ -209,6 +209,7 @@ def test_grad_inner_contact_angle_wrt_speed(paper_bearing):
     assert float(g) > 0
 
 
+@pytest.mark.slow
 def test_grad_through_preload_solve(paper_bearing):
     f = lambda p: bj.preload_offset(paper_bearing, p, W)
     g = jax.grad(f)(10e3)
@@ -216,6 +217,7 @@ def test_grad_through_preload_solve(paper_bearing):
     assert float(g) > 0
 
 
+@pytest.mark.slow
 def test_grad_stiffness_wrt_ball_diameter(paper_spindle):
     def kxx(d):
         bs = tuple(eqx.tree_at(lambda b: b.ball_diameter, b, d) for b in paper_spindle.bearings)

@@ -18,11 +18,16 @@ sys.path.insert(0, str(Path(__file__).parent))
 import _mc_job as job  # noqa: E402
 
 import bearingjax as bj  # noqa: E402
-from bearingjax._distributions import sample_key, sample_waviness  # noqa: E402
+from bearingjax._distributions import (  # noqa: E402
+    OrderLaw,
+    WavinessDistribution,
+    sample_key,
+    sample_waviness,
+)
 from bearingjax._montecarlo import modal_damping, monte_carlo  # noqa: E402
 
 ROOT = Path(__file__).parent.parent
-N = 3  # seed 354: inner l=2 amplitude 51 um in sample 0 (fails); l=16 0.18, 0.15, 0.07 um
+N = 3  # seed 354: inner l=2 amplitudes 51 um, 0.05 and 0.03 um; l=16 0.18, 0.15, 0.07 um
 
 
 @pytest.fixture(scope="module")
@@ -58,16 +63,42 @@ def test_modal_damping_gives_the_ratios(paper_spindle):
     assert np.allclose(c, c.T) and np.min(np.linalg.eigvalsh(c)) > -1e-9 * np.abs(c).max()
 
 
-def test_failed_sample_is_masked_not_poisoning(mc, setup):
-    res, _ = mc
-    assert res.n_samples == N and list(res.table["index"]) == [0, 1, 2]
+@pytest.fixture(scope="module")
+def mc_fail():
+    """Without F_c and M_G, at 1 kN and 1000 rpm, inner-race l = 3 waviness (which the rotor
+    cannot follow: 16 balls pass no net force for l = 3) of some 10 um takes a ball off its
+    races: there is no equilibrium. (With F_c a ball wedges outward and keeps both contacts, so
+    the paper's case does not unload even at 100 um.) Amplitudes uniform up to 40 um: the
+    larger ones fail, the smaller ones run."""
+    sp = bj.presets.jang_jeong_2004(
+        speed_rpm=1000.0, preload=1000.0, centrifugal=False, gyroscopic=False
+    )
+    model = bj.prepare(sp, damping=modal_damping(sp, 0.05))
+    dist = WavinessDistribution(16, inner_radial=OrderLaw((3,), "uniform", 40e-6))
+    res = monte_carlo(model, (dist, None), 6, 3, chunk_size=job.CHUNK, **job.OPTIONS)
+    return res, (dist, None)
+
+
+def test_failed_sample_is_masked_not_poisoning(mc_fail):
+    res, dist = mc_fail
     f = res.failures
-    assert f["count"] == 1 and list(f["indices"]) == [0], f
-    assert "contact_lost" in f["codes"] or "ball_equilibrium_not_converged" in f["codes"]
+    ok = res.success
+    amp = np.array(
+        [
+            float(sample_waviness(dist, sample_key(3, i))[0].inner_radial.amplitudes[0])
+            for i in range(res.n_samples)
+        ]
+    )
+    assert 0 < f["count"] < res.n_samples, (f, amp)
+    assert set(f["codes"]) == {"contact_lost"}, f
+    assert list(f["indices"]) == list(np.flatnonzero(~ok))
+    # The physics orders them: every failed sample has more waviness than every good one.
+    assert amp[~ok].min() > amp[ok].max(), (amp, ok)
     for k in res.levels():
-        assert np.isnan(res.table[k][0]), k
-        assert np.all(np.isfinite(res.table[k][1:])), k
-    assert res.table["steps"][0] < res.table["steps"][1]  # stopped early
+        assert np.all(np.isnan(res.table[k][~ok])), k
+        assert np.all(np.isfinite(res.table[k][ok])), k
+    # Stopped within a few hundred steps of failing, not after max_steps (19000 here).
+    assert res.table["steps"][~ok].max() < 1000, res.table["steps"]
 
 
 def test_line_amplitude_is_linear_in_the_waviness(mc, setup):
@@ -102,9 +133,9 @@ def test_resume_reads_back_and_recomputes_only_missing_chunks(mc, setup):
     with pytest.raises(ValueError, match="other arguments"):
         monte_carlo(model, dist, N, job.SEED + 1, chunk_size=job.CHUNK, store=store, **job.OPTIONS)
     s = res.summary(limits={k: 0.0 for k in res.levels()})
-    assert s["_failures"]["count"] == 1
+    assert s["_failures"]["count"] == res.failures["count"] == 0  # F_c keeps the balls loaded
     row = s[res.levels()[0]]
-    assert row["exceedance"]["n"] == 2 and row["exceedance"]["p"] == 1.0
+    assert row["exceedance"]["n"] == N and row["exceedance"]["p"] == 1.0
 
 
 def test_bad_arguments_refused(setup):

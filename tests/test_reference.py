@@ -106,6 +106,7 @@ def test_rhs_matches_numpy_reference_paper_cases(paper_model, case):
     assert worst["loads"] < TOL_LOADS, worst
 
 
+@pytest.mark.slow
 def test_rhs_matches_numpy_reference_twelve_balls_all_waviness():
     spindle = _twelve_ball_spindle()
     model = bj.prepare(spindle)

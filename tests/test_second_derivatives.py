@@ -81,6 +81,7 @@ def _kzz(theta, spindle):
     return bj.rotor_stiffness(sp)[2, 2]
 
 
+@pytest.mark.slow
 def test_stiffness_derivatives(paper_spindle):
     b = paper_spindle.bearings[0]
     theta0 = jnp.array(
@@ -146,6 +147,7 @@ def _vf_objective(x, t, model):
     return jnp.sum(dy[5:] ** 2)
 
 
+@pytest.mark.slow
 def test_vector_field_hessian_vector_product(paper_spindle):
     """Forward over reverse (``jax.jvp(jax.grad(f))``) through the vector field (ball solves with
     the recursive implicit JVP, waviness, loads) against central differences of the gradient,

@@ -86,6 +86,7 @@ def test_campbell_forward_rises_backward_falls(paper_spindle):
     assert split[0] < split[-1] / 4
 
 
+@pytest.mark.slow
 def test_outer_race_rotation_runs_and_differs(paper_bearing):
     op_i = bj.operating_point(paper_bearing, 10e3, 10000)
     op_o = bj.operating_point(paper_bearing, 10e3, 10000, rotating="outer")

@@ -165,6 +165,7 @@ def test_codes_per_sample_under_vmap(slow_model):
     assert 0 < float(batch.min_contact_load[2, 0]) < float(batch.min_contact_load[0, 0])
 
 
+@pytest.mark.slow
 def test_one_structure_compiles_once():
     """Other values of one structure reuse the compiled programs: damping None vs a matrix,
     other preloads and speeds, other waviness amplitudes and phases."""

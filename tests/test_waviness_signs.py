@@ -32,6 +32,7 @@ def test_groove_centre_distance_follows_eq10(paper_bearing, component, d_r, d_z,
     np.testing.assert_allclose(moved.delta_z - base.delta_z, d_z * EPS, rtol=1e-9, atol=1e-18)
 
 
+@pytest.mark.slow
 def test_outer_waviness_relieves_the_balls(paper_spindle):
     """Positive outer waviness (radial or axial, every ball) lowers the bearing's axial load, and
     positive inner waviness raises it: the load changes of radial and axial waviness of one race
@@ -50,6 +51,7 @@ def test_outer_waviness_relieves_the_balls(paper_spindle):
     assert changes["outer_radial"] < 0 and changes["outer_axial"] < 0, changes
 
 
+@pytest.mark.slow
 def test_outer_radial_and_axial_waviness_add_up_on_the_axial_line(paper_spindle):
     """Outer race l = 16 = Z, radial and axial together with equal phases: both move every
     ball's load in step, so the Z f_c axial line of the pair is the sum of the two alone (the
