@@ -183,3 +183,23 @@ def test_one_structure_compiles_once():
         w = bj.Waviness(9, inner_radial=bj.RaceWaviness.single(7, a, ph))
         bj.simulate(models[0], (w, None), duration=0.002, transient=0.0, sample_rate=40_000)
     assert TRACE_COUNTS["simulate"] - before.get("simulate", 0) == 1
+
+
+@pytest.mark.slow
+def test_progress_meter_changes_nothing(model):
+    """simulate(progress=True) shows Diffrax's meter from inside the compiled solve, also under
+    vmap, and returns the same numbers."""
+    kw = dict(duration=0.002, transient=0.0, sample_rate=20_000)
+    plain = bj.simulate(model, (inner16(), None), **kw)
+    shown = bj.simulate(model, (inner16(), None), progress=True, **kw)
+    np.testing.assert_array_equal(np.asarray(shown.loads), np.asarray(plain.loads))
+
+    def run(a):
+        w = bj.Waviness(Z, inner_radial=bj.RaceWaviness((16,), jnp.stack([a]), jnp.zeros(1)))
+        return bj.simulate(model, (w, None), progress=True, throw=False, **kw).loads
+
+    batch = jax.vmap(run)(jnp.array([1e-6, 0.5e-6]))
+    # A batch steps its members together: they agree to the integration tolerance.
+    loads = np.asarray(plain.loads)
+    err = np.max(np.abs(np.asarray(batch[0]) - loads), axis=0)
+    assert np.all(err <= 1e-6 * np.ptp(loads, axis=0) + 1e-9), err
