@@ -442,6 +442,23 @@ def _worker_task(payload):
     return chunk, data
 
 
+def _summary_spec(
+    model, distribution, duration, transient, sample_rate, bands, window, simulate_options
+) -> "SummarySpec":
+    """What each sample keeps: record settings, band edges, the Table 3 lines to project on."""
+    names, edges = _bands(bands, float(sample_rate))
+    return SummarySpec(
+        float(duration),
+        float(transient),
+        float(sample_rate),
+        names,
+        edges,
+        _lines(model, distribution, float(duration), float(sample_rate)),
+        window,
+        tuple(sorted((simulate_options or {}).items())),
+    )
+
+
 def monte_carlo(
     model,
     distribution,
@@ -517,16 +534,8 @@ def monte_carlo(
         raise ValueError(f"devices = {devices} but JAX sees {len(jax.devices())}")
     if workers is not None and client is not None:
         raise ValueError("give workers= or client=, not both")
-    names, edges = _bands(bands, float(sample_rate))
-    spec = SummarySpec(
-        float(duration),
-        float(transient),
-        float(sample_rate),
-        names,
-        edges,
-        _lines(model, distribution, float(duration), float(sample_rate)),
-        window,
-        tuple(sorted((simulate_options or {}).items())),
+    spec = _summary_spec(
+        model, distribution, duration, transient, sample_rate, bands, window, simulate_options
     )
     n_chunks = -(-int(n_samples) // int(chunk_size))
     chunks = {}
@@ -656,16 +665,8 @@ def sensitivity(
     if isinstance(distribution, WavinessDistribution):
         distribution = (distribution,) + (None,) * (len(model.spindle.bearings) - 1)
     distribution = tuple(distribution)
-    names, edges = _bands(bands, float(sample_rate))
-    spec = SummarySpec(
-        float(duration),
-        float(transient),
-        float(sample_rate),
-        names,
-        edges,
-        _lines(model, distribution, float(duration), float(sample_rate)),
-        window,
-        tuple(sorted((simulate_options or {}).items())),
+    spec = _summary_spec(
+        model, distribution, duration, transient, sample_rate, bands, window, simulate_options
     )
     keys = jax.vmap(lambda i: sample_key(seed, i))(jnp.arange(n_samples, dtype=jnp.uint32))
     lim = None if limit is None else jnp.asarray(limit, float)
