@@ -165,22 +165,27 @@ def _same(a, b):
 
 
 @pytest.mark.slow
-def test_sigkill_and_resume_is_bit_identical(tmp_path, mc):
+def test_sigkill_and_resume_is_bit_identical(tmp_path, setup):
     """A run killed after its first chunk file and restarted ends identical to an
-    uninterrupted run (the module fixture's, in this process)."""
-    res, _ = mc
+    uninterrupted run (in this process). 16 samples in 8 chunks, so that the kill lands while
+    chunks remain."""
+    model, dist = setup
+    n = 16
+    ref = monte_carlo(model, dist, n, job.SEED, chunk_size=job.CHUNK, **job.OPTIONS)
     store = tmp_path / "store"
-    p = _job(store, N, "plain", tmp_path / "a.npz", wait=False)
+    p = _job(store, n, "plain", tmp_path / "a.npz", wait=False)
     t0 = time.time()
     while not (store / "chunk_000000.npz").exists():
         assert p.poll() is None, p.stdout.read().decode()[-3000:]
         assert time.time() - t0 < 900
-        time.sleep(0.2)
+        time.sleep(0.05)
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
     assert not (tmp_path / "a.npz").exists()
-    _job(store, N, "plain", tmp_path / "b.npz")
-    _same(dict(np.load(tmp_path / "b.npz")), res.table)
+    done = sorted(store.glob("chunk_*.npz"))
+    assert 1 <= len(done) < n // job.CHUNK, done  # killed with chunks left
+    _job(store, n, "plain", tmp_path / "b.npz")
+    _same(dict(np.load(tmp_path / "b.npz")), ref.table)
 
 
 @pytest.mark.slow
