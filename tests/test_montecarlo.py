@@ -158,7 +158,7 @@ def _job(store, n, mode, out, env=None, wait=True):
     return p
 
 
-def _same(a, b):
+def assert_same_tables(a, b):
     assert set(a) == set(b)
     for k in a:
         np.testing.assert_array_equal(a[k], b[k], err_msg=k)
@@ -185,14 +185,14 @@ def test_sigkill_and_resume_is_bit_identical(tmp_path, setup):
     done = sorted(store.glob("chunk_*.npz"))
     assert 1 <= len(done) < n // job.CHUNK, done  # killed with chunks left
     _job(store, n, "plain", tmp_path / "b.npz")
-    _same(dict(np.load(tmp_path / "b.npz")), ref.table)
+    assert_same_tables(dict(np.load(tmp_path / "b.npz")), ref.table)
 
 
 @pytest.mark.slow
 def test_two_processes_match_in_process(tmp_path, mc):
     res, _ = mc
     _job(tmp_path / "s", N, "workers", tmp_path / "w.npz")
-    _same(dict(np.load(tmp_path / "w.npz")), res.table)
+    assert_same_tables(dict(np.load(tmp_path / "w.npz")), res.table)
 
 
 @pytest.mark.slow
@@ -238,7 +238,7 @@ def test_dask_local_cluster_matches_in_process(tmp_path, mc, setup):
             client=client,
             **job.OPTIONS,
         )
-    _same(out.table, res.table)
+    assert_same_tables(out.table, res.table)
     assert sorted(p.name for p in (tmp_path / "s").glob("chunk_*.npz")) == [
         "chunk_000000.npz",
         "chunk_000001.npz",
