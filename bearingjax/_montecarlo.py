@@ -7,9 +7,11 @@ bearing (radial, axial) and of the bearing forces, the amplitude of every Table 
 sampled components, the smallest ball contact load and the result code. Failed samples keep
 their code and have NaN summaries; they never poison the batch.
 
-Samples run in chunks of a fixed size: one compiled vmapped program per structure (the last
-chunk is padded, not recompiled). Within one chunk size, results do not depend on which
-process, worker or run computed a chunk.
+Samples run in chunks (the unit of storage and of work for processes and Dask workers), each
+computed as blocks of exactly `lanes` samples by one compiled vmapped program per structure
+(the last block padded, not recompiled). A sample's result depends only on (seed, index,
+lanes): bit-identical whatever the chunk size, process, Dask worker, device count or resume
+(see :func:`run_chunk`).
 
 Damping. With the paper's numerical damping alone the rocking modes never decay and the
 start-up transient dominates short records: pass a physical damping, e.g.
@@ -38,7 +40,7 @@ from ._results import RESULTS, code_names, is_successful
 from ._rotor import Spindle, rotor_stiffness
 from ._spectrum import Band, band_rms, iso15242_bands, window_function
 
-STORE_VERSION = 1
+STORE_VERSION = 2  # 2: results depend on `lanes` (part of the arguments)
 
 
 # ------------------------------------------------------------------------------- damping
@@ -224,7 +226,10 @@ def _chunk(model, distribution, spec, base_key, indices):
 
 
 def _chunk_sharded(model, distribution, spec, base_key, indices, n_devices):
-    """The chunk split over `n_devices` devices with ``jax.shard_map`` (explicit mesh)."""
+    """The block split over `n_devices` devices with ``jax.shard_map`` (explicit mesh), each
+    device running `indices.size / n_devices` lanes. Not bit-identical to the one-device
+    program (see :func:`run_chunk`)."""
+    from jax.sharding import NamedSharding
     from jax.sharding import PartitionSpec as P
 
     mesh = jax.make_mesh((n_devices,), ("batch",), devices=jax.devices()[:n_devices])
@@ -240,8 +245,6 @@ def _chunk_sharded(model, distribution, spec, base_key, indices, n_devices):
             body, mesh=mesh, in_specs=(P(), P(), P("batch")), out_specs=P("batch"), check_vma=False
         )
     )
-    from jax.sharding import NamedSharding
-
     rep = NamedSharding(mesh, P())
     params = jax.device_put(params, rep)
     base_key = jax.device_put(base_key, rep)
@@ -249,21 +252,77 @@ def _chunk_sharded(model, distribution, spec, base_key, indices, n_devices):
     return f(params, base_key, indices)
 
 
-def run_chunk(model, distribution, spec, seed, chunk, chunk_size, n_samples, devices=None):
+def _lane_blocks(start, stop, lanes):
+    """Sample indices ``start..stop-1`` in blocks of `lanes`, the last padded with its last
+    sample (the padding's results are dropped)."""
+    idx = np.arange(start, stop)
+    n_blocks = -(-idx.size // lanes)
+    pad = np.full(n_blocks * lanes - idx.size, stop - 1)
+    return np.concatenate([idx, pad]).reshape(n_blocks, lanes)
+
+
+def run_chunk(
+    model,
+    distribution,
+    spec,
+    seed,
+    chunk,
+    chunk_size,
+    n_samples,
+    devices=None,
+    lanes=8,
+    device_strategy="dispatch",
+):
     """Summaries of chunk number `chunk` (numpy dict, only the real samples, padding
-    dropped)."""
+    dropped).
+
+    Bit-identity. Every sample is computed by the same compiled program: a vmap over exactly
+    `lanes` samples. The chunk runs as ``ceil(chunk_size / lanes)`` such blocks, so a sample's
+    result depends only on (seed, index, lanes), not on the chunk size, the process, the Dask
+    worker, the device or a resume. Measured: lanes are independent of their position and of
+    their neighbours within a block (shifted and reversed blocks agree bitwise), but a vmap of
+    another width compiles to other fused arithmetic whose last-bit differences the adaptive
+    step sequence carries up to the solver tolerance (widths 1, 2, 8 and 16 differ by ~1e-6
+    relative and one step in ~100).
+
+    Devices (`devices` > 1). ``device_strategy="dispatch"`` (default): blocks go round-robin to
+    the devices, each running the same one-device program on its committed inputs
+    (asynchronous dispatch, so the devices work at once): bit-identical to one device.
+    ``"shard_map"``: each group of ``devices`` blocks runs as one ``jax.shard_map`` over a
+    device mesh; XLA compiles the partitioned program differently, so it agrees with one
+    device only to the solver tolerance (measured ~1e-4 relative on the bands of the
+    forces), not bitwise.
+    """
     start = chunk * chunk_size
     stop = min(start + chunk_size, n_samples)
-    idx = np.arange(start, start + chunk_size)
-    idx = np.minimum(idx, stop - 1)  # pad with the last sample: same compiled size
-    idx = jnp.asarray(idx, dtype=jnp.uint32)
-    if devices and devices > 1:
-        out = _chunk_sharded(
-            model, distribution, spec, jax.random.key(int(seed)), idx, int(devices)
-        )
+    blocks = _lane_blocks(start, stop, int(lanes))
+    base_key = jax.random.key(int(seed))
+    n_dev = int(devices or 1)
+    if n_dev > 1 and device_strategy == "shard_map":
+        groups = -(-len(blocks) // n_dev)
+        fill = np.repeat(blocks[-1:], groups * n_dev - len(blocks), axis=0)
+        grouped = np.concatenate([blocks, fill]).reshape(groups, n_dev * int(lanes))
+        outs = [
+            _chunk_sharded(
+                model, distribution, spec, base_key, jnp.asarray(g, dtype=jnp.uint32), n_dev
+            )
+            for g in grouped
+        ]
+    elif n_dev > 1:
+        params, static = eqx.partition((model, distribution, base_key), eqx.is_array)
+        placed = [jax.device_put(params, d) for d in jax.devices()[:n_dev]]
+        outs = []
+        for i, b in enumerate(blocks):  # dispatched asynchronously, gathered below
+            m, d, k = eqx.combine(placed[i % n_dev], static)
+            idx = jax.device_put(jnp.asarray(b, dtype=jnp.uint32), jax.devices()[i % n_dev])
+            outs.append(_chunk(m, d, spec, k, idx))
     else:
-        out = _chunk(model, distribution, spec, jax.random.key(int(seed)), idx)
-    out = {k: np.asarray(v)[: stop - start] for k, v in out.items()}
+        outs = [
+            _chunk(model, distribution, spec, base_key, jnp.asarray(b, dtype=jnp.uint32))
+            for b in blocks
+        ]
+    n = stop - start
+    out = {k: np.concatenate([np.asarray(o[k]) for o in outs])[:n] for k in outs[0]}
     out["index"] = np.arange(start, stop)
     return out
 
@@ -431,12 +490,12 @@ def _worker_task(payload):
     """Module-level task for processes and Dask: compute one chunk, write it, return it."""
     import bearingjax  # noqa: F401  (float64)
 
-    (model, distribution, spec, seed, chunk, chunk_size, n_samples, store) = payload
+    (model, distribution, spec, seed, chunk, chunk_size, n_samples, store, lanes) = payload
     if store is not None:
         old = read_chunk(store, chunk)
         if old is not None:
             return chunk, old
-    data = run_chunk(model, distribution, spec, seed, chunk, chunk_size, n_samples)
+    data = run_chunk(model, distribution, spec, seed, chunk, chunk_size, n_samples, lanes=lanes)
     if store is not None:
         write_chunk(store, chunk, data)
     return chunk, data
@@ -466,6 +525,7 @@ def monte_carlo(
     seed: int = 0,
     *,
     chunk_size: int = 8,
+    lanes: int = 8,
     duration: float = 0.01,
     transient: float = 0.005,
     sample_rate: float = 20_000.0,
@@ -476,6 +536,7 @@ def monte_carlo(
     workers: int | None = None,
     client=None,
     devices: int | None = None,
+    device_strategy: str = "dispatch",
     simulate_options: dict | None = None,
 ) -> MonteCarloResult:
     """Run `n_samples` simulations with waviness drawn from `distribution`; keep summaries.
@@ -486,7 +547,11 @@ def monte_carlo(
     - `distribution`: a :class:`WavinessDistribution` per bearing (tuple, None for a perfect
       bearing) or one for the first bearing.
     - `n_samples`, `seed`: sample ``i`` uses ``fold_in(key(seed), i)``.
-    - `chunk_size`: samples per compiled vmapped call (the last chunk is padded).
+    - `chunk_size`: samples per chunk: per store file, per process / Dask task, per progress
+      update.
+    - `lanes`: samples per compiled vmapped call (8: the per-sample cost bottoms out near 8 on
+      a CPU). Results are bit-identical for any `chunk_size`, worker or device count at one
+      `lanes`; another `lanes` agrees to the solver tolerance.
     - `duration`, `transient`, `sample_rate`: of each record (s, s, Hz); the transient is
       discarded.
     - `bands`: :class:`Band` sequence or ``[(low, high), ...]`` Hz; default ISO 15242 (needs
@@ -499,8 +564,10 @@ def monte_carlo(
     - `workers`: run chunks in that many spawned processes on this machine.
     - `client`: a ``dask.distributed.Client``: chunks become Dask tasks (each writes its chunk
       file into `store` if given, so the store must be on a shared file system).
-    - `devices`: split every chunk over that many JAX devices (``jax.shard_map``); `chunk_size`
-      must be a multiple.
+    - `devices`: run the blocks of each chunk on that many JAX devices at once.
+      `device_strategy`: ``"dispatch"`` (each device runs the one-device program:
+      bit-identical) or ``"shard_map"`` (a device mesh; agrees to the solver tolerance only, see
+      :func:`run_chunk`).
     - `simulate_options`: extra keywords for :func:`simulate` (``solver``, ``rtol``, ...).
 
     **Returns:** :class:`MonteCarloResult`.
@@ -523,13 +590,17 @@ def monte_carlo(
             raise ValueError(
                 f"distribution[{k}] is for {d.n_balls} balls, bearing {k} has {b.n_balls}"
             )
-    for name, v in (("n_samples", n_samples), ("chunk_size", chunk_size)):
+    for name, v in (("n_samples", n_samples), ("chunk_size", chunk_size), ("lanes", lanes)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ValueError(f"{name} = {v!r} must be an integer >= 1")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**32:
         raise ValueError(f"seed = {seed!r} must be an integer in [0, 2^32)")
-    if devices is not None and (devices < 1 or chunk_size % devices):
-        raise ValueError(f"devices = {devices!r}: chunk_size ({chunk_size}) must be a multiple")
+    if devices is not None and (
+        isinstance(devices, bool) or not isinstance(devices, (int, np.integer)) or devices < 1
+    ):
+        raise ValueError(f"devices = {devices!r} must be an integer >= 1")
+    if device_strategy not in ("dispatch", "shard_map"):
+        raise ValueError(f"device_strategy = {device_strategy!r} must be 'dispatch' or 'shard_map'")
     if devices and devices > len(jax.devices()):
         raise ValueError(f"devices = {devices} but JAX sees {len(jax.devices())}")
     if workers is not None and client is not None:
@@ -544,6 +615,7 @@ def monte_carlo(
             "n_samples": int(n_samples),
             "seed": int(seed),
             "chunk_size": int(chunk_size),
+            "lanes": int(lanes),
             "spec": json.loads(json.dumps(dataclasses.asdict(spec), default=str)),
             "model": _fingerprint(model),
             "distribution": _fingerprint(distribution),
@@ -561,16 +633,13 @@ def monte_carlo(
         if store is not None:
             _update_manifest(store, chunks)
 
-    payload = lambda c: (
-        model,
-        distribution,
-        spec,
-        int(seed),
-        c,
-        int(chunk_size),  # noqa: E731
-        int(n_samples),
-        None if store is None else str(store),
-    )
+    def payload(c):
+        store_ = None if store is None else str(store)
+        return (model, distribution, spec, int(seed), c, int(chunk_size), int(n_samples)) + (
+            store_,
+            int(lanes),
+        )
+
     try:
         if client is not None:
             from dask.distributed import as_completed
@@ -587,7 +656,18 @@ def monte_carlo(
                     done(*fut.result())
         else:
             for c in todo:
-                data = run_chunk(model, distribution, spec, seed, c, chunk_size, n_samples, devices)
+                data = run_chunk(
+                    model,
+                    distribution,
+                    spec,
+                    seed,
+                    c,
+                    chunk_size,
+                    n_samples,
+                    devices,
+                    lanes,
+                    device_strategy,
+                )
                 if store is not None:
                     write_chunk(store, c, data)
                 done(c, data)

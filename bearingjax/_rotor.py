@@ -238,8 +238,19 @@ def bearing_loads(
     **Returns:** ``(loads, balls)``: ``loads`` of shape ``(bearings, 5)`` with
     ``(F_x, F_y, F_z, M_x, M_y)`` on the rotor (N, N m), and a tuple of :class:`BallState`.
     """
+    q = jnp.asarray(q, float)
     if offsets is None:
-        offsets, guesses = _offsets_and_guesses(spindle, throw=True)
+        offsets, guesses, pre = _offsets_nothrow_jit(spindle)
+        offsets = tuple(raise_if_failed(r, "preload", e) for e, r in zip(offsets, pre))
+    else:
+        offsets = tuple(jnp.asarray(e, float) for e in offsets)
+    # One compiled program per structure: called eagerly the nested Newton loops dispatch op
+    # by op (20 s for the paper's spindle).
+    return _bearing_loads_jit(spindle, q, offsets, cage_angles, perturbations, guesses)
+
+
+def _bearing_loads(spindle, q, offsets, cage_angles=None, perturbations=None, guesses=None):
+    """Traceable body of :func:`bearing_loads` (offsets given)."""
     wi, wo = spindle.race_speeds
     loads, states = [], []
     for k, b in enumerate(spindle.bearings):
@@ -282,6 +293,9 @@ def bearing_loads(
         )
         states.append(balls)
     return jnp.stack(loads), tuple(states)
+
+
+_bearing_loads_jit = eqx.filter_jit(_bearing_loads)
 
 
 def combine_results(*results):
@@ -347,7 +361,7 @@ def check_spindle(spindle: "Spindle", q=None, offsets=None) -> SpindleEquilibriu
         offsets = tuple(jnp.asarray(e, float) for e in offsets)
         guesses = None
         pre_results = [first_failure((~jnp.isfinite(e), RESULTS.nonfinite_value)) for e in offsets]
-    _, states = bearing_loads(spindle, q, offsets, guesses=guesses)
+    _, states = _bearing_loads(spindle, q, offsets, guesses=guesses)
     results = tuple(combine_results(p, ball_result(s)) for p, s in zip(pre_results, states))
     return SpindleEquilibrium(offsets=offsets, balls=states, results=results, guesses=guesses)
 
@@ -392,7 +406,7 @@ def _offsets_and_guesses(spindle, throw: bool):
 
 @eqx.filter_jit
 def _stiffness_jit(spindle, q, offsets, guesses=None):
-    jac = jax.jacfwd(lambda q_: bearing_loads(spindle, q_, offsets, guesses=guesses)[0])(q)
+    jac = jax.jacfwd(lambda q_: _bearing_loads(spindle, q_, offsets, guesses=guesses)[0])(q)
     return -jac
 
 
@@ -404,15 +418,14 @@ def bearing_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> A
     """
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
     if offsets is None:
-        offsets, guesses = _offsets_jit(spindle)
+        offsets, guesses, pre = _offsets_nothrow_jit(spindle)
+        offsets = tuple(raise_if_failed(r, "preload", e) for e, r in zip(offsets, pre))
     else:
         offsets = tuple(jnp.asarray(e, float) for e in offsets)
     return _stiffness_jit(spindle, q, offsets, guesses)
 
 
-@eqx.filter_jit
-def _offsets_jit(spindle):
-    return _offsets_and_guesses(spindle, throw=True)
+_offsets_nothrow_jit = eqx.filter_jit(lambda spindle: _offsets_and_guesses(spindle, throw=False))
 
 
 def rotor_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> Array:

@@ -1,65 +1,187 @@
-"""Monte Carlo cost: per-sample wall time in a vmapped chunk vs a single run, 1 vs 2 worker
-processes, and memory per sample (peak RSS growth / chunk). Small sizes; run once.
-Usage: python experiments/benchmark_monte_carlo.py [--samples 8] [--chunk 4]"""
+"""Monte Carlo cost at the size of issue 10, in one run, with targets:
+
+- the paper's spindle (``bj.presets.jang_jeong_2004()``, 10 kN, 10000 rpm) with 2 % modal
+  damping; 20 random orders per component on both bearings (inner and outer race radial:
+  power law over orders 2-40 by twos / 3-41; balls: orders 2-21; oversize 0.1 um std);
+- records of ``--duration`` (0.1 s) after a discarded ``--transient`` (0.02 s, several time
+  constants of the slowest damped mode), 20 kHz, ISO 15242 bands;
+- (a) one sample alone (no vmap): first call (trace + compile + run) and a warm call;
+- (b) a vmapped block of ``lanes`` samples (``monte_carlo(..., workers=None)``): per-sample cost
+  against (a) (target <= 0.3);
+- (c) the same samples in this process (warm) and in 2 spawned worker processes (each traces
+  and compiles first, in parallel): steady throughput ratio with the compile time of (b)
+  taken off (target >= 1.8), and the raw times;
+- (d) ``--samples`` (1000) in ``--workers`` processes, including every compilation: total wall
+  time (target < 300 s);
+- memory: peak RSS growth of one in-process chunk per sample, and the bytes kept per sample;
+- the frequency-domain path (``method="linear"``) per sample, if the library has it.
+
+Only summaries are kept per sample (never the time series). Timings are wall seconds on this
+machine; the load average is printed (other jobs inflate them). Writes
+``experiments/out/benchmark_monte_carlo.json`` atomically.
+
+Usage: ``python experiments/benchmark_monte_carlo.py [--samples 1000] [--duration 0.1]
+[--quick]`` (``--quick``: 16 samples of 0.01 s, to check the script).
+"""
 
 import argparse
+import inspect
+import os
 import resource
 import time
+from pathlib import Path
 
-import jax.numpy as jnp
+import numpy as np
 
 import bearingjax as bj
 from bearingjax._distributions import OrderLaw, WavinessDistribution
+from bearingjax.io import write_json
+
+OUT = Path(__file__).resolve().parent / "out" / "benchmark_monte_carlo.json"
+TARGET_BATCH_FRACTION = 0.3
+TARGET_TWO_PROCESS_SPEEDUP = 1.8
+TARGET_TOTAL_S = 300.0
 
 
-def main():
+def distribution(z=16):
+    return WavinessDistribution(
+        z,
+        inner_radial=OrderLaw.power_law(tuple(range(2, 42, 2)), 1.0, 0.1e-6),
+        outer_radial=OrderLaw.power_law(tuple(range(3, 43, 2)), 1.0, 0.1e-6),
+        balls=OrderLaw.power_law(tuple(range(2, 22)), 1.0, 0.05e-6),
+        oversize_std=0.1e-6,
+    )
+
+
+def rss_mb():
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--samples", type=int, default=8)
-    ap.add_argument("--chunk", type=int, default=4)
-    ap.add_argument("--duration", type=float, default=0.005)
-    args = ap.parse_args()
+    ap.add_argument("--samples", type=int, default=1000)
+    ap.add_argument("--duration", type=float, default=0.1)
+    ap.add_argument("--transient", type=float, default=0.02)
+    ap.add_argument("--lanes", type=int, default=8)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--compare", type=int, default=16, help="samples for the 1 vs 2 processes")
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args(argv)
+    if a.quick:
+        a.samples, a.duration, a.transient, a.compare = 16, 0.01, 0.005, 8
+    load0 = os.getloadavg()
     sp = bj.presets.jang_jeong_2004()
     model = bj.prepare(sp, damping=bj.modal_damping(sp, 0.02))
-    d = WavinessDistribution(
-        16,
-        inner_radial=OrderLaw(tuple(range(2, 41)), "rayleigh", 0.02e-6),
-        balls=OrderLaw((2, 4), "uniform", 0.05e-6),
-        oversize_std=0.05e-6,
+    d = distribution()
+    dist = (d, d)
+    kw = dict(
+        duration=a.duration,
+        transient=a.transient,
+        sample_rate=20_000.0,
+        progress=False,
+        lanes=a.lanes,
+        chunk_size=a.lanes,
     )
-    kw = dict(duration=args.duration, transient=0.003, sample_rate=20_000.0, progress=False)
-    rows = []
-    # Single run (one sample, no vmap): compile, then a timed second call.
-    w = (bj.sample_waviness(d, bj.sample_key(0, 0)), None)
-    sim = dict(duration=kw["duration"], transient=kw["transient"], sample_rate=20_000.0)
+    rows, out = [], {"arguments": vars(a), "load_before": load0}
+
+    # (a) one sample alone
+    w = tuple(bj.sample_waviness(x, bj.sample_key(0, 0)) for x in dist)
+    sim = dict(duration=a.duration, transient=a.transient, sample_rate=20_000.0)
     t = time.perf_counter()
-    bj.simulate(model, w, **sim).q.block_until_ready()
-    t_first = time.perf_counter() - t
+    r = bj.simulate(model, w, **sim)
+    r.q.block_until_ready()
+    single_first = time.perf_counter() - t
     t = time.perf_counter()
-    bj.simulate(model, w, **sim).q.block_until_ready()
-    rows.append(("single run (no vmap)", t_first, time.perf_counter() - t))
-    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    r = bj.simulate(model, w, **sim)
+    r.q.block_until_ready()
+    single = time.perf_counter() - t
+    rows.append(("(a) one sample, no vmap", single_first, single, int(r.steps), "", ""))
+
+    # (b) one vmapped block of `lanes` samples, in this process
+    rss0 = rss_mb()
     t = time.perf_counter()
-    bj.monte_carlo(model, (d, None), args.chunk, 1, chunk_size=args.chunk, **kw)
-    t_first = time.perf_counter() - t
+    bj.monte_carlo(model, dist, a.lanes, 1, **kw)
+    block_first = time.perf_counter() - t
+    rss_chunk = rss_mb() - rss0
     t = time.perf_counter()
-    r = bj.monte_carlo(model, (d, None), args.samples, 2, chunk_size=args.chunk, **kw)
-    per = (time.perf_counter() - t) / args.samples
-    rss = (resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - rss0) / 1024
-    rows.append((f"vmapped chunk of {args.chunk}, per sample", t_first, per))
-    t = time.perf_counter()
-    bj.monte_carlo(model, (d, None), args.samples, 2, chunk_size=args.chunk, workers=2, **kw)
-    t2 = time.perf_counter() - t
+    res = bj.monte_carlo(model, dist, a.lanes, 2, **kw)
+    per = (time.perf_counter() - t) / a.lanes
+    frac = per / single
     rows.append(
-        (f"2 processes, {args.samples} samples (incl. compile in each)", t2, t2 / args.samples)
+        (
+            f"(b) vmapped block of {a.lanes}, per sample",
+            block_first,
+            per,
+            float(np.mean(res.table["steps"])),
+            f"{frac:.2f}x (a)",
+            "ok" if frac <= TARGET_BATCH_FRACTION else f"MISSED (<= {TARGET_BATCH_FRACTION})",
+        )
     )
-    print(f"{'what':55s} {'first call s':>12s} {'per sample s':>12s}")
-    for name, a, b in rows:
-        print(f"{name:55s} {a:12.2f} {b:12.3f}")
+
+    # (c) one vs two worker processes on the same samples. One process: this one, warm. Two:
+    # spawned processes that each trace and compile first (in parallel), so the steady
+    # throughput ratio is ``one / (two - compile)`` with `compile` from (b).
+    compile_s = block_first - per * a.lanes
+    t = time.perf_counter()
+    bj.monte_carlo(model, dist, a.compare, 3, **kw)
+    one = time.perf_counter() - t
+    t = time.perf_counter()
+    bj.monte_carlo(model, dist, a.compare, 3, workers=2, **kw)
+    two = time.perf_counter() - t
+    speedup = one / max(two - compile_s, 1e-9)
+    rows.append((f"(c) {a.compare} samples, 1 process (warm)", one, one / a.compare, "", "", ""))
+    rows.append(
+        (
+            f"(c) {a.compare} samples, 2 processes (+compile)",
+            two,
+            two / a.compare,
+            "",
+            f"{speedup:.2f}x throughput (compile {compile_s:.0f} s apart)",
+            "ok" if speedup >= TARGET_TWO_PROCESS_SPEEDUP else "MISSED (>= 1.8x)",
+        )
+    )
+
+    # (d) the issue's run: `samples` in `workers` processes, compilation included
+    t = time.perf_counter()
+    big = bj.monte_carlo(model, dist, a.samples, 4, workers=a.workers, **kw)
+    total = time.perf_counter() - t
+    rows.append(
+        (
+            f"(d) {a.samples} samples, {a.workers} processes, total",
+            total,
+            total / a.samples,
+            float(np.mean(big.table["steps"])),
+            f"{big.failures['count']} failed",
+            "ok" if total < TARGET_TOTAL_S else f"MISSED (< {TARGET_TOTAL_S:.0f} s)",
+        )
+    )
+    kept = sum(v.nbytes for v in big.table.values()) / a.samples
+
+    # the frequency-domain path, where the library has it
+    if "method" in inspect.signature(bj.monte_carlo).parameters:
+        lkw = dict(kw, lanes=1000, chunk_size=1000)
+        t = time.perf_counter()
+        bj.monte_carlo(model, dist, 1000, 5, method="linear", **lkw)
+        lin_first = time.perf_counter() - t
+        t = time.perf_counter()
+        bj.monte_carlo(model, dist, 1000, 6, method="linear", **lkw)
+        lin = (time.perf_counter() - t) / 1000
+        rows.append(("frequency-domain path, per sample (1000)", lin_first, lin, 0, "", ""))
+
+    out["load_after"] = os.getloadavg()
+    out["rows"] = rows
+    out["memory"] = {"chunk_rss_growth_mb": rss_chunk, "bytes_kept_per_sample": kept}
+    print(f"load average before {load0[0]:.1f}, after {out['load_after'][0]:.1f}")
+    print(f"{'what':48s} {'first/total s':>13s} {'per sample s':>12s} {'steps':>7s}  ratio")
+    for name, f, p, s, ratio, verdict in rows:
+        st = f"{s:7.0f}" if s != "" else " " * 7
+        print(f"{name:48s} {f:13.2f} {p:12.4f} {st}  {ratio} {verdict}")
     print(
-        f"peak RSS growth during the chunk compile + runs: {rss:.0f} MB "
-        f"(~{rss / args.chunk:.0f} MB per sample of a chunk, compile included)"
+        f"memory: peak RSS growth over the first in-process block (compile included) "
+        f"{rss_chunk:.0f} MB, {rss_chunk / a.lanes:.0f} MB per lane; kept per sample "
+        f"{kept:.0f} bytes ({len(big.table)} columns); the time series are never kept"
     )
-    print("failures:", r.failures["count"], "steps mean", float(jnp.mean(r.table["steps"])))
+    write_json(OUT, out)
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ OPTIONS = dict(
     duration=0.005,
     transient=0.004,
     sample_rate=10_000.0,
+    lanes=2,
     bands=[(50.0, 1000.0), (1000.0, 5000.0)],
     progress=False,
 )
@@ -35,6 +36,11 @@ def main():
     kw = dict(OPTIONS)
     if mode == "devices":
         kw["devices"] = 2
+        # the same samples through a device mesh too (agrees only to the solver tolerance)
+        mesh = monte_carlo(
+            model, dist, n, SEED, chunk_size=CHUNK, devices=2, device_strategy="shard_map", **kw
+        )
+        np.savez(out.replace(".npz", "_shard_map.npz"), **mesh.table)
     elif mode == "workers":
         kw["workers"] = 2
     res = monte_carlo(

@@ -120,6 +120,16 @@ def test_line_amplitude_is_linear_in_the_waviness(mc, setup):
     )
 
 
+def test_results_do_not_depend_on_the_chunk_size(mc, setup):
+    """Chunks of 1 and 3 instead of 2: the same blocks of `lanes` samples, bitwise the same
+    table (the chunk is the unit of storage and work, not of computation)."""
+    res, _ = mc
+    model, dist = setup
+    for chunk in (1, 3):
+        other = monte_carlo(model, dist, N, job.SEED, chunk_size=chunk, **job.OPTIONS)
+        assert_same_tables(other.table, res.table)
+
+
 def test_resume_reads_back_and_recomputes_only_missing_chunks(mc, setup):
     res, store = mc
     model, dist = setup
@@ -196,17 +206,19 @@ def test_two_processes_match_in_process(tmp_path, mc):
 
 
 @pytest.mark.slow
-def test_two_devices_shard_map_match(tmp_path):
+def test_two_devices_match_in_process(tmp_path):
     env = {"XLA_FLAGS": "--xla_force_host_platform_device_count=2", "JAX_PLATFORMS": "cpu"}
     _job("-", N, "devices", tmp_path / "d.npz", env=env)
     _job("-", N, "plain", tmp_path / "p.npz", env=env)
     d, p = dict(np.load(tmp_path / "d.npz")), dict(np.load(tmp_path / "p.npz"))
-    # Not bitwise: a per-device batch of 1 instead of 2 changes XLA's fused arithmetic at the
-    # ULP level and the adaptive step sequence carries that to the solver tolerance (measured
-    # 8e-5 relative on a 0.02 N band of a ~10 N force; radial levels here are round-off, 1e-11
-    # N). Levels agree to 1e-6 of the largest level of their kind; codes exactly.
-    np.testing.assert_array_equal(d["result"], p["result"])
-    np.testing.assert_array_equal(d["index"], p["index"])
+    # Each device runs the one-device program on its blocks: bitwise equal.
+    assert_same_tables(d, p)
+    # Through a shard_map over a 2-device mesh XLA compiles the partitioned program to other
+    # fused arithmetic; the adaptive step sequence carries the last-bit differences to the
+    # solver tolerance. Levels agree to 1e-6 of the largest level of their kind; codes exactly.
+    m = dict(np.load(tmp_path / "d_shard_map.npz"))
+    np.testing.assert_array_equal(m["result"], p["result"])
+    np.testing.assert_array_equal(m["index"], p["index"])
     for k in p:
         if k in ("result", "index", "steps"):
             continue
@@ -216,7 +228,7 @@ def test_two_devices_shard_map_match(tmp_path):
             for j in p
             if j.split(".")[1:2] and j.split(".")[1].split("_")[0] == kind
         )
-        np.testing.assert_allclose(d[k], p[k], rtol=1e-3, atol=1e-6 * scale, err_msg=k)
+        np.testing.assert_allclose(m[k], p[k], rtol=1e-3, atol=1e-6 * scale, err_msg=k)
 
 
 @pytest.mark.slow
