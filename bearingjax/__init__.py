@@ -118,6 +118,8 @@ from ._mc_statistics import percentiles as percentiles
 from ._montecarlo import MonteCarloResult as MonteCarloResult
 from ._montecarlo import modal_damping as modal_damping
 from ._montecarlo import monte_carlo as monte_carlo
+from ._montecarlo import plot_exceedance as plot_exceedance
+from ._montecarlo import plot_sensitivity as plot_sensitivity
 from ._montecarlo import sensitivity as sensitivity
 
 # Linearised coefficients, configuration files, exports (ROSS is imported only when called).

@@ -476,6 +476,66 @@ class MonteCarloResult:
         }
         return out
 
+    def plot(self, columns=None, limits=None, confidence=0.95, axes=None):
+        """Histogram and empirical CDF of each of `columns` (default: the radial velocity bands
+        of bearing 0) over the successful samples, with the P90 and its interval and, where
+        `limits` ``{column: limit}`` names one, the limit and its exceedance probability with
+        interval. Returns the axes (2 per column: histogram, CDF)."""
+        import matplotlib.pyplot as plt
+
+        from ._mc_statistics import exceedance, percentiles
+
+        if columns is None:
+            columns = [k for k in self.levels() if k.startswith("b0.velocity_radial.")]
+        columns = [columns] if isinstance(columns, str) else list(columns)
+        unknown = [c for c in columns if c not in self.table]
+        if unknown:
+            raise ValueError(f"unknown columns {unknown}; the table has {self.levels()}")
+        if axes is None:
+            _, axes = plt.subplots(len(columns), 2, figsize=(9, 2.6 * len(columns)), squeeze=False)
+        for (ax_h, ax_c), col in zip(axes, columns):
+            x = np.sort(self.table[col][self.success])
+            ax_h.hist(x, bins=max(10, int(np.sqrt(x.size))), color="0.6")
+            ax_c.step(x, np.arange(1, x.size + 1) / x.size, where="post", color="k")
+            p90 = percentiles(x, (90,), confidence)[90]
+            for ax in (ax_h, ax_c):
+                ax.axvline(p90[0], color="C0", label=f"P90 {p90[0]:.3g}")
+                ax.axvspan(p90[1], p90[2], color="C0", alpha=0.15)
+            lim = None if limits is None else limits.get(col)
+            if lim is not None:
+                e = exceedance(x, lim, confidence)
+                for ax in (ax_h, ax_c):
+                    ax.axvline(
+                        lim,
+                        color="C3",
+                        ls="--",
+                        label=f"limit: P(exceed) {e['p']:.3f} [{e['low']:.3f}, {e['high']:.3f}]",
+                    )
+            ax_h.set_title(col, fontsize=9)
+            ax_h.set_ylabel("samples")
+            ax_c.set_ylabel("CDF")
+            ax_c.legend(fontsize=7, loc="lower right")
+        return axes
+
+
+def plot_exceedance(tolerances, results, column: str, limit: float, confidence=0.95, ax=None):
+    """Exceedance probability of `limit` in `column` (with its interval) against a tolerance
+    scale: one :class:`MonteCarloResult` per value of `tolerances`."""
+    import matplotlib.pyplot as plt
+
+    from ._mc_statistics import exceedance
+
+    rows = [exceedance(r.table[column][r.success], limit, confidence) for r in results]
+    p = np.array([e["p"] for e in rows])
+    lo = np.array([e["low"] for e in rows])
+    hi = np.array([e["high"] for e in rows])
+    if ax is None:
+        _, ax = plt.subplots(figsize=(5, 3.2))
+    ax.errorbar(tolerances, p, yerr=[p - lo, hi - p], marker="o", capsize=3)
+    ax.set_xlabel("tolerance")
+    ax.set_ylabel(f"P({column} > {limit:.3g})")
+    return ax
+
 
 def _codes(values):
     from ._results import _item

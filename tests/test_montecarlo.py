@@ -120,6 +120,25 @@ def test_line_amplitude_is_linear_in_the_waviness(mc, setup):
     )
 
 
+def test_plots_show_the_statistics(mc):
+    """The histogram/CDF plot marks the P90 and the limit with the values of summary()."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    res, _ = mc
+    col = [k for k in res.levels() if k.startswith("b0.velocity_axial.")][0]
+    limit = float(np.nanmedian(res.table[col]))
+    axes = res.plot([col], limits={col: limit})
+    s = res.summary(limits={col: limit})[col]
+    labels = [t.get_text() for t in axes[0][1].get_legend().get_texts()]
+    assert labels[0] == f"P90 {s['percentiles'][90][0]:.3g}"
+    assert f"P(exceed) {s['exceedance']['p']:.3f}" in labels[1]
+    ax = bj.plot_exceedance([1.0, 2.0], [res, res], col, limit)
+    assert np.allclose(ax.lines[0].get_ydata(), s["exceedance"]["p"])
+    with pytest.raises(ValueError, match="unknown columns"):
+        res.plot(["nope"])
+
+
 def test_results_do_not_depend_on_the_chunk_size(mc, setup):
     """Chunks of 1 and 3 instead of 2: the same blocks of `lanes` samples, bitwise the same
     table (the chunk is the unit of storage and work, not of computation)."""
