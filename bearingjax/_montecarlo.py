@@ -34,6 +34,8 @@ import numpy as np
 from ._distributions import WavinessDistribution, sample_key, sample_waviness
 from ._dynamics import RotorModel, prepare, simulate
 from ._io import atomic_write_bytes
+from ._linear import LinearModel
+from ._mc_linear import LinearMCModel, linear_model_for, linear_sample_summary, split_linear
 from ._results import RESULTS, code_names, is_successful
 from ._rotor import Spindle, rotor_stiffness
 from ._spectrum import Band, band_rms, iso15242_bands, window_function
@@ -171,7 +173,12 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
     Radial levels are direction-averaged single-axis levels, ``sqrt((L_x^2 + L_y^2) / 2)``
     (the reading of one radial transducer for a circular whirl); the rotor velocity at bearing
     ``k`` (axial position ``a``) is ``(xdot + a thetadot_y, ydot - a thetadot_x, zdot)``.
+
+    A :class:`~bearingjax.LinearModel` (or ``_mc_linear.LinearMCModel``) as `model` gives the
+    first-order summaries instead (``method="linear"``: ``_mc_linear.linear_sample_summary``).
     """
+    if isinstance(model, (LinearModel, LinearMCModel)):
+        return linear_sample_summary(model, distribution, spec, key)
     w = sample_waviness(distribution, key)
     if isinstance(w, Waviness_):
         w = (w,)
@@ -477,6 +484,7 @@ def monte_carlo(
     client=None,
     devices: int | None = None,
     simulate_options: dict | None = None,
+    method: str = "time",
 ) -> MonteCarloResult:
     """Run `n_samples` simulations with waviness drawn from `distribution`; keep summaries.
 
@@ -502,10 +510,15 @@ def monte_carlo(
     - `devices`: split every chunk over that many JAX devices (``jax.shard_map``); `chunk_size`
       must be a multiple.
     - `simulate_options`: extra keywords for :func:`simulate` (``solver``, ``rtol``, ...).
+    - `method`: ``"time"`` (the time solve) or ``"linear"``: the first-order frequency-domain
+      path (:func:`linearise` once, then each sample's lines; no time stepping, same columns;
+      see ``bearingjax._mc_linear``). `model` may then be a :class:`LinearModel`. Raises
+      :class:`SolverError` where the linearisation does not apply.
 
     **Returns:** :class:`MonteCarloResult`.
     """
     t0 = time.perf_counter()
+    model, lin = split_linear(model, method)
     if isinstance(model, Spindle):
         model = prepare(model, damping=modal_damping(model, 0.02))
     if not isinstance(model, RotorModel):
@@ -537,10 +550,13 @@ def monte_carlo(
     spec = _summary_spec(
         model, distribution, duration, transient, sample_rate, bands, window, simulate_options
     )
+    if method == "linear":  # the chunks run a LinearMCModel (sample_summary dispatches on it)
+        model = linear_model_for(model, lin)
     n_chunks = -(-int(n_samples) // int(chunk_size))
     chunks = {}
     if store is not None:
         arguments = {
+            "method": method,
             "n_samples": int(n_samples),
             "seed": int(seed),
             "chunk_size": int(chunk_size),
@@ -649,6 +665,7 @@ def sensitivity(
     limit=None,
     width=None,
     simulate_options=None,
+    method: str = "time",
 ):
     """Pathwise derivative of the mean of `column` (or of the smoothed exceedance probability
     of `limit`, with sigmoid `width`) with respect to every parameter of `distribution`, at
@@ -659,8 +676,12 @@ def sensitivity(
     pytree) and a list of ``(parameter name, derivative, derivative x parameter)`` rows sorted
     by ``|derivative x parameter|`` (the effect of a 100 % change of a tolerance, to first
     order): the order whose tolerance to tighten comes first.
+
+    `method`: ``"time"`` or ``"linear"`` (the first-order path, as :func:`monte_carlo`).
     """
     from ._distributions import flat_parameters, parameter_names
+
+    model, lin = split_linear(model, method)
 
     if isinstance(distribution, WavinessDistribution):
         distribution = (distribution,) + (None,) * (len(model.spindle.bearings) - 1)
@@ -671,6 +692,8 @@ def sensitivity(
     keys = jax.vmap(lambda i: sample_key(seed, i))(jnp.arange(n_samples, dtype=jnp.uint32))
     lim = None if limit is None else jnp.asarray(limit, float)
     wid = None if width is None else jnp.asarray(width, float)
+    if method == "linear":
+        model = linear_model_for(model, lin)
     value, grad = _value_and_grad(model, distribution, spec, column, keys, lim, wid)
     g, p = flat_parameters(grad), flat_parameters(distribution)
     rows = sorted(zip(parameter_names(distribution), g, g * p), key=lambda r: -abs(r[2]))
