@@ -368,7 +368,8 @@ def linear_sample_summary(
     out = {}
     bounds = []
     for k, pos in enumerate(lin.model.spindle.positions):
-        v = jnp.stack([vq[:, 0] + pos * vq[:, 4], vq[:, 1] - pos * vq[:, 3], vq[:, 2]], axis=1)
+        pc = _c(pos)
+        v = jnp.stack([vq[:, 0] + pc * vq[:, 4], vq[:, 1] - pc * vq[:, 3], vq[:, 2]], axis=1)
         fo = res.loads[:, k, :3]
         for what, sig in (("velocity", v), ("force", fo)):
             ms = (0.5 * _abs2(_group_sum(sig, ids))).T @ wts  # (3, B) mean squares
