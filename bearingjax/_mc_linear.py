@@ -19,11 +19,14 @@ So a line within a main lobe (2 bins for Hann, ``2 / duration`` Hz) of a band ed
 between the two bands as the time solve's :func:`~bearingjax.band_rms` splits it, and a line
 above Nyquist aliases into the bins the record would put it in. Distinct lines add their
 powers (incoherently): exact for lines more than a main lobe apart; the time solve's levels of
-two lines closer than that beat with their relative phase. Not modelled: the mean removal (it
-changes lines within ~2 bins of 0 Hz by up to ~10 %), the start-up transient and every effect of
-second order (harmonics, sidebands). With ``leakage="none"`` each line's ``A^2 / 2`` goes entirely
-to the band ``[low, high)`` containing ``f`` (the infinite-record levels; the time solve's tend
-to them as the record grows, except for lines on an edge).
+two lines closer than that beat with their relative phase. Not modelled: the time solve removes
+each record's mean before the window, and the mean of a line ``b`` bins from 0 Hz (up to
+``A / (pi b)``) then shows in bins 0-1 (0.3 % of the line's RMS at 32 bins, more for lines near 0
+Hz); the start-up transient; every effect of second order (harmonics, sidebands). On the paper's
+spindle at 0.1 um (tests/test_mc_linear.py) the upper band, which holds the lines, agrees with
+the time solve within 4e-4 and the lines within 2.4e-3. With ``leakage="none"`` each line's
+``A^2 / 2`` goes entirely to the band ``[low, high)`` containing ``f`` (the infinite-record
+levels; the time solve's tend to them as the record grows, except for lines on an edge).
 
 Line columns (``b{k}.line.{label}.{direction}.{f}Hz``): the exact first-order amplitude of the
 lines at that frequency (axial ``|V_z|``, radial ``sqrt((|V_x|^2 + |V_y|^2) / 2)``), without the
