@@ -219,7 +219,7 @@ def test_ball_contact_lines_are_first_derivative_of_ball_loads(model, linear_mod
     def first_order(t):
         def forces(e):
             q = lm.q0 + e * jnp.real(_cis(2 * jnp.pi * res.frequencies * t) @ res.q)
-            psi = bm.cage_speed * t + 2 * jnp.pi * jnp.arange(z) / z
+            psi = bm.cage_speed * t + 2 * jnp.pi * jnp.arange(z, dtype=float) / z
             we = eqx.tree_at(
                 lambda x: (
                     x.inner_radial.amplitudes,
