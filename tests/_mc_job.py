@@ -38,7 +38,7 @@ def main():
         kw["devices"] = 2
         # the same samples through a device mesh too (agrees only to the solver tolerance)
         mesh = monte_carlo(
-            model, dist, n, SEED, chunk_size=CHUNK, devices=2, device_strategy="shard_map", **kw
+            model, dist, n, SEED, chunk_size=CHUNK, device_strategy="shard_map", **kw
         )
         np.savez(out.replace(".npz", "_shard_map.npz"), **mesh.table)
     elif mode == "workers":
