@@ -592,7 +592,7 @@ def monte_carlo(
     seed: int = 0,
     *,
     chunk_size: int = 8,
-    lanes: int = 8,
+    lanes: int | None = None,
     duration: float = 0.01,
     transient: float = 0.005,
     sample_rate: float = 20_000.0,
@@ -617,8 +617,9 @@ def monte_carlo(
     - `n_samples`, `seed`: sample ``i`` uses ``fold_in(key(seed), i)``.
     - `chunk_size`: samples per chunk: per store file, per process / Dask task, per progress
       update.
-    - `lanes`: samples per compiled vmapped call (8: the per-sample cost bottoms out near 8 on
-      a CPU). Results are bit-identical for any `chunk_size`, worker or device count at one
+    - `lanes`: samples per compiled vmapped call; default 8 for the time solve (the per-sample
+      cost bottoms out near 8 on a CPU), 256 for ``method="linear"`` (there the per-call
+      overhead dominates small blocks; use a `chunk_size` that is a multiple). Results are bit-identical for any `chunk_size`, worker or device count at one
       `lanes`; another `lanes` agrees to the solver tolerance.
     - `duration`, `transient`, `sample_rate`: of each record (s, s, Hz); the transient is
       discarded.
@@ -663,6 +664,8 @@ def monte_carlo(
             raise ValueError(
                 f"distribution[{k}] is for {d.n_balls} balls, bearing {k} has {b.n_balls}"
             )
+    if lanes is None:
+        lanes = 256 if method == "linear" else 8
     for name, v in (("n_samples", n_samples), ("chunk_size", chunk_size), ("lanes", lanes)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ValueError(f"{name} = {v!r} must be an integer >= 1")

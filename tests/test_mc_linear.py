@@ -10,6 +10,7 @@ time-solve run of 3 samples (10 ms after a 20 ms transient) shared by the tests,
 linear chunk reused by every linear run (same structure, same chunk size).
 """
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -25,6 +26,7 @@ ORDERS = (15, 16, 17)
 AMP = 0.1e-6
 KW = dict(
     chunk_size=N,
+    lanes=N,
     duration=0.01,
     transient=0.02,
     sample_rate=10_000.0,
@@ -263,3 +265,41 @@ def test_ball_contact_lines_are_first_derivative_of_ball_loads(model, linear_mod
             np.einsum("t,tcj->cj", np.exp(2j * np.pi * np.asarray(f) * t), np.asarray(a))
         )
         np.testing.assert_allclose(pred, got, atol=1e-8 * np.max(np.abs(got)))
+
+
+def test_statistics_cover_the_closed_form_on_simulated_lines(linear_model):
+    """Inner race l = Z with a Rayleigh amplitude (RMS r): in the linear path the axial line
+    Z (f - f_c) is c A, so its amplitude is Rayleigh with RMS c r (c measured from the samples,
+    whose ratio must be one number). Over 100 studies of 100 simulated samples the P50/P90
+    intervals and the exceedance interval of the closed-form P80 cover the closed-form values
+    at the stated 95 % (>= 0.88 reads 95 % within 3 sigma for 100 studies)."""
+    from scipy import stats
+
+    from bearingjax._distributions import sample_key, sample_waviness
+    from bearingjax._mc_statistics import exceedance, percentiles
+
+    r = 0.05e-6
+    d = (WavinessDistribution(16, inner_axial=OrderLaw((16,), "rayleigh", r)), None)
+    n, reps = 100, 100
+    kw = dict(KW, chunk_size=2000, lanes=2000)
+    res = bj.monte_carlo(linear_model, d, n * reps, 7, method="linear", **kw)
+    col = [k for k in res.levels() if k.startswith("b0.line.") and ".axial." in k]
+    assert len(col) == 1, res.levels()
+    x = res.table[col[0]]
+    a = jax.vmap(lambda i: sample_waviness(d, sample_key(7, i))[0].inner_axial.amplitudes[0])(
+        jnp.arange(n * reps, dtype=jnp.uint32)
+    )
+    ratio = x / np.asarray(a)
+    c = float(np.median(ratio))
+    np.testing.assert_allclose(ratio, c, rtol=1e-9)
+    rv = stats.rayleigh(scale=c * r / np.sqrt(2))
+    limit = rv.ppf(0.8)
+    hits = {50: 0, 90: 0, "p": 0}
+    for s in np.split(x, reps):
+        pc = percentiles(s, (50, 90))
+        for q in (50, 90):
+            hits[q] += pc[q][1] <= rv.ppf(q / 100) <= pc[q][2]
+        e = exceedance(s, limit)
+        hits["p"] += e["low"] <= 0.2 <= e["high"]
+    for k, h in hits.items():
+        assert h / reps >= 0.88, (k, h / reps)
