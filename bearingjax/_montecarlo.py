@@ -619,8 +619,9 @@ def monte_carlo(
       update.
     - `lanes`: samples per compiled vmapped call; default 8 for the time solve (the per-sample
       cost bottoms out near 8 on a CPU), 256 for ``method="linear"`` (there the per-call
-      overhead dominates small blocks; use a `chunk_size` that is a multiple). Results are bit-identical for any `chunk_size`, worker or device count at one
-      `lanes`; another `lanes` agrees to the solver tolerance.
+      overhead dominates small blocks; use a `chunk_size` that is a multiple). Results are
+      bit-identical for any `chunk_size`, worker or device count at one `lanes`; another
+      `lanes` agrees to the solver tolerance.
     - `duration`, `transient`, `sample_rate`: of each record (s, s, Hz); the transient is
       discarded.
     - `bands`: :class:`Band` sequence or ``[(low, high), ...]`` Hz; default ISO 15242 (needs
