@@ -52,7 +52,9 @@ def _rigid_motion(q, radius, axial, cos_psi, sin_psi):
     radius = jnp.broadcast_to(radius, jnp.shape(cos_psi))
     g_r = jnp.stack([cos_psi, sin_psi, zero, -axial * sin_psi, axial * cos_psi], axis=-1)
     g_z = jnp.stack([zero, zero, one, radius * sin_psi, -radius * cos_psi], axis=-1)
-    return g_r @ q, g_z @ q
+    # Multiply-and-reduce rather than a dot: XLA:CPU fuses it with the stack (a dot is a
+    # library call of its own on these (balls, 5) shapes).
+    return (g_r * q).sum(axis=-1), (g_z * q).sum(axis=-1)
 
 
 def ball_inputs(
@@ -154,9 +156,13 @@ def rotor_load(
         # r x F with r = (rad cos psi, rad sin psi, ax).
         mx = rad * sin_psi * fzg - ax * fy
         my = ax * fx - rad * cos_psi * fzg
-        return jnp.stack([fx.sum(), fy.sum(), fzg.sum(), mx.sum(), my.sum()])
+        return jnp.stack([fx, fy, fzg, mx, my], axis=-1)
 
-    return load(fr, fz, rad, ax) + load(fr_f, fz_f, rad_c, ax_c)
+    # One (balls, 5) array and one reduction instead of five: XLA:CPU pays per kernel.
+    per_ball = load(fr, fz, rad, ax)
+    if rotating != "inner":  # lambda_i = 0: no friction term on the inner ring
+        per_ball = per_ball + load(fr_f, fz_f, rad_c, ax_c)
+    return jnp.reshape(per_ball, (-1, 5)).sum(axis=0)
 
 
 def race_speeds(speed, rotating: str):

@@ -285,7 +285,9 @@ def _inputs_and_guess(b, bm, position, sign, q, cos_psi, sin_psi, pert, sp: Spin
         b, q, cos_psi, sin_psi, position, sign, bm.offset, perturbation=pert, rotating=sp.rotating
     )
     dd = jnp.stack([inp.delta_r, inp.delta_z, inp.inner_offset, inp.outer_offset]) - bm.d0[:, None]
-    guess = bm.x0[:, None] + bm.sens @ dd  # linear prediction about the operating point
+    # Linear prediction about the operating point; multiply-and-reduce, not a dot (one fused
+    # kernel on XLA:CPU instead of a library call).
+    guess = bm.x0[:, None] + (bm.sens[:, :, None] * dd[None]).sum(axis=1)
     return inp, (guess[0], guess[1])
 
 
@@ -441,8 +443,9 @@ def vector_field(t, y, args):
     sq, sv = _scales()
     q, v = y[:5] * sq, y[5:] * sv
     loads, ok = bearing_loads_at(model, t, q, wavinesses)
-    force = loads.sum(axis=0) - (model.gyro + model.damping) @ v
-    acc = model.mass_inv @ force
+    # Multiply-and-reduce rather than dots (5x5: a library call each on XLA:CPU).
+    force = loads.sum(axis=0) - ((model.gyro + model.damping) * v).sum(axis=1)
+    acc = (model.mass_inv * force).sum(axis=1)
     dy = jnp.concatenate([v / sq, acc / sv])
     # A ball solve that did not converge makes the step fail (NaN -> rejected step).
     return jnp.where(ok, dy, jnp.nan)
