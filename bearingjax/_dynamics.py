@@ -44,6 +44,12 @@ LAYOUTS = ("concat", "grid")
 TRACE_COUNTS: collections.Counter = collections.Counter()
 _Q_SCALE = np.array([1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
 _W0 = 2 * np.pi * 1e3
+# Newton steps per ball solve in the vector field. From the linear prediction the scaled
+# residual of case-1 states falls 5e-4 -> 1.5e-6 -> 2e-9 -> 3e-12 (1 um rotor displacements:
+# 5e-3 -> 3e-5 -> 1e-7 -> 3e-10); balls whose predicted residual after the last step is above
+# 1e-10 continue with the polish tail (_ball._corrected_newton). 3 steps cost ~2 us less per
+# RHS than 5 (experiments/benchmark_simulate.py).
+NEWTON_STEPS_DYNAMIC = 3
 
 
 class BearingModel(eqx.Module):
@@ -73,12 +79,13 @@ class RotorModel(eqx.Module):
     mass_inv: Array
     gyro: Array
     result: RESULTS
-    # Newton steps per ball solve in the vector field (linear guess + corrected Jacobian: 4
-    # reach ~1e-9 N, 5 give margin) and the ball batch layout: "concat", all balls in one flat
+    # Newton steps per ball solve in the vector field (linear guess + corrected Jacobian, see
+    # NEWTON_STEPS_DYNAMIC; the polish tail finishes any ball left above tolerance) and the
+    # ball batch layout: "concat", all balls in one flat
     # batch (per-bearing constants repeated per ball; best for vmapped batches), or "grid",
     # (bearings, balls) with broadcast constants (best for single runs); both measured in
     # experiments/benchmark_simulate.py.
-    newton_steps: int = eqx.field(static=True, default=5)
+    newton_steps: int = eqx.field(static=True, default=NEWTON_STEPS_DYNAMIC)
     layout: str = eqx.field(static=True, default="concat")
 
     @property
@@ -95,7 +102,7 @@ def prepare(
     numerical_damping: float = 1e-5,
     damping=None,
     *,
-    newton_steps: int = 5,
+    newton_steps: int = NEWTON_STEPS_DYNAMIC,
     layout: str = "concat",
     throw: bool = True,
 ) -> RotorModel:
