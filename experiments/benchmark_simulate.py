@@ -6,7 +6,7 @@ started from the static preloaded equilibrium (transient 0), sampled at 20 kHz.
 
 What is measured, in one run, on the CPU (float64):
 
-(a) ``bj.simulate`` for several solver settings over ``--span`` (0.05 s) of simulated time:
+(a) ``bj.simulate`` for several solver settings over ``--span`` (0.02 s) of simulated time:
     the first call (trace + compile + run) and warm calls (best of ``--repeats``) timed apart;
     wall seconds per simulated second; accepted + rejected steps; vector-field evaluations
     (``res.rhs_evaluations`` as reported by the library, and recounted from the solver's
@@ -25,7 +25,7 @@ What is measured, in one run, on the CPU (float64):
     ``20 log10(max |A - A_ref| / max A_ref)`` dB re the strongest line. A line 80 dB below the
     strongest is resolved to 10 % when this error is below -100 dB.
 (d) Throughput of ``eqx.filter_jit(jax.vmap(...))`` over batches of random-amplitude, random-phase
-    waviness of the case-1 structure, ``--batch-span`` (0.02 s): wall time per sample against a
+    waviness of the case-1 structure, ``--batch-span`` (0.01 s): wall time per sample against a
     single run of the same length.
 (e) Gradient (``jax.grad``) of the AC power of the left axial force, ``sum (F_z - mean F_z)^2``,
     with respect to all waviness amplitudes (16 ball + 1 inner race) over ``--grad-span``
@@ -37,7 +37,10 @@ What is measured, in one run, on the CPU (float64):
 Timing: every route is compiled first (first call = trace + compile + run, reported apart), then
 timed in interleaved rounds (best-of), since the machine may be shared.
 
-Run: ``python experiments/benchmark_simulate.py [--span 0.05] [--numpy-span 0.005] ...``
+A summary table gives the issue's figures (wall and process-CPU time: the machine is shared,
+CPU time is steadier) with PASS/MISS per target (judged on wall time).
+
+Run: ``python experiments/benchmark_simulate.py [--span 0.02] [--numpy-span 0.005] ...``
 Writes ``experiments/out/benchmark_simulate.json`` (atomically: temp file + os.replace).
 The machine may be shared: load averages are printed and stored; warm timings are best-of.
 """
@@ -69,18 +72,21 @@ from bearingjax._solvers import get_solver
 OUT = Path(__file__).resolve().parent / "out" / "benchmark_simulate.json"
 
 # Issue targets.
-TARGET_S_PER_SIM_S = 5.0  # one simulated second of case 1 in <= 5 s wall
-TARGET_NUMPY_SPEEDUP = 50.0  # >= 50x faster than numpy/scipy
-TARGET_BATCH_FRACTION = 0.5  # batched cost per sample <= half the single-run cost
-TARGET_GRADIENT_RATIO = 5.0  # gradient <= 5x the forward solve
+TARGET_S_PER_SIM_S = 2.0  # one simulated second of case 1 in <= 2 s wall
+TARGET_NUMPY_SPEEDUP = 100.0  # >= 100x faster than numpy/scipy
+TARGET_BATCH_FRACTION = 0.3  # batched cost per sample <= 0.3 x the single-run cost
+TARGET_GRADIENT_RATIO = 3.0  # gradient <= 3x the forward solve
 
 BASELINE = ("dopri8", 1e-7, 1e-9)  # the library's default
-CONFIGS = [  # (solver, rtol, atol)
+CONFIGS = [  # (solver, rtol, atol); --all-configs adds EXTRA_CONFIGS
     ("dopri8", 1e-7, 1e-9),
-    ("tsit5", 1e-6, 1e-9),
+    ("dopri8", 1e-6, 1e-8),
     ("tsit5", 1e-7, 1e-9),
+]
+EXTRA_CONFIGS = [
+    ("tsit5", 1e-6, 1e-9),
     ("rkf45", 1e-7, 1e-9),
-    ("dopri5", 1e-7, 1e-9),  # extra: the same Dormand-Prince 5(4) pair as scipy's RK45
+    ("dopri5", 1e-7, 1e-9),  # the same Dormand-Prince 5(4) pair as scipy's RK45
 ]
 REFERENCE = ("dopri8", 1e-10, 1e-12)
 
@@ -154,10 +160,15 @@ def load():
 
 
 def timed(fn, *a):
-    t0 = time.perf_counter()
+    """``(out, wall s)``; the process CPU time of the call is left in ``timed.cpu`` (s)."""
+    t0, c0 = time.perf_counter(), time.process_time()
     out = fn(*a)
     jax.block_until_ready(out)
+    timed.cpu = time.process_time() - c0
     return out, time.perf_counter() - t0
+
+
+timed.cpu = float("nan")
 
 
 def spectrum_error_db(sig, ref, dt):
@@ -217,15 +228,95 @@ def stack(trees):
 
 
 # ---------------------------------------------------------------------------------------------
+def summary_table(runs, base_name, numpy_run, single_b, batch, grad_run):
+    """The issue's figures in one table: wall and process-CPU time (the machine is shared, CPU
+    time is the steadier figure), target and PASS/MISS (judged on wall time)."""
+    b = runs[base_name]
+    rows = []  # (what, wall, cpu, target text, pass or None)
+
+    def add(what, wall, cpu=None, target="", ok=None):
+        rows.append((what, wall, cpu, target, ok))
+
+    add(
+        f"time solve, s per simulated s ({base_name})",
+        f"{b['s_per_sim_s']:.2f}",
+        f"{b['cpu_s_per_sim_s']:.2f}",
+        f"<= {TARGET_S_PER_SIM_S:g}",
+        b["s_per_sim_s"] <= TARGET_S_PER_SIM_S,
+    )
+    for n, r in runs.items():
+        if n != base_name:
+            tag = "REF" if r["reference"] else f"spec err {r['spectrum_err_db']:.0f} dB"
+            add(f"  {n} ({tag})", f"{r['s_per_sim_s']:.2f}", f"{r['cpu_s_per_sim_s']:.2f}")
+    add("  compile time apart (first call - warm), s", f"{b['compile_s_est']:.1f}")
+    add("  steps (acc+rej) per simulated s", f"{b['steps_per_sim_s']:.0f}")
+    add("  RHS evaluations per simulated s", f"{b['rhs_per_sim_s']:.0f}")
+    add(
+        "  us per RHS (whole solve / RHS count)",
+        f"{b['us_per_rhs']:.1f}",
+        f"{1e6 * b['warm_cpu_s'] / b['rhs_evaluations_counted']:.1f}",
+    )
+    if numpy_run:
+        add(
+            f"numpy/scipy RK45 reference, s per simulated s ({numpy_run['span_s']:g} s run)",
+            f"{numpy_run['s_per_sim_s']:.1f}",
+            f"{numpy_run['cpu_s_per_sim_s']:.1f}",
+        )
+        ratio = numpy_run["s_per_sim_s"] / b["s_per_sim_s"]
+        add(
+            "  ratio numpy / bearingjax",
+            f"{ratio:.0f}",
+            f"{numpy_run['cpu_s_per_sim_s'] / b['cpu_s_per_sim_s']:.0f}",
+            f">= {TARGET_NUMPY_SPEEDUP:g}",
+            ratio >= TARGET_NUMPY_SPEEDUP,
+        )
+        add(
+            "  agreement: left F_z max diff / p-p (vs baseline, vs REF)",
+            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e}, "
+            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.1e}",
+        )
+    if grad_run:
+        add(
+            f"gradient / forward ({grad_run['span_s']:g} s, 17 amplitudes)",
+            f"{grad_run['grad_over_forward']:.2f}",
+            f"{grad_run['grad_over_forward_cpu']:.2f}",
+            f"<= {TARGET_GRADIENT_RATIO:g}",
+            grad_run["grad_over_forward"] <= TARGET_GRADIENT_RATIO,
+        )
+    for n, r in batch.items():
+        add(
+            f"vmap batch {n}: per-sample cost / single run",
+            f"{r['per_sample_over_single']:.2f}",
+            f"{r['per_sample_over_single_cpu']:.2f}",
+            f"<= {TARGET_BATCH_FRACTION:g}",
+            r["per_sample_over_single"] <= TARGET_BATCH_FRACTION,
+        )
+    head = ("figure", "wall", "CPU", "target", "")
+    cells = [
+        (w, v, "" if c is None else c, t, "" if ok is None else ("PASS" if ok else "MISS"))
+        for w, v, c, t, ok in rows
+    ]
+    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
+    print()
+    print(f"Summary (case 1; load average now {os.getloadavg()}, {os.cpu_count()} CPUs, shared):")
+    fmt = lambda cs: " | ".join(  # noqa: E731
+        x.ljust(w) if i == 0 else x.rjust(w) for i, (x, w) in enumerate(zip(cs, widths))
+    )
+    print(fmt(head))
+    print("-" * len(fmt(head)))
+    for c in cells:
+        print(fmt(c))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--span", type=float, default=0.05, help="simulated time of (a), (c) (s)")
+    ap.add_argument("--span", type=float, default=0.02, help="simulated time of (a), (c) (s)")
     ap.add_argument("--numpy-span", type=float, default=0.005, help="numpy/scipy span (s)")
-    ap.add_argument("--batch-span", type=float, default=0.02, help="span of (d) (s)")
-    ap.add_argument("--grad-span", type=float, default=0.02, help="span of (e) (s)")
+    ap.add_argument("--batch-span", type=float, default=0.01, help="span of (d) (s)")
+    ap.add_argument("--grad-span", type=float, default=0.01, help="span of (e) (s)")
     ap.add_argument("--batch-sizes", type=str, default="8,32")
     ap.add_argument("--sample-rate", type=float, default=20_000.0)
-    ap.add_argument("--repeats", type=int, default=5, help="warm calls per setting (best-of)")
+    ap.add_argument("--repeats", type=int, default=3, help="warm calls per setting (best-of)")
     ap.add_argument(
         "--numpy-newton-steps",
         type=int,
@@ -237,10 +328,10 @@ def main(argv=None):
     ap.add_argument(
         "--numpy-repeats",
         type=int,
-        default=3,
+        default=2,
         help="timed numpy/scipy runs in the rounds (best-of, with the first run)",
     )
-    ap.add_argument("--no-extra-dopri5", action="store_true")
+    ap.add_argument("--all-configs", action="store_true", help="also EXTRA_CONFIGS")
     ap.add_argument("--skip-numpy", action="store_true")
     ap.add_argument("--skip-batch", action="store_true")
     ap.add_argument("--skip-grad", action="store_true")
@@ -292,7 +383,7 @@ def main(argv=None):
     ]
 
     # ---- (a) bearingjax, solver settings ----------------------------------------------------
-    configs = [c for c in CONFIGS if not (args.no_extra_dopri5 and c[0] == "dopri5")]
+    configs = CONFIGS + (EXTRA_CONFIGS if args.all_configs else [])
     runs = {}
     n_span = int(round(args.span * sr))
     t1_span = (n_span - 1) / sr  # integrated span (the last sample time)
@@ -316,6 +407,7 @@ def main(argv=None):
             success=bool(res.success),
             reference=cfg == REFERENCE,
             warm_all_s=[],
+            warm_cpu_all_s=[],
             _res=res,
         )
         print(
@@ -405,9 +497,10 @@ def main(argv=None):
                 first_step=1e-7,
             )
 
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         sol = numpy_solve()
         t_all = [time.perf_counter() - t0]
+        cpu_all = [time.process_time() - c0]
         unconverged = nrot.unconverged_calls
         ts_np = np.arange(n_np) / sr
         ys = sol.sol(ts_np)
@@ -451,15 +544,22 @@ def main(argv=None):
                 continue
             _, t = timed(lambda: sim(*cfg, args.span))
             runs[label(*cfg)]["warm_all_s"].append(t)
+            runs[label(*cfg)]["warm_cpu_all_s"].append(timed.cpu)
         if numpy_run and i < args.numpy_repeats:
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             numpy_solve()
             t_all.append(time.perf_counter() - t0)
+            cpu_all.append(time.process_time() - c0)
         print(f"    round {i + 1}: load {load()}", flush=True)
     for name, r in runs.items():
         w = min(r["warm_all_s"])
+        wc = min(r["warm_cpu_all_s"])
         r.update(
             warm_s=w,
+            warm_cpu_s=wc,
+            cpu_s_per_sim_s=wc / t1_span,
+            steps_per_sim_s=(r["steps"] + r["rejected_steps"]) / t1_span,
+            rhs_per_sim_s=r["rhs_evaluations_counted"] / t1_span,
             second_call_s=r["warm_all_s"][0],
             compile_s_est=r["first_call_s"] - w,
             s_per_sim_s=w / t1_span,
@@ -474,6 +574,8 @@ def main(argv=None):
         t_np = min(t_all)
         numpy_run.update(
             wall_s=t_np,
+            cpu_s=min(cpu_all),
+            cpu_s_per_sim_s=min(cpu_all) / numpy_run["span_s"],
             wall_all_s=t_all,
             s_per_sim_s=t_np / numpy_run["span_s"],
             us_per_rhs=1e6 * t_np / numpy_run["nfev"],
@@ -553,9 +655,12 @@ def main(argv=None):
             )
         for _ in range(args.repeats):  # interleaved rounds
             single_b["warm_all_s"].append(timed(lambda: sim(*BASELINE, args.batch_span))[1])
+            single_b.setdefault("warm_cpu_all_s", []).append(timed.cpu)
             for bsize, (fn, ws) in fns.items():
                 batch[bsize]["warm_all_s"].append(timed(fn, ws)[1])
+                batch[bsize].setdefault("warm_cpu_all_s", []).append(timed.cpu)
         single_b["warm_s"] = min(single_b["warm_all_s"])
+        single_b["warm_cpu_s"] = min(single_b["warm_cpu_all_s"])
         single_b["s_per_sim_s"] = single_b["warm_s"] / t1_b
         print(f"    single: warm {single_b['warm_s']:.3f} s", flush=True)
         for bsize, r in batch.items():
@@ -565,6 +670,8 @@ def main(argv=None):
                 per_sample_s=tw / bsize,
                 per_sample_s_per_sim_s=tw / bsize / t1_b,
                 per_sample_over_single=(tw / bsize) / single_b["warm_s"],
+                per_sample_over_single_cpu=(min(r["warm_cpu_all_s"]) / bsize)
+                / single_b["warm_cpu_s"],
                 load=load(),
             )
             print(
@@ -596,10 +703,12 @@ def main(argv=None):
         v0, tff = timed(f_fwd, a_b0, a_i0)
         print(f"    forward first call {tff:.2f} s; gradient first call (compiles) ...", flush=True)
         g, tgf = timed(f_grad, a_b0, a_i0)
-        tfws, tgws = [], []
+        tfws, tgws, tfcs, tgcs = [], [], [], []
         for _ in range(args.repeats):  # interleaved rounds
             tfws.append(timed(f_fwd, a_b0, a_i0)[1])
+            tfcs.append(timed.cpu)
             tgws.append(timed(f_grad, a_b0, a_i0)[1])
+            tgcs.append(timed.cpu)
         tfw, tgw = min(tfws), min(tgws)
         # Central finite difference along a random direction (relative step 1e-4).
         drng = np.random.default_rng(7)
@@ -621,6 +730,7 @@ def main(argv=None):
             forward_warm_all_s=tfws,
             grad_warm_all_s=tgws,
             grad_over_forward=tgw / tfw,
+            grad_over_forward_cpu=min(tgcs) / min(tfcs),
             directional_ad=ad,
             directional_fd=fd,
             fd_rel_diff=abs(ad - fd) / max(abs(fd), 1e-300),
@@ -845,6 +955,7 @@ def main(argv=None):
             grad_run["grad_over_forward"] <= TARGET_GRADIENT_RATIO,
             "x",
         )
+    summary_table(runs, base_name, numpy_run, single_b, batch, grad_run)
     print()
     print("Targets (issue):")
     for k, (v, ok, unit) in targets.items():
