@@ -351,8 +351,15 @@ def _corrected_newton(u, inp: BallInputs, ctx: BallContext, steps: int, unroll: 
     rate = jnp.minimum(r_last / jnp.where(r_prev > 0, r_prev, 1.0), 1.0)
     need = ~(rate * r_last < _POLISH_RESIDUAL)
     restart = ~(r_last < 1e-3)
-    u = (jnp.where(restart, u0[0], u[0]), jnp.where(restart, u0[1], u[1]))
-    return _damped_newton(u, inp, ctx, _MAX_STEPS, active=need)
+
+    def polish(u):
+        u = (jnp.where(restart, u0[0], u[0]), jnp.where(restart, u0[1], u[1]))
+        return _damped_newton(u, inp, ctx, _MAX_STEPS, active=need)
+
+    # Behind a cond: the tail costs ~8 us per RHS even when its loop runs no iteration
+    # (measured, case 1, 3 steps: 18.8 -> 10.3 us without it). Under vmap the cond becomes a
+    # select and the tail runs (zero iterations where no member needs it), as before.
+    return jax.lax.cond(jnp.any(need), polish, lambda u: u, u)
 
 
 def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int, active=None):
