@@ -44,6 +44,12 @@ LAYOUTS = ("concat", "grid")
 TRACE_COUNTS: collections.Counter = collections.Counter()
 _Q_SCALE = np.array([1e-6, 1e-6, 1e-6, 1e-6, 1e-6])
 _W0 = 2 * np.pi * 1e3
+# Newton steps per ball solve in the vector field. From the linear prediction the scaled
+# residual of case-1 states falls 5e-4 -> 1.5e-6 -> 2e-9 -> 3e-12 (1 um rotor displacements:
+# 5e-3 -> 3e-5 -> 1e-7 -> 3e-10); balls whose predicted residual after the last step is above
+# 1e-10 continue with the polish tail (_ball._corrected_newton). 3 steps cost ~2 us less per
+# RHS than 5 (experiments/benchmark_simulate.py).
+NEWTON_STEPS_DYNAMIC = 3
 
 
 class BearingModel(eqx.Module):
@@ -73,12 +79,13 @@ class RotorModel(eqx.Module):
     mass_inv: Array
     gyro: Array
     result: RESULTS
-    # Newton steps per ball solve in the vector field (linear guess + corrected Jacobian: 4
-    # reach ~1e-9 N, 5 give margin) and the ball batch layout: "concat", all balls in one flat
+    # Newton steps per ball solve in the vector field (linear guess + corrected Jacobian, see
+    # NEWTON_STEPS_DYNAMIC; the polish tail finishes any ball left above tolerance) and the
+    # ball batch layout: "concat", all balls in one flat
     # batch (per-bearing constants repeated per ball; best for vmapped batches), or "grid",
     # (bearings, balls) with broadcast constants (best for single runs); both measured in
     # experiments/benchmark_simulate.py.
-    newton_steps: int = eqx.field(static=True, default=5)
+    newton_steps: int = eqx.field(static=True, default=NEWTON_STEPS_DYNAMIC)
     layout: str = eqx.field(static=True, default="concat")
 
     @property
@@ -95,7 +102,7 @@ def prepare(
     numerical_damping: float = 1e-5,
     damping=None,
     *,
-    newton_steps: int = 5,
+    newton_steps: int = NEWTON_STEPS_DYNAMIC,
     layout: str = "concat",
     throw: bool = True,
 ) -> RotorModel:
@@ -285,7 +292,9 @@ def _inputs_and_guess(b, bm, position, sign, q, cos_psi, sin_psi, pert, sp: Spin
         b, q, cos_psi, sin_psi, position, sign, bm.offset, perturbation=pert, rotating=sp.rotating
     )
     dd = jnp.stack([inp.delta_r, inp.delta_z, inp.inner_offset, inp.outer_offset]) - bm.d0[:, None]
-    guess = bm.x0[:, None] + bm.sens @ dd  # linear prediction about the operating point
+    # Linear prediction about the operating point; multiply-and-reduce, not a dot (one fused
+    # kernel on XLA:CPU instead of a library call).
+    guess = bm.x0[:, None] + (bm.sens[:, :, None] * dd[None]).sum(axis=1)
     return inp, (guess[0], guess[1])
 
 
@@ -441,8 +450,9 @@ def vector_field(t, y, args):
     sq, sv = _scales()
     q, v = y[:5] * sq, y[5:] * sv
     loads, ok = bearing_loads_at(model, t, q, wavinesses)
-    force = loads.sum(axis=0) - (model.gyro + model.damping) @ v
-    acc = model.mass_inv @ force
+    # Multiply-and-reduce rather than dots (5x5: a library call each on XLA:CPU).
+    force = loads.sum(axis=0) - ((model.gyro + model.damping) * v).sum(axis=1)
+    acc = (model.mass_inv * force).sum(axis=1)
     dy = jnp.concatenate([v / sq, acc / sv])
     # A ball solve that did not converge makes the step fail (NaN -> rejected step).
     return jnp.where(ok, dy, jnp.nan)
