@@ -229,6 +229,13 @@ from ._waviness import Waviness as Waviness_  # noqa: E402
 @eqx.filter_jit
 def _chunk(model, distribution, spec, base_key, indices):
     keys = jax.vmap(lambda i: jax.random.fold_in(base_key, i))(indices)
+    if indices.shape[0] == 1:
+        # One lane: no vmap at all. Under vmap (even of one) the per-sample branches of the
+        # solve (the ball solve's polish tail behind lax.cond, diffrax's step acceptance)
+        # become selects that evaluate both sides; on a CPU one sample alone is cheaper than a
+        # lane of a vmapped block (experiments/benchmark_monte_carlo.py).
+        out = sample_summary(model, distribution, spec, keys[0])
+        return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], out)
     return jax.vmap(lambda k: sample_summary(model, distribution, spec, k))(keys)
 
 
@@ -617,9 +624,11 @@ def monte_carlo(
     - `n_samples`, `seed`: sample ``i`` uses ``fold_in(key(seed), i)``.
     - `chunk_size`: samples per chunk: per store file, per process / Dask task, per progress
       update.
-    - `lanes`: samples per compiled vmapped call; default 8 for the time solve (the per-sample
-      cost bottoms out near 8 on a CPU), 256 for ``method="linear"`` (there the per-call
-      overhead dominates small blocks; use a `chunk_size` that is a multiple). Results are
+    - `lanes`: samples per compiled call (a vmap of that many; 1: no vmap). Default: for the
+      time solve 1 on a CPU (a vmapped block of 8 cost 1.57x per sample of a lone run) and 8
+      on an accelerator; 256 for ``method="linear"`` (there the per-call overhead dominates
+      small blocks; use a `chunk_size` that is a multiple). The default is stored with the
+      run, so resuming on another backend refuses rather than mixes. Results are
       bit-identical for any `chunk_size`, worker or device count at one `lanes`; another
       `lanes` agrees to the solver tolerance.
     - `duration`, `transient`, `sample_rate`: of each record (s, s, Hz); the transient is
@@ -666,7 +675,7 @@ def monte_carlo(
                 f"distribution[{k}] is for {d.n_balls} balls, bearing {k} has {b.n_balls}"
             )
     if lanes is None:
-        lanes = 256 if method == "linear" else 8
+        lanes = _default_lanes(method)
     for name, v in (("n_samples", n_samples), ("chunk_size", chunk_size), ("lanes", lanes)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ValueError(f"{name} = {v!r} must be an integer >= 1")
@@ -757,6 +766,16 @@ def monte_carlo(
     keys = chunks[0].keys()
     table = {k: np.concatenate([chunks[c][k] for c in range(n_chunks)]) for k in keys}
     return MonteCarloResult(table, int(seed), spec, int(chunk_size), time.perf_counter() - t0)
+
+
+def _default_lanes(method: str) -> int:
+    """Samples per compiled call when `lanes` is not given: 256 for the linear path; for the
+    time solve 1 on a CPU (a vmapped adaptive solve steps its lanes together and evaluates both
+    sides of every per-sample branch: measured 1.57x the cost per sample of a lone run for a
+    block of 8, paper spindle, 20 orders per component) and 8 on an accelerator."""
+    if method == "linear":
+        return 256
+    return 1 if jax.default_backend() == "cpu" else 8
 
 
 def _bar(progress, total, initial):

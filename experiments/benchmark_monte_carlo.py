@@ -4,10 +4,11 @@
   damping; 20 random orders per component on both bearings (inner and outer race radial:
   power law over orders 2-40 by twos / 3-41; balls: orders 2-21; oversize 0.1 um std);
 - records of ``--duration`` (0.1 s) after a discarded ``--transient`` (0.02 s, several time
-  constants of the slowest damped mode), 20 kHz, ISO 15242 bands;
+  constants of the slowest damped mode), 25 kHz (ball order 20 at 10.4 kHz stays below Nyquist), ISO 15242 bands;
 - (a) one sample alone (no vmap): first call (trace + compile + run) and a warm call;
-- (b) a vmapped block of ``lanes`` samples (``monte_carlo(..., workers=None)``): per-sample cost
-  against (a) (target <= 0.3);
+- (b) a vmapped block of ``--lanes`` (8) samples: per-sample cost against (a) (target <= 0.3;
+  on a CPU the lanes step together and every per-sample branch becomes a select, so (c) and
+  (d) use the library's default, one lane without vmap);
 - (c) the same samples in this process (warm) and in 2 spawned worker processes (each traces
   and compiles first, in parallel): steady throughput ratio with the compile time of (b)
   taken off (target >= 1.8), and the raw times;
@@ -62,7 +63,7 @@ def main(argv=None):
     ap.add_argument("--samples", type=int, default=1000)
     ap.add_argument("--duration", type=float, default=0.1)
     ap.add_argument("--transient", type=float, default=0.02)
-    ap.add_argument("--lanes", type=int, default=8)
+    ap.add_argument("--lanes", type=int, default=8, help="vmap width of the (b) block")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--compare", type=int, default=16, help="samples for the 1 vs 2 processes")
     ap.add_argument("--quick", action="store_true")
@@ -77,16 +78,15 @@ def main(argv=None):
     kw = dict(
         duration=a.duration,
         transient=a.transient,
-        sample_rate=20_000.0,
+        sample_rate=25_000.0,
         progress=False,
-        lanes=a.lanes,
         chunk_size=a.lanes,
-    )
+    )  # (c), (d): the library's default lanes (1 on a CPU: no vmap)
     rows, out = [], {"arguments": vars(a), "load_before": load0}
 
     # (a) one sample alone
     w = tuple(bj.sample_waviness(x, bj.sample_key(0, 0)) for x in dist)
-    sim = dict(duration=a.duration, transient=a.transient, sample_rate=20_000.0)
+    sim = dict(duration=a.duration, transient=a.transient, sample_rate=25_000.0)
     t = time.perf_counter()
     r = bj.simulate(model, w, **sim)
     r.q.block_until_ready()
@@ -100,11 +100,11 @@ def main(argv=None):
     # (b) one vmapped block of `lanes` samples, in this process
     rss0 = rss_mb()
     t = time.perf_counter()
-    bj.monte_carlo(model, dist, a.lanes, 1, **kw)
+    bj.monte_carlo(model, dist, a.lanes, 1, lanes=a.lanes, **kw)
     block_first = time.perf_counter() - t
     rss_chunk = rss_mb() - rss0
     t = time.perf_counter()
-    res = bj.monte_carlo(model, dist, a.lanes, 2, **kw)
+    res = bj.monte_carlo(model, dist, a.lanes, 2, lanes=a.lanes, **kw)
     per = (time.perf_counter() - t) / a.lanes
     frac = per / single
     rows.append(
@@ -121,7 +121,7 @@ def main(argv=None):
     # (c) one vs two worker processes on the same samples. One process: this one, warm. Two:
     # spawned processes that each trace and compile first (in parallel), so the steady
     # throughput ratio is ``one / (two - compile)`` with `compile` from (b).
-    compile_s = block_first - per * a.lanes
+    compile_s = single_first - single  # the one-lane program of the default lanes on a CPU
     t = time.perf_counter()
     bj.monte_carlo(model, dist, a.compare, 3, **kw)
     one = time.perf_counter() - t

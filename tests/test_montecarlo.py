@@ -149,6 +149,18 @@ def test_results_do_not_depend_on_the_chunk_size(mc, setup):
         assert_same_tables(other.table, res.table)
 
 
+@pytest.mark.slow
+def test_one_lane_runs_without_vmap_and_agrees(mc, setup):
+    """lanes=1 (the CPU default): one sample per call, no vmap; chunk-size independent
+    bitwise, and equal to the 2-lane blocks to the solver tolerance (codes exactly)."""
+    res, _ = mc
+    model, dist = setup
+    opts = dict(job.OPTIONS, lanes=1)
+    one = monte_carlo(model, dist, N, job.SEED, chunk_size=1, **opts)
+    assert_same_tables(monte_carlo(model, dist, N, job.SEED, chunk_size=3, **opts).table, one.table)
+    assert_agree_to_solver_tolerance(one.table, res.table)
+
+
 def test_resume_reads_back_and_recomputes_only_missing_chunks(mc, setup):
     res, store = mc
     model, dist = setup
@@ -235,7 +247,13 @@ def test_two_devices_match_in_process(tmp_path):
     # Through a shard_map over a 2-device mesh XLA compiles the partitioned program to other
     # fused arithmetic; the adaptive step sequence carries the last-bit differences to the
     # solver tolerance. Levels agree to 1e-6 of the largest level of their kind; codes exactly.
-    m = dict(np.load(tmp_path / "d_shard_map.npz"))
+    assert_agree_to_solver_tolerance(dict(np.load(tmp_path / "d_shard_map.npz")), p)
+
+
+def assert_agree_to_solver_tolerance(m, p):
+    """Codes and indices equal; levels to 1e-3 relative or 1e-6 of the largest level of their
+    kind (velocity, force, line, min): the radial levels of an axial-only excitation are
+    round-off (1e-11 N) and differ at their own scale."""
     np.testing.assert_array_equal(m["result"], p["result"])
     np.testing.assert_array_equal(m["index"], p["index"])
     for k in p:
