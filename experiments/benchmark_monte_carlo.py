@@ -4,7 +4,8 @@
   damping; 20 random orders per component on both bearings (inner and outer race radial:
   power law over orders 2-40 by twos / 3-41; balls: orders 2-21; oversize 0.1 um std);
 - records of ``--duration`` (0.1 s) after a discarded ``--transient`` (0.02 s, several time
-  constants of the slowest damped mode), 25 kHz (ball order 20 at 10.4 kHz stays below Nyquist), ISO 15242 bands;
+  constants of the slowest damped mode), 25 kHz (ball order 20 at 10.4 kHz stays below
+  Nyquist), ISO 15242 bands;
 - (a) one sample alone (no vmap): first call (trace + compile + run) and a warm call;
 - (b) a vmapped block of ``--lanes`` (8) samples: per-sample cost against (a) (target <= 0.3;
   on a CPU the lanes step together and every per-sample branch becomes a select, so (c) and
