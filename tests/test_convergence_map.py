@@ -226,6 +226,7 @@ def test_codes_under_vmap_and_throw(paper_bearing):
     assert bool(np.all(np.asarray(eq.balls[0].converged)))
 
 
+@pytest.mark.slow  # 15 s of compiles
 def test_natural_frequencies_without_equilibrium(paper_spindle):
     still = bj.presets.jang_jeong_2004(centrifugal=False, gyroscopic=False)
     loose = (-1e-4, -1e-4)  # groove centres 0.1 mm closer axially: no ball touches both races

@@ -109,6 +109,7 @@ def test_low_speed_cage_frequency_limit(paper_bearing):
     assert_rel(op.ball_spin_frequency, fb, 1e-6, "f_b low speed")
 
 
+@pytest.mark.slow  # compiles optimistix root_find (26 s)
 def test_hand_newton_matches_optimistix(paper_bearing):
     ctx = bj.context_from_bearing(paper_bearing, W, 0.0)
     rng = np.random.default_rng(0)
@@ -178,6 +179,7 @@ def test_contact_loss_gives_zero_force_and_finite_gradient(paper_bearing):
     assert abs(float(st.outer_contact_angle[0])) < 1e-6
 
 
+@pytest.mark.slow  # several statics compiles (17 s)
 def test_unloaded_balls_raise(paper_spindle, paper_bearing):
     # Under a pure axial load every ball carries P/Z > 0 by construction; a rotor pushed
     # radially by 60 um (the contact deflections are ~8 um) unloads the balls on one side.

@@ -59,6 +59,9 @@ def linear_run(linear_model, scale=AMP, seed=SEED):
     return bj.monte_carlo(linear_model, dist(scale), N, seed, method="linear", **KW)
 
 
+# A time-solve Monte Carlo run (55 s): slow. The linear path against the time solve is also in
+# the default suite (tests/test_linear.py).
+@pytest.mark.slow
 def test_same_columns_and_agreement_with_time_solve(time_run, linear_model):
     """Same seeds, same columns. Measured (this file's sizes): lines within 2.4e-3 relative,
     upper-band levels within 4e-4 (the 20 ms transient has decayed there and the window
@@ -116,7 +119,7 @@ def test_gradient_matches_central_differences(model, linear_model):
     """d mean(upper-band radial velocity) / d(Rayleigh RMS) by the pathwise derivative through
     the vmapped first-order summaries, against central differences at the same keys."""
     column = "b0.velocity_radial.band1"
-    kw = {k: v for k, v in KW.items() if k not in ("chunk_size", "progress")}
+    kw = {k: v for k, v in KW.items() if k not in ("chunk_size", "lanes", "progress")}
     value, grad, rows = bj.sensitivity(linear_model, dist(), column, N, SEED, method="linear", **kw)
     g = np.asarray(grad[0].inner_radial.scale)
     assert {r[0] for r in rows} >= {f"b0.inner_radial.scale[l={o}]" for o in ORDERS}

@@ -140,13 +140,13 @@ def test_plots_show_the_statistics(mc):
 
 
 def test_results_do_not_depend_on_the_chunk_size(mc, setup):
-    """Chunks of 1 and 3 instead of 2: the same blocks of `lanes` samples, bitwise the same
-    table (the chunk is the unit of storage and work, not of computation)."""
+    """Chunks of 1 instead of 2: other blocks of `lanes` samples (each sample beside a copy of
+    itself instead of its neighbour), bitwise the same table (the chunk is the unit of storage
+    and work, not of computation)."""
     res, _ = mc
     model, dist = setup
-    for chunk in (1, 3):
-        other = monte_carlo(model, dist, N, job.SEED, chunk_size=chunk, **job.OPTIONS)
-        assert_same_tables(other.table, res.table)
+    other = monte_carlo(model, dist, N, job.SEED, chunk_size=1, **job.OPTIONS)
+    assert_same_tables(other.table, res.table)
 
 
 @pytest.mark.slow

@@ -35,6 +35,7 @@ def test_rocking_split_is_gyroscopic(modes, paper_spindle):
     assert_rel(split, 745.0 - 657.0, 0.01, "paper's 88 Hz split")
 
 
+@pytest.mark.slow  # another spindle, its own compiles (21 s)
 def test_back_to_back_contradicts_paper(paper_spindle):
     sp = bj.presets.jang_jeong_2004(arrangement="back_to_back")
     m = {x.name: x.frequency for x in bj.natural_frequencies(sp)}

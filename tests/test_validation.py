@@ -105,9 +105,13 @@ def test_prepare_refuses_bad_input(paper_spindle, paper_bearing):
 def test_aliasing_warns_with_the_line(model):
     with pytest.warns(bj.AliasingWarning, match=r"I line at 1[34]\d\d\.\d Hz"):
         bj.simulate(model, (inner16(), None), duration=0.004, transient=0.0, sample_rate=2000.0)
+    # Above twice the line: no warning (the check simulate runs first, without a second
+    # compile of the simulation for another output length).
+    from bearingjax._dynamics import _check_aliasing
+
     with warnings.catch_warnings():
         warnings.simplefilter("error", bj.AliasingWarning)
-        bj.simulate(model, (inner16(), None), duration=0.004, transient=0.0, sample_rate=4000.0)
+        _check_aliasing(model, (inner16(), None), 4000.0)
 
 
 @pytest.fixture(scope="module")
