@@ -84,11 +84,14 @@ def test_simulate_end_to_end(tmp_path, cache):
 
 @pytest.mark.slow
 def test_second_run_uses_the_cache(tmp_path, cache):
-    import time
+    """The second identical run finds every compiled program in the persistent cache: it adds
+    no entry (a timing comparison would depend on the machine's load)."""
 
-    times = []
+    def entries():
+        return {p.name for p in cache.rglob("*") if p.is_file() and not p.name.endswith("-atime")}
+
+    counts = []
     for i in range(2):
-        t0 = time.perf_counter()
         r = run(
             [
                 "simulate",
@@ -103,9 +106,10 @@ def test_second_run_uses_the_cache(tmp_path, cache):
             ],
             cache,
         )
-        times.append(time.perf_counter() - t0)
         assert r.returncode == 0, r.stderr
-    assert times[1] < times[0]
+        counts.append(entries())
+    assert counts[0], "the first run wrote no compiled program to the cache"
+    assert counts[1] == counts[0], sorted(counts[1] - counts[0])
 
 
 def test_failures_exit_with_the_reason(tmp_path, cache):
