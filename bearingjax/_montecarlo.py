@@ -625,7 +625,7 @@ def monte_carlo(
     - `chunk_size`: samples per chunk: per store file, per process / Dask task, per progress
       update.
     - `lanes`: samples per compiled call (a vmap of that many; 1: no vmap). Default: for the
-      time solve 1 on a CPU (a vmapped block of 8 cost 1.57x per sample of a lone run) and 8
+      time solve 1 on a CPU (a vmapped block of 8 cost 1.2-1.6x per sample of a lone run) and 8
       on an accelerator; 256 for ``method="linear"`` (there the per-call overhead dominates
       small blocks; use a `chunk_size` that is a multiple). The default is stored with the
       run, so resuming on another backend refuses rather than mixes. Results are
@@ -771,7 +771,7 @@ def monte_carlo(
 def _default_lanes(method: str) -> int:
     """Samples per compiled call when `lanes` is not given: 256 for the linear path; for the
     time solve 1 on a CPU (a vmapped adaptive solve steps its lanes together and evaluates both
-    sides of every per-sample branch: measured 1.57x the cost per sample of a lone run for a
+    sides of every per-sample branch: measured 1.2-1.6x the cost per sample of a lone run for a
     block of 8, paper spindle, 20 orders per component) and 8 on an accelerator."""
     if method == "linear":
         return 256
