@@ -722,10 +722,18 @@ def monte_carlo(
         if store is not None:
             _update_manifest(store, chunks)
 
+    store_arg = None if store is None else str(store)
+
     def payload(c):
-        store_ = None if store is None else str(store)
-        return (model, distribution, spec, int(seed), c, int(chunk_size), int(n_samples)) + (
-            store_,
+        return (
+            model,
+            distribution,
+            spec,
+            int(seed),
+            c,
+            int(chunk_size),
+            int(n_samples),
+            store_arg,
             int(lanes),
         )
 

@@ -239,11 +239,7 @@ def bearing_loads(
     ``(F_x, F_y, F_z, M_x, M_y)`` on the rotor (N, N m), and a tuple of :class:`BallState`.
     """
     q = jnp.asarray(q, float)
-    if offsets is None:
-        offsets, guesses, pre = _offsets_nothrow_jit(spindle)
-        offsets = tuple(raise_if_failed(r, "preload", e) for e, r in zip(offsets, pre))
-    else:
-        offsets = tuple(jnp.asarray(e, float) for e in offsets)
+    offsets, guesses = _given_or_preload_offsets(spindle, offsets, guesses)
     # One compiled program per structure: called eagerly the nested Newton loops dispatch op
     # by op (20 s for the paper's spindle).
     return _bearing_loads_jit(spindle, q, offsets, cage_angles, perturbations, guesses)
@@ -356,7 +352,7 @@ def check_spindle(spindle: "Spindle", q=None, offsets=None) -> SpindleEquilibriu
     """
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
     if offsets is None:
-        offsets, guesses, pre_results = _offsets_and_guesses(spindle, throw=False)
+        offsets, guesses, pre_results = _offsets_and_guesses(spindle)
     else:
         offsets = tuple(jnp.asarray(e, float) for e in offsets)
         guesses = None
@@ -371,8 +367,8 @@ def _check_jit(spindle, offsets):
     return check_spindle(spindle, None, offsets)
 
 
-def _offsets_and_guesses(spindle, throw: bool):
-    """Preload offsets, codes and centred ball positions of every bearing."""
+def _offsets_and_guesses(spindle):
+    """Preload offsets, centred ball positions and codes of every bearing (traceable)."""
     speed = spindle.speed if spindle.preload_mode == "force" else 0.0 * spindle.speed
     pre = [
         _preload(
@@ -398,10 +394,19 @@ def _offsets_and_guesses(spindle, throw: bool):
             )
             for b, (e, res, g) in zip(spindle.bearings, pre)
         ]
-    if throw:
-        offsets = tuple(raise_if_failed(r, "preload", e) for e, r, _ in pre)
-        return offsets, tuple(g for _, _, g in pre)
     return offsets, tuple(g for _, _, g in pre), tuple(r for _, r, _ in pre)
+
+
+_offsets_jit = eqx.filter_jit(_offsets_and_guesses)
+
+
+def _given_or_preload_offsets(spindle, offsets, guesses):
+    """`offsets` as arrays, or, when None, the preload's (one compiled solve; a failed preload
+    raises SolverError outside jit, eqx.error_if inside) with its centred ball guesses."""
+    if offsets is not None:
+        return tuple(jnp.asarray(e, float) for e in offsets), guesses
+    offsets, guesses, pre = _offsets_jit(spindle)
+    return tuple(raise_if_failed(r, "preload", e) for e, r in zip(offsets, pre)), guesses
 
 
 @eqx.filter_jit
@@ -417,15 +422,8 @@ def bearing_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> A
     **Returns:** shape ``(bearings, 5, 5)`` (N/m, N/rad, N m/m, N m/rad).
     """
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
-    if offsets is None:
-        offsets, guesses, pre = _offsets_nothrow_jit(spindle)
-        offsets = tuple(raise_if_failed(r, "preload", e) for e, r in zip(offsets, pre))
-    else:
-        offsets = tuple(jnp.asarray(e, float) for e in offsets)
+    offsets, guesses = _given_or_preload_offsets(spindle, offsets, guesses)
     return _stiffness_jit(spindle, q, offsets, guesses)
-
-
-_offsets_nothrow_jit = eqx.filter_jit(lambda spindle: _offsets_and_guesses(spindle, throw=False))
 
 
 def rotor_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> Array:
