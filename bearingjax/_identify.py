@@ -54,6 +54,7 @@ class IdentificationResult:
       nothing was simulated), `waviness`.
     - `lines`: ``(frequency, label)`` of the lines of the unknowns' components (Table 3).
     - `start_values`: final values of every start (starts x fitted unknowns).
+    - `method`: ``"time"`` or ``"linear"``, how the model spectra were computed.
     """
 
     unknowns: list
@@ -75,6 +76,7 @@ class IdentificationResult:
     result: RESULTS = field(default_factory=lambda: RESULTS.successful)
     lines: list = field(default_factory=list)
     start_values: np.ndarray | None = None
+    method: str = "time"
 
     def table(self) -> str:
         rows = []
@@ -158,7 +160,7 @@ def identify(
     starts: int = 1,
     seed: int = 0,
     band_bins: float = 2.0,
-    amplitude: str = "log",
+    amplitude: str | None = None,
     broadband_weight: float = 1e-3,
     rtol: float = 1e-7,
     atol: float = 1e-9,
@@ -166,6 +168,7 @@ def identify(
     xtol: float = 1e-5,
     progress: bool = True,
     throw: bool = True,
+    method: str = "time",
 ) -> IdentificationResult:
     """Identify waviness amplitudes/phases from a measured spectrum.
 
@@ -195,9 +198,12 @@ def identify(
       scale the starting amplitudes by random factors in [1/2, 2] (multi-start), all evaluated
       together with ``vmap`` in one compiled program; the best is returned.
     - `band_bins`: half-width of the bands around the unknowns' lines (bins).
-    - `amplitude`: misfit of a magnitude spectrum in the bands: ``"log"`` (default; relative
-      errors, every line counts, floor 60 dB below the strongest band bin) or ``"linear"``
-      (absolute errors, normalised by the strongest band bin: the strong lines dominate).
+    - `amplitude`: misfit of a magnitude spectrum in the bands: ``"log"`` (relative errors,
+      every line counts, floor 60 dB below the strongest band bin; the default with
+      ``method="time"``) or ``"linear"`` (absolute errors, normalised by the strongest band bin:
+      the strong lines dominate; the default with ``method="linear"``, whose model lacks the
+      weak second-order lines that a log misfit would make it chase: measured on case 1 at
+      1 um, the inner-race amplitude came out 30 % high with ``"log"``).
       Complex spectra are always compared on their real and imaginary parts.
     - `broadband_weight`: weight of the whole-spectrum term (linear amplitude).
     - `rtol`, `atol`: tolerances of the simulation.
@@ -207,6 +213,14 @@ def identify(
     - `progress`: print iteration, loss, parameters and time.
     - `throw`: True raises :class:`SolverError` when the optimiser stops before converging
       (or the simulation fails at every start); False returns the result with its code.
+    - `method`: how the model spectra are computed. ``"time"`` (default): the Diffrax time
+      solve, every line of Tables 3-5. ``"linear"``: the first-order frequency-domain path
+      (:func:`~bearingjax.linear_response`; the record is synthesised from its lines at the
+      record's sample times and analysed as a simulated one), no time stepping: a fast first
+      pass for small waviness, whose result is a good `initial` for a ``"time"`` refinement
+      (``notebooks/03_identification.ipynb``). It has none of the second-order lines (Tables
+      4-5) and no start-up transient; it refuses (``SolverError``) spindles whose stiffness
+      depends on the cage angle, as :func:`~bearingjax.linearise` does. `rtol`/`atol` are unused.
 
     **Returns:** :class:`IdentificationResult`.
 
@@ -220,6 +234,10 @@ def identify(
     reuse them.
     """
     t_start = time.perf_counter()
+    if method not in ("time", "linear"):
+        raise ValueError(f"method must be 'time' or 'linear', got {method!r}")
+    if amplitude is None:
+        amplitude = "linear" if method == "linear" else "log"
     unknowns, template = _check_arguments(
         model, measured, unknowns, template, optimiser, starts, steps, transient, amplitude
     )
@@ -232,12 +250,13 @@ def identify(
     template = set_values(template, [unknowns[i] for i in held], jnp.asarray(x0[list(held)]))
     fit = [i for i in range(len(unknowns)) if i not in held]
     seen = [u for i, u in enumerate(unknowns) if i not in blind]  # their lines make the bands
-    done = partial(_merge, unknowns, x0, held, measured, model, t_start)
+    done = partial(_merge, unknowns, x0, held, measured, model, t_start, method=method)
     if not seen:
         return done(None, template)
     sub = tuple(unknowns[i] for i in fit) or tuple(seen)  # (all held: evaluate, fit nothing)
     pb = make_problem(model, measured, template, seen, sub, transient, band_bins,
-                      broadband_weight, rtol, atol, amplitude, sample_rate)  # fmt: skip
+                      broadband_weight, rtol, atol, amplitude, sample_rate,
+                      method)  # fmt: skip
     if not fit:
         return done(_evaluate(pb, x0, seen, unknowns), template)
     if progress:
@@ -405,6 +424,7 @@ def _merge(
     fit=(),
     result=RESULTS.successful,
     message="nothing to fit",
+    method="time",
 ) -> IdentificationResult:
     """The result over all unknowns: the fitted ones from `fitted` (a dict of the fit's
     fields, or None when nothing was simulated), the held ones at their starting values."""
@@ -454,6 +474,7 @@ def _merge(
         message=message,
         result=result,
         lines=labelled_lines(model, unknowns, measured.frequencies),
+        method=method,
         **fitted,
     )
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from ._dynamics import RotorModel, simulate
 from ._frequencies import principal_lines
+from ._linear import linear_response, linearise
 from ._measured import _spectrum_jnp
 from ._peaks import line_contexts
 
@@ -188,6 +189,10 @@ class Problem(eqx.Module):
     transient: float = eqx.field(static=True)
     rtol: float = eqx.field(static=True)
     atol: float = eqx.field(static=True)
+    # "time": the Diffrax solve; "linear": the first-order frequency-domain path (`linear`
+    # holds its LinearModel, linearised once per problem).
+    method: str = eqx.field(static=True, default="time")
+    linear: object = None
 
     @property
     def band_size(self) -> int:
@@ -207,9 +212,11 @@ def make_problem(
     atol,
     amplitude="log",
     sample_rate=None,
+    method="time",
 ) -> Problem:
     """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`; the record
-    from the measured grid and its sample rate (`sample_rate`, or the spectrum's own)."""
+    from the measured grid and its sample rate (`sample_rate`, or the spectrum's own); the
+    model spectra from `method` (``"time"`` or ``"linear"``)."""
     names = tuple(measured.channels)
     f = np.asarray(measured.frequencies)
     rate, n = measured.record(sample_rate)
@@ -235,6 +242,9 @@ def make_problem(
         transient=float(transient),
         rtol=float(rtol),
         atol=float(atol),
+        method=method,
+        # Raises by name where the linearisation does not apply (cage-angle dependence).
+        linear=linearise(model) if method == "linear" else None,
     )
     if np.any(np.asarray(pb.scale) <= 0):
         raise ValueError("a measured channel is zero in every band of the unknowns' lines")
@@ -256,8 +266,18 @@ def to_theta(values, unknowns) -> np.ndarray:
 
 
 def model_spectra(theta, pb: Problem, adjoint):
-    """Model spectra on the measured grid and a flag: True where the simulation succeeded."""
+    """Model spectra on the measured grid and a flag: True where the simulation succeeded.
+
+    With ``pb.method == "linear"`` the record is synthesised from the first-order lines at the
+    record's sample times (the same times and phases as the time solve's record after its
+    transient) and goes through the same spectrum as a simulated one; it has no start-up
+    transient and none of the second-order lines (Tables 4-5)."""
     w = set_values(pb.template, pb.unknowns, to_values(theta, pb.unknowns))
+    if pb.method == "linear":
+        resp = linear_response(pb.linear, w, throw=False)
+        ts = pb.transient + jnp.arange(pb.n, dtype=float) / pb.rate
+        ch = resp.signals(ts)
+        return tuple(_spectrum_jnp(ch[k])[: pb.n_bins] for k in pb.names), resp.success
     res = simulate(
         pb.model,
         w,

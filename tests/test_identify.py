@@ -440,3 +440,56 @@ def test_zero_jacobian_start_refused(setup):
             transient=TR,
             **FAST,
         )
+
+
+# --- the frequency-domain first pass (method="linear") ----------------------------------
+
+
+def test_unknown_method_refused(model, no_simulation):
+    meas = _synthetic(model, None)
+    with pytest.raises(ValueError, match="method must be 'time' or 'linear', got 'fft'"):
+        bj.identify(model, meas, CASE1[1:], bj.presets.jang_jeong_2004_case(1), method="fft")
+
+
+@pytest.mark.slow  # 40 s, nearly all of it compiling the linear misfit and its Jacobian
+def test_linear_method_twin_without_time_stepping(model, no_simulation):
+    # A measurement made by the linear path itself: the linear identification recovers the
+    # amplitudes it was made with, without tracing a single simulation (no_simulation).
+    truth = bj.presets.jang_jeong_2004_case(1, amplitude=0.1e-6)  # the linear path's ground
+    resp = bj.linear_response(model, truth)
+    ts = TR + np.arange(int(round(DUR * RATE))) / RATE
+    sig = {k: np.asarray(v) for k, v in resp.signals(ts).items() if k in ("Fz[0]", "Fz[1]")}
+    meas = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
+    true_values = _misfit.template_values(truth, CASE1)
+    out = bj.identify(
+        model, meas, CASE1, truth, initial=true_values * [1.5, 0.5], transient=TR,
+        method="linear", **FAST,
+    )  # fmt: skip
+    assert out.method == "linear" and out.converged
+    np.testing.assert_allclose(out.values, true_values, rtol=1e-4)
+    assert np.all(out.identifiable) and np.all(out.standard_errors > 0)
+
+
+@pytest.mark.slow
+def test_linear_first_pass_then_time_solve_refinement(setup):
+    # Case 1 (1 um) measured by the time solve, 1 % noise. The linear pass (absolute-amplitude
+    # misfit by default: the strong first-order lines decide) lands within 2 % (measured
+    # 0.4 %); the time solve started there lands where it lands from the far start, in fewer
+    # iterations (measured 1 against 3).
+    model, truth, sig = setup
+    meas = _noisy(bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False), 0.01, 0)
+    t0 = time.perf_counter()
+    first = bj.identify(model, meas, CASE1, truth, initial=[1.5e-6, 0.5e-6], transient=TR,
+                        method="linear", **FAST)  # fmt: skip
+    t_first = time.perf_counter() - t0
+    assert first.converged and first.method == "linear"
+    np.testing.assert_allclose(first.values, [1e-6, 1e-6], rtol=0.02)
+    refined = bj.identify(model, meas, CASE1, truth, initial=first.values, transient=TR, **FAST)
+    assert refined.converged and refined.method == "time"
+    np.testing.assert_allclose(refined.values, [1e-6, 1e-6], rtol=0.02)
+    far = bj.identify(model, meas, CASE1, truth, initial=[1.5e-6, 0.5e-6], transient=TR, **FAST)
+    np.testing.assert_allclose(refined.values, far.values, rtol=2e-3)
+    assert refined.iterations <= far.iterations
+    print(f"linear pass {t_first:.1f} s ({first.iterations} iterations, values "
+          f"{first.values}); refinement {refined.iterations} iterations, from the far start "
+          f"{far.iterations}")  # fmt: skip
