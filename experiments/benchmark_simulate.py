@@ -65,7 +65,7 @@ import scipy
 from scipy.integrate import solve_ivp
 
 import bearingjax as bj
-from bearingjax import _dynamics
+from bearingjax import _config, _dynamics
 from bearingjax._reference import ReferenceRotor
 from bearingjax._solvers import get_solver
 
@@ -81,6 +81,7 @@ BASELINE = ("dopri8", 1e-7, 1e-9)  # the library's default
 CONFIGS = [  # (solver, rtol, atol); --all-configs adds EXTRA_CONFIGS
     ("dopri8", 1e-7, 1e-9),
     ("dopri8", 1e-6, 1e-8),
+    ("dopri8", 1e-5, 1e-7),
     ("tsit5", 1e-7, 1e-9),
 ]
 EXTRA_CONFIGS = [
@@ -335,6 +336,7 @@ def main(argv=None):
     ap.add_argument("--skip-numpy", action="store_true")
     ap.add_argument("--skip-batch", action="store_true")
     ap.add_argument("--skip-grad", action="store_true")
+    ap.add_argument("--skip-untuned", action="store_true", help="skip (a0)")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
@@ -485,14 +487,14 @@ def main(argv=None):
             flush=True,
         )
 
-        def numpy_solve():
+        def numpy_solve(cfg=cfg_np):
             return solve_ivp(
                 nrot.rhs,
                 (0.0, t1_np),
                 np.zeros(10),
                 method="RK45",
-                rtol=cfg_np[1],
-                atol=cfg_np[2],
+                rtol=cfg[1],
+                atol=cfg[2],
                 dense_output=True,
                 first_step=1e-7,
             )
@@ -586,6 +588,79 @@ def main(argv=None):
             f"per simulated s",
             flush=True,
         )
+
+    # ---- (b3) the fastest setting that resolves lines 80 dB down, numpy at its tolerance -----
+    resolving = [n for n, r in runs.items() if not r["reference"] and r["spectrum_err_db"] < -100]
+    target_name = min(resolving, key=lambda n: runs[n]["s_per_sim_s"]) if resolving else base_name
+    numpy_target = None
+    if numpy_run and target_name != base_name:
+        tr_ = runs[target_name]
+        cfg_t = (tr_["solver"], tr_["rtol"], tr_["atol"])
+        t_t, cpu_t = [], []
+        for _ in range(max(args.numpy_repeats, 1)):
+            t0, c0 = time.perf_counter(), time.process_time()
+            sol_t = numpy_solve(cfg_t)
+            t_t.append(time.perf_counter() - t0)
+            cpu_t.append(time.process_time() - c0)
+        numpy_target = dict(
+            rtol=cfg_t[1],
+            atol=cfg_t[2],
+            span_s=numpy_run["span_s"],
+            nfev=int(sol_t.nfev),
+            wall_all_s=t_t,
+            s_per_sim_s=min(t_t) / numpy_run["span_s"],
+            cpu_s_per_sim_s=min(cpu_t) / numpy_run["span_s"],
+        )
+        print(
+            f"(b3) numpy/scipy RK45 at rtol {cfg_t[1]:.0e} atol {cfg_t[2]:.0e} (the tolerance of "
+            f"{target_name}): {min(t_t):.2f} s -> {numpy_target['s_per_sim_s']:.1f} s per "
+            f"simulated s; load {load()}",
+            flush=True,
+        )
+
+    # ---- (a0) the baseline with XLA's default CPU scheduler, in a subprocess ---------------
+    # bearingjax sets --xla_cpu_enable_concurrency_optimized_scheduler=false before JAX starts
+    # (bearingjax/_config.py); the flag is per process, so the comparison runs in a child.
+    untuned = None
+    if not args.skip_untuned:
+        code = (
+            "import time, jax, bearingjax as bj\n"
+            "m = bj.prepare(bj.presets.jang_jeong_2004()); w = bj.presets.jang_jeong_2004_case(1)\n"
+            f"f = lambda: bj.simulate(m, w, duration={args.span!r}, transient=0.0, "
+            f"sample_rate={sr!r}, solver={BASELINE[0]!r}, rtol={BASELINE[1]!r}, "
+            f"atol={BASELINE[2]!r})\n"
+            "jax.block_until_ready(f().q); best = 1e9\n"
+            f"for _ in range({args.repeats}):\n"
+            "    t0 = time.perf_counter(); jax.block_until_ready(f().q)\n"
+            "    best = min(best, time.perf_counter() - t0)\n"
+            "print('UNTUNED', best, bj._config.XLA_CPU_TUNING)\n"
+        )
+        env = dict(os.environ, BEARINGJAX_XLA_CPU_TUNING="0")
+        env["XLA_FLAGS"] = " ".join(
+            f for f in env.get("XLA_FLAGS", "").split() if "concurrency_optimized" not in f
+        )
+        out_ = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=1800
+        )
+        line = [x for x in out_.stdout.splitlines() if x.startswith("UNTUNED")]
+        if line:
+            w_u = float(line[0].split()[1])
+            untuned = dict(
+                warm_s=w_u,
+                s_per_sim_s=w_u / t1_span,
+                tuned_s_per_sim_s=runs[base_name]["s_per_sim_s"],
+                speedup=w_u / runs[base_name]["warm_s"],
+                tuning_in_parent=_config.XLA_CPU_TUNING,
+            )
+            print(
+                f"(a0) {base_name} with XLA's default CPU scheduler (subprocess): "
+                f"{untuned['s_per_sim_s']:.2f} s per simulated s, against "
+                f"{untuned['tuned_s_per_sim_s']:.2f} with bearingjax's setting "
+                f"({_config.XLA_CPU_TUNING}): {untuned['speedup']:.2f}x",
+                flush=True,
+            )
+        else:
+            issues.append(f"untuned subprocess failed: {out_.stderr[-400:]}")
 
     # ---- (d) vmapped batch ------------------------------------------------------------------
     batch = {}
@@ -923,12 +998,24 @@ def main(argv=None):
         base["s_per_sim_s"] <= TARGET_S_PER_SIM_S,
         "s",
     )
-    best_name = min(
-        (n for n, r in runs.items() if not r["reference"]), key=lambda n: runs[n]["s_per_sim_s"]
-    )
+    best_name = target_name
     targets[
-        f"  ... fastest setting ({best_name}, spec err {runs[best_name]['spectrum_err_db']:.0f} dB)"
+        f"  ... fastest setting resolving -80 dB lines ({best_name}, spec err "
+        f"{runs[best_name]['spectrum_err_db']:.0f} dB)"
     ] = (runs[best_name]["s_per_sim_s"], runs[best_name]["s_per_sim_s"] <= TARGET_S_PER_SIM_S, "s")
+    if numpy_target:
+        sp_t = numpy_target["s_per_sim_s"] / runs[best_name]["s_per_sim_s"]
+        targets[f"  ... {TARGET_NUMPY_SPEEDUP:g}x numpy/scipy at that setting's rtol/atol"] = (
+            sp_t,
+            sp_t >= TARGET_NUMPY_SPEEDUP,
+            "x",
+        )
+    if untuned:
+        targets["  (XLA's default CPU scheduler, subprocess: the gain of bearingjax's)"] = (
+            untuned["speedup"],
+            None,
+            "x",
+        )
     if numpy_run:
         sp_ = np_spss / base["s_per_sim_s"]
         targets[f">= {TARGET_NUMPY_SPEEDUP:g}x faster than numpy/scipy (same rtol/atol)"] = (
@@ -959,7 +1046,8 @@ def main(argv=None):
     print()
     print("Targets (issue):")
     for k, (v, ok, unit) in targets.items():
-        print(f"  {'PASS' if ok else 'MISS'}  {k:72s} measured {v:.2f} {unit}")
+        tag = "    " if ok is None else ("PASS" if ok else "MISS")
+        print(f"  {tag}  {k:72s} measured {v:.2f} {unit}")
     print()
     print(
         "Checks: numpy RHS vs bj.vector_field max rel diff "
@@ -1000,6 +1088,10 @@ def main(argv=None):
         "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
         "bearingjax_runs": runs,
         "numpy_scipy": numpy_run,
+        "numpy_scipy_at_target_tolerance": numpy_target,
+        "target_setting": target_name,
+        "untuned_xla_cpu_scheduler": untuned,
+        "xla_cpu_tuning": _config.XLA_CPU_TUNING,
         "rhs_check": rhs_check,
         "dense_output_check": dense,
         "strongest_line_hz": strongest,
@@ -1007,7 +1099,7 @@ def main(argv=None):
         "batch": {str(k): v for k, v in batch.items()},
         "gradient": grad_run,
         "targets": {
-            k.strip(" ."): {"measured": v, "pass": bool(ok), "unit": u}
+            k.strip(" ."): {"measured": v, "pass": None if ok is None else bool(ok), "unit": u}
             for k, (v, ok, u) in targets.items()
         },
         "issues": issues,
