@@ -353,7 +353,10 @@ def _corrected_newton(u, inp: BallInputs, ctx: BallContext, steps: int, unroll: 
     restart = ~(r_last < 1e-3)
 
     def polish(u):
-        u = (jnp.where(restart, u0[0], u[0]), jnp.where(restart, u0[1], u[1]))
+        # Only a ball that is polished restarts: one that needs nothing keeps its value when it
+        # comes here because another ball (or, under vmap, another member) needs polishing.
+        r = restart & need
+        u = (jnp.where(r, u0[0], u[0]), jnp.where(r, u0[1], u[1]))
         return _damped_newton(u, inp, ctx, _MAX_STEPS, active=need)
 
     # Behind a cond: the tail costs ~8 us per RHS even when its loop runs no iteration

@@ -87,6 +87,13 @@ class RotorModel(eqx.Module):
     # experiments/benchmark_simulate.py.
     newton_steps: int = eqx.field(static=True, default=NEWTON_STEPS_DYNAMIC)
     layout: str = eqx.field(static=True, default="concat")
+    # The "concat" batch's BallContext and Newton correction, built once by prepare: one scalar
+    # copy where every bearing's is equal (concrete values; e.g. a matched pair), else the
+    # per-ball concatenation. Scalars broadcast inside the fused kernels instead of being read
+    # from 32-element copies: 10.0 -> 7.0 us per 32-ball solve (benchmark_equilibrium.py,
+    # the PROTO row). None: concatenated at every call (a model built without prepare).
+    ball_ctx: object = None
+    ball_corr: object = None
 
     @property
     def speed(self):
@@ -160,12 +167,38 @@ def prepare(
         raise ValueError(f"newton_steps = {newton_steps!r} must be an integer >= 1")
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
-    model = _prepare(spindle, c, dmat, int(newton_steps), layout)
+    model = _with_ball_batch(_prepare(spindle, c, dmat, int(newton_steps), layout))
     if throw:
         token = raise_if_failed(model.result, "prepare", token=model.stiffness)
         if model.result.is_traced():
             model = eqx.tree_at(lambda m: m.stiffness, model, token)
     return model
+
+
+def _all_equal(trees) -> bool:
+    """True when the pytrees have one structure and equal concrete leaves (False if traced)."""
+    struct = jax.tree_util.tree_structure(trees[0])
+    if any(jax.tree_util.tree_structure(t) != struct for t in trees):
+        return False
+    leaves = [[_concrete_array(x) for x in jax.tree_util.tree_leaves(t)] for t in trees]
+    if any(x is None for ls in leaves for x in ls):
+        return False
+    return all(np.array_equal(a, b) for ls in leaves[1:] for a, b in zip(leaves[0], ls))
+
+
+def _with_ball_batch(model: RotorModel) -> RotorModel:
+    """Fill ``ball_ctx``/``ball_corr`` for the "concat" layout (see :class:`RotorModel`)."""
+    ctxs = [bm.ctx for bm in model.bearings]
+    corrs = [tuple(bm.corr) for bm in model.bearings]
+    struct = jax.tree_util.tree_structure(ctxs[0])
+    if model.layout != "concat" or any(jax.tree_util.tree_structure(x) != struct for x in ctxs):
+        return model
+    sizes = [b.n_balls for b in model.spindle.bearings]
+    ctx = ctxs[0] if _all_equal(ctxs) else _concat(ctxs, sizes)
+    corr = corrs[0] if _all_equal(corrs) else _concat(corrs, sizes)
+    return eqx.tree_at(
+        lambda m: (m.ball_ctx, m.ball_corr), model, (ctx, corr), is_leaf=lambda x: x is None
+    )
 
 
 def _real(name, value, low=None, high=None, low_open=True, high_open=True):
@@ -362,13 +395,16 @@ def _loads_and_contacts(model: RotorModel, t, q, wavinesses):
         )
         balls = [jax.tree_util.tree_map(lambda x, k=k: x[k], balls_all) for k in range(nb)]
     elif all(jax.tree_util.tree_structure(x) == struct for x in ctxs):
+        ctx_b, corr_b = model.ball_ctx, model.ball_corr
         balls_all = solve_balls(
             _concat(inps, sizes),
-            _concat(ctxs, sizes),
+            _concat(ctxs, sizes) if ctx_b is None else ctx_b,
             steps,
             guess=_concat(guesses, sizes),
             jacobian="corrected",
-            correction=_concat([bm.corr for bm in model.bearings], sizes),
+            correction=_concat([bm.corr for bm in model.bearings], sizes)
+            if corr_b is None
+            else corr_b,
         )
         edges = np.cumsum([0] + sizes)
         balls = [

@@ -55,6 +55,7 @@ STATIC_NEWTON_STEPS = (
 )
 
 TARGET_US, TARGET_GRAD_RATIO, TARGET_NUMPY_SPEEDUP = 10.0, 3.0, 30.0
+TARGET_US_SPEED_ISSUE = 5.0  # the speed issue's "one 32-ball solve under 5 us in a compiled loop"
 OUT = Path(__file__).resolve().parent / "out" / "benchmark_equilibrium.json"
 R1, R1G, R3, R4 = (
     "1 bearingjax vector-field path",
@@ -297,6 +298,10 @@ def main(argv=None):
     g_ratio, np_speedup = res[R1G]["ratio_vs_route_1"], res[NPW]["ratio_vs_route_1"]
     targets = {
         f"route 1, all {n_balls} balls < {TARGET_US:g} us": (base, base < TARGET_US),
+        f"route 1, all {n_balls} balls < {TARGET_US_SPEED_ISSUE:g} us (speed issue)": (
+            base,
+            base < TARGET_US_SPEED_ISSUE,
+        ),
         f"gradient < {TARGET_GRAD_RATIO:g}x route 1": (g_ratio, g_ratio < TARGET_GRAD_RATIO),
         f"route 1 >= {TARGET_NUMPY_SPEEDUP:g}x faster than numpy 5a": (
             np_speedup,
@@ -305,7 +310,7 @@ def main(argv=None):
     }
     print("\nTargets (issue), from the best-of times:")
     for k, (val, ok) in targets.items():
-        print(f"  {'PASS' if ok else 'MISS'}  {k:44s} (measured {val:.2f})")
+        print(f"  {'PASS' if ok else 'MISS'}  {k:52s} (measured {val:.2f})")
     print(
         f"  info  numpy 5b / route 1: {res[NPC]['ratio_vs_route_1']:.0f}x; numpy 5b / statics "
         f"path: {res[NPC]['best_us'] / res[R3]['best_us']:.0f}x; optimistix / statics path: "
