@@ -14,7 +14,7 @@ import os
 # time solve is ~140 tiny kernels per right-hand side (32-element arrays); XLA's default
 # "concurrency-optimised" schedule hands independent kernels to a thread pool, and on such
 # kernels the hand-offs cost more than they gain: measured on a 2-core CPU, paper case 1, one
-# simulated second took 3.9-5.0 s with the default and 2.8-2.9 s with this flag (the same as
+# simulated second took 4.0-5.0 s with the default and 2.9-3.0 s with this flag (the same as
 # pinning the process to one core), bitwise identical results. Opt out with
 # BEARINGJAX_XLA_CPU_TUNING=0, or by setting the flag in XLA_FLAGS yourself.
 XLA_CPU_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"

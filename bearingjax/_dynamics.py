@@ -187,12 +187,13 @@ def _all_equal(trees) -> bool:
 
 
 def _with_ball_batch(model: RotorModel) -> RotorModel:
-    """Fill ``ball_ctx``/``ball_corr`` for the "concat" layout (see :class:`RotorModel`)."""
+    """Fill ``ball_ctx``/``ball_corr`` for the "concat" batch (see :class:`RotorModel`; also
+    for a "grid" model, which falls back to it when its bearings' ball counts differ)."""
     ctxs = [bm.ctx for bm in model.bearings]
     corrs = [tuple(bm.corr) for bm in model.bearings]
     struct = jax.tree_util.tree_structure(ctxs[0])
-    if model.layout != "concat" or any(jax.tree_util.tree_structure(x) != struct for x in ctxs):
-        return model
+    if any(jax.tree_util.tree_structure(x) != struct for x in ctxs):
+        return model  # per-bearing solves (_loads_and_contacts' last branch)
     sizes = [b.n_balls for b in model.spindle.bearings]
     ctx = ctxs[0] if _all_equal(ctxs) else _concat(ctxs, sizes)
     corr = corrs[0] if _all_equal(corrs) else _concat(corrs, sizes)

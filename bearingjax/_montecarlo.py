@@ -230,10 +230,10 @@ from ._waviness import Waviness as Waviness_  # noqa: E402
 def _chunk(model, distribution, spec, base_key, indices):
     keys = jax.vmap(lambda i: jax.random.fold_in(base_key, i))(indices)
     if indices.shape[0] == 1:
-        # One lane: no vmap at all. Under vmap (even of one) the per-sample branches of the
-        # solve (the ball solve's polish tail behind lax.cond, diffrax's step acceptance)
-        # become selects that evaluate both sides; on a CPU one sample alone is cheaper than a
-        # lane of a vmapped block (experiments/benchmark_monte_carlo.py).
+        # One lane: no vmap at all. On a CPU a vmapped block costs at least as much per sample
+        # as a lone run: the vector field's cost grows with the batch width (vmapped over 8
+        # states it costs 8.6x one), so there is nothing to amortise
+        # (experiments/benchmark_monte_carlo.py, benchmark_simulate.py).
         out = sample_summary(model, distribution, spec, keys[0])
         return jax.tree_util.tree_map(lambda x: jnp.asarray(x)[None], out)
     return jax.vmap(lambda k: sample_summary(model, distribution, spec, k))(keys)
@@ -778,9 +778,9 @@ def monte_carlo(
 
 def _default_lanes(method: str) -> int:
     """Samples per compiled call when `lanes` is not given: 256 for the linear path; for the
-    time solve 1 on a CPU (a vmapped adaptive solve steps its lanes together and evaluates both
-    sides of every per-sample branch: measured 1.2-1.6x the cost per sample of a lone run for a
-    block of 8, paper spindle, 20 orders per component) and 8 on an accelerator."""
+    time solve 1 on a CPU (measured 1.2-1.6x the cost per sample of a lone run for a block of
+    8, paper spindle, 20 orders per component; with the sequential XLA:CPU scheduler about 1x,
+    as the vector field's cost grows with the batch width) and 8 on an accelerator."""
     if method == "linear":
         return 256
     return 1 if jax.default_backend() == "cpu" else 8
