@@ -67,7 +67,8 @@ plugins:
             show_root_members_full_path: false
             show_symbol_type_heading: true
             show_symbol_type_toc: true
-            show_if_no_docstring: true
+            show_if_no_docstring: false  # dataclass fields are in the class docstring
+            show_labels: false
             show_signature_annotations: true
             separate_signature: true
             signature_crossrefs: false
