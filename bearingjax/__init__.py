@@ -8,7 +8,7 @@ path; spectra, peaks and bands; measured data and identification; Monte Carlo; l
 coefficients and the edges (files, other tools). File-writing helpers live in ``bearingjax.io``.
 """
 
-import importlib.metadata
+import importlib.metadata as _metadata
 
 # Precision policy (enables float64 before anything computes) and result codes.
 from . import _config as _config
@@ -18,26 +18,9 @@ from ._results import SolverError as SolverError
 from ._results import code_counts as code_counts
 from ._results import code_names as code_names
 
-# Geometry, material, Hertz contact (Table 2, Eq 13).
+# Geometry and material (Table 2).
 from ._geometry import BallBearing as BallBearing
 from ._geometry import Material as Material
-from ._hertz import ellipk_ellipe as ellipk_ellipe
-from ._hertz import ellipticity as ellipticity
-from ._hertz import hertz_constant as hertz_constant
-
-# One ball's equilibrium (Eqs 9-20).
-from ._ball import BallContext as BallContext
-from ._ball import BallInputs as BallInputs
-from ._ball import BallState as BallState
-from ._ball import context_from_bearing as context_from_bearing
-from ._ball import solve_balls as solve_balls
-from ._ball import solve_balls_optimistix as solve_balls_optimistix
-
-# One bearing on the rotor: Eq 10, Eqs 21-22, the preload.
-from ._bearing import ContactPerturbation as ContactPerturbation
-from ._bearing import ball_inputs as ball_inputs
-from ._bearing import preload_offset as preload_offset
-from ._bearing import rotor_load as rotor_load
 
 # The rotor and spindle (Eq 23 linearised), their operating point.
 from ._rotor import ARRANGEMENTS as ARRANGEMENTS
@@ -66,14 +49,12 @@ from ._frequencies import table6_lines as table6_lines
 
 # The time solve (Diffrax) and, beside it, the first-order frequency-domain path.
 from ._solvers import RKF45 as RKF45
-from ._solvers import get_solver as get_solver
 from ._dynamics import AliasingWarning as AliasingWarning
-from ._dynamics import RotorModel as RotorModel
+from ._model import RotorModel as RotorModel
 from ._dynamics import SimulationResult as SimulationResult
-from ._dynamics import bearing_loads_at as bearing_loads_at
-from ._dynamics import prepare as prepare
+from ._model import prepare as prepare
+from ._model import modal_damping as modal_damping
 from ._dynamics import simulate as simulate
-from ._dynamics import vector_field as vector_field
 from ._linear import LinearModel as LinearModel
 from ._linear import LinearResponse as LinearResponse
 from ._linear import LineSpectrum as LineSpectrum
@@ -83,40 +64,37 @@ from ._linear import linearise as linearise
 # Spectra (one jnp core), peaks and labels, band levels.
 from ._spectrum import Band as Band
 from ._spectrum import Spectrum as Spectrum
-from ._spectrum import amplitude_core as amplitude_core
 from ._spectrum import amplitude_spectrum as amplitude_spectrum
 from ._spectrum import band_rms as band_rms
 from ._spectrum import iso15242_bands as iso15242_bands
-from ._spectrum import spectrum_core as spectrum_core
 from ._peaks import Peak as Peak
-from ._peaks import candidate_lines as candidate_lines
+from ._frequencies import candidate_lines as candidate_lines
 from ._peaks import find_peaks as find_peaks
 from ._peaks import label_peaks as label_peaks
 from ._peaks import labelled_peaks as labelled_peaks
-from ._peaks import line_contexts as line_contexts
+from ._frequencies import line_contexts as line_contexts
 from ._peaks import peak_table as peak_table
 from ._peaks import plot_spectrum as plot_spectrum
 
 # Measured data and identification.
-from ._formats import ChannelMap as ChannelMap
-from ._formats import MeasuredSignals as MeasuredSignals
-from ._formats import convert_quantity as convert_quantity
-from ._formats import read_measured as read_measured
-from ._formats import rotor_signal as rotor_signal
+from ._readers import ChannelMap as ChannelMap
+from ._readers import MeasuredSignals as MeasuredSignals
+from ._readers import convert_quantity as convert_quantity
+from ._readers import read_measured as read_measured
+from ._readers import rotor_signal as rotor_signal
 from ._identify import IdentificationResult as IdentificationResult
 from ._identify import MeasuredSpectrum as MeasuredSpectrum
 from ._identify import Unknown as Unknown
 from ._identify import identify as identify
 
 # Monte Carlo of random waviness.
-from ._distributions import OrderLaw as OrderLaw
-from ._distributions import WavinessDistribution as WavinessDistribution
-from ._distributions import sample_key as sample_key
-from ._distributions import sample_waviness as sample_waviness
-from ._mc_statistics import exceedance as exceedance
-from ._mc_statistics import percentiles as percentiles
+from ._montecarlo import OrderLaw as OrderLaw
+from ._montecarlo import WavinessDistribution as WavinessDistribution
+from ._montecarlo import sample_key as sample_key
+from ._montecarlo import sample_waviness as sample_waviness
+from ._montecarlo import exceedance as exceedance
+from ._montecarlo import percentiles as percentiles
 from ._montecarlo import MonteCarloResult as MonteCarloResult
-from ._montecarlo import modal_damping as modal_damping
 from ._montecarlo import monte_carlo as monte_carlo
 from ._montecarlo import plot_exceedance as plot_exceedance
 from ._montecarlo import plot_sensitivity as plot_sensitivity
@@ -125,17 +103,59 @@ from ._montecarlo import sensitivity as sensitivity
 # Linearised coefficients, configuration files, exports (ROSS is imported only when called).
 from ._coefficients import BearingCoefficients as BearingCoefficients
 from ._coefficients import bearing_coefficients as bearing_coefficients
-from ._files import ConfigError as ConfigError
-from ._files import Study as Study
-from ._files import load_config as load_config
-from ._files import save_config as save_config
-from ._files import to_toml as to_toml
+from ._study import ConfigError as ConfigError
+from ._study import Study as Study
+from ._study import load_config as load_config
+from ._study_toml import save_config as save_config
+from ._study_toml import to_toml as to_toml
 from ._ross import to_ross as to_ross
 
 from . import io as io
 from . import presets as presets
 
+from . import internal as internal
+
+# Names that moved to bearingjax.internal (ball-level and solver pieces): still reachable from
+# the top level, with a DeprecationWarning naming the new home.
+_MOVED_TO_INTERNAL = frozenset(
+    (
+        "BallContext",
+        "BallInputs",
+        "BallState",
+        "context_from_bearing",
+        "solve_balls",
+        "solve_balls_optimistix",
+        "ContactPerturbation",
+        "ball_inputs",
+        "preload_offset",
+        "rotor_load",
+        "ellipk_ellipe",
+        "ellipticity",
+        "hertz_constant",
+        "bearing_loads_at",
+        "vector_field",
+        "amplitude_core",
+        "spectrum_core",
+        "get_solver",
+    )
+)
+
+
+def __getattr__(name):
+    if name in _MOVED_TO_INTERNAL:
+        import warnings
+
+        warnings.warn(
+            f"bearingjax.{name} moved to bearingjax.internal.{name} (the top level holds the "
+            "user API); import it from there",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(internal, name)
+    raise AttributeError(f"module 'bearingjax' has no attribute {name!r}")
+
+
 try:
-    __version__ = importlib.metadata.version("bearingjax")
-except importlib.metadata.PackageNotFoundError:  # pragma: no cover
+    __version__ = _metadata.version("bearingjax")
+except _metadata.PackageNotFoundError:  # pragma: no cover
     __version__ = "0.0.0"

@@ -302,6 +302,38 @@ def _preload(bearing, axial_load, speed, rotating, centrifugal, gyroscopic):
     return e, result, (sg(b.x_r), sg(b.x_z))
 
 
+PRELOAD_MODES = ("force", "position")
+
+
+def check_preload_mode(preload_mode) -> str:
+    """Refuse a `preload_mode` other than ``"force"`` or ``"position"`` (by name)."""
+    if preload_mode not in PRELOAD_MODES:
+        raise ValueError(f"preload_mode must be 'force' or 'position', got {preload_mode!r}")
+    return preload_mode
+
+
+def preload(
+    bearing, axial_load, speed, rotating, centrifugal, gyroscopic, preload_mode: str = "force"
+):
+    """The preload rule, in one place: ``(e, result, guess)``, the axial offset that carries the
+    preload, its code and the centred ball position at `speed` (a guess for the ball solves).
+
+    - ``"force"``: the offset is solved at the operating `speed` (a spring preload: the load
+      is carried at speed);
+    - ``"position"``: the offset that carries the load at rest is kept at speed (a rigid
+      preload), and the guess is continued from rest to `speed` (:func:`continued_guess`).
+
+    Traceable (jit/vmap/grad; the offset is an implicit function of the inputs). `speed` of the
+    rotating ring in rad/s.
+    """
+    check_preload_mode(preload_mode)
+    pre_speed = speed if preload_mode == "force" else 0.0 * speed
+    e, result, guess = _preload(bearing, axial_load, pre_speed, rotating, centrifugal, gyroscopic)
+    if preload_mode == "position":
+        guess = continued_guess(bearing, speed, e, guess, rotating, centrifugal, gyroscopic)
+    return e, result, guess
+
+
 def preload_solve(
     bearing: BallBearing,
     axial_load,

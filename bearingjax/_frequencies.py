@@ -7,7 +7,7 @@ applied with the race frequencies relative to the cage (``|f_r - f_c|``) and ``f
 the rotating ring, which reduces to the tables for an inner-ring rotation.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -227,3 +227,113 @@ def classic_frequencies(bearing, speed_rpm: float, contact_angle=None) -> dict:
         / float(bearing.ball_diameter)
         * (1 - g * g),
     }
+
+
+# ------------------------------------------------------------- lines predicted for a model
+
+
+@dataclass
+class LineSet:
+    """Candidate lines for labelling, built by :func:`candidate_lines`."""
+
+    lines: list = field(default_factory=list)
+
+    def nearest(self, frequency: float, tolerance: float):
+        """The line nearest `frequency` (Hz) within `tolerance` (Hz), or None. A natural
+        frequency (``source == "rotor"``) counts as ``tolerance / 2`` farther than it is, so a
+        forcing line within half the tolerance of it wins; at equal distance a principal line
+        wins over a harmonic (lower harmonic first), and both over a sideband."""
+        best, err = None, tolerance
+        for ln in self.lines:
+            d = abs(ln.frequency - frequency)
+            # Forcing lines win over natural frequencies within the tolerance; then principal
+            # lines, harmonics, sidebands at equal distance.
+            if ln.source == "rotor":
+                d = d + 0.5 * tolerance
+            rank = (0 if ln.sideband == 0 else 1, ln.harmonic)
+            if d < err - 1e-9 or (best is not None and abs(d - err) <= 1e-9 and rank < best[1]):
+                best, err = (ln, rank), d
+        return None if best is None else best[0]
+
+
+@dataclass(frozen=True)
+class LineContext:
+    """What the frequency families need: `bearing`-like object with ``n_balls``, shaft, cage and
+    ball spin frequencies (Hz), and the race frequencies."""
+
+    n_balls: int
+    shaft_frequency: float
+    cage_frequency: float
+    ball_spin_frequency: float
+    inner_race_frequency: float
+    outer_race_frequency: float
+
+    @property
+    def bearing(self):
+        return self
+
+
+def line_contexts(model) -> list:
+    """One :class:`LineContext` per bearing of a :class:`~bearingjax.RotorModel`."""
+    sp = model.spindle
+    f = float(sp.speed) / (2 * np.pi)
+    out = []
+    for b, bm in zip(sp.bearings, model.bearings):
+        out.append(
+            LineContext(
+                b.n_balls,
+                f,
+                float(bm.cage_speed) / (2 * np.pi),
+                float(bm.spin_speed) / (2 * np.pi),
+                f if sp.rotating == "inner" else 0.0,
+                f if sp.rotating == "outer" else 0.0,
+            )
+        )
+    return out
+
+
+def candidate_lines(
+    model, waviness, harmonics: int = 4, sidebands: int = 2, natural_frequencies=None
+) -> LineSet:
+    """All lines that Tables 3-5 predict for the given waviness of each bearing, the sidebands
+    between every pair of components (within a bearing and across bearings, Section 3.3), the
+    shaft frequency, and the rotor's natural frequencies (labelled ``"n:<mode>"``)."""
+    ctxs = line_contexts(model)
+    comps = []
+    for k, w in enumerate(waviness or ()):
+        if w is None:
+            continue
+        for comp, order in w.components():
+            comps.append((k, comp, order))
+    lines = []
+    for k, comp, order in comps:
+        for ln in principal_lines(ctxs[k], comp, order, harmonics):
+            lines.append(
+                SpectralLine(
+                    ln.frequency,
+                    ln.label,
+                    ln.direction,
+                    f"bearing {k}: {ln.source}",
+                    ln.harmonic,
+                    0,
+                )
+            )
+    for a in range(len(comps)):
+        for b in range(a + 1, len(comps)):
+            ka, ca, oa = comps[a]
+            kb, cb, ob = comps[b]
+            for ln in sideband_lines(ctxs[ka], (ca, oa), (cb, ob), sidebands, sidebands):
+                lines.append(
+                    SpectralLine(
+                        ln.frequency,
+                        ln.label,
+                        ln.direction,
+                        f"bearings {ka},{kb}: {ln.source}",
+                        ln.harmonic,
+                        ln.sideband,
+                    )
+                )
+    lines.append(SpectralLine(ctxs[0].shaft_frequency, "f", "radial", "shaft", 1, 0))
+    for mode in natural_frequencies or ():
+        lines.append(SpectralLine(mode.frequency, f"n:{mode.name}", mode.kind, "rotor", 1, 0))
+    return LineSet(lines)

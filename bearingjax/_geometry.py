@@ -4,10 +4,10 @@ import math
 import numbers
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._checks import concrete, require
 from ._custom_types import Scalar
 from ._hertz import hertz_constant, race_curvatures
 
@@ -28,45 +28,8 @@ def _as_count(x):
     return x
 
 
-def _require_flag(name: str, value):
-    """Refuse a static switch that is not a real bool (``"no"`` would be truthy)."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be True or False, got {value!r}")
-
-
 def real_field(**kw):
     return eqx.field(converter=as_float, **kw)
-
-
-def _concrete(x):
-    """Float value of `x` when it is concrete, else None (inside jit/vmap/grad)."""
-    try:
-        return float(x)
-    except (TypeError, jax.errors.ConcretizationTypeError, jax.errors.TracerArrayConversionError):
-        return None
-    except Exception:  # noqa: BLE001 - batched arrays under vmap
-        return None
-
-
-def _require(name: str, value, low=None, high=None, low_open=True, high_open=True, hint=""):
-    """Refuse a value outside the range, non-finite, or not a number (where concrete)."""
-    if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    v = _concrete(value)
-    if v is None:
-        return
-    if not math.isfinite(v):
-        raise ValueError(f"{name} = {v!r} must be finite")
-    bad = False
-    if low is not None:
-        bad |= v <= low if low_open else v < low
-    if high is not None:
-        bad |= v >= high if high_open else v > high
-    if bad:
-        lo = "-inf" if low is None else f"{low:.6g}"
-        hi = "inf" if high is None else f"{high:.6g}"
-        brackets = ("(" if low_open else "[") + f"{lo}, {hi}" + (")" if high_open else "]")
-        raise ValueError(f"{name} = {v:.6g} is outside the valid range {brackets}{hint}")
 
 
 class Material(eqx.Module):
@@ -81,9 +44,9 @@ class Material(eqx.Module):
     density: float | Scalar = real_field(default=7850.0)
 
     def __check_init__(self):
-        _require("youngs_modulus (Pa)", self.youngs_modulus, 0.0)
-        _require("poisson_ratio", self.poisson_ratio, -1.0, 0.5)
-        _require("density (kg/m^3)", self.density, 0.0)
+        require("youngs_modulus (Pa)", self.youngs_modulus, 0.0)
+        require("poisson_ratio", self.poisson_ratio, -1.0, 0.5)
+        require("density (kg/m^3)", self.density, 0.0)
 
     @property
     def contact_modulus(self) -> Scalar:
@@ -117,13 +80,13 @@ class BallBearing(eqx.Module):
     def __check_init__(self):
         if not isinstance(self.n_balls, int) or isinstance(self.n_balls, bool) or self.n_balls < 3:
             raise ValueError(f"n_balls = {self.n_balls!r} must be an integer >= 3")
-        _require("ball_diameter (m)", self.ball_diameter, 0.0)
-        _require("pitch_diameter (m)", self.pitch_diameter, 0.0)
-        d = _concrete(self.ball_diameter)
-        dm = _concrete(self.pitch_diameter)
+        require("ball_diameter (m)", self.ball_diameter, 0.0)
+        require("pitch_diameter (m)", self.pitch_diameter, 0.0)
+        d = concrete(self.ball_diameter)
+        dm = concrete(self.pitch_diameter)
         if d is not None and dm is not None:
             limit = dm * math.sin(math.pi / self.n_balls)
-            _require(
+            require(
                 "ball_diameter (m)",
                 d,
                 0.0,
@@ -132,16 +95,16 @@ class BallBearing(eqx.Module):
                 f"of {dm:.6g} m (need D < d_m sin(pi/Z))",
             )
         if d is not None:
-            _require("inner_groove_radius (m)", self.inner_groove_radius, d / 2, hint=" (> D/2)")
-            _require("outer_groove_radius (m)", self.outer_groove_radius, d / 2, hint=" (> D/2)")
+            require("inner_groove_radius (m)", self.inner_groove_radius, d / 2, hint=" (> D/2)")
+            require("outer_groove_radius (m)", self.outer_groove_radius, d / 2, hint=" (> D/2)")
         ri, ro, pd = (
-            _concrete(self.inner_groove_radius),
-            _concrete(self.outer_groove_radius),
-            _concrete(self.diametral_clearance),
+            concrete(self.inner_groove_radius),
+            concrete(self.outer_groove_radius),
+            concrete(self.diametral_clearance),
         )
         if None not in (d, ri, ro):
             a = ri + ro - d
-            _require(
+            require(
                 "diametral_clearance (m)",
                 pd,
                 0.0,

@@ -52,8 +52,9 @@ import numpy as np
 from ._bearing import ContactPerturbation
 from ._config import check_float64
 from ._custom_types import Array
-from ._dynamics import RotorModel, bearing_loads_at, prepare
+from ._dynamics import bearing_loads_at
 from ._frequencies import SpectralLine
+from ._model import RotorModel, prepare
 from ._results import RESULTS, first_failure, raise_if_failed
 from ._rotor import Spindle
 from ._spectrum import Spectrum

@@ -8,9 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._ball import BallState
-from ._bearing import _preload, centred_balls, continued_guess
+from ._bearing import centred_balls, check_preload_mode, preload
+from ._checks import require, require_flag, require_number
 from ._config import check_float64
-from ._geometry import BallBearing, _require, _require_flag
+from ._geometry import BallBearing
 from ._results import RESULTS, SolverError, raise_if_failed
 from ._rotor import Spindle, SpindleEquilibrium, ball_result, check_spindle, combine_results
 
@@ -134,20 +135,10 @@ def _detail(balls: BallState, result) -> str:
 
 
 def _check_throw(op: OperatingPoint, what: str, throw: bool) -> OperatingPoint:
-    _require_flag("throw", throw)
+    require_flag("throw", throw)
     if not throw:
         return op
     return raise_if_failed(op.result, what, op, _detail(op.balls, op.result))
-
-
-def _require_number(name: str, value):
-    """Refuse a string, a bool or another non-number for a numeric argument."""
-    if isinstance(value, (str, bytes, bool, np.bool_)) or value is None:
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    if not isinstance(value, jax.Array):
-        dt = np.asarray(value).dtype
-        if dt.kind not in "iuf":
-            raise ValueError(f"{name} must be a real number, got {value!r}")
 
 
 def _validate_op_args(
@@ -156,16 +147,15 @@ def _validate_op_args(
     check_float64()
     if not isinstance(bearing, BallBearing):
         raise ValueError(f"bearing must be a BallBearing, got {type(bearing).__name__}")
-    _require_number("axial_load (N)", axial_load)
-    _require_number("speed_rpm", speed_rpm)
-    _require("axial_load (N)", axial_load, 0.0)
-    _require("speed_rpm", speed_rpm, 0.0, low_open=False)
-    _require_flag("centrifugal", centrifugal)
-    _require_flag("gyroscopic", gyroscopic)
+    require_number("axial_load (N)", axial_load)
+    require_number("speed_rpm", speed_rpm)
+    require("axial_load (N)", axial_load, 0.0)
+    require("speed_rpm", speed_rpm, 0.0, low_open=False)
+    require_flag("centrifugal", centrifugal)
+    require_flag("gyroscopic", gyroscopic)
     if rotating not in ("inner", "outer"):
         raise ValueError(f"rotating must be 'inner' or 'outer', got {rotating!r}")
-    if preload_mode not in ("force", "position"):
-        raise ValueError(f"preload_mode must be 'force' or 'position', got {preload_mode!r}")
+    check_preload_mode(preload_mode)
 
 
 def operating_point(
@@ -220,12 +210,9 @@ def operating_point(
 def _operating_point(
     bearing, axial_load, speed, *, centrifugal, gyroscopic, rotating, preload_mode
 ) -> OperatingPoint:
-    pre_speed = speed if preload_mode == "force" else 0.0 * speed
-    e, pre_result, guess = _preload(
-        bearing, axial_load, pre_speed, rotating, centrifugal, gyroscopic
+    e, pre_result, guess = preload(
+        bearing, axial_load, speed, rotating, centrifugal, gyroscopic, preload_mode
     )
-    if preload_mode == "position":
-        guess = continued_guess(bearing, speed, e, guess, rotating, centrifugal, gyroscopic)
     one = centred_balls(bearing, speed, e, rotating, centrifugal, gyroscopic, guess=guess)
     z = bearing.n_balls
     balls = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (z,) + jnp.shape(x)), one)

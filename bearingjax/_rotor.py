@@ -26,15 +26,15 @@ import numpy as np
 
 from ._ball import BallState, context_from_bearing, solve_balls
 from ._bearing import (
-    _preload,
     ball_inputs,
-    continued_guess,
-    preload_offset,
+    check_preload_mode,
+    preload,
     race_speeds,
     rotor_load,
 )
+from ._checks import concrete, require, require_flag
 from ._custom_types import Array
-from ._geometry import BallBearing, _concrete, _require, _require_flag, as_float, real_field
+from ._geometry import BallBearing, as_float, real_field
 from ._results import RESULTS, _item, first_failure, is_successful, raise_if_failed
 
 ARRANGEMENTS = {
@@ -57,9 +57,9 @@ class Rotor(eqx.Module):
     polar_inertia: float | Array = real_field()
 
     def __check_init__(self):
-        _require("mass (kg)", self.mass, 0.0)
-        _require("transverse_inertia (kg m^2)", self.transverse_inertia, 0.0)
-        _require("polar_inertia (kg m^2)", self.polar_inertia, 0.0)
+        require("mass (kg)", self.mass, 0.0)
+        require("transverse_inertia (kg m^2)", self.transverse_inertia, 0.0)
+        require("polar_inertia (kg m^2)", self.polar_inertia, 0.0)
 
     @property
     def mass_matrix(self) -> Array:
@@ -119,10 +119,10 @@ class Spindle(eqx.Module):
             isinstance(b, BallBearing) for b in self.bearings
         ):
             raise ValueError("bearings must be a tuple of BallBearing")
-        _require_flag("centrifugal", self.centrifugal)
-        _require_flag("gyroscopic", self.gyroscopic)
+        require_flag("centrifugal", self.centrifugal)
+        require_flag("gyroscopic", self.gyroscopic)
         for k, p in enumerate(self.positions):
-            _require(f"positions[{k}] (m)", p)
+            require(f"positions[{k}] (m)", p)
         n = len(self.bearings)
         if n < 2:
             raise ValueError(f"bearings: a rigid 5-DOF rotor needs two or more, got {n}")
@@ -136,18 +136,15 @@ class Spindle(eqx.Module):
                 raise ValueError(f"contact_signs must be +1 or -1, got {s!r}")
         if self.rotating not in ("inner", "outer"):
             raise ValueError(f"rotating must be 'inner' or 'outer', got {self.rotating!r}")
-        if self.preload_mode not in ("force", "position"):
-            raise ValueError(
-                f"preload_mode must be 'force' or 'position', got {self.preload_mode!r}"
-            )
+        check_preload_mode(self.preload_mode)
         if sum(self.contact_signs) != 0:
             raise ValueError(
                 "contact_signs: with preload only (no external axial load) the bearings must "
                 "oppose each other axially (as many +1 as -1)"
             )
-        _require("speed (rad/s)", self.speed, 0.0, low_open=False)
-        _require("preload (N)", self.preload, 0.0)
-        ps = [_concrete(p) for p in self.positions]
+        require("speed (rad/s)", self.speed, 0.0, low_open=False)
+        require("preload (N)", self.preload, 0.0)
+        ps = [concrete(p) for p in self.positions]
         if None not in ps and len(set(ps)) != len(ps):
             raise ValueError(f"positions must be distinct, got {ps}")
 
@@ -172,7 +169,7 @@ class Spindle(eqx.Module):
                 f"arrangement must be 'back_to_back' or 'face_to_face' for a preloaded pair, "
                 f"got {arrangement!r}"
             )
-        _require("span (m)", span, 0.0)
+        require("span (m)", span, 0.0)
         return cls(
             rotor=rotor,
             bearings=(bearing, bearing),
@@ -194,19 +191,10 @@ class Spindle(eqx.Module):
         ``throw=True`` raises :class:`~bearingjax.SolverError` (under ``jit`` at run time) if a
         preload cannot be carried or solved; ``throw=False`` gives NaN there (use
         :func:`check_spindle` for the reasons)."""
-        speed = self.speed if self.preload_mode == "force" else 0.0 * self.speed
-        return tuple(
-            preload_offset(
-                b,
-                self.preload,
-                speed,
-                self.rotating,
-                self.centrifugal,
-                self.gyroscopic,
-                throw=throw,
-            )
-            for b in self.bearings
-        )
+        offsets, _, results = _offsets_and_guesses(self)
+        if throw:
+            return tuple(raise_if_failed(r, "preload_offset", e) for e, r in zip(offsets, results))
+        return tuple(jnp.where(is_successful(r), e, jnp.nan) for e, r in zip(offsets, results))
 
     def with_speed_rpm(self, speed_rpm) -> "Spindle":
         """The same spindle at another speed (rev/min)."""
@@ -369,32 +357,19 @@ def _check_jit(spindle, offsets):
 
 def _offsets_and_guesses(spindle):
     """Preload offsets, centred ball positions and codes of every bearing (traceable)."""
-    speed = spindle.speed if spindle.preload_mode == "force" else 0.0 * spindle.speed
     pre = [
-        _preload(
-            b, spindle.preload, speed, spindle.rotating, spindle.centrifugal, spindle.gyroscopic
+        preload(
+            b,
+            spindle.preload,
+            spindle.speed,
+            spindle.rotating,
+            spindle.centrifugal,
+            spindle.gyroscopic,
+            spindle.preload_mode,
         )
         for b in spindle.bearings
     ]
-    offsets = tuple(e for e, _, _ in pre)
-    if spindle.preload_mode == "position":
-        pre = [
-            (
-                e,
-                res,
-                continued_guess(
-                    b,
-                    spindle.speed,
-                    e,
-                    g,
-                    spindle.rotating,
-                    spindle.centrifugal,
-                    spindle.gyroscopic,
-                ),
-            )
-            for b, (e, res, g) in zip(spindle.bearings, pre)
-        ]
-    return offsets, tuple(g for _, _, g in pre), tuple(r for _, r, _ in pre)
+    return tuple(p[0] for p in pre), tuple(p[2] for p in pre), tuple(p[1] for p in pre)
 
 
 _offsets_jit = eqx.filter_jit(_offsets_and_guesses)
@@ -515,7 +490,7 @@ def natural_frequencies(spindle: Spindle, offsets=None, *, throw: bool = True) -
     spindle has no operating point (e.g. ``contact_lost``); with ``throw=False`` the list is
     empty there and ``result`` holds the code.
     """
-    _require_flag("throw", throw)
+    require_flag("throw", throw)
     if not isinstance(spindle, Spindle):
         raise ValueError(f"spindle must be a Spindle, got {type(spindle).__name__}")
     eq = _check_jit(spindle, None if offsets is None else tuple(offsets))
@@ -547,10 +522,10 @@ def campbell(spindle: Spindle, speeds_rpm, *, throw: bool = True) -> dict:
     operating point; with ``throw=False`` such a speed gives NaN for every mode and the dict
     has one more key, ``"result"``: a tuple of codes, one per speed.
     """
-    _require_flag("throw", throw)
+    require_flag("throw", throw)
     speeds = [float(n) for n in np.atleast_1d(np.asarray(speeds_rpm, float))]
     for n in speeds:
-        _require("speeds_rpm", n, 0.0, low_open=False)
+        require("speeds_rpm", n, 0.0, low_open=False)
     per_speed, results = [], []
     for n in speeds:
         modes = natural_frequencies(spindle.with_speed_rpm(n), throw=False)

@@ -18,6 +18,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ._checks import concrete_array, safe_sqrt
+
 WINDOWS = ("hann", "flattop", "rect")
 
 # Symmetric cosine-sum windows w[k] = sum_j (-1)^j a_j cos(2 pi j k / (n - 1)), k = 0..n-1.
@@ -85,16 +87,11 @@ def spectrum_core(signal, window: str = "hann", remove_mean: bool = True) -> jax
     return jnp.fft.rfft(x * jnp.asarray(w), axis=-1) * jnp.asarray(s.astype(np.complex128))
 
 
-def _safe_sqrt(p):
-    pos = p > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, p, 1.0)), 0.0)
-
-
 def amplitude_core(signal, window: str = "hann", remove_mean: bool = True) -> jax.Array:
     """``|spectrum_core(signal, window, remove_mean)|``, written so that its derivative is finite
     (zero) where a bin is exactly zero. Shape ``(..., n // 2 + 1)``."""
     z = spectrum_core(signal, window, remove_mean)
-    return _safe_sqrt(jnp.real(z) ** 2 + jnp.imag(z) ** 2)
+    return safe_sqrt(jnp.real(z) ** 2 + jnp.imag(z) ** 2)
 
 
 # ---------------------------------------------------------------- the window kernel, in numpy
@@ -341,13 +338,6 @@ def iso15242_bands(speed_rpm=None, scale_with_speed: bool = False) -> tuple:
     return tuple(b.scaled(speed_rpm / ISO15242_REFERENCE_RPM) for b in ISO15242_BANDS)
 
 
-def _concrete(x):
-    try:
-        return np.asarray(x, float)
-    except (jax.errors.TracerArrayConversionError, jax.errors.ConcretizationTypeError):
-        return None
-
-
 def band_rms(
     signal, bands, dt=None, *, window: str = "hann", remove_mean: bool = True, derivative: int = 0
 ) -> jax.Array:
@@ -405,7 +395,7 @@ def band_rms(
         edges = jnp.asarray(bands, float)
     if edges.ndim != 2 or edges.shape[1] != 2 or edges.shape[0] == 0:
         raise ValueError(f"bands must be Band objects or an array (B, 2), got shape {edges.shape}")
-    ce, cf = _concrete(edges), _concrete(f[-1])
+    ce, cf = concrete_array(edges), concrete_array(f[-1])
     if ce is not None and cf is not None:
         if np.any(ce[:, 0] < 0) or np.any(ce[:, 1] <= ce[:, 0]):
             raise ValueError(f"band edges must satisfy 0 <= low < high, got {ce.tolist()}")
@@ -425,4 +415,4 @@ def band_rms(
         power = power * (2 * jnp.pi * f) ** (2 * derivative)
     inside = (f >= edges[:, :1]) & (f < edges[:, 1:])  # (B, bins)
     p = jnp.sum(jnp.where(inside, power[..., None, :], 0.0), axis=-1)
-    return _safe_sqrt(p / equivalent_noise_bandwidth(window, n))
+    return safe_sqrt(p / equivalent_noise_bandwidth(window, n))

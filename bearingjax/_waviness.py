@@ -22,11 +22,24 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._bearing import ContactPerturbation
+from ._checks import as_float_array, concrete_array
 from ._custom_types import Array
 
-
-def _arr(x):
-    return jnp.asarray(x, dtype=float)
+# The component vocabulary, defined once: every module that names waviness components (study
+# files, distributions, the misfit, the Monte Carlo) imports these. A new component is a field of
+# Waviness plus an entry here (and its physics in `Waviness.perturbation`).
+RACE_COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial")
+"""Race waviness components (fields of :class:`Waviness` holding a :class:`RaceWaviness`)."""
+COMPONENTS = RACE_COMPONENTS + ("balls",)
+"""Waviness components: the race components and the balls' (a :class:`BallWaviness`)."""
+LINE_FAMILY = {
+    "inner_radial": "inner",
+    "inner_axial": "inner",
+    "outer_radial": "outer",
+    "outer_axial": "outer",
+    "balls": "ball",
+}
+"""Frequency family of Tables 3-5 (``"inner"``, ``"outer"``, ``"ball"``) of each component."""
 
 
 def _check_orders(orders, what):
@@ -52,7 +65,7 @@ def _order(order, what):
 
 def _check_values(amplitudes, phases, what):
     """Concrete amplitudes must be finite and >= 0 (a sign is a phase of pi), phases finite."""
-    a, p = _concrete(amplitudes), _concrete(phases)
+    a, p = concrete_array(amplitudes), concrete_array(phases)
     if a is not None:
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{what} amplitudes contain NaN or inf: {a}")
@@ -65,20 +78,13 @@ def _check_values(amplitudes, phases, what):
         raise ValueError(f"{what} phases contain NaN or inf: {p}")
 
 
-def _concrete(x):
-    try:
-        return np.asarray(x, dtype=float)
-    except Exception:  # noqa: BLE001 - tracers under jit/vmap/grad are not checked
-        return None
-
-
 class RaceWaviness(eqx.Module):
     """Sinusoidal waviness of one race surface: `orders` (static ints), `amplitudes` (m) and
     `phases` (rad), arrays of shape ``(len(orders),)``."""
 
     orders: tuple = eqx.field(static=True)
-    amplitudes: Array = eqx.field(converter=_arr)
-    phases: Array = eqx.field(converter=_arr)
+    amplitudes: Array = eqx.field(converter=as_float_array)
+    phases: Array = eqx.field(converter=as_float_array)
 
     def __check_init__(self):
         _check_orders(self.orders, "waviness")
@@ -118,8 +124,8 @@ class BallWaviness(eqx.Module):
     ``(balls, len(orders))`` (m, rad)."""
 
     orders: tuple = eqx.field(static=True)
-    amplitudes: Array = eqx.field(converter=_arr)
-    phases: Array = eqx.field(converter=_arr)
+    amplitudes: Array = eqx.field(converter=as_float_array)
+    phases: Array = eqx.field(converter=as_float_array)
 
     def __check_init__(self):
         _check_orders(self.orders, "ball waviness")
@@ -211,7 +217,7 @@ class Waviness(eqx.Module):
         self.oversize = jnp.zeros(n_balls) if oversize is None else jnp.asarray(oversize, float)
         if isinstance(n_balls, bool) or not isinstance(n_balls, (int, np.integer)) or n_balls < 3:
             raise ValueError(f"n_balls = {n_balls!r} must be an integer >= 3")
-        for name in ("inner_radial", "outer_radial", "inner_axial", "outer_axial"):
+        for name in RACE_COMPONENTS:
             if not isinstance(getattr(self, name), RaceWaviness):
                 raise TypeError(
                     f"{name} must be a RaceWaviness, got {type(getattr(self, name)).__name__}"
@@ -223,7 +229,7 @@ class Waviness(eqx.Module):
                 f"ball waviness ({self.balls.amplitudes.shape[0]} rows) and oversize (shape "
                 f"{self.oversize.shape}) must have one row per ball (n_balls = {n_balls})"
             )
-        ov = _concrete(self.oversize)
+        ov = concrete_array(self.oversize)
         if ov is not None and not np.all(np.isfinite(ov)):
             raise ValueError(f"oversize contains NaN or inf: {ov}")
 
@@ -237,26 +243,16 @@ class Waviness(eqx.Module):
 
     def amplitude_arrays(self) -> dict:
         """``{component: amplitudes (m)}`` of every component, for checks and summaries."""
-        return {
-            "inner_radial": self.inner_radial.amplitudes,
-            "outer_radial": self.outer_radial.amplitudes,
-            "inner_axial": self.inner_axial.amplitudes,
-            "outer_axial": self.outer_axial.amplitudes,
-            "balls": self.balls.amplitudes,
-            "oversize": jnp.abs(self.oversize),
-        }
+        out = {name: getattr(self, name).amplitudes for name in COMPONENTS}
+        out["oversize"] = jnp.abs(self.oversize)
+        return out
 
     def components(self) -> list:
         """``(component, order)`` pairs present, for labelling spectra."""
         out = []
-        for name, w in (
-            ("inner", self.inner_radial),
-            ("outer", self.outer_radial),
-            ("inner", self.inner_axial),
-            ("outer", self.outer_axial),
-        ):
-            out += [(name, o) for o in w.orders if (name, o) not in out]
-        out += [("ball", o) for o in self.balls.orders]
+        for name in COMPONENTS:
+            fam = LINE_FAMILY[name]
+            out += [(fam, o) for o in getattr(self, name).orders if (fam, o) not in out]
         if not isinstance(self.oversize, jnp.ndarray) or bool(
             np.any(np.asarray(self.oversize) != 0)
         ):

@@ -9,7 +9,8 @@ pieces, the identification misfit and the independent numpy reference model. The
 documented and tested, but they may change between releases without notice; the top level will
 not.
 
-Use them as ``from bearingjax.internal import solve_balls`` or ``import bearingjax.internal as bji``.
+Use them as ``from bearingjax.internal import solve_balls`` or
+``import bearingjax.internal as bji``.
 """
 
 # Hertz contact (Eq 13) and one ball's equilibrium (Eqs 9-20).
@@ -33,13 +34,10 @@ from ._operating_point import convergence_map as convergence_map
 
 # The time solve's pieces: load function, vector field, solver tableaux, state scaling.
 from ._solvers import get_solver as get_solver
-from ._dynamics import NEWTON_STEPS_DYNAMIC as NEWTON_STEPS_DYNAMIC
+from ._model import NEWTON_STEPS_DYNAMIC as NEWTON_STEPS_DYNAMIC
 from ._dynamics import bearing_loads_at as bearing_loads_at
 from ._dynamics import default_max_steps as default_max_steps
 from ._dynamics import vector_field as vector_field
-from ._dynamics import _scales as state_scales
-from ._dynamics import _simulate_impl as simulate_impl
-from ._dynamics import _stages as solver_stages
 
 # Spectrum cores (jnp, differentiable) and windows.
 from ._spectrum import amplitude_core as amplitude_core
@@ -47,12 +45,10 @@ from ._spectrum import spectrum_core as spectrum_core
 from ._spectrum import window_function as window_function
 
 # Monte Carlo and identification internals.
-from ._distributions import flat_parameters as flat_parameters
-from ._distributions import parameter_names as parameter_names
-from ._mc_statistics import convergence as convergence
-from ._mc_linear import linear_model_for as linear_model_for
-from . import _misfit as misfit
+from ._montecarlo.distributions import flat_parameters as flat_parameters
+from ._montecarlo.distributions import parameter_names as parameter_names
+from ._montecarlo.statistics import convergence as convergence
+from ._montecarlo.linear import linear_model_for as linear_model_for
 
 # Process-wide configuration (precision, the XLA:CPU scheduler setting) and the numpy reference.
-from . import _config as config
 from ._reference import ReferenceRotor as ReferenceRotor

@@ -6,8 +6,8 @@ import sys
 import numpy as np
 
 import bearingjax as bj
-from bearingjax._distributions import OrderLaw, WavinessDistribution
-from bearingjax._montecarlo import modal_damping, monte_carlo
+from bearingjax import modal_damping, monte_carlo
+from bearingjax._montecarlo.distributions import OrderLaw, WavinessDistribution
 
 SEED, CHUNK = 354, 2
 OPTIONS = dict(

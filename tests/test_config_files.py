@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import bearingjax as bj
-from bearingjax._files import ConfigError, load_config, parse_config, save_config, to_toml, tomllib
+from bearingjax._study import ConfigError, load_config, parse_config, tomllib
+from bearingjax._study_toml import save_config, to_toml
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 

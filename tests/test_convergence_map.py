@@ -10,6 +10,7 @@ import pytest
 from scipy.optimize import brentq
 
 import bearingjax as bj
+import bearingjax.internal as bji
 from bearingjax import _bearing
 from bearingjax._operating_point import _map, convergence_map
 from bearingjax._results import code_names
@@ -141,7 +142,7 @@ def test_random_bearings_converge():
         assert counts["successful"] >= 0.95 * len(cases), counts
         for k in np.flatnonzero(~m["success"]):
             b, p, rpm = cases[k]
-            args = (jnp.asarray(p), bj.context_from_bearing(b, rpm * np.pi / 30, 0.0), b)
+            args = (jnp.asarray(p), bji.context_from_bearing(b, rpm * np.pi / 30, 0.0), b)
             for a in (1e-3, 0.5 * np.pi - 1e-3, 0.5 * np.pi - 1e-6):
                 assert float(_bearing._preload_residual(jnp.asarray(a), args)) > 0, (k, a)
             fc = float(_bearing._pressed_ball(jnp.asarray(1.5), *args).centrifugal_force)
@@ -183,7 +184,7 @@ def test_preload_offset_second_derivatives(paper_bearing):
     # differences of the (implicit) first derivative.
     def e(theta):
         b = eqx.tree_at(lambda b: b.pitch_diameter, paper_bearing, theta[2])
-        return bj.preload_offset(b, theta[0], theta[1])
+        return bji.preload_offset(b, theta[0], theta[1])
 
     theta = jnp.asarray([10e3, 10000 * 2 * np.pi / 60, float(paper_bearing.pitch_diameter)])
     grad = jax.jit(jax.grad(e))

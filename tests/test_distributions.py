@@ -11,7 +11,7 @@ import pytest
 from scipy import stats
 
 import bearingjax as bj
-from bearingjax._distributions import (
+from bearingjax._montecarlo.distributions import (
     OrderLaw,
     WavinessDistribution,
     flat_parameters,
@@ -19,7 +19,7 @@ from bearingjax._distributions import (
     sample_key,
     sample_waviness,
 )
-from bearingjax._mc_statistics import (
+from bearingjax._montecarlo.statistics import (
     clopper_pearson_interval,
     convergence,
     exceedance,

@@ -10,6 +10,7 @@ import pytest
 from helpers import assert_rel
 
 import bearingjax as bj
+import bearingjax.internal as bji
 
 Z = 16
 DURATION, TRANSIENT, RATE = 0.05, 0.03, 10_000.0
@@ -216,8 +217,8 @@ def test_vmap_equals_loop_and_jit(model):
     assert np.all(err <= 1e-6 * np.ptp(loop[0], axis=0) + 1e-9), err
     # The vector field itself: jitted and dispatched op by op agree.
     y = jnp.asarray(np.random.default_rng(0).normal(size=10))
-    a = jax.jit(bj.vector_field)(1e-3, y, (model, (ws[0], other)))
-    b = bj.vector_field(1e-3, y, (model, (ws[0], other)))
+    a = jax.jit(bji.vector_field)(1e-3, y, (model, (ws[0], other)))
+    b = bji.vector_field(1e-3, y, (model, (ws[0], other)))
     np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-10)
 
 

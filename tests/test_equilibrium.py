@@ -8,6 +8,7 @@ import pytest
 from helpers import assert_rel, central_difference
 
 import bearingjax as bj
+import bearingjax.internal as bji
 
 RPM = 10_000.0
 W = RPM * 2 * np.pi / 60
@@ -111,15 +112,15 @@ def test_low_speed_cage_frequency_limit(paper_bearing):
 
 @pytest.mark.slow  # compiles optimistix root_find (26 s)
 def test_hand_newton_matches_optimistix(paper_bearing):
-    ctx = bj.context_from_bearing(paper_bearing, W, 0.0)
+    ctx = bji.context_from_bearing(paper_bearing, W, 0.0)
     rng = np.random.default_rng(0)
     q = jnp.asarray(rng.normal(size=5) * np.array([5e-6, 5e-6, 5e-6, 3e-5, 3e-5]))
     psi = jnp.arange(16.0) * (2 * np.pi / 16)
     c, s = jnp.cos(psi), jnp.sin(psi)
-    e = bj.preload_offset(paper_bearing, 10e3, W)
-    inp = bj.ball_inputs(paper_bearing, q, c, s, 0.04, 1.0, e)
-    a = bj.solve_balls(inp, ctx)
-    b = bj.solve_balls_optimistix(inp, ctx)
+    e = bji.preload_offset(paper_bearing, 10e3, W)
+    inp = bji.ball_inputs(paper_bearing, q, c, s, 0.04, 1.0, e)
+    a = bji.solve_balls(inp, ctx)
+    b = bji.solve_balls_optimistix(inp, ctx)
     assert bool(jnp.all(a.converged)) and bool(jnp.all(b.converged))
     np.testing.assert_allclose(a.x_r, b.x_r, rtol=1e-12)
     np.testing.assert_allclose(a.x_z, b.x_z, rtol=1e-12)
@@ -130,22 +131,22 @@ def test_hand_newton_matches_optimistix(paper_bearing):
         i = eqx.tree_at(lambda t: t.delta_z, inp, inp.delta_z + dz)
         return jnp.sum(route(i, ctx).inner_force)
 
-    ga = jax.grad(lambda d: f(bj.solve_balls, d))(0.0)
-    gb = jax.grad(lambda d: f(bj.solve_balls_optimistix, d))(0.0)
+    ga = jax.grad(lambda d: f(bji.solve_balls, d))(0.0)
+    gb = jax.grad(lambda d: f(bji.solve_balls_optimistix, d))(0.0)
     assert_rel(ga, gb, 1e-8, "d force / d delta_z, two routes")
 
 
 def test_contact_loss_gives_zero_force_and_finite_gradient(paper_bearing):
-    ctx = bj.context_from_bearing(paper_bearing, W, 0.0, centrifugal=False, gyroscopic=False)
+    ctx = bji.context_from_bearing(paper_bearing, W, 0.0, centrifugal=False, gyroscopic=False)
     a = paper_bearing.curvature_centre_distance
     a0 = paper_bearing.free_contact_angle
     li, lo = paper_bearing.inner_ball_offset, paper_bearing.outer_ball_offset
 
     def force(gap):  # gap < 0: the groove centres are closer than in contact: no load
-        inp = bj.BallInputs(
+        inp = bji.BallInputs(
             a * jnp.cos(a0)[None], (a * jnp.sin(a0) + gap)[None], li[None], lo[None]
         )
-        st = bj.solve_balls(inp, ctx)
+        st = bji.solve_balls(inp, ctx)
         return st.inner_force[0], st
 
     for gap in (-1e-6, 0.0):
@@ -157,14 +158,14 @@ def test_contact_loss_gives_zero_force_and_finite_gradient(paper_bearing):
         assert not bool(st.loaded[0]) or gap == 0.0
     # With centrifugal force a ball wedges between the races even with some axial play (both
     # contacts loaded, off the line of the groove centres) ...
-    ctx_c = bj.context_from_bearing(paper_bearing, W, 0.0)
-    inp = bj.BallInputs(a * jnp.cos(a0)[None], (a * jnp.sin(a0) - 5e-6)[None], li[None], lo[None])
-    st = bj.solve_balls(inp, ctx_c)
+    ctx_c = bji.context_from_bearing(paper_bearing, W, 0.0)
+    inp = bji.BallInputs(a * jnp.cos(a0)[None], (a * jnp.sin(a0) - 5e-6)[None], li[None], lo[None])
+    st = bji.solve_balls(inp, ctx_c)
     assert bool(st.converged[0]) and float(st.inner_force[0]) > 0
     # ... and with a large play it leaves the inner race and rests at the outer groove bottom,
     # the outer contact carrying the centrifugal force alone.
-    inp = bj.BallInputs(a * jnp.cos(a0)[None], (a * jnp.sin(a0) - 3e-4)[None], li[None], lo[None])
-    st = bj.solve_balls(inp, ctx_c)
+    inp = bji.BallInputs(a * jnp.cos(a0)[None], (a * jnp.sin(a0) - 3e-4)[None], li[None], lo[None])
+    st = bji.solve_balls(inp, ctx_c)
     assert bool(st.converged[0]) and float(st.inner_force[0]) == 0.0
     assert_rel(
         st.outer_force[0] * jnp.cos(st.outer_contact_angle[0])
@@ -213,7 +214,7 @@ def test_grad_inner_contact_angle_wrt_speed(paper_bearing):
 
 @pytest.mark.slow
 def test_grad_through_preload_solve(paper_bearing):
-    f = lambda p: bj.preload_offset(paper_bearing, p, W)
+    f = lambda p: bji.preload_offset(paper_bearing, p, W)
     g = jax.grad(f)(10e3)
     assert_rel(g, central_difference(f, 10e3, 10.0), 1e-5, "d offset / d preload")
     assert float(g) > 0

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import bearingjax as bj
-from bearingjax._formats import (
+from bearingjax._readers import (
     ChannelMap,
     convert_quantity,
     list_channels,
@@ -160,8 +160,8 @@ def test_integration_is_the_inverse_of_differentiation():
 
 
 def test_measured_table_of_a_config_file(tmp_path):
-    from bearingjax._files import parse_config, tomllib
-    from bearingjax._formats import read_measured_table
+    from bearingjax._readers import read_measured_table
+    from bearingjax._study import parse_config, tomllib
 
     a = np.round(0.5 * 32767 * np.sin(2 * np.pi * F1 * T)).astype(np.int16)
     _write_wav(tmp_path / "acc.wav", a[:, None])

@@ -7,13 +7,13 @@ import pytest
 import scipy.special as sp
 from helpers import assert_rel, central_difference
 
-import bearingjax as bj
+import bearingjax.internal as bji
 from bearingjax._hertz import race_curvatures
 
 
 @pytest.mark.parametrize("m", [0.0, 0.1, 0.5, 0.9, 0.99, 0.9999])
 def test_elliptic_integrals_match_scipy(m):
-    k, e = bj.ellipk_ellipe(m)
+    k, e = bji.ellipk_ellipe(m)
     assert_rel(k, sp.ellipk(m), 1e-13, "K")
     assert_rel(e, sp.ellipe(m), 1e-13, "E")
 
@@ -23,7 +23,7 @@ def test_sphere_on_flat_is_classical_hertz():
     r, e, nu = 0.011, 208e9, 0.3
     rho = 1.0 / r
     # A nearly round contact (F(rho) -> 0 is a removable singularity of the kappa equation).
-    k = bj.hertz_constant(rho, rho * (1 - 1e-9), 0.0, 0.0, e / (1 - nu**2))
+    k = bji.hertz_constant(rho, rho * (1 - 1e-9), 0.0, 0.0, e / (1 - nu**2))
     assert_rel(k, 4.0 / 3.0 * e / (2 * (1 - nu**2)) * np.sqrt(r), 1e-6, "K sphere-flat")
 
 
@@ -34,7 +34,7 @@ def test_hertz_constant_against_hamrock_brewe(paper_bearing, race):
     r = b.inner_groove_radius if race == "inner" else b.outer_groove_radius
     rho = race_curvatures(b.ball_diameter, r, b.pitch_diameter, b.free_contact_angle, race)
     ep = b.material.contact_modulus
-    k_exact = bj.hertz_constant(*rho, ep)
+    k_exact = bji.hertz_constant(*rho, ep)
     rx = 1.0 / (rho[0] + rho[2])
     ry = 1.0 / (rho[1] + rho[3])
     kappa = 1.0339 * (ry / rx) ** 0.636
@@ -47,18 +47,18 @@ def test_hertz_constant_against_hamrock_brewe(paper_bearing, race):
     assert_rel(k_exact, k_hb, 0.03, "K vs Hamrock-Brewe")
     # The ellipticity itself against the fit (within its ~3 %).
     f_rho = abs(rho[2] - rho[3]) / sum(rho)
-    assert_rel(bj.ellipticity(f_rho), kappa, 0.03, "kappa")
+    assert_rel(bji.ellipticity(f_rho), kappa, 0.03, "kappa")
 
 
 def test_ellipticity_solves_its_equation_and_has_implicit_derivative():
     f = 0.92
-    kappa = bj.ellipticity(f)
+    kappa = bji.ellipticity(f)
     m = 1 - 1 / kappa**2
     k, e = sp.ellipk(float(m)), sp.ellipe(float(m))
     f_back = ((kappa**2 + 1) * e - 2 * k) / ((kappa**2 - 1) * e)
     assert abs(float(f_back) - f) < 1e-13
-    g = jax.grad(bj.ellipticity)(f)
-    fd = central_difference(bj.ellipticity, f, 1e-6)
+    g = jax.grad(bji.ellipticity)(f)
+    fd = central_difference(bji.ellipticity, f, 1e-6)
     assert_rel(g, fd, 1e-6, "dkappa/dF")
 
 
@@ -72,8 +72,8 @@ def test_paper_hertz_constants_magnitude(paper_bearing):
             race_curvatures(b.ball_diameter, r, b.pitch_diameter, b.free_contact_angle, race)
         )
         rho_mm = rho * 1e-3
-        kappa = bj.ellipticity(abs(rho[2] - rho[3]) / rho.sum())
-        kk, ee = bj.ellipk_ellipe(1 - 1 / kappa**2)
+        kappa = bji.ellipticity(abs(rho[2] - rho[3]) / rho.sum())
+        kk, ee = bji.ellipk_ellipe(1 - 1 / kappa**2)
         dstar = 2 * kk / np.pi * (np.pi / (2 * kappa**2 * ee)) ** (1 / 3)
         # Q = (delta / (2.79e-4 dstar sum^(1/3)))^1.5 in N with delta in mm.
         k_harris = (1.0 / (2.79e-4 * dstar * rho_mm.sum() ** (1 / 3))) ** 1.5 * (1e3) ** 1.5
@@ -96,7 +96,7 @@ def test_hertz_constant_differentiable_in_geometry(paper_bearing):
 def test_ellipticity_second_derivative_against_central_difference(f_rho):
     """d2 kappa / dF2 by the recursive implicit rule equals a central difference of the first
     derivative (the one-live-Newton-step idiom was 42-59 % off here)."""
-    d1 = jax.grad(bj.ellipticity)
+    d1 = jax.grad(bji.ellipticity)
     d2 = float(jax.grad(d1)(f_rho))
     h = 1e-5 * f_rho
     fd = (float(d1(f_rho + h)) - float(d1(f_rho - h))) / (2 * h)

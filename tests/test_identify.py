@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 import bearingjax as bj
-from bearingjax import _misfit
-from bearingjax._identifiability import inseparable, noise_floor, unseen
-from bearingjax._misfit import make_problem, residual_parts
-from bearingjax._optimisers import check_start
+from bearingjax._identify import misfit as _misfit
+from bearingjax._identify.identifiability import inseparable, noise_floor, unseen
+from bearingjax._identify.misfit import make_problem, residual_parts
+from bearingjax._identify.optimisers import check_start
 from bearingjax._results import RESULTS, SolverError
 
 DUR, TR, RATE = 0.016, 0.004, 6000.0
@@ -272,7 +272,7 @@ def test_misfit_forms(model):
 
 
 def test_shared_lines_decide_phase_observability(model):
-    from bearingjax._identifiability import active_components, shares_lines
+    from bearingjax._identify.identifiability import active_components, shares_lines
 
     f = np.arange(2049) * 5.0
     case1 = bj.presets.jang_jeong_2004_case(1)

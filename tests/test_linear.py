@@ -16,6 +16,7 @@ import pytest
 from helpers import assert_rel
 
 import bearingjax as bj
+import bearingjax.internal as bji
 from bearingjax._results import RESULTS, SolverError
 
 Z = 16
@@ -208,7 +209,7 @@ def test_forcing_is_first_derivative_of_time_solve_loads(lin, model):
 
     @eqx.filter_jit
     def first_order(ws, t):
-        f = lambda e: bj.bearing_loads_at(model, t, jnp.zeros(5), scaled(ws, e))[0]  # noqa: E731
+        f = lambda e: bji.bearing_loads_at(model, t, jnp.zeros(5), scaled(ws, e))[0]  # noqa: E731
         return jax.jvp(f, (jnp.zeros(()),), (jnp.ones(()),))[1]  # d loads / d e at e = 0
 
     # Loads at q = 0 per bearing: the forcing lines of that bearing (bearing index per line).

@@ -1,6 +1,6 @@
 """Monte Carlo by the first-order path (``monte_carlo(..., method="linear")``,
-bearingjax._mc_linear): the same columns as the time solve, agreement with it on the same seeds
-at small waviness, exact linearity in the amplitudes, pathwise gradients against central
+bearingjax._montecarlo.linear): the same columns as the time solve, agreement with it on the
+same seeds at small waviness, exact linearity in the amplitudes, pathwise gradients against central
 differences with common random numbers, the window treatment of band levels, and the refusal
 of a linearisation that depends on the cage angle.
 
@@ -16,9 +16,11 @@ import numpy as np
 import pytest
 
 import bearingjax as bj
-from bearingjax._distributions import OrderLaw, WavinessDistribution
-from bearingjax._mc_linear import LinearMCModel, band_weights, linear_model_for
-from bearingjax._montecarlo import _summary_spec, run_chunk
+import bearingjax.internal as bji
+from bearingjax._montecarlo.distributions import OrderLaw, WavinessDistribution
+from bearingjax._montecarlo.linear import LinearMCModel, band_weights, linear_model_for
+from bearingjax._montecarlo.runner import RunRecord, run_chunk
+from bearingjax._montecarlo.summary import summary_spec
 from bearingjax._results import RESULTS, SolverError
 
 N, SEED = 3, 1
@@ -144,7 +146,7 @@ def test_window_weights_reproduce_band_rms_of_a_line(model, f0):
     window (up to ``A / (pi b)`` at ``b`` bins, read in bins 0-1: here at most 0.3 % of the line's
     RMS) and the cross term with its negative-frequency image; its whole mean square A^2/2 is
     counted once over the bands, on an edge too."""
-    spec = _summary_spec(
+    spec = summary_spec(
         model, dist(), KW["duration"], KW["transient"], KW["sample_rate"], KW["bands"], "hann", {}
     )
     n = int(round(spec.duration * spec.sample_rate))
@@ -174,10 +176,11 @@ def test_refuses_cage_angle_dependent_linearisation(model, linear_model):
         bj.monte_carlo(bad, dist(), N, SEED, **KW)
     with pytest.raises(ValueError, match="method"):
         bj.monte_carlo(model, dist(), N, SEED, method="lines", **KW)
-    spec = _summary_spec(
+    spec = summary_spec(
         model, dist(), KW["duration"], KW["transient"], KW["sample_rate"], KW["bands"], "hann", {}
     )
-    out = run_chunk(LinearMCModel(bad, linear_model.balls), dist(), spec, SEED, 0, N, N)
+    record = RunRecord(seed=SEED, n_samples=N, chunk_size=N, lanes=8, method="linear")
+    out = run_chunk(LinearMCModel(bad, linear_model.balls), dist(), spec, record, 0)
     assert np.all(out["result"] == int(RESULTS.linearisation_not_time_invariant._value))
     for k, v in out.items():
         if k not in ("index", "result", "steps"):
@@ -193,7 +196,7 @@ def test_ball_contact_lines_are_first_derivative_of_ball_loads(model, linear_mod
     import jax
 
     from bearingjax._linear import _cis
-    from bearingjax._mc_linear import _ball_terms
+    from bearingjax._montecarlo.linear import _ball_terms
 
     lm, bl = linear_model.lin, linear_model.balls
     rng = np.random.default_rng(3)
@@ -246,7 +249,7 @@ def test_ball_contact_lines_are_first_derivative_of_ball_loads(model, linear_mod
             )
             p = we.perturbation(psi, wi * t, wo * t, bm.spin_speed * t)
             p = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, (z,)), p)
-            inp = bj.ball_inputs(
+            inp = bji.ball_inputs(
                 b,
                 q,
                 jnp.cos(psi),
@@ -257,7 +260,7 @@ def test_ball_contact_lines_are_first_derivative_of_ball_loads(model, linear_mod
                 perturbation=p,
                 rotating=sp.rotating,
             )
-            st = bj.solve_balls(inp, bm.ctx)
+            st = bji.solve_balls(inp, bm.ctx)
             return jnp.stack([st.inner_force, st.outer_force])
 
         return jax.jvp(forces, (jnp.zeros(()),), (jnp.ones(()),))[1]
@@ -278,8 +281,8 @@ def test_statistics_cover_the_closed_form_on_simulated_lines(linear_model):
     at the stated 95 % (>= 0.88 reads 95 % within 3 sigma for 100 studies)."""
     from scipy import stats
 
-    from bearingjax._distributions import sample_key, sample_waviness
-    from bearingjax._mc_statistics import exceedance, percentiles
+    from bearingjax._montecarlo.distributions import sample_key, sample_waviness
+    from bearingjax._montecarlo.statistics import exceedance, percentiles
 
     r = 0.05e-6
     d = (WavinessDistribution(16, inner_axial=OrderLaw((16,), "rayleigh", r)), None)

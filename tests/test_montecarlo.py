@@ -18,13 +18,13 @@ sys.path.insert(0, str(Path(__file__).parent))
 import _mc_job as job  # noqa: E402
 
 import bearingjax as bj  # noqa: E402
-from bearingjax._distributions import (  # noqa: E402
+from bearingjax import modal_damping, monte_carlo  # noqa: E402
+from bearingjax._montecarlo.distributions import (  # noqa: E402
     OrderLaw,
     WavinessDistribution,
     sample_key,
     sample_waviness,
 )
-from bearingjax._montecarlo import modal_damping, monte_carlo  # noqa: E402
 
 ROOT = Path(__file__).parent.parent
 N = 3  # seed 354: inner l=2 amplitudes 51 um, 0.05 and 0.03 um; l=16 0.18, 0.15, 0.07 um
@@ -298,8 +298,8 @@ def test_dask_local_cluster_matches_in_process(tmp_path, mc, setup):
 def test_sensitivity_matches_central_differences(setup):
     """d mean(line level) / d(median) by the pathwise derivative through the vmapped
     simulation equals central differences with the same keys (common random numbers)."""
-    from bearingjax._distributions import OrderLaw, WavinessDistribution
-    from bearingjax._montecarlo import mean_level, sensitivity
+    from bearingjax._montecarlo.distributions import OrderLaw, WavinessDistribution
+    from bearingjax._montecarlo.sensitivities import mean_level, sensitivity
 
     model, _ = setup
     d = WavinessDistribution(
@@ -345,7 +345,7 @@ def test_sensitivity_matches_central_differences(setup):
 
 
 def _spec(model, dist, kw):
-    from bearingjax._montecarlo import SummarySpec, _bands, _lines
+    from bearingjax._montecarlo.summary import SummarySpec, _bands, _lines
 
     names, edges = _bands(kw["bands"], kw["sample_rate"])
     return SummarySpec(

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import bearingjax as bj
-from bearingjax._peaks import LineSet
+from bearingjax._frequencies import LineSet
 
 N, DT = 4096, 1e-4  # 0.4096 s at 10 kHz: bins of 2.44 Hz
 T = np.arange(N) * DT

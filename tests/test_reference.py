@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 import bearingjax as bj
+import bearingjax.internal as bji
 from bearingjax import _reference
 
 TOL_RHS = 1e-8
@@ -65,8 +66,8 @@ def _states(seed):
     return out
 
 
-_vf = eqx.filter_jit(bj.vector_field)
-_loads = eqx.filter_jit(bj.bearing_loads_at)
+_vf = eqx.filter_jit(bji.vector_field)
+_loads = eqx.filter_jit(bji.bearing_loads_at)
 
 
 def _compare(model, wav, ref, seed):

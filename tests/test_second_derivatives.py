@@ -25,6 +25,7 @@ import numpy as np
 import pytest
 
 import bearingjax as bj
+import bearingjax.internal as bji
 from bearingjax._ball import BallInputs
 
 TOL = 1e-5
@@ -39,10 +40,10 @@ def _rel(a, b):
 def _ball_outputs(theta, bearing):
     """``(x_r, x_z, inner force)`` of the centred ball at ``theta = (delta_z, inner speed)``."""
     dz, wi = theta[0], theta[1]
-    ctx = bj.context_from_bearing(bearing, wi, jnp.zeros(()))
+    ctx = bji.context_from_bearing(bearing, wi, jnp.zeros(()))
     dr = bearing.inner_groove_centre_radius - bearing.outer_groove_centre_radius
     inp = BallInputs(dr, dz, bearing.inner_ball_offset, bearing.outer_ball_offset)
-    s = bj.solve_balls(inp, ctx)
+    s = bji.solve_balls(inp, ctx)
     return jnp.stack([s.x_r, s.x_z, s.inner_force])
 
 
@@ -143,7 +144,7 @@ def _vf_objective(x, t, model):
         eqx.tree_at(lambda w: w.inner_radial.amplitudes, base[0], x[:1] * 1e-6),
         eqx.tree_at(lambda w: w.outer_radial.amplitudes, base[1], x[1:2] * 1e-6),
     )
-    dy = bj.vector_field(t, x[2:], (model, wav))
+    dy = bji.vector_field(t, x[2:], (model, wav))
     return jnp.sum(dy[5:] ** 2)
 
 

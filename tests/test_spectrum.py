@@ -8,6 +8,7 @@ import pytest
 from helpers import assert_rel
 
 import bearingjax as bj
+import bearingjax.internal as bji
 from bearingjax._spectrum import equivalent_noise_bandwidth, window_function, window_kernel
 
 N, DT = 2048, 1e-4  # 0.2048 s at 10 kHz: bins of 4.88 Hz
@@ -44,7 +45,7 @@ def test_core_matches_numpy_reference(n):
             assert np.allclose(spec.frequencies, np.fft.rfftfreq(n, DT), rtol=0, atol=1e-9)
             assert_rel(spec.resolution, 1 / (n * DT), 1e-14)
         # Batched leading axes and the complex values: each row is rfft(x w) scaled.
-        z = np.asarray(bj.spectrum_core(x, window))
+        z = np.asarray(bji.spectrum_core(x, window))
         w = window_function(window, n)
         ref = np.fft.rfft((x - x.mean(-1, keepdims=True)) * w) * 2 / w.sum()
         ref[:, 0] /= 2
@@ -52,7 +53,7 @@ def test_core_matches_numpy_reference(n):
             ref[:, -1] /= 2
         assert np.max(np.abs(z - ref)) <= 1e-12 * np.max(np.abs(ref))
         assert np.allclose(
-            np.asarray(bj.amplitude_core(x, window)), np.abs(ref), rtol=1e-12, atol=1e-15
+            np.asarray(bji.amplitude_core(x, window)), np.abs(ref), rtol=1e-12, atol=1e-15
         )
 
 
@@ -62,7 +63,7 @@ def test_amplitude_core_derivatives():
     @jax.jit
     @jax.jacfwd
     def d(a):  # the line's bin, and every bin together
-        amp = bj.amplitude_core(a * x0)
+        amp = bji.amplitude_core(a * x0)
         return jnp.stack([amp[300], jnp.sum(amp)])
 
     assert float(d(jnp.asarray(1.3))[0]) == pytest.approx(1.0, rel=1e-8)
@@ -75,7 +76,7 @@ def test_core_refuses_bad_input():
     with pytest.raises(ValueError, match="NaN"):
         bj.amplitude_spectrum(np.r_[np.ones(15), np.nan], DT)
     with pytest.raises(ValueError, match="4 samples"):
-        bj.spectrum_core(jnp.ones(3))
+        bji.spectrum_core(jnp.ones(3))
 
 
 def test_window_kernel_is_the_windows_transform():

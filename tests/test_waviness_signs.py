@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import bearingjax as bj
+import bearingjax.internal as bji
 from bearingjax._bearing import ContactPerturbation
 
 EPS = 1e-7
@@ -25,9 +26,9 @@ EPS = 1e-7
 )
 def test_groove_centre_distance_follows_eq10(paper_bearing, component, d_r, d_z, sign, rotating):
     c, s = jnp.cos(jnp.arange(4.0)), jnp.sin(jnp.arange(4.0))
-    base = bj.ball_inputs(paper_bearing, jnp.zeros(5), c, s, 0.04, sign, 1e-5, rotating=rotating)
+    base = bji.ball_inputs(paper_bearing, jnp.zeros(5), c, s, 0.04, sign, 1e-5, rotating=rotating)
     pert = ContactPerturbation(**{component: jnp.full(4, EPS)})
-    moved = bj.ball_inputs(paper_bearing, jnp.zeros(5), c, s, 0.04, sign, 1e-5, pert, rotating)
+    moved = bji.ball_inputs(paper_bearing, jnp.zeros(5), c, s, 0.04, sign, 1e-5, pert, rotating)
     np.testing.assert_allclose(moved.delta_r - base.delta_r, d_r * EPS, rtol=1e-9, atol=1e-18)
     np.testing.assert_allclose(moved.delta_z - base.delta_z, d_z * EPS, rtol=1e-9, atol=1e-18)
 

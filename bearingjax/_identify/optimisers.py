@@ -26,8 +26,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ._misfit import jacobians, level_ratio, to_values, values_and_grads
-from ._results import RESULTS, SolverError
+from .._results import RESULTS, SolverError
+from .misfit import jacobians, level_ratio, to_values, values_and_grads
 
 OPTIMISERS = ("levenberg-marquardt", "lbfgs", "adam")
 # Model over measured line levels beyond these at the start: units (N vs mN is exactly 1000x),

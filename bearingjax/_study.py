@@ -44,7 +44,7 @@ Schema (every table and key optional unless noted; ``examples/*.toml`` are compl
     [[identification.unknowns]]
     bearing, component, order, kind ("amplitude"/"phase"), ball, initial_um / initial_deg
 
-    [measured]                   # a measured-data file (see bearingjax._formats.read_measured)
+    [measured]                   # a measured-data file (see bearingjax.read_measured)
     file, format, sample_rate_hz, highpass_hz, channels = {"<file channel>" = "<model>"} or
     [measured.channels."<file channel>"] model, quantity, unit, calibration
 
@@ -77,12 +77,8 @@ from pathlib import Path
 import numpy as np
 
 from ._geometry import BallBearing, Material
-from ._io import atomic_write_bytes
 from ._rotor import ARRANGEMENTS, Rotor, Spindle
-from ._waviness import BallWaviness, RaceWaviness, Waviness
-
-RACE_COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial")
-COMPONENTS = RACE_COMPONENTS + ("balls",)
+from ._waviness import COMPONENTS, BallWaviness, RaceWaviness, Waviness
 
 _BEARING_KEYS = {
     "n_balls": ("n_balls", 1.0),
@@ -568,13 +564,13 @@ _LAW_KEYS = (
     "power_law_exponent",
     "total_rms_um",
 )
-_LAW_COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
+_LAW_COMPONENTS = COMPONENTS
 
 
 def _monte_carlo_from(src, d, spindle, base, folder):
     """The ``[monte_carlo]`` table: a :class:`~bearingjax.WavinessDistribution` per bearing
     and the run's settings."""
-    from ._distributions import LAWS, OrderLaw, WavinessDistribution
+    from ._montecarlo.distributions import LAWS, OrderLaw, WavinessDistribution
 
     _check_keys(src, "monte_carlo", d, MONTE_CARLO_KEYS)
     nb = len(spindle.bearings)
@@ -672,7 +668,7 @@ def _monte_carlo_from(src, d, spindle, base, folder):
 
 
 def _unknowns_from(src, entries, spindle):
-    from ._identify import Unknown
+    from ._identify.driver import Unknown
 
     out = []
     for i, u in enumerate(entries):
@@ -705,7 +701,7 @@ def _unknowns_from(src, entries, spindle):
 
 
 def load_config(path) -> Study:
-    """Read a study from a TOML file (schema in :mod:`bearingjax._files`).
+    """Read a study from a TOML file (schema in the docstring of ``bearingjax._study``).
 
     **Returns:** :class:`Study`. **Raises:** :class:`ConfigError` (a ``ValueError``) naming the
     file, table and key for unknown keys (with the closest valid name), missing keys and
@@ -718,146 +714,3 @@ def load_config(path) -> Study:
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML: {e}") from e
     return parse_config(data, path, path.parent)
-
-
-# ---- writing ------------------------------------------------------------------------------------
-
-
-def _toml_value(v) -> str:
-    import json
-
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        f = float(v)
-        if math.isnan(f):
-            return "nan"
-        if math.isinf(f):
-            return "inf" if f > 0 else "-inf"
-        return repr(f)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple, np.ndarray)):
-        items = [_toml_value(x) for x in (v.tolist() if isinstance(v, np.ndarray) else v)]
-        line = "[" + ", ".join(items) + "]"
-        if len(line) <= 90:
-            return line
-        return "[\n    " + ",\n    ".join(items) + ",\n]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{json.dumps(k)} = {_toml_value(x)}" for k, x in v.items()) + "}"
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
-def _table(lines, header, d):
-    lines.append(f"\n{header}")
-    for k, v in d.items():
-        key = k if k.replace("_", "").isalnum() else _toml_value(k)
-        lines.append(f"{key} = {_toml_value(v)}")
-
-
-def _same(a, b):
-    import jax
-
-    la, ta = jax.tree_util.tree_flatten(a)
-    lb, tb = jax.tree_util.tree_flatten(b)
-    return ta == tb and all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(la, lb))
-
-
-def _f(x):
-    return float(np.asarray(x))
-
-
-def to_toml(spindle: Spindle, waviness=None, simulation=None, output=None, title="") -> str:
-    """A configuration file (TOML text) for `spindle` (and `waviness`, `simulation` keywords in
-    SI as :class:`Study` holds them, an `output` folder), read back by :func:`load_config` into
-    equal objects. Ball waviness is written per ball (explicit phases)."""
-    lines = [f"# bearingjax configuration{': ' + title if title else ''}"]
-    if title:
-        lines.append(f"title = {_toml_value(title)}")
-    types, names = [], []
-    for b in spindle.bearings:
-        for i, t in enumerate(types):
-            if _same(t, b):
-                names.append(f"b{i}")
-                break
-        else:
-            types.append(b)
-            names.append(f"b{len(types) - 1}")
-    for i, b in enumerate(types):
-        d = {"n_balls": b.n_balls}
-        d.update(
-            {k: _f(getattr(b, f)) / s for k, (f, s) in _BEARING_KEYS.items() if k != "n_balls"}
-        )
-        _table(lines, f"[bearings.b{i}]", d)
-        _table(
-            lines,
-            f"[bearings.b{i}.material]",
-            {k: _f(getattr(b.material, f)) / s for k, (f, s) in _MATERIAL_KEYS.items()},
-        )
-    _table(
-        lines,
-        "[rotor]",
-        {k: _f(getattr(spindle.rotor, f)) / s for k, (f, s) in _ROTOR_KEYS.items()},
-    )
-    _table(
-        lines,
-        "[spindle]",
-        {
-            "bearings": names,
-            "positions_mm": [_f(p) * 1e3 for p in spindle.positions],
-            "contact_signs": [int(s) for s in spindle.contact_signs],
-            "speed_rpm": _f(spindle.speed) * 60.0 / (2.0 * math.pi),
-            "preload_n": _f(spindle.preload),
-            "rotating": spindle.rotating,
-            "preload_mode": spindle.preload_mode,
-            "centrifugal": spindle.centrifugal,
-            "gyroscopic": spindle.gyroscopic,
-        },
-    )
-    for k, w in enumerate(waviness or ()):
-        if w is None:
-            continue
-        for comp in RACE_COMPONENTS:
-            r = getattr(w, comp)
-            if r.orders:
-                _table(
-                    lines,
-                    "[[waviness]]",
-                    {
-                        "bearing": k,
-                        "component": comp,
-                        "orders": list(r.orders),
-                        "amplitude_um": [float(a) * 1e6 for a in np.asarray(r.amplitudes)],
-                        "phase_deg": [float(p) for p in np.degrees(np.asarray(r.phases))],
-                    },
-                )
-        if w.balls.orders:
-            _table(
-                lines,
-                "[[waviness]]",
-                {
-                    "bearing": k,
-                    "component": "balls",
-                    "orders": list(w.balls.orders),
-                    "amplitude_um": (np.asarray(w.balls.amplitudes) * 1e6).tolist(),
-                    "phase_deg": np.degrees(np.asarray(w.balls.phases)).tolist(),
-                },
-            )
-        ov = np.asarray(w.oversize)
-        if np.any(ov != 0):
-            _table(lines, "[[oversize]]", {"bearing": k, "oversize_um": (ov * 1e6).tolist()})
-    if simulation:
-        inv = {v: k for k, v in SIMULATION_KEYS.items()}
-        _table(lines, "[simulation]", {inv[k]: v for k, v in simulation.items()})
-    if output is not None:
-        _table(lines, "[output]", {"folder": str(output)})
-    return "\n".join(lines) + "\n"
-
-
-def save_config(
-    path, spindle: Spindle, waviness=None, simulation=None, output=None, title=""
-) -> Path:
-    """Write :func:`to_toml` to `path` atomically. **Returns:** the path."""
-    return atomic_write_bytes(path, to_toml(spindle, waviness, simulation, output, title).encode())

@@ -18,23 +18,21 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._custom_types import Array
-from ._waviness import BallWaviness, RaceWaviness, Waviness, _check_orders
+from .._checks import as_float_array, concrete_array
+from .._custom_types import Array
+from .._waviness import COMPONENTS as WAVINESS_COMPONENTS
+from .._waviness import (
+    LINE_FAMILY,
+    RACE_COMPONENTS,
+    BallWaviness,
+    RaceWaviness,
+    Waviness,
+    _check_orders,
+)
 
 LAWS = ("fixed", "uniform", "rayleigh", "lognormal")
-RACE_COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial")
-COMPONENTS = RACE_COMPONENTS + ("balls", "oversize")
-
-
-def _arr(x):
-    return jnp.asarray(x, dtype=float)
-
-
-def _concrete(x):
-    try:
-        return np.asarray(x, dtype=float)
-    except Exception:  # noqa: BLE001 - tracers
-        return None
+# The sampled components: the waviness components and the balls' oversize.
+COMPONENTS = WAVINESS_COMPONENTS + ("oversize",)
 
 
 class OrderLaw(eqx.Module):
@@ -52,8 +50,8 @@ class OrderLaw(eqx.Module):
 
     orders: tuple = eqx.field(static=True)
     laws: tuple = eqx.field(static=True)
-    scale: Array = eqx.field(converter=_arr)
-    spread: Array = eqx.field(converter=_arr)
+    scale: Array = eqx.field(converter=as_float_array)
+    spread: Array = eqx.field(converter=as_float_array)
 
     def __init__(self, orders, laws="rayleigh", scale=0.0, spread=0.5):
         orders = tuple(int(o) for o in orders) if not isinstance(orders, tuple) else orders
@@ -65,7 +63,7 @@ class OrderLaw(eqx.Module):
         self.orders, self.laws = orders, laws
         self.scale = jnp.broadcast_to(jnp.asarray(scale, float), (n,))
         self.spread = jnp.broadcast_to(jnp.asarray(spread, float), (n,))
-        s, sp = _concrete(self.scale), _concrete(self.spread)
+        s, sp = concrete_array(self.scale), concrete_array(self.spread)
         if s is not None and (not np.all(np.isfinite(s)) or np.any(s < 0)):
             raise ValueError(f"OrderLaw scale (m) must be finite and >= 0, got {s}")
         if sp is not None and (not np.all(np.isfinite(sp)) or np.any(sp < 0)):
@@ -172,7 +170,7 @@ class WavinessDistribution(eqx.Module):
         self.outer_axial = _none_or(outer_axial, "outer_axial")
         self.balls = _none_or(balls, "balls")
         self.oversize_std = jnp.asarray(oversize_std, float)
-        o = _concrete(self.oversize_std)
+        o = concrete_array(self.oversize_std)
         if self.oversize_std.shape != ():
             raise ValueError(
                 f"oversize_std must be a scalar (m), got shape {self.oversize_std.shape}"
@@ -209,21 +207,27 @@ class WavinessDistribution(eqx.Module):
     def components(self) -> list:
         """``(line component, order)`` pairs this distribution can excite (for Table 3)."""
         out = []
-        for name in RACE_COMPONENTS:
-            law = getattr(self, name)
+        for name in WAVINESS_COMPONENTS:
+            law, fam = getattr(self, name), LINE_FAMILY[name]
             if law is not None:
-                comp = name.split("_")[0]
-                out += [(comp, o) for o in law.orders if (comp, o) not in out]
-        if self.balls is not None:
-            out += [("ball", o) for o in self.balls.orders]
-        if _concrete(self.oversize_std) is None or float(self.oversize_std) > 0:
+                out += [(fam, o) for o in law.orders if (fam, o) not in out]
+        if concrete_array(self.oversize_std) is None or float(self.oversize_std) > 0:
             out.append(("oversize", 1))
         return out
 
 
-def sample_key(seed: int, index) -> Array:
-    """The key of sample `index` of a study with `seed`: ``fold_in(key(seed), index)``."""
-    return jax.random.fold_in(jax.random.key(int(seed)), index)
+def sample_key(seed, index) -> Array:
+    """The key of sample `index` of a study with `seed`: ``fold_in(key(seed), index)``.
+
+    The one home of the seed-to-key rule: :func:`~bearingjax.monte_carlo` draws every sample's
+    key here (with `seed` and `index` as traced ``uint32`` arrays inside its compiled blocks,
+    which give the same keys as Python integers). `seed` an integer in ``[0, 2^32)``."""
+    s = concrete_array(seed)
+    if s is not None and not (s.ndim == 0 and s == np.floor(s) and 0 <= s < 2**32):
+        raise ValueError(f"seed = {seed!r} must be an integer in [0, 2^32)")
+    if isinstance(seed, (int, np.integer)):
+        seed = int(seed)
+    return jax.random.fold_in(jax.random.key(seed), index)
 
 
 def sample_waviness(distribution, key):
@@ -253,7 +257,7 @@ def parameter_names(distribution) -> list:
         if d is None:
             continue
         pre = f"b{k}." if isinstance(distribution, (tuple, list)) else ""
-        for name in ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls"):
+        for name in WAVINESS_COMPONENTS:
             law = getattr(d, name)
             if law is None:
                 continue

@@ -13,8 +13,8 @@ from dataclasses import dataclass, field, replace
 import jax.numpy as jnp
 import numpy as np
 
-from ._io import atomic_write_bytes
-from ._spectrum import spectrum_core
+from .._io import atomic_write_bytes
+from .._spectrum import spectrum_core
 
 
 # --- the identification's spectrum function -----------------------------------------------

@@ -136,7 +136,7 @@ class MeasuredSignals:
     def spectrum(self, is_complex: bool = False):
         """:class:`~bearingjax.MeasuredSpectrum` of the signals (magnitude unless the signals
         are order-tracked: phases referenced to the first sample)."""
-        from ._identify import MeasuredSpectrum
+        from ._identify.measured import MeasuredSpectrum
 
         n = min(len(v) for v in self.signals.values())
         sig = {k: np.asarray(v)[: n - n % 2] for k, v in self.signals.items()}
@@ -529,7 +529,7 @@ def _maps(channels, raw, src):
 
 
 def _uff_spectrum(path, spectra, channels):
-    from ._identify import MeasuredSpectrum
+    from ._identify.measured import MeasuredSpectrum
 
     maps = _maps(channels, spectra, str(path))
     ch, f0, units = {}, None, {}

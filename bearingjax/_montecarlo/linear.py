@@ -58,15 +58,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._ball import solve_balls
-from ._bearing import ContactPerturbation, ball_inputs
-from ._custom_types import Array
-from ._distributions import sample_waviness
-from ._linear import PERTURBATIONS, LinearModel, _cis, linear_response, linearise
-from ._results import RESULTS, first_failure, is_successful, raise_if_failed
-from ._spectrum import _COSINE_SUM, equivalent_noise_bandwidth
-from ._spectrum import _dirichlet as _dirichlet_np
-from ._waviness import Waviness
+from .._ball import solve_balls
+from .._bearing import ContactPerturbation, ball_inputs
+from .._checks import safe_sqrt
+from .._custom_types import Array
+from .._linear import PERTURBATIONS, LinearModel, _cis, linear_response, linearise
+from .._results import RESULTS, first_failure, is_successful, raise_if_failed
+from .._spectrum import _COSINE_SUM, equivalent_noise_bandwidth
+from .._spectrum import _dirichlet as _dirichlet_np
+from .._waviness import Waviness
+from .distributions import sample_waviness
 
 LEAKAGE = ("window", "none")
 FREQ_TOL = 1e-6  # Hz (plus 1e-9 relative): lines closer than this are one line
@@ -75,11 +76,6 @@ BALL_RTOL = 1e-6  # largest relative difference between the balls' contact linea
 
 def _tol(f):
     return FREQ_TOL + 1e-9 * jnp.abs(f)
-
-
-def _safe_sqrt(p):
-    pos = p > 0
-    return jnp.where(pos, jnp.sqrt(jnp.where(pos, p, 1.0)), 0.0)
 
 
 def _abs2(z):
@@ -320,7 +316,7 @@ def _contact_bound(lin, bl, res, k, w):
     static = jnp.where(used & (fg <= _tol(fg)), 1.0, 0.0)[:, None, None]
     moving = jnp.where(used & (fg > _tol(fg)), 1.0, 0.0)[:, None, None]
     shift = jnp.sum(static * jnp.real(s), axis=0)  # (2, Z)
-    swing = jnp.sum(moving * _safe_sqrt(_abs2(s)), axis=0)
+    swing = jnp.sum(moving * safe_sqrt(_abs2(s)), axis=0)
     return jnp.min(bl.contact[k][:, None] + shift - swing)
 
 
@@ -376,8 +372,8 @@ def linear_sample_summary(
         fo = res.loads[:, k, :3]
         for what, sig in (("velocity", v), ("force", fo)):
             ms = (0.5 * _abs2(_group_sum(sig, ids))).T @ wts  # (3, B) mean squares
-            rad = _safe_sqrt(0.5 * (ms[0] + ms[1]))
-            ax = _safe_sqrt(ms[2])
+            rad = safe_sqrt(0.5 * (ms[0] + ms[1]))
+            ax = safe_sqrt(ms[2])
             for i, name in enumerate(spec.band_names):
                 out[f"b{k}.{what}_radial.{name}"] = rad[i]
                 out[f"b{k}.{what}_axial.{name}"] = ax[i]
@@ -385,9 +381,9 @@ def linear_sample_summary(
             near = jnp.abs(f - freq) <= _tol(jnp.asarray(freq)) + 1e-6 * freq
             a = jnp.sum(jnp.where(near[:, None], v, jnp.zeros((), complex)), axis=0)
             if direction == "axial":
-                out[name] = _safe_sqrt(_abs2(a[2]))
+                out[name] = safe_sqrt(_abs2(a[2]))
             else:
-                out[name] = _safe_sqrt(0.5 * (_abs2(a[0]) + _abs2(a[1])))
+                out[name] = safe_sqrt(0.5 * (_abs2(a[0]) + _abs2(a[1])))
         bounds.append(_contact_bound(lin, bl, res, k, w[k]))
         out[f"b{k}.min_contact_load"] = bounds[-1]
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in out.values()]))

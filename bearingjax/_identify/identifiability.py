@@ -19,9 +19,9 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 
-from ._misfit import (
-    COMPONENTS,
-    LINE_COMPONENT,
+from .._frequencies import candidate_lines
+from .._waviness import COMPONENTS, LINE_FAMILY
+from .misfit import (
     MIN_LINE_BINS,
     Unknown,
     jacobians,
@@ -29,7 +29,6 @@ from ._misfit import (
     set_values,
     template_values,
 )
-from ._peaks import candidate_lines
 
 # A line is seen when its strongest bin stands this far above the channel's noise floor (the
 # median of the bins away from predicted lines; Rayleigh noise exceeds 4x its median with
@@ -70,7 +69,7 @@ def shares_lines(model, current, u, active, f, width) -> bool:
     for k, comp, order in active:
         if (k, comp, order) == own or mine.size == 0:
             continue
-        other = line_frequencies(model, k, LINE_COMPONENT[comp], order, f)
+        other = line_frequencies(model, k, LINE_FAMILY[comp], order, f)
         if other.size and np.min(np.abs(mine[:, None] - other[None, :])) <= width:
             return True
     return False

@@ -19,20 +19,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ._dynamics import RotorModel, simulate
-from ._frequencies import principal_lines
-from ._linear import linear_response, linearise
-from ._measured import _spectrum_jnp
-from ._peaks import line_contexts
+from .._dynamics import simulate
+from .._frequencies import line_contexts, principal_lines
+from .._linear import linear_response, linearise
+from .._model import RotorModel
+from .._waviness import COMPONENTS, LINE_FAMILY
+from .measured import _spectrum_jnp
 
-COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
-LINE_COMPONENT = {
-    "inner_radial": "inner",
-    "inner_axial": "inner",
-    "outer_radial": "outer",
-    "outer_axial": "outer",
-    "balls": "ball",
-}
 # Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
 # more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
 # of 1e-6, bins at 1e-5 of the peak, at the edges of the Hann main lobe, dominated the misfit
@@ -72,7 +65,7 @@ class Unknown:
     @property
     def lines_key(self) -> tuple:
         """``(bearing, line component, order)``: what fixes the unknown's lines."""
-        return (self.bearing, LINE_COMPONENT[self.component], self.order)
+        return (self.bearing, LINE_FAMILY[self.component], self.order)
 
 
 def set_values(waviness, unknowns, values):

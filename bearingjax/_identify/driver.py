@@ -14,11 +14,12 @@ from functools import partial
 import jax.numpy as jnp
 import numpy as np
 
-from ._dynamics import RotorModel
-from ._identifiability import assess, phases_unseen, unseen
-from ._measured import MeasuredSpectrum
-from ._misfit import (
-    COMPONENTS,
+from .._model import RotorModel
+from .._results import RESULTS, SolverError
+from .._waviness import COMPONENTS
+from .identifiability import assess, phases_unseen, unseen
+from .measured import MeasuredSpectrum
+from .misfit import (
     Unknown,
     channel_names,
     forward,
@@ -30,8 +31,7 @@ from ._misfit import (
     to_theta,
     to_values,
 )
-from ._optimisers import OPTIMISERS, run
-from ._results import RESULTS, SolverError
+from .optimisers import OPTIMISERS, run
 
 # Starting amplitudes above this (m) are micrometres given as metres: waviness is um-sized.
 _AMPLITUDE_LIMIT = 1e-3
