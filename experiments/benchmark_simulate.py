@@ -11,7 +11,7 @@ What is measured, in one run, on the CPU (float64):
     wall seconds per simulated second; accepted + rejected steps; vector-field evaluations
     (``res.rhs_evaluations`` as reported by the library, and recounted from the solver's
     actual number of stages).
-(b) The plain numpy implementation of the SAME equations, ``bearingjax._reference.ReferenceRotor``
+(b) The plain numpy implementation of the SAME equations, ``bearingjax.internal.ReferenceRotor``
     (independent of the library: it recomputes the Hertz constants, preload, operating point and
     stiffness from the inputs; ball equilibrium by Newton vectorised over all balls of both
     bearings, started from its own linear guess ``x0 + sens (d - d0)``, exact 2x2 Jacobian by
@@ -46,14 +46,11 @@ The machine may be shared: load averages are printed and stored; warm timings ar
 """
 
 import argparse
-import hashlib
-import json
 import os
-import platform
 import subprocess
 import sys
-import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import diffrax
@@ -61,13 +58,13 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import scipy
 from scipy.integrate import solve_ivp
 
 import bearingjax as bj
-from bearingjax import _config, _dynamics
-from bearingjax._reference import ReferenceRotor
-from bearingjax._solvers import get_solver
+import bearingjax.internal as bji
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench import clock, finish, format_table, header, load, provenance  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out" / "benchmark_simulate.json"
 
@@ -98,7 +95,7 @@ def label(solver, rtol, atol):
 
 def true_stages(solver) -> int:
     """New vector-field evaluations per step attempt (FSAL tableaus reuse the last stage)."""
-    s = get_solver(solver)
+    s = bji.get_solver(solver)
     tab = s.tableau
     n = len(tab.c) + 1
     return n - 1 if tab.fsal else n
@@ -107,69 +104,32 @@ def true_stages(solver) -> int:
 # ---------------------------------------------------------------------------------------------
 # Helpers
 # ---------------------------------------------------------------------------------------------
-def git_state():
-    root = Path(__file__).resolve().parents[1]
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=10
-        ).stdout.strip()
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain", "bearingjax"],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout.strip()
-        diff = subprocess.run(
-            ["git", "diff", "HEAD", "--", "bearingjax"], cwd=root, capture_output=True, timeout=10
-        ).stdout
-        untracked = subprocess.run(
-            ["git", "ls-files", "--others", "--exclude-standard", "bearingjax"],
-            cwd=root,
-            capture_output=True,
-            text=True,
-            timeout=10,
-        ).stdout.split()
-        return {
-            "commit": commit,
-            "bearingjax_dirty": bool(dirty),
-            "bearingjax_diff_sha1": hashlib.sha1(diff).hexdigest() if diff else None,
-            "bearingjax_untracked": untracked,
-        }
-    except Exception as e:  # noqa: BLE001
-        return {"error": repr(e)}
+@dataclass(frozen=True)
+class Case:
+    """Paper case 1 on the prepared spindle, simulated from the static preloaded equilibrium
+    (transient 0) with output at `sr` Hz."""
 
+    model: bj.RotorModel
+    wav: tuple
+    sr: float
 
-def write_json_atomic(path: Path, obj):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    def sim(self, solver, rtol, atol, duration, w=None, **kw):
+        return bj.simulate(
+            self.model,
+            self.wav if w is None else w,
+            duration=duration,
+            transient=0.0,
+            sample_rate=self.sr,
+            solver=solver,
+            rtol=rtol,
+            atol=atol,
+            **kw,
+        )
 
-
-def load():
-    return round(os.getloadavg()[0], 2)
-
-
-def timed(fn, *a):
-    """``(out, wall s)``; the process CPU time of the call is left in ``timed.cpu`` (s)."""
-    t0, c0 = time.perf_counter(), time.process_time()
-    out = fn(*a)
-    jax.block_until_ready(out)
-    timed.cpu = time.process_time() - c0
-    return out, time.perf_counter() - t0
-
-
-timed.cpu = float("nan")
+    def samples(self, span):
+        """Output samples over `span` and the integrated span (the last sample time, s)."""
+        n = int(round(span * self.sr))
+        return n, (n - 1) / self.sr
 
 
 def spectrum_error_db(sig, ref, dt):
@@ -188,7 +148,7 @@ def dense_output_check(solvers):
     for name in solvers:
         kw = dict(
             terms=diffrax.ODETerm(f),
-            solver=get_solver(name),
+            solver=bji.get_solver(name),
             t0=0.0,
             t1=10.0,
             dt0=0.01,
@@ -203,6 +163,17 @@ def dense_output_check(solvers):
         e_steps = float(jnp.max(jnp.abs(steps.ys[:n, 0] - jnp.cos(steps.ts[:n]))))
         out[name] = dict(dense_err=e_dense, step_err=e_steps, ratio=e_dense / e_steps, steps=n)
     return out
+
+
+def dense_issues(dense):
+    """(f) Solvers whose dense output is far less accurate than their step points."""
+    return [
+        f"{k}: dense output (SaveAt(ts), used for every sample of bj.simulate) is "
+        f"{v['ratio']:.0f}x less accurate than the solution at the step points "
+        f"({v['dense_err']:.1e} vs {v['step_err']:.1e} on y''=-y, rtol 1e-8)"
+        for k, v in dense.items()
+        if v["ratio"] > 100  # dopri8's 7th-order interpolant alone gives ~40x here
+    ]
 
 
 def random_case1(rng, z=16, lo=0.5e-6, hi=1.5e-6):
@@ -228,88 +199,7 @@ def stack(trees):
     return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *trees)
 
 
-# ---------------------------------------------------------------------------------------------
-def summary_table(runs, base_name, numpy_run, single_b, batch, grad_run):
-    """The issue's figures in one table: wall and process-CPU time (the machine is shared, CPU
-    time is the steadier figure), target and PASS/MISS (judged on wall time)."""
-    b = runs[base_name]
-    rows = []  # (what, wall, cpu, target text, pass or None)
-
-    def add(what, wall, cpu=None, target="", ok=None):
-        rows.append((what, wall, cpu, target, ok))
-
-    add(
-        f"time solve, s per simulated s ({base_name})",
-        f"{b['s_per_sim_s']:.2f}",
-        f"{b['cpu_s_per_sim_s']:.2f}",
-        f"<= {TARGET_S_PER_SIM_S:g}",
-        b["s_per_sim_s"] <= TARGET_S_PER_SIM_S,
-    )
-    for n, r in runs.items():
-        if n != base_name:
-            tag = "REF" if r["reference"] else f"spec err {r['spectrum_err_db']:.0f} dB"
-            add(f"  {n} ({tag})", f"{r['s_per_sim_s']:.2f}", f"{r['cpu_s_per_sim_s']:.2f}")
-    add("  compile time apart (first call - warm), s", f"{b['compile_s_est']:.1f}")
-    add("  steps (acc+rej) per simulated s", f"{b['steps_per_sim_s']:.0f}")
-    add("  RHS evaluations per simulated s", f"{b['rhs_per_sim_s']:.0f}")
-    add(
-        "  us per RHS (whole solve / RHS count)",
-        f"{b['us_per_rhs']:.1f}",
-        f"{1e6 * b['warm_cpu_s'] / b['rhs_evaluations_counted']:.1f}",
-    )
-    if numpy_run:
-        add(
-            f"numpy/scipy RK45 reference, s per simulated s ({numpy_run['span_s']:g} s run)",
-            f"{numpy_run['s_per_sim_s']:.1f}",
-            f"{numpy_run['cpu_s_per_sim_s']:.1f}",
-        )
-        ratio = numpy_run["s_per_sim_s"] / b["s_per_sim_s"]
-        add(
-            "  ratio numpy / bearingjax",
-            f"{ratio:.0f}",
-            f"{numpy_run['cpu_s_per_sim_s'] / b['cpu_s_per_sim_s']:.0f}",
-            f">= {TARGET_NUMPY_SPEEDUP:g}",
-            ratio >= TARGET_NUMPY_SPEEDUP,
-        )
-        add(
-            "  agreement: left F_z max diff / p-p (vs baseline, vs REF)",
-            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e}, "
-            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.1e}",
-        )
-    if grad_run:
-        add(
-            f"gradient / forward ({grad_run['span_s']:g} s, 17 amplitudes)",
-            f"{grad_run['grad_over_forward']:.2f}",
-            f"{grad_run['grad_over_forward_cpu']:.2f}",
-            f"<= {TARGET_GRADIENT_RATIO:g}",
-            grad_run["grad_over_forward"] <= TARGET_GRADIENT_RATIO,
-        )
-    for n, r in batch.items():
-        add(
-            f"vmap batch {n}: per-sample cost / single run",
-            f"{r['per_sample_over_single']:.2f}",
-            f"{r['per_sample_over_single_cpu']:.2f}",
-            f"<= {TARGET_BATCH_FRACTION:g}",
-            r["per_sample_over_single"] <= TARGET_BATCH_FRACTION,
-        )
-    head = ("figure", "wall", "CPU", "target", "")
-    cells = [
-        (w, v, "" if c is None else c, t, "" if ok is None else ("PASS" if ok else "MISS"))
-        for w, v, c, t, ok in rows
-    ]
-    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
-    print()
-    print(f"Summary (case 1; load average now {os.getloadavg()}, {os.cpu_count()} CPUs, shared):")
-    fmt = lambda cs: " | ".join(  # noqa: E731
-        x.ljust(w) if i == 0 else x.rjust(w) for i, (x, w) in enumerate(zip(cs, widths))
-    )
-    print(fmt(head))
-    print("-" * len(fmt(head)))
-    for c in cells:
-        print(fmt(c))
-
-
-def main(argv=None):
+def parse_args(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--span", type=float, default=0.02, help="simulated time of (a), (c) (s)")
     ap.add_argument("--numpy-span", type=float, default=0.005, help="numpy/scipy span (s)")
@@ -338,62 +228,22 @@ def main(argv=None):
     ap.add_argument("--skip-grad", action="store_true")
     ap.add_argument("--skip-untuned", action="store_true", help="skip (a0)")
     ap.add_argument("--out", type=Path, default=OUT)
-    args = ap.parse_args(argv)
-    t_start = time.perf_counter()
-    load_start = load()
-    git_at_start = git_state()  # the library is imported now: this is the code that is timed
-    sr = args.sample_rate
-    print(
-        f"benchmark_simulate: jax {jax.__version__}, diffrax {diffrax.__version__}, "
-        f"{os.cpu_count()} CPUs, load average {os.getloadavg()}; bearingjax at "
-        f"{str(git_at_start.get('commit'))[:7]}"
-        f"{' + uncommitted changes' if git_at_start.get('bearingjax_dirty') else ''}",
-        flush=True,
-    )
+    return ap.parse_args(argv)
 
-    spindle = bj.presets.jang_jeong_2004()
-    model = bj.prepare(spindle)
-    wav = bj.presets.jang_jeong_2004_case(1)
-    jax.block_until_ready(model)
-    issues = []  # API problems met on the way (also printed)
 
-    def sim(solver, rtol, atol, duration, w=wav, **kw):
-        return bj.simulate(
-            model,
-            w,
-            duration=duration,
-            transient=0.0,
-            sample_rate=sr,
-            solver=solver,
-            rtol=rtol,
-            atol=atol,
-            **kw,
-        )
-
-    # ---- (b1) numpy right-hand side against bj.vector_field ----------------------------------
-    steps_np = args.numpy_newton_steps
-    nrot = ReferenceRotor.from_model(model, wav, newton_steps=steps_np)
-    vf = eqx.filter_jit(bj.vector_field)
-    rng = np.random.default_rng(1)
-    # Random states: q ~ 1 (um, urad), rates ~ 1 unit (1 um/ms) in scaled units; times in span.
-    states = [
-        (
-            float(rng.uniform(0, args.span)),
-            np.concatenate([rng.normal(0, 1.0, 5), rng.normal(0, 1.0, 5)]),
-        )
-        for _ in range(4)
-    ]
-
-    # ---- (a) bearingjax, solver settings ----------------------------------------------------
-    configs = CONFIGS + (EXTRA_CONFIGS if args.all_configs else [])
-    runs = {}
-    n_span = int(round(args.span * sr))
-    t1_span = (n_span - 1) / sr  # integrated span (the last sample time)
-    all_cfgs = configs + [REFERENCE]
-    for cfg in all_cfgs:
+# ---------------------------------------------------------------------------------------------
+# The sections. Each returns its rows (dicts; keys starting with "_" are not written to the
+# JSON) and the issues it met; the timing rounds fill in the warm figures of (a) and (b).
+# ---------------------------------------------------------------------------------------------
+def first_calls(args, case, configs):
+    """(a) The first call (trace + compile + run) of every setting and of REFERENCE over
+    ``--span``: steps and vector-field evaluations. Returns ``({label: row}, issues)``."""
+    runs, issues = {}, []
+    n_span, t1_span = case.samples(args.span)
+    for cfg in configs + [REFERENCE]:
         solver, rtol, atol = cfg
         name = label(*cfg)
-        res, t_first = timed(lambda: sim(solver, rtol, atol, args.span))
+        res, t_first, _ = clock(lambda: case.sim(solver, rtol, atol, args.span))
         acc, rej = int(res.steps), int(res.rejected_steps)
         evals_true = (acc + rej) * true_stages(solver) + 1
         runs[name] = dict(
@@ -422,19 +272,36 @@ def main(argv=None):
         if int(res.rhs_evaluations) != evals_true - 1 + n_span and not seen:
             issues.append(
                 f"SimulationResult.rhs_evaluations for {solver} = num_steps x "
-                f"{_dynamics._stages(solver)} + samples, but the {solver} tableau takes "
+                f"{bji.solver_stages(solver)} + samples, but the {solver} tableau takes "
                 f"{true_stages(solver)} new evaluations per step attempt ({true_stages(solver)} x "
                 f"{acc + rej} + 1 = {evals_true} vector-field calls vs {int(res.rhs_evaluations)}"
-                f" - {n_span} samples reported): _dynamics._stages is off for {solver}"
+                f" - {n_span} samples reported): bearingjax.internal.solver_stages is off for "
+                f"{solver}"
             )
-    base_name = label(*BASELINE)
-    ref_name = label(*REFERENCE)
-    base_res = runs[base_name]["_res"]
-    ref_res = runs[ref_name]["_res"]
-    dt = 1.0 / sr
+    return runs, issues
 
-    # ---- (b1 cont.) RHS check at random and on-trajectory states ------------------------------
-    sq, sv = _dynamics._Q_SCALE, _dynamics._Q_SCALE * _dynamics._W0
+
+def scales():
+    """The time solve's state scales (q, qdot) as numpy arrays."""
+    return tuple(np.asarray(s) for s in bji.state_scales())
+
+
+def rhs_check(args, case, nrot, base_res):
+    """(b1) The numpy right-hand side and loads against ``bj.vector_field`` and
+    ``bj.bearing_loads_at`` at random states and on the baseline's trajectory."""
+    model, wav = case.model, case.wav
+    vf = eqx.filter_jit(bj.vector_field)
+    rng = np.random.default_rng(1)
+    # Random states: q ~ 1 (um, urad), rates ~ 1 unit (1 um/ms) in scaled units; times in span.
+    states = [
+        (
+            float(rng.uniform(0, args.span)),
+            np.concatenate([rng.normal(0, 1.0, 5), rng.normal(0, 1.0, 5)]),
+        )
+        for _ in range(4)
+    ]
+    n_span, _ = case.samples(args.span)
+    sq, sv = scales()
     for i in np.linspace(0, n_span - 1, 4).astype(int)[1:]:
         y = np.concatenate([np.asarray(base_res.q[i]) / sq, np.asarray(base_res.qdot[i]) / sv])
         states.append((float(base_res.ts[i]), y))
@@ -448,13 +315,13 @@ def main(argv=None):
         l_bj, _ = bj.bearing_loads_at(model, jnp.asarray(t), jnp.asarray(y[:5] * sq), wav)
         l_bj = np.asarray(l_bj)
         load_rel.append(float(np.max(np.abs(l_np - l_bj) / np.max(np.abs(l_bj), axis=0))))
-    rhs_check = dict(
+    check = dict(
         states=len(states),
         max_elementwise_rel=max(rel_el),
         max_normwise_rel=max(rel_norm),
         loads_max_rel_to_component_scale=max(load_rel),
         unconverged_numpy_calls=nrot.unconverged_calls,
-        newton_steps=steps_np,
+        newton_steps=args.numpy_newton_steps,
     )
     print(
         f"(b) numpy RHS vs bj.vector_field at {len(states)} states: max elementwise rel diff "
@@ -462,100 +329,109 @@ def main(argv=None):
         f"[{'OK' if max(rel_el) < 1e-8 else 'FAIL (> 1e-8)'}]",
         flush=True,
     )
+    return check
 
-    # ---- (c) accuracy of the spectra ------------------------------------------------------
+
+def spectrum_accuracy(runs, ref_res, dt):
+    """(c) Every run's left axial force against REF's: ``({label: errors}, strongest line Hz)``,
+    errors being the spectrum error in dB re the strongest line and the time error / p-p."""
     fz_ref = np.asarray(ref_res.axial_force(0))
     ptp_ref = float(np.ptp(fz_ref))
+    errors = {}
     for name, r in runs.items():
         fz = np.asarray(r["_res"].axial_force(0))
-        r["spectrum_err_db"] = spectrum_error_db(fz, fz_ref, dt)
-        r["time_err_rel_ptp"] = float(np.max(np.abs(fz - fz_ref)) / ptp_ref)
+        errors[name] = dict(
+            spectrum_err_db=spectrum_error_db(fz, fz_ref, dt),
+            time_err_rel_ptp=float(np.max(np.abs(fz - fz_ref)) / ptp_ref),
+        )
     spec_ref = bj.amplitude_spectrum(fz_ref, dt)
-    a_ref = spec_ref.amplitudes
-    strongest = float(spec_ref.frequencies[np.argmax(a_ref)])
+    return errors, float(spec_ref.frequencies[np.argmax(spec_ref.amplitudes)])
 
-    # ---- (b2) numpy/scipy solve -------------------------------------------------------------
-    numpy_run = None
-    if not args.skip_numpy:
-        n_np = int(round(args.numpy_span * sr))
-        t1_np = (n_np - 1) / sr
-        nrot.unconverged_calls = 0
-        cfg_np = BASELINE
-        print(
-            f"(b) numpy/scipy solve_ivp RK45 rtol {cfg_np[1]:.0e} atol {cfg_np[2]:.0e} over "
-            f"{t1_np:.4f} s ...",
-            flush=True,
+
+def numpy_first_run(args, case, nrot, base_res, ref_res, base_name):
+    """(b2) The first numpy/scipy solve over ``--numpy-span`` and its agreement with the
+    baseline and REF. The row carries the solve (``_solve``) and its times for the rounds."""
+    n_np, t1_np = case.samples(args.numpy_span)
+    nrot.unconverged_calls = 0
+    cfg_np = BASELINE
+    print(
+        f"(b) numpy/scipy solve_ivp RK45 rtol {cfg_np[1]:.0e} atol {cfg_np[2]:.0e} over "
+        f"{t1_np:.4f} s ...",
+        flush=True,
+    )
+
+    def numpy_solve(cfg=cfg_np):
+        return solve_ivp(
+            nrot.rhs,
+            (0.0, t1_np),
+            np.zeros(10),
+            method="RK45",
+            rtol=cfg[1],
+            atol=cfg[2],
+            dense_output=True,
+            first_step=1e-7,
         )
 
-        def numpy_solve(cfg=cfg_np):
-            return solve_ivp(
-                nrot.rhs,
-                (0.0, t1_np),
-                np.zeros(10),
-                method="RK45",
-                rtol=cfg[1],
-                atol=cfg[2],
-                dense_output=True,
-                first_step=1e-7,
-            )
+    sol, t_first, cpu_first = clock(numpy_solve)
+    unconverged = nrot.unconverged_calls
+    ts_np = np.arange(n_np) / case.sr
+    ys = sol.sol(ts_np)
+    sq, _ = scales()
+    fz_np = np.array([nrot.loads(t, ys[:5, i] * sq)[0][0, 2] for i, t in enumerate(ts_np)])
+    accepted = len(sol.t) - 1
+    ts_bj = np.asarray(base_res.ts)
 
-        t0, c0 = time.perf_counter(), time.process_time()
-        sol = numpy_solve()
-        t_all = [time.perf_counter() - t0]
-        cpu_all = [time.process_time() - c0]
-        unconverged = nrot.unconverged_calls
-        ts_np = np.arange(n_np) / sr
-        ys = sol.sol(ts_np)
-        fz_np = np.array([nrot.loads(t, ys[:5, i] * sq)[0][0, 2] for i, t in enumerate(ts_np)])
-        accepted = len(sol.t) - 1
-        ts_bj = np.asarray(base_res.ts)
+    def agreement(res):
+        fz_bj = np.interp(ts_np, ts_bj, np.asarray(res.axial_force(0)))
+        return float(np.max(np.abs(fz_np - fz_bj)) / np.ptp(fz_bj))
 
-        def agreement(res):
-            fz_bj = np.interp(ts_np, ts_bj, np.asarray(res.axial_force(0)))
-            return float(np.max(np.abs(fz_np - fz_bj)) / np.ptp(fz_bj))
+    numpy_run = dict(
+        method="scipy.integrate.solve_ivp RK45",
+        rtol=cfg_np[1],
+        atol=cfg_np[2],
+        span_s=t1_np,
+        nfev=int(sol.nfev),
+        accepted_steps=accepted,
+        rejected_steps_est=max(int(round((sol.nfev - 2) / 6 - accepted)), 0),
+        status=int(sol.status),
+        unconverged_numpy_calls=unconverged,
+        load=load(),
+        fz_left_maxdiff_rel_ptp_vs_baseline=agreement(base_res),
+        fz_left_maxdiff_rel_ptp_vs_reference=agreement(ref_res),
+        _solve=numpy_solve,
+        _wall_all_s=[t_first],
+        _cpu_all_s=[cpu_first],
+    )
+    print(
+        f"    first run {t_first:.2f} s; unconverged ball solves {unconverged}; nfev "
+        f"{sol.nfev}, {accepted} accepted steps; left F_z max diff / p-p vs bearingjax "
+        f"{base_name}: {numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.2e}, vs reference: "
+        f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.2e}; load {load()}",
+        flush=True,
+    )
+    return numpy_run
 
-        numpy_run = dict(
-            method="scipy.integrate.solve_ivp RK45",
-            rtol=cfg_np[1],
-            atol=cfg_np[2],
-            span_s=t1_np,
-            nfev=int(sol.nfev),
-            accepted_steps=accepted,
-            rejected_steps_est=max(int(round((sol.nfev - 2) / 6 - accepted)), 0),
-            status=int(sol.status),
-            unconverged_numpy_calls=unconverged,
-            load=load(),
-            fz_left_maxdiff_rel_ptp_vs_baseline=agreement(base_res),
-            fz_left_maxdiff_rel_ptp_vs_reference=agreement(ref_res),
-        )
-        print(
-            f"    first run {t_all[0]:.2f} s; unconverged ball solves {unconverged}; nfev "
-            f"{sol.nfev}, {accepted} accepted steps; left F_z max diff / p-p vs bearingjax "
-            f"{base_name}: {numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.2e}, vs reference: "
-            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.2e}; load {load()}",
-            flush=True,
-        )
 
-    # ---- timing rounds for (a) and (b), interleaved ----------------------------------------
-    # Warm calls in interleaved rounds (every bearingjax setting, then the numpy/scipy solve),
-    # so that load from other processes hits all routes alike; best-of per route.
+def timing_rounds(args, case, runs, numpy_run):
+    """Warm calls of (a) and (b) in interleaved rounds (every bearingjax setting, then the
+    numpy/scipy solve), so that load from other processes hits all routes alike; best-of per
+    route. Fills in the warm figures of the rows of `runs` and `numpy_run`."""
     print(f"(a, b) {args.repeats} interleaved timing rounds ...", flush=True)
     for i in range(args.repeats):
-        for cfg in all_cfgs:
-            if cfg == REFERENCE and i > 0:
+        for r in runs.values():
+            if r["reference"] and i > 0:
                 continue
-            _, t = timed(lambda: sim(*cfg, args.span))
-            runs[label(*cfg)]["warm_all_s"].append(t)
-            runs[label(*cfg)]["warm_cpu_all_s"].append(timed.cpu)
+            cfg = (r["solver"], r["rtol"], r["atol"])
+            _, t, cpu = clock(lambda: case.sim(*cfg, args.span))
+            r["warm_all_s"].append(t)
+            r["warm_cpu_all_s"].append(cpu)
         if numpy_run and i < args.numpy_repeats:
-            t0, c0 = time.perf_counter(), time.process_time()
-            numpy_solve()
-            t_all.append(time.perf_counter() - t0)
-            cpu_all.append(time.process_time() - c0)
+            _, t, cpu = clock(numpy_run["_solve"])
+            numpy_run["_wall_all_s"].append(t)
+            numpy_run["_cpu_all_s"].append(cpu)
         print(f"    round {i + 1}: load {load()}", flush=True)
     for name, r in runs.items():
-        w = min(r["warm_all_s"])
-        wc = min(r["warm_cpu_all_s"])
+        w, wc, t1_span = min(r["warm_all_s"]), min(r["warm_cpu_all_s"]), r["span_s"]
         r.update(
             warm_s=w,
             warm_cpu_s=wc,
@@ -573,6 +449,7 @@ def main(argv=None):
             flush=True,
         )
     if numpy_run:
+        t_all, cpu_all = numpy_run["_wall_all_s"], numpy_run["_cpu_all_s"]
         t_np = min(t_all)
         numpy_run.update(
             wall_s=t_np,
@@ -589,393 +466,393 @@ def main(argv=None):
             flush=True,
         )
 
-    # ---- (b3) the fastest setting that resolves lines 80 dB down, numpy at its tolerance -----
+
+def numpy_at_target(args, runs, numpy_run, base_name):
+    """(b3) The fastest setting that resolves lines 80 dB down, and numpy/scipy at its
+    tolerance: ``(target setting's label, numpy row or None)``."""
     resolving = [n for n, r in runs.items() if not r["reference"] and r["spectrum_err_db"] < -100]
     target_name = min(resolving, key=lambda n: runs[n]["s_per_sim_s"]) if resolving else base_name
-    numpy_target = None
-    if numpy_run and target_name != base_name:
-        tr_ = runs[target_name]
-        cfg_t = (tr_["solver"], tr_["rtol"], tr_["atol"])
-        t_t, cpu_t = [], []
-        for _ in range(max(args.numpy_repeats, 1)):
-            t0, c0 = time.perf_counter(), time.process_time()
-            sol_t = numpy_solve(cfg_t)
-            t_t.append(time.perf_counter() - t0)
-            cpu_t.append(time.process_time() - c0)
-        numpy_target = dict(
-            rtol=cfg_t[1],
-            atol=cfg_t[2],
-            span_s=numpy_run["span_s"],
-            nfev=int(sol_t.nfev),
-            wall_all_s=t_t,
-            s_per_sim_s=min(t_t) / numpy_run["span_s"],
-            cpu_s_per_sim_s=min(cpu_t) / numpy_run["span_s"],
-        )
-        print(
-            f"(b3) numpy/scipy RK45 at rtol {cfg_t[1]:.0e} atol {cfg_t[2]:.0e} (the tolerance of "
-            f"{target_name}): {min(t_t):.2f} s -> {numpy_target['s_per_sim_s']:.1f} s per "
-            f"simulated s; load {load()}",
-            flush=True,
-        )
+    if not numpy_run or target_name == base_name:
+        return target_name, None
+    tr_ = runs[target_name]
+    cfg_t = (tr_["solver"], tr_["rtol"], tr_["atol"])
+    t_t, cpu_t = [], []
+    for _ in range(max(args.numpy_repeats, 1)):
+        sol_t, t, cpu = clock(numpy_run["_solve"], cfg_t)
+        t_t.append(t)
+        cpu_t.append(cpu)
+    numpy_target = dict(
+        rtol=cfg_t[1],
+        atol=cfg_t[2],
+        span_s=numpy_run["span_s"],
+        nfev=int(sol_t.nfev),
+        wall_all_s=t_t,
+        s_per_sim_s=min(t_t) / numpy_run["span_s"],
+        cpu_s_per_sim_s=min(cpu_t) / numpy_run["span_s"],
+    )
+    print(
+        f"(b3) numpy/scipy RK45 at rtol {cfg_t[1]:.0e} atol {cfg_t[2]:.0e} (the tolerance of "
+        f"{target_name}): {min(t_t):.2f} s -> {numpy_target['s_per_sim_s']:.1f} s per "
+        f"simulated s; load {load()}",
+        flush=True,
+    )
+    return target_name, numpy_target
 
-    # ---- (a0) the baseline with XLA's default CPU scheduler, in a subprocess ---------------
-    # bearingjax sets --xla_cpu_enable_concurrency_optimized_scheduler=false before JAX starts
-    # (bearingjax/_config.py); the flag is per process, so the comparison runs in a child.
-    untuned = None
-    if not args.skip_untuned:
-        code = (
-            "import time, jax, bearingjax as bj\n"
-            "m = bj.prepare(bj.presets.jang_jeong_2004()); w = bj.presets.jang_jeong_2004_case(1)\n"
-            f"f = lambda: bj.simulate(m, w, duration={args.span!r}, transient=0.0, "
-            f"sample_rate={sr!r}, solver={BASELINE[0]!r}, rtol={BASELINE[1]!r}, "
-            f"atol={BASELINE[2]!r})\n"
-            "jax.block_until_ready(f().q); best = 1e9\n"
-            f"for _ in range({args.repeats}):\n"
-            "    t0 = time.perf_counter(); jax.block_until_ready(f().q)\n"
-            "    best = min(best, time.perf_counter() - t0)\n"
-            "print('UNTUNED', best, bj._config.XLA_CPU_TUNING)\n"
-        )
-        env = dict(os.environ, BEARINGJAX_XLA_CPU_TUNING="0")
-        env["XLA_FLAGS"] = " ".join(
-            f for f in env.get("XLA_FLAGS", "").split() if "concurrency_optimized" not in f
-        )
-        out_ = subprocess.run(
-            [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=1800
-        )
-        line = [x for x in out_.stdout.splitlines() if x.startswith("UNTUNED")]
-        if line:
-            w_u = float(line[0].split()[1])
-            untuned = dict(
-                warm_s=w_u,
-                s_per_sim_s=w_u / t1_span,
-                tuned_s_per_sim_s=runs[base_name]["s_per_sim_s"],
-                speedup=w_u / runs[base_name]["warm_s"],
-                tuning_in_parent=_config.XLA_CPU_TUNING,
-            )
-            print(
-                f"(a0) {base_name} with XLA's default CPU scheduler (subprocess): "
-                f"{untuned['s_per_sim_s']:.2f} s per simulated s, against "
-                f"{untuned['tuned_s_per_sim_s']:.2f} with bearingjax's setting "
-                f"({_config.XLA_CPU_TUNING}): {untuned['speedup']:.2f}x",
-                flush=True,
-            )
-        else:
-            issues.append(f"untuned subprocess failed: {out_.stderr[-400:]}")
 
-    # ---- (d) vmapped batch ------------------------------------------------------------------
-    batch = {}
-    single_b = None
-    n_b = int(round(args.batch_span * sr))
-    t1_b = (n_b - 1) / sr
-    if not args.skip_batch:
-        r1, tf = timed(lambda: sim(*BASELINE, args.batch_span))
-        single_b = dict(
+def untuned_scheduler(args, base, base_name):
+    """(a0) The baseline with XLA's default CPU scheduler, in a subprocess: bearingjax sets
+    --xla_cpu_enable_concurrency_optimized_scheduler=false before JAX starts
+    (``bearingjax.internal.config``); the flag is per process. Returns ``(row or None, issues)``."""
+    tuning = bji.config.XLA_CPU_TUNING
+    code = (
+        "import time, jax, bearingjax as bj, bearingjax.internal as bji\n"
+        "m = bj.prepare(bj.presets.jang_jeong_2004()); w = bj.presets.jang_jeong_2004_case(1)\n"
+        f"f = lambda: bj.simulate(m, w, duration={args.span!r}, transient=0.0, "
+        f"sample_rate={args.sample_rate!r}, solver={BASELINE[0]!r}, rtol={BASELINE[1]!r}, "
+        f"atol={BASELINE[2]!r})\n"
+        "jax.block_until_ready(f().q); best = 1e9\n"
+        f"for _ in range({args.repeats}):\n"
+        "    t0 = time.perf_counter(); jax.block_until_ready(f().q)\n"
+        "    best = min(best, time.perf_counter() - t0)\n"
+        "print('UNTUNED', best, bji.config.XLA_CPU_TUNING)\n"
+    )
+    env = dict(os.environ, BEARINGJAX_XLA_CPU_TUNING="0")
+    env["XLA_FLAGS"] = " ".join(
+        f for f in env.get("XLA_FLAGS", "").split() if "concurrency_optimized" not in f
+    )
+    out_ = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=1800
+    )
+    line = [x for x in out_.stdout.splitlines() if x.startswith("UNTUNED")]
+    if not line:
+        return None, [f"untuned subprocess failed: {out_.stderr[-400:]}"]
+    w_u = float(line[0].split()[1])
+    untuned = dict(
+        warm_s=w_u,
+        s_per_sim_s=w_u / base["span_s"],
+        tuned_s_per_sim_s=base["s_per_sim_s"],
+        speedup=w_u / base["warm_s"],
+        tuning_in_parent=tuning,
+    )
+    print(
+        f"(a0) {base_name} with XLA's default CPU scheduler (subprocess): "
+        f"{untuned['s_per_sim_s']:.2f} s per simulated s, against "
+        f"{untuned['tuned_s_per_sim_s']:.2f} with bearingjax's setting "
+        f"({tuning}): {untuned['speedup']:.2f}x",
+        flush=True,
+    )
+    return untuned, []
+
+
+def batch_throughput(args, case, base_name):
+    """(d) ``eqx.filter_jit(jax.vmap(...))`` over batches of random case-1 waviness against a
+    single run, over ``--batch-span``: ``(single-run row, {batch size: row}, issues)``."""
+    sim, sr, issues = case.sim, case.sr, []
+    n_b, t1_b = case.samples(args.batch_span)
+    r1, tf, _ = clock(lambda: sim(*BASELINE, args.batch_span))
+    single_b = dict(
+        span_s=t1_b,
+        first_call_s=tf,
+        warm_all_s=[],
+        steps=int(r1.steps),
+        rejected_steps=int(r1.rejected_steps),
+    )
+    print(f"(d) single run of {t1_b:.4f} s ({base_name}): first call {tf:.2f} s", flush=True)
+    brng = np.random.default_rng(2024)
+    batch, fns = {}, {}
+    for bsize in [int(b) for b in args.batch_sizes.split(",") if b]:
+        cases = [random_case1(brng) for _ in range(bsize)]
+        ws = stack(cases)
+        route = "bj.simulate"
+        try:
+            fn = eqx.filter_jit(
+                jax.vmap(lambda w: sim(*BASELINE, args.batch_span, w=w, throw=False))
+            )
+            out, tf, _ = clock(fn, ws)
+        except Exception as e:  # noqa: BLE001
+            msg = f"jax.vmap(bj.simulate(..., throw=False)) failed: {type(e).__name__}: {e}"
+            issues.append(msg[:400])
+            print("    " + msg[:400], flush=True)
+            route = "bearingjax.internal.simulate_impl"
+            ts_b = jnp.arange(n_b, dtype=float) / sr
+            ms = bji.default_max_steps(t1_b)
+            adj = diffrax.RecursiveCheckpointAdjoint(checkpoints=max(ms // 16, 16))
+            fn = eqx.filter_jit(
+                jax.vmap(
+                    lambda w: bji.simulate_impl(
+                        case.model, w, ts_b, ts_b[-1], "dopri8", 1e-7, 1e-9, None, ms, adj, 1e-7
+                    )
+                )
+            )
+            out, tf, _ = clock(fn, ws)
+        fns[bsize] = (fn, ws)
+        # Member 0 against a single (unbatched) run of the same waviness.
+        r0 = sim(*BASELINE, args.batch_span, w=cases[0])
+        diff0 = float(
+            np.max(np.abs(np.asarray(out.loads[0]) - np.asarray(r0.loads)))
+            / np.max(np.abs(np.asarray(r0.loads)))
+        )
+        steps_b = np.asarray(out.steps)
+        batch[bsize] = dict(
+            route=route,
             span_s=t1_b,
             first_call_s=tf,
             warm_all_s=[],
-            steps=int(r1.steps),
-            rejected_steps=int(r1.rejected_steps),
+            all_success=bool(np.all(np.asarray(out.success))),
+            steps_mean=float(steps_b.mean()),
+            steps_max=int(steps_b.max()),
+            member0_vs_single_max_rel=diff0,
         )
-        print(f"(d) single run of {t1_b:.4f} s ({base_name}): first call {tf:.2f} s", flush=True)
-        brng = np.random.default_rng(2024)
-        fns = {}
-        for bsize in [int(b) for b in args.batch_sizes.split(",") if b]:
-            cases = [random_case1(brng) for _ in range(bsize)]
-            ws = stack(cases)
-            route = "bj.simulate"
-            try:
-                fn = eqx.filter_jit(
-                    jax.vmap(lambda w: sim(*BASELINE, args.batch_span, w=w, throw=False))
-                )
-                out, tf = timed(fn, ws)
-            except Exception as e:  # noqa: BLE001
-                msg = f"jax.vmap(bj.simulate(..., throw=False)) failed: {type(e).__name__}: {e}"
-                issues.append(msg[:400])
-                print("    " + msg[:400], flush=True)
-                route = "_dynamics._simulate_impl"
-                ts_b = jnp.arange(n_b, dtype=float) / sr
-                ms = _dynamics.default_max_steps(t1_b)
-                adj = diffrax.RecursiveCheckpointAdjoint(checkpoints=max(ms // 16, 16))
-                fn = eqx.filter_jit(
-                    jax.vmap(
-                        lambda w: _dynamics._simulate_impl(
-                            model, w, ts_b, ts_b[-1], "dopri8", 1e-7, 1e-9, None, ms, adj, 1e-7
-                        )
-                    )
-                )
-                out, tf = timed(fn, ws)
-            fns[bsize] = (fn, ws)
-            # Member 0 against a single (unbatched) run of the same waviness.
-            r0 = sim(*BASELINE, args.batch_span, w=cases[0])
-            diff0 = float(
-                np.max(np.abs(np.asarray(out.loads[0]) - np.asarray(r0.loads)))
-                / np.max(np.abs(np.asarray(r0.loads)))
-            )
-            steps_b = np.asarray(out.steps)
-            batch[bsize] = dict(
-                route=route,
-                span_s=t1_b,
-                first_call_s=tf,
-                warm_all_s=[],
-                all_success=bool(np.all(np.asarray(out.success))),
-                steps_mean=float(steps_b.mean()),
-                steps_max=int(steps_b.max()),
-                member0_vs_single_max_rel=diff0,
-            )
-            print(
-                f"    batch {bsize} ({route}): first call {tf:.2f} s; steps mean "
-                f"{steps_b.mean():.0f} max {steps_b.max()}; all success "
-                f"{batch[bsize]['all_success']}; member 0 vs its single run {diff0:.1e}",
-                flush=True,
-            )
-        for _ in range(args.repeats):  # interleaved rounds
-            single_b["warm_all_s"].append(timed(lambda: sim(*BASELINE, args.batch_span))[1])
-            single_b.setdefault("warm_cpu_all_s", []).append(timed.cpu)
-            for bsize, (fn, ws) in fns.items():
-                batch[bsize]["warm_all_s"].append(timed(fn, ws)[1])
-                batch[bsize].setdefault("warm_cpu_all_s", []).append(timed.cpu)
-        single_b["warm_s"] = min(single_b["warm_all_s"])
-        single_b["warm_cpu_s"] = min(single_b["warm_cpu_all_s"])
-        single_b["s_per_sim_s"] = single_b["warm_s"] / t1_b
-        print(f"    single: warm {single_b['warm_s']:.3f} s", flush=True)
-        for bsize, r in batch.items():
-            tw = min(r["warm_all_s"])
-            r.update(
-                warm_s=tw,
-                per_sample_s=tw / bsize,
-                per_sample_s_per_sim_s=tw / bsize / t1_b,
-                per_sample_over_single=(tw / bsize) / single_b["warm_s"],
-                per_sample_over_single_cpu=(min(r["warm_cpu_all_s"]) / bsize)
-                / single_b["warm_cpu_s"],
-                load=load(),
-            )
-            print(
-                f"    batch {bsize}: warm {tw:.3f} s -> {tw / bsize:.4f} s per sample = "
-                f"{r['per_sample_over_single']:.2f} x single; load {load()}",
-                flush=True,
-            )
-
-    # ---- (e) gradient ---------------------------------------------------------------------
-    grad_run = None
-    if not args.skip_grad:
-        n_g = int(round(args.grad_span * sr))
-        t1_g = (n_g - 1) / sr
-
-        def loss(a_ball, a_inner):
-            w = eqx.tree_at(
-                lambda w: (w[0].balls.amplitudes, w[1].inner_radial.amplitudes),
-                wav,
-                (a_ball, a_inner),
-            )
-            res = sim(*BASELINE, args.grad_span, w=w, throw=False)
-            fz = res.axial_force(0)
-            return jnp.sum((fz - jnp.mean(fz)) ** 2)
-
-        a_b0, a_i0 = wav[0].balls.amplitudes, wav[1].inner_radial.amplitudes
-        f_fwd = eqx.filter_jit(loss)
-        f_grad = eqx.filter_jit(jax.grad(loss, argnums=(0, 1)))
-        print(f"(e) loss = sum (F_z[0] - mean)^2 over {t1_g:.4f} s: forward ...", flush=True)
-        v0, tff = timed(f_fwd, a_b0, a_i0)
-        print(f"    forward first call {tff:.2f} s; gradient first call (compiles) ...", flush=True)
-        g, tgf = timed(f_grad, a_b0, a_i0)
-        tfws, tgws, tfcs, tgcs = [], [], [], []
-        for _ in range(args.repeats):  # interleaved rounds
-            tfws.append(timed(f_fwd, a_b0, a_i0)[1])
-            tfcs.append(timed.cpu)
-            tgws.append(timed(f_grad, a_b0, a_i0)[1])
-            tgcs.append(timed.cpu)
-        tfw, tgw = min(tfws), min(tgws)
-        # Central finite difference along a random direction (relative step 1e-4).
-        drng = np.random.default_rng(7)
-        d_b = jnp.asarray(drng.normal(size=a_b0.shape)) * a_b0
-        d_i = jnp.asarray(drng.normal(size=a_i0.shape)) * a_i0
-        h = 1e-4
-        fp = float(f_fwd(a_b0 + h * d_b, a_i0 + h * d_i))
-        fm = float(f_fwd(a_b0 - h * d_b, a_i0 - h * d_i))
-        fd = (fp - fm) / (2 * h)
-        ad = float(jnp.sum(g[0] * d_b) + jnp.sum(g[1] * d_i))
-        grad_run = dict(
-            span_s=t1_g,
-            loss=float(v0),
-            forward_first_s=tff,
-            forward_warm_s=tfw,
-            grad_first_s=tgf,
-            grad_warm_s=tgw,
-            grad_compile_s_est=tgf - tgw,
-            forward_warm_all_s=tfws,
-            grad_warm_all_s=tgws,
-            grad_over_forward=tgw / tfw,
-            grad_over_forward_cpu=min(tgcs) / min(tfcs),
-            directional_ad=ad,
-            directional_fd=fd,
-            fd_rel_diff=abs(ad - fd) / max(abs(fd), 1e-300),
-            all_finite=bool(
-                np.all(np.isfinite(np.asarray(g[0]))) and np.all(np.isfinite(np.asarray(g[1])))
-            ),
+        print(
+            f"    batch {bsize} ({route}): first call {tf:.2f} s; steps mean "
+            f"{steps_b.mean():.0f} max {steps_b.max()}; all success "
+            f"{batch[bsize]['all_success']}; member 0 vs its single run {diff0:.1e}",
+            flush=True,
+        )
+    for _ in range(args.repeats):  # interleaved rounds
+        _, t, cpu = clock(lambda: sim(*BASELINE, args.batch_span))
+        single_b["warm_all_s"].append(t)
+        single_b.setdefault("warm_cpu_all_s", []).append(cpu)
+        for bsize, (fn, ws) in fns.items():
+            _, t, cpu = clock(fn, ws)
+            batch[bsize]["warm_all_s"].append(t)
+            batch[bsize].setdefault("warm_cpu_all_s", []).append(cpu)
+    single_b["warm_s"] = min(single_b["warm_all_s"])
+    single_b["warm_cpu_s"] = min(single_b["warm_cpu_all_s"])
+    single_b["s_per_sim_s"] = single_b["warm_s"] / t1_b
+    print(f"    single: warm {single_b['warm_s']:.3f} s", flush=True)
+    for bsize, r in batch.items():
+        tw = min(r["warm_all_s"])
+        r.update(
+            warm_s=tw,
+            per_sample_s=tw / bsize,
+            per_sample_s_per_sim_s=tw / bsize / t1_b,
+            per_sample_over_single=(tw / bsize) / single_b["warm_s"],
+            per_sample_over_single_cpu=(min(r["warm_cpu_all_s"]) / bsize) / single_b["warm_cpu_s"],
             load=load(),
         )
         print(
-            f"    forward warm {tfw:.3f} s; gradient first {tgf:.2f} s, warm {tgw:.3f} s -> "
-            f"{tgw / tfw:.2f} x forward; "
-            f"directional derivative AD {ad:.6e} vs FD {fd:.6e} "
-            f"(rel {grad_run['fd_rel_diff']:.1e});"
-            f" load {load()}",
+            f"    batch {bsize}: warm {tw:.3f} s -> {tw / bsize:.4f} s per sample = "
+            f"{r['per_sample_over_single']:.2f} x single; load {load()}",
             flush=True,
         )
+    return single_b, batch, issues
 
-    # ---- (f) dense-output sanity check of each solver ------------------------------------
-    dense = dense_output_check(sorted({c[0] for c in configs}))
-    for k, v in dense.items():
-        if v["ratio"] > 100:  # dopri8's 7th-order interpolant alone gives ~40x here
-            issues.append(
-                f"{k}: dense output (SaveAt(ts), used for every sample of bj.simulate) is "
-                f"{v['ratio']:.0f}x less accurate than the solution at the step points "
-                f"({v['dense_err']:.1e} vs {v['step_err']:.1e} on y''=-y, rtol 1e-8)"
-            )
 
-    # ---- report ---------------------------------------------------------------------------
-    np_spss = numpy_run["s_per_sim_s"] if numpy_run else float("nan")
-    rows = []
-    for name, r in runs.items():
-        ref = r["reference"]
+def gradient(args, case):
+    """(e) ``jax.grad`` of the AC power of the left axial force w.r.t. the 17 waviness
+    amplitudes over ``--grad-span``, against the forward evaluation (compile times apart) and a
+    central finite difference along a random direction."""
+    wav = case.wav
+    _, t1_g = case.samples(args.grad_span)
+
+    def loss(a_ball, a_inner):
+        w = eqx.tree_at(
+            lambda w: (w[0].balls.amplitudes, w[1].inner_radial.amplitudes),
+            wav,
+            (a_ball, a_inner),
+        )
+        res = case.sim(*BASELINE, args.grad_span, w=w, throw=False)
+        fz = res.axial_force(0)
+        return jnp.sum((fz - jnp.mean(fz)) ** 2)
+
+    a_b0, a_i0 = wav[0].balls.amplitudes, wav[1].inner_radial.amplitudes
+    f_fwd = eqx.filter_jit(loss)
+    f_grad = eqx.filter_jit(jax.grad(loss, argnums=(0, 1)))
+    print(f"(e) loss = sum (F_z[0] - mean)^2 over {t1_g:.4f} s: forward ...", flush=True)
+    v0, tff, _ = clock(f_fwd, a_b0, a_i0)
+    print(f"    forward first call {tff:.2f} s; gradient first call (compiles) ...", flush=True)
+    g, tgf, _ = clock(f_grad, a_b0, a_i0)
+    tfws, tgws, tfcs, tgcs = [], [], [], []
+    for _ in range(args.repeats):  # interleaved rounds
+        _, t, cpu = clock(f_fwd, a_b0, a_i0)
+        tfws.append(t)
+        tfcs.append(cpu)
+        _, t, cpu = clock(f_grad, a_b0, a_i0)
+        tgws.append(t)
+        tgcs.append(cpu)
+    tfw, tgw = min(tfws), min(tgws)
+    # Central finite difference along a random direction (relative step 1e-4).
+    drng = np.random.default_rng(7)
+    d_b = jnp.asarray(drng.normal(size=a_b0.shape)) * a_b0
+    d_i = jnp.asarray(drng.normal(size=a_i0.shape)) * a_i0
+    h = 1e-4
+    fp = float(f_fwd(a_b0 + h * d_b, a_i0 + h * d_i))
+    fm = float(f_fwd(a_b0 - h * d_b, a_i0 - h * d_i))
+    fd = (fp - fm) / (2 * h)
+    ad = float(jnp.sum(g[0] * d_b) + jnp.sum(g[1] * d_i))
+    grad_run = dict(
+        span_s=t1_g,
+        loss=float(v0),
+        forward_first_s=tff,
+        forward_warm_s=tfw,
+        grad_first_s=tgf,
+        grad_warm_s=tgw,
+        grad_compile_s_est=tgf - tgw,
+        forward_warm_all_s=tfws,
+        grad_warm_all_s=tgws,
+        grad_over_forward=tgw / tfw,
+        grad_over_forward_cpu=min(tgcs) / min(tfcs),
+        directional_ad=ad,
+        directional_fd=fd,
+        fd_rel_diff=abs(ad - fd) / max(abs(fd), 1e-300),
+        all_finite=bool(
+            np.all(np.isfinite(np.asarray(g[0]))) and np.all(np.isfinite(np.asarray(g[1])))
+        ),
+        load=load(),
+    )
+    print(
+        f"    forward warm {tfw:.3f} s; gradient first {tgf:.2f} s, warm {tgw:.3f} s -> "
+        f"{tgw / tfw:.2f} x forward; "
+        f"directional derivative AD {ad:.6e} vs FD {fd:.6e} "
+        f"(rel {grad_run['fd_rel_diff']:.1e});"
+        f" load {load()}",
+        flush=True,
+    )
+    return grad_run
+
+
+# ---------------------------------------------------------------------------------------------
+# The report
+# ---------------------------------------------------------------------------------------------
+@dataclass
+class Results:
+    """What the sections return, for the tables, the targets and the JSON."""
+
+    runs: dict  # (a), with (c)'s errors and the warm figures of the rounds
+    base_name: str
+    target_name: str
+    rhs_check: dict  # (b1)
+    strongest: float  # (c): the strongest line of REF's spectrum, Hz
+    numpy_run: dict | None  # (b2)
+    numpy_target: dict | None  # (b3)
+    untuned: dict | None  # (a0)
+    single_b: dict | None  # (d)
+    batch: dict  # (d)
+    grad_run: dict | None  # (e)
+    dense: dict  # (f)
+    issues: list
+
+
+REPORT_HEAD = [
+    "route",
+    "span s",
+    "1st call s",
+    "warm s",
+    "s/sim-s",
+    "steps acc+rej",
+    "RHS evals (lib)",
+    "us/RHS",
+    "spec err dB",
+    "t err/p-p",
+    "ratio vs baseline",
+]
+REPORT_SPECS = ["", ".4f", ".2f", ".3f", ".2f", "", "", ".1f", ".1f", ".1e", ".1f"]
+
+
+def np_spss(r: Results):
+    """numpy/scipy's seconds per simulated second (NaN without it)."""
+    return r.numpy_run["s_per_sim_s"] if r.numpy_run else float("nan")
+
+
+def report_rows(r: Results):
+    """The main table: one row per route (see REPORT_HEAD)."""
+    nps, rows = np_spss(r), []
+    for name, x in r.runs.items():
+        ref = x["reference"]
         rows.append(
             (
                 ("REF  " if ref else "bj   ") + name,
-                r["span_s"],
-                r["first_call_s"],
-                r["warm_s"],
-                r["s_per_sim_s"],
-                f"{r['steps']}+{r['rejected_steps']}",
-                f"{r['rhs_evaluations_counted']} ({r['rhs_evaluations_reported']})",
-                r["us_per_rhs"],
-                "(ref)" if ref else r["spectrum_err_db"],
-                "(ref)" if ref else r["time_err_rel_ptp"],
-                np_spss / r["s_per_sim_s"],
+                x["span_s"],
+                x["first_call_s"],
+                x["warm_s"],
+                x["s_per_sim_s"],
+                f"{x['steps']}+{x['rejected_steps']}",
+                f"{x['rhs_evaluations_counted']} ({x['rhs_evaluations_reported']})",
+                x["us_per_rhs"],
+                "(ref)" if ref else x["spectrum_err_db"],
+                "(ref)" if ref else x["time_err_rel_ptp"],
+                nps / x["s_per_sim_s"],
             )
         )
-    if numpy_run:
+    if n := r.numpy_run:
         rows.append(
             (
-                f"np   scipy RK45 rtol {numpy_run['rtol']:.0e} atol {numpy_run['atol']:.0e}",
-                numpy_run["span_s"],
+                f"np   scipy RK45 rtol {n['rtol']:.0e} atol {n['atol']:.0e}",
+                n["span_s"],
                 None,
-                numpy_run["wall_s"],
-                np_spss,
-                f"{numpy_run['accepted_steps']}+~{numpy_run['rejected_steps_est']}",
-                f"{numpy_run['nfev']}",
-                numpy_run["us_per_rhs"],
+                n["wall_s"],
+                nps,
+                f"{n['accepted_steps']}+~{n['rejected_steps_est']}",
+                f"{n['nfev']}",
+                n["us_per_rhs"],
                 None,
-                numpy_run["fz_left_maxdiff_rel_ptp_vs_reference"],
+                n["fz_left_maxdiff_rel_ptp_vs_reference"],
                 1.0,
             )
         )
-    if single_b:
+    if s := r.single_b:
         rows.append(
             (
-                f"bj   {base_name}, single",
-                t1_b,
-                single_b["first_call_s"],
-                single_b["warm_s"],
-                single_b["s_per_sim_s"],
-                f"{single_b['steps']}+{single_b['rejected_steps']}",
+                f"bj   {r.base_name}, single",
+                s["span_s"],
+                s["first_call_s"],
+                s["warm_s"],
+                s["s_per_sim_s"],
+                f"{s['steps']}+{s['rejected_steps']}",
                 "",
                 None,
                 None,
                 None,
-                np_spss / single_b["s_per_sim_s"],
+                nps / s["s_per_sim_s"],
             )
         )
-    for b, r in batch.items():
+    for b, x in r.batch.items():
         rows.append(
             (
                 f"bj   vmap batch {b} (random case-1 waviness), per sample",
-                t1_b,
-                r["first_call_s"],
-                r["per_sample_s"],
-                r["per_sample_s_per_sim_s"],
-                f"mean {r['steps_mean']:.0f}",
+                x["span_s"],
+                x["first_call_s"],
+                x["per_sample_s"],
+                x["per_sample_s_per_sim_s"],
+                f"mean {x['steps_mean']:.0f}",
                 "",
                 None,
                 None,
                 None,
-                np_spss / r["per_sample_s_per_sim_s"],
+                nps / x["per_sample_s_per_sim_s"],
             )
         )
-    if grad_run:
+    if g := r.grad_run:
+        fwd, grd = g["forward_warm_s"] / g["span_s"], g["grad_warm_s"] / g["span_s"]
         rows.append(
-            (
-                "bj   loss sum (Fz[0]-mean)^2, forward",
-                grad_run["span_s"],
-                grad_run["forward_first_s"],
-                grad_run["forward_warm_s"],
-                grad_run["forward_warm_s"] / grad_run["span_s"],
-                "",
-                "",
-                None,
-                None,
-                None,
-                np_spss / (grad_run["forward_warm_s"] / grad_run["span_s"]),
-            )
+            ("bj   loss sum (Fz[0]-mean)^2, forward", g["span_s"], g["forward_first_s"])
+            + (g["forward_warm_s"], fwd, "", "", None, None, None, nps / fwd)
         )
         rows.append(
-            (
-                "bj   jax.grad of it wrt 17 amplitudes",
-                grad_run["span_s"],
-                grad_run["grad_first_s"],
-                grad_run["grad_warm_s"],
-                grad_run["grad_warm_s"] / grad_run["span_s"],
-                "",
-                "",
-                None,
-                None,
-                None,
-                None,
-            )
+            ("bj   jax.grad of it wrt 17 amplitudes", g["span_s"], g["grad_first_s"])
+            + (g["grad_warm_s"], grd, "", "", None, None, None, None)
         )
+    return rows
 
-    def fmt(v, spec):
-        return "" if v is None else (v if isinstance(v, str) else format(v, spec))
 
-    head = [
-        "route",
-        "span s",
-        "1st call s",
-        "warm s",
-        "s/sim-s",
-        "steps acc+rej",
-        "RHS evals (lib)",
-        "us/RHS",
-        "spec err dB",
-        "t err/p-p",
-        "ratio vs baseline",
-    ]
-    specs = ["", ".4f", ".2f", ".3f", ".2f", "", "", ".1f", ".1f", ".1e", ".1f"]
-    cells = [[fmt(v, s) for v, s in zip(row, specs)] for row in rows]
-    widths = [max(len(h), *(len(c[i]) for c in cells)) for i, h in enumerate(head)]
+def print_report(args, r: Results):
+    """The main table and the notes under it."""
     print()
     print(
-        f"Case 1 (Jang & Jeong 2004), transient 0, {sr:g} Hz output, CPU x{os.cpu_count()}; "
-        f"warm = best of {args.repeats}; ratio vs baseline = numpy/scipy s-per-sim-s / row's"
+        f"Case 1 (Jang & Jeong 2004), transient 0, {args.sample_rate:g} Hz output, CPU "
+        f"x{os.cpu_count()}; warm = best of {args.repeats}; ratio vs baseline = numpy/scipy "
+        f"s-per-sim-s / row's"
     )
-
-    def joined(cs):
-        return " | ".join(
-            x.ljust(w) if i == 0 else x.rjust(w) for i, (x, w) in enumerate(zip(cs, widths))
-        )
-
-    line = joined(head)
-    print(line)
-    print("-" * len(line))
-    for c in cells:
-        print(joined(c))
+    print("\n".join(format_table(REPORT_HEAD, report_rows(r), REPORT_SPECS)))
     print(
         f"spec err dB: 20 log10(max|A - A_ref| / max A_ref) of the left axial force spectrum "
-        f"(Hann, {1 / args.span:.0f} Hz bins) vs REF; strongest line at {strongest:.0f} Hz. "
+        f"(Hann, {1 / args.span:.0f} Hz bins) vs REF; strongest line at {r.strongest:.0f} Hz. "
         f"-80 dB lines resolved to 10 % where err < -100 dB: "
         + ", ".join(
-            f"{n} [{'yes' if r['spectrum_err_db'] < -100 else 'no'}, {r['spectrum_err_db']:.0f} dB]"
-            for n, r in runs.items()
-            if not r["reference"]
+            f"{n} [{'yes' if x['spectrum_err_db'] < -100 else 'no'}, {x['spectrum_err_db']:.0f} dB]"
+            for n, x in r.runs.items()
+            if not x["reference"]
         )
     )
     print(
@@ -988,84 +865,252 @@ def main(argv=None):
     )
     print(
         "Dense-output check (y'' = -y, 10 s, rtol 1e-8; max error at 1001 output times / at the "
-        "step points): " + ", ".join(f"{k} {v['ratio']:.3g}" for k, v in dense.items())
+        "step points): " + ", ".join(f"{k} {v['ratio']:.3g}" for k, v in r.dense.items())
     )
 
-    base = runs[base_name]
-    targets = {}
-    targets[f"one simulated second of case 1 <= {TARGET_S_PER_SIM_S:g} s wall ({base_name})"] = (
+
+def targets(r: Results):
+    """The issue's targets: ``{text: (measured, pass or None, unit)}``."""
+    runs, base, best_name = r.runs, r.runs[r.base_name], r.target_name
+    best = runs[best_name]
+    out = {}
+    out[f"one simulated second of case 1 <= {TARGET_S_PER_SIM_S:g} s wall ({r.base_name})"] = (
         base["s_per_sim_s"],
         base["s_per_sim_s"] <= TARGET_S_PER_SIM_S,
         "s",
     )
-    best_name = target_name
-    targets[
+    out[
         f"  ... fastest setting resolving -80 dB lines ({best_name}, spec err "
-        f"{runs[best_name]['spectrum_err_db']:.0f} dB)"
-    ] = (runs[best_name]["s_per_sim_s"], runs[best_name]["s_per_sim_s"] <= TARGET_S_PER_SIM_S, "s")
-    if numpy_target:
-        sp_t = numpy_target["s_per_sim_s"] / runs[best_name]["s_per_sim_s"]
-        targets[f"  ... {TARGET_NUMPY_SPEEDUP:g}x numpy/scipy at that setting's rtol/atol"] = (
+        f"{best['spectrum_err_db']:.0f} dB)"
+    ] = (best["s_per_sim_s"], best["s_per_sim_s"] <= TARGET_S_PER_SIM_S, "s")
+    if r.numpy_target:
+        sp_t = r.numpy_target["s_per_sim_s"] / best["s_per_sim_s"]
+        out[f"  ... {TARGET_NUMPY_SPEEDUP:g}x numpy/scipy at that setting's rtol/atol"] = (
             sp_t,
             sp_t >= TARGET_NUMPY_SPEEDUP,
             "x",
         )
-    if untuned:
-        targets["  (XLA's default CPU scheduler, subprocess: the gain of bearingjax's)"] = (
-            untuned["speedup"],
+    if r.untuned:
+        out["  (XLA's default CPU scheduler, subprocess: the gain of bearingjax's)"] = (
+            r.untuned["speedup"],
             None,
             "x",
         )
-    if numpy_run:
-        sp_ = np_spss / base["s_per_sim_s"]
-        targets[f">= {TARGET_NUMPY_SPEEDUP:g}x faster than numpy/scipy (same rtol/atol)"] = (
+    if r.numpy_run:
+        sp_ = np_spss(r) / base["s_per_sim_s"]
+        out[f">= {TARGET_NUMPY_SPEEDUP:g}x faster than numpy/scipy (same rtol/atol)"] = (
             sp_,
             sp_ >= TARGET_NUMPY_SPEEDUP,
             "x",
         )
         if label("dopri5", 1e-7, 1e-9) in runs:
-            sp5 = np_spss / runs[label("dopri5", 1e-7, 1e-9)]["s_per_sim_s"]
-            targets["  ... same method (bj dopri5 vs scipy RK45)"] = (
+            sp5 = np_spss(r) / runs[label("dopri5", 1e-7, 1e-9)]["s_per_sim_s"]
+            out["  ... same method (bj dopri5 vs scipy RK45)"] = (
                 sp5,
                 sp5 >= TARGET_NUMPY_SPEEDUP,
                 "x",
             )
-    for b, r in batch.items():
-        targets[f"batch {b}: cost per sample <= {TARGET_BATCH_FRACTION:g} x single run"] = (
-            r["per_sample_over_single"],
-            r["per_sample_over_single"] <= TARGET_BATCH_FRACTION,
+    for b, x in r.batch.items():
+        out[f"batch {b}: cost per sample <= {TARGET_BATCH_FRACTION:g} x single run"] = (
+            x["per_sample_over_single"],
+            x["per_sample_over_single"] <= TARGET_BATCH_FRACTION,
             "x",
         )
-    if grad_run:
-        targets[f"gradient <= {TARGET_GRADIENT_RATIO:g}x forward solve"] = (
-            grad_run["grad_over_forward"],
-            grad_run["grad_over_forward"] <= TARGET_GRADIENT_RATIO,
+    if r.grad_run:
+        out[f"gradient <= {TARGET_GRADIENT_RATIO:g}x forward solve"] = (
+            r.grad_run["grad_over_forward"],
+            r.grad_run["grad_over_forward"] <= TARGET_GRADIENT_RATIO,
             "x",
         )
-    summary_table(runs, base_name, numpy_run, single_b, batch, grad_run)
-    print()
-    print("Targets (issue):")
-    for k, (v, ok, unit) in targets.items():
-        tag = "    " if ok is None else ("PASS" if ok else "MISS")
-        print(f"  {tag}  {k:72s} measured {v:.2f} {unit}")
-    print()
-    print(
+    return out
+
+
+def summary_rows(r: Results):
+    """The issue's figures in one table: (what, wall, CPU, target text, PASS/MISS/"") with wall
+    and process-CPU time (the machine is shared, CPU time is the steadier figure), judged on
+    wall time."""
+    b, rows = r.runs[r.base_name], []
+
+    def add(what, wall, cpu=None, target="", ok=None):
+        rows.append((what, wall, cpu, target, "" if ok is None else ("PASS" if ok else "MISS")))
+
+    add(
+        f"time solve, s per simulated s ({r.base_name})",
+        f"{b['s_per_sim_s']:.2f}",
+        f"{b['cpu_s_per_sim_s']:.2f}",
+        f"<= {TARGET_S_PER_SIM_S:g}",
+        b["s_per_sim_s"] <= TARGET_S_PER_SIM_S,
+    )
+    for n, x in r.runs.items():
+        if n != r.base_name:
+            tag = "REF" if x["reference"] else f"spec err {x['spectrum_err_db']:.0f} dB"
+            add(f"  {n} ({tag})", f"{x['s_per_sim_s']:.2f}", f"{x['cpu_s_per_sim_s']:.2f}")
+    add("  compile time apart (first call - warm), s", f"{b['compile_s_est']:.1f}")
+    add("  steps (acc+rej) per simulated s", f"{b['steps_per_sim_s']:.0f}")
+    add("  RHS evaluations per simulated s", f"{b['rhs_per_sim_s']:.0f}")
+    add(
+        "  us per RHS (whole solve / RHS count)",
+        f"{b['us_per_rhs']:.1f}",
+        f"{1e6 * b['warm_cpu_s'] / b['rhs_evaluations_counted']:.1f}",
+    )
+    if n := r.numpy_run:
+        add(
+            f"numpy/scipy RK45 reference, s per simulated s ({n['span_s']:g} s run)",
+            f"{n['s_per_sim_s']:.1f}",
+            f"{n['cpu_s_per_sim_s']:.1f}",
+        )
+        ratio = n["s_per_sim_s"] / b["s_per_sim_s"]
+        add(
+            "  ratio numpy / bearingjax",
+            f"{ratio:.0f}",
+            f"{n['cpu_s_per_sim_s'] / b['cpu_s_per_sim_s']:.0f}",
+            f">= {TARGET_NUMPY_SPEEDUP:g}",
+            ratio >= TARGET_NUMPY_SPEEDUP,
+        )
+        add(
+            "  agreement: left F_z max diff / p-p (vs baseline, vs REF)",
+            f"{n['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e}, "
+            f"{n['fz_left_maxdiff_rel_ptp_vs_reference']:.1e}",
+        )
+    if g := r.grad_run:
+        add(
+            f"gradient / forward ({g['span_s']:g} s, 17 amplitudes)",
+            f"{g['grad_over_forward']:.2f}",
+            f"{g['grad_over_forward_cpu']:.2f}",
+            f"<= {TARGET_GRADIENT_RATIO:g}",
+            g["grad_over_forward"] <= TARGET_GRADIENT_RATIO,
+        )
+    for n, x in r.batch.items():
+        add(
+            f"vmap batch {n}: per-sample cost / single run",
+            f"{x['per_sample_over_single']:.2f}",
+            f"{x['per_sample_over_single_cpu']:.2f}",
+            f"<= {TARGET_BATCH_FRACTION:g}",
+            x["per_sample_over_single"] <= TARGET_BATCH_FRACTION,
+        )
+    return rows
+
+
+def checks_line(r: Results):
+    """One line of the correctness checks: RHS, numpy agreement, batch member 0, gradient."""
+    n, g = r.numpy_run, r.grad_run
+    return (
         "Checks: numpy RHS vs bj.vector_field max rel diff "
-        f"{rhs_check['max_elementwise_rel']:.1e} "
-        f"({'OK' if rhs_check['max_elementwise_rel'] < 1e-8 else 'FAIL'}, < 1e-8 required)"
+        f"{r.rhs_check['max_elementwise_rel']:.1e} "
+        f"({'OK' if r.rhs_check['max_elementwise_rel'] < 1e-8 else 'FAIL'}, < 1e-8 required)"
         + (
-            f"; numpy vs bearingjax left F_z over {numpy_run['span_s']:g} s: max diff / p-p "
-            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e} (baseline), "
-            f"{numpy_run['fz_left_maxdiff_rel_ptp_vs_reference']:.1e} (REF)"
-            if numpy_run
+            f"; numpy vs bearingjax left F_z over {n['span_s']:g} s: max diff / p-p "
+            f"{n['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e} (baseline), "
+            f"{n['fz_left_maxdiff_rel_ptp_vs_reference']:.1e} (REF)"
+            if n
             else ""
         )
         + "".join(
-            f"; batch {b} member 0 vs single {r['member0_vs_single_max_rel']:.1e}"
-            for b, r in batch.items()
+            f"; batch {b} member 0 vs single {x['member0_vs_single_max_rel']:.1e}"
+            for b, x in r.batch.items()
         )
-        + (f"; gradient vs central FD {grad_run['fd_rel_diff']:.1e}" if grad_run else "")
+        + (f"; gradient vs central FD {g['fd_rel_diff']:.1e}" if g else "")
     )
+
+
+def public(row):
+    """A row without its "_" keys (results, closures), for the JSON."""
+    return None if row is None else {k: v for k, v in row.items() if not k.startswith("_")}
+
+
+def result_json(args, r: Results, tgts, prov, total):
+    return {
+        "description": "case 1 time simulation: bearingjax solvers, numpy/scipy, vmap, grad; "
+        "see the docstring of experiments/benchmark_simulate.py",
+        "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
+        "bearingjax_runs": {k: public(v) for k, v in r.runs.items()},
+        "numpy_scipy": public(r.numpy_run),
+        "numpy_scipy_at_target_tolerance": r.numpy_target,
+        "target_setting": r.target_name,
+        "untuned_xla_cpu_scheduler": r.untuned,
+        "xla_cpu_tuning": bji.config.XLA_CPU_TUNING,
+        "rhs_check": r.rhs_check,
+        "dense_output_check": r.dense,
+        "strongest_line_hz": r.strongest,
+        "batch_single": r.single_b,
+        "batch": {str(k): v for k, v in r.batch.items()},
+        "gradient": r.grad_run,
+        "targets": {
+            k.strip(" ."): {"measured": v, "pass": None if ok is None else bool(ok), "unit": u}
+            for k, (v, ok, u) in tgts.items()
+        },
+        "issues": r.issues,
+        "provenance": prov,
+        "total_s": total,
+    }
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    t_start = time.perf_counter()
+    prov = provenance()  # the library is imported now: this is the code that is timed
+    print(header("benchmark_simulate", prov), flush=True)
+    load_start = round(prov["load_average_start"][0], 2)
+
+    spindle = bj.presets.jang_jeong_2004()
+    model = bj.prepare(spindle)
+    wav = bj.presets.jang_jeong_2004_case(1)
+    jax.block_until_ready(model)
+    case = Case(model, wav, args.sample_rate)
+    nrot = bji.ReferenceRotor.from_model(model, wav, newton_steps=args.numpy_newton_steps)
+    base_name, ref_name = label(*BASELINE), label(*REFERENCE)
+
+    configs = CONFIGS + (EXTRA_CONFIGS if args.all_configs else [])
+    runs, issues = first_calls(args, case, configs)  # (a); issues: API problems met on the way
+    base_res, ref_res = runs[base_name]["_res"], runs[ref_name]["_res"]
+    rhs = rhs_check(args, case, nrot, base_res)  # (b1)
+    errors, strongest = spectrum_accuracy(runs, ref_res, 1.0 / args.sample_rate)  # (c)
+    for name, e in errors.items():
+        runs[name].update(e)
+    numpy_run = None
+    if not args.skip_numpy:  # (b2)
+        numpy_run = numpy_first_run(args, case, nrot, base_res, ref_res, base_name)
+    timing_rounds(args, case, runs, numpy_run)
+    target_name, numpy_target = numpy_at_target(args, runs, numpy_run, base_name)  # (b3)
+    untuned = None
+    if not args.skip_untuned:  # (a0)
+        untuned, more = untuned_scheduler(args, runs[base_name], base_name)
+        issues += more
+    single_b, batch = None, {}
+    if not args.skip_batch:  # (d)
+        single_b, batch, more = batch_throughput(args, case, base_name)
+        issues += more
+    grad_run = None if args.skip_grad else gradient(args, case)  # (e)
+    dense = dense_output_check(sorted({c[0] for c in configs}))  # (f)
+    issues += dense_issues(dense)
+    r = Results(
+        runs=runs,
+        base_name=base_name,
+        target_name=target_name,
+        rhs_check=rhs,
+        strongest=strongest,
+        numpy_run=numpy_run,
+        numpy_target=numpy_target,
+        untuned=untuned,
+        single_b=single_b,
+        batch=batch,
+        grad_run=grad_run,
+        dense=dense,
+        issues=issues,
+    )
+
+    print_report(args, r)
+    tgts = targets(r)
+    print()
+    print(f"Summary (case 1; load average now {os.getloadavg()}, {os.cpu_count()} CPUs, shared):")
+    print("\n".join(format_table(("figure", "wall", "CPU", "target", ""), summary_rows(r))))
+    print()
+    print("Targets (issue):")
+    for k, (v, ok, unit) in tgts.items():
+        tag = "    " if ok is None else ("PASS" if ok else "MISS")
+        print(f"  {tag}  {k:72s} measured {v:.2f} {unit}")
+    print()
+    print(checks_line(r))
     if grad_run:
         print(
             f"Gradient: compile ~{grad_run['grad_compile_s_est']:.0f} s (forward "
@@ -1079,46 +1124,8 @@ def main(argv=None):
         f"load average: start {load_start}, end {load_end} ({os.cpu_count()} CPUs, shared); "
         f"total {total:.0f} s"
     )
-
-    for r in runs.values():
-        r.pop("_res")
-    result = {
-        "description": "case 1 time simulation: bearingjax solvers, numpy/scipy, vmap, grad; "
-        "see the docstring of experiments/benchmark_simulate.py",
-        "args": {k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
-        "bearingjax_runs": runs,
-        "numpy_scipy": numpy_run,
-        "numpy_scipy_at_target_tolerance": numpy_target,
-        "target_setting": target_name,
-        "untuned_xla_cpu_scheduler": untuned,
-        "xla_cpu_tuning": _config.XLA_CPU_TUNING,
-        "rhs_check": rhs_check,
-        "dense_output_check": dense,
-        "strongest_line_hz": strongest,
-        "batch_single": single_b,
-        "batch": {str(k): v for k, v in batch.items()},
-        "gradient": grad_run,
-        "targets": {
-            k.strip(" ."): {"measured": v, "pass": None if ok is None else bool(ok), "unit": u}
-            for k, (v, ok, u) in targets.items()
-        },
-        "issues": issues,
-        "environment": {
-            "jax": jax.__version__,
-            "diffrax": diffrax.__version__,
-            "equinox": eqx.__version__,
-            "numpy": np.__version__,
-            "scipy": scipy.__version__,
-            "python": sys.version.split()[0],
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "load_average_start": load_start,
-            "load_average_end": load_end,
-            **git_at_start,
-        },
-        "total_s": total,
-    }
-    write_json_atomic(args.out, result)
+    result = result_json(args, r, tgts, finish(prov), total)
+    bj.io.write_json(args.out, result)
     print(f"wrote {args.out}")
     return result
 
