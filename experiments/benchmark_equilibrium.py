@@ -12,7 +12,7 @@ of Eqs 11-20, Eqs 21-22) for N = 1000 random small rotor states q inside ONE com
 3. bearingjax statics path: ``bj.bearing_loads(spindle, q, offsets)``, per bearing, cold start
    (``initial_guess``), exact Newton (forward-mode Jacobian), ``STATIC_NEWTON_STEPS`` steps.
 4. optimistix reference: route 3 with ``solve_balls_optimistix`` (``optx.root_find``, Newton).
-5. numpy (``bearingjax._reference.ReferenceRotor``, the independent reference model),
+5. numpy (``bearingjax.internal.ReferenceRotor``, the independent reference model),
    vectorised over the 32 balls, in a Python loop over the same states (sequential, as the
    right-hand sides of an ODE solver are), two variants:
    (a) the SAME ALGORITHM as route 1 (linear warm start about the operating point, contact
@@ -31,12 +31,8 @@ Run: ``python experiments/benchmark_equilibrium.py`` (~1-2 min); writes
 """
 
 import argparse
-import os
-import platform
-import subprocess
 import sys
 import time
-import timeit
 from pathlib import Path
 
 import jax
@@ -44,11 +40,20 @@ import jax.numpy as jnp
 import numpy as np
 
 import bearingjax as bj
-from bearingjax import _dynamics
-from bearingjax._ball import context_from_bearing, solve_balls, solve_balls_optimistix
-from bearingjax._bearing import ball_inputs, rotor_load
-from bearingjax._reference import ReferenceRotor
-from bearingjax._rotor import ball_azimuths
+from bearingjax import _dynamics  # the PROTO row only: bearing_loads_at's private steps
+from bearingjax.internal import (
+    NEWTON_STEPS_DYNAMIC,
+    ReferenceRotor,
+    ball_azimuths,
+    ball_inputs,
+    context_from_bearing,
+    rotor_load,
+    solve_balls,
+    solve_balls_optimistix,
+)
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench import clock, finish, format_table, header, provenance  # noqa: E402
 
 STATIC_NEWTON_STEPS = (
     10  # the numpy route's fixed exact-Newton steps (a cold start converges in 6-8)
@@ -89,7 +94,7 @@ def compile_scan(body, qs, *args):
     return lowered.compile(), t1 - t0, time.perf_counter() - t1
 
 
-# ---- numpy: the reference model (bearingjax._reference), two Newton settings -------------------
+# ---- numpy: the reference model (bearingjax.internal.ReferenceRotor), two Newton settings -------
 def np_loads(q, ref, warm):
     """Loads (bearings, 5) on the rotor and the max final scaled residual, for one state.
 
@@ -97,7 +102,7 @@ def np_loads(q, ref, warm):
     Jacobian + constant correction, ``NEWTON_STEPS_DYNAMIC`` steps); otherwise route 3's (cold
     start, exact Jacobian by complex step, ``STATIC_NEWTON_STEPS`` steps)."""
     if warm:
-        kw = dict(steps=_dynamics.NEWTON_STEPS_DYNAMIC, jacobian="corrected", start="warm")
+        kw = dict(steps=NEWTON_STEPS_DYNAMIC, jacobian="corrected", start="warm")
     else:
         kw = dict(steps=STATIC_NEWTON_STEPS, jacobian="exact", start="cold")
     loads, _ = ref.loads(0.0, q, waviness=False, **kw)
@@ -122,7 +127,7 @@ def proto_loads_shared_ctx(model, t, q):
     balls = solve_balls(
         D._concat(inps, sizes),
         bm0.ctx,
-        D.NEWTON_STEPS_DYNAMIC,
+        NEWTON_STEPS_DYNAMIC,
         guess=D._concat(guesses, sizes),
         jacobian="corrected",
         correction=bm0.corr,
@@ -170,30 +175,16 @@ def rel_diffs(a, b):
     return float(elem), float(np.max(np.abs(a - b) / np.max(np.abs(b), axis=0, keepdims=True)))
 
 
-def git_state():
-    root = Path(__file__).resolve().parents[1]
-    run = lambda *c: subprocess.run(
-        c, cwd=root, capture_output=True, text=True, timeout=10
-    ).stdout.strip()
-    try:
-        return {
-            "commit": run("git", "rev-parse", "HEAD"),
-            "bearingjax_dirty": bool(run("git", "status", "--porcelain", "bearingjax")),
-        }
-    except Exception as e:  # noqa: BLE001
-        return {"error": repr(e)}
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--states", type=int, default=1000, help="rotor states per loop")
     ap.add_argument("--repeats", type=int, default=30, help="timing rounds of the JAX routes")
     ap.add_argument("--numpy-repeats", type=int, default=5, help="timing rounds of numpy")
     args = ap.parse_args(argv)
-    t_start, load_start, n = time.perf_counter(), os.getloadavg(), args.states
+    t_start, prov, n = time.perf_counter(), provenance(), args.states
+    print(header("benchmark_equilibrium", prov), flush=True)
     print(
-        f"jax {jax.__version__}, {jax.devices()[0].platform}, {os.cpu_count()} CPUs, load "
-        f"average {load_start[0]:.2f}; NEWTON_STEPS_DYNAMIC={_dynamics.NEWTON_STEPS_DYNAMIC}, "
+        f"{jax.devices()[0].platform}; NEWTON_STEPS_DYNAMIC={NEWTON_STEPS_DYNAMIC}, "
         f"NEWTON_STEPS={STATIC_NEWTON_STEPS}",
         flush=True,
     )
@@ -262,7 +253,7 @@ def main(argv=None):
     for i in range(max(args.repeats, args.numpy_repeats)):
         for k, call in calls.items():
             if i < (args.numpy_repeats if k in (NPW, NPC) else args.repeats):
-                times[k].append(timeit.Timer(call).timeit(number=1))
+                times[k].append(clock(call)[1])
 
     base = 1e6 * min(times[R1]) / n
     res = {
@@ -278,23 +269,29 @@ def main(argv=None):
     }
 
     order = [R1, R1G, R3, R4, NPW, NPC, PROTO, OVERHEAD]
-    width = max(len(k) for k in order) + 1
     print(
         f"\nBall equilibrium of the paper's spindle ({len(spindle.bearings)} bearings x "
         f"{spindle.bearings[0].n_balls} balls = {n_balls} balls), {n} rotor states, CPU float64"
     )
-    head = (
-        f"{'route':{width}s}| {'us/solve best':>13s} | {'median':>8s} | {'x route 1':>9s} | "
-        f"{'compile s (trace+XLA)':>21s}"
-    )
-    print(head + "\n" + "-" * len(head))
-    for k in [k for k in order if k in res]:
-        v = res[k]
-        comp = "" if v["compile_s"] is None else f"{v['trace_lower_s']:.1f} + {v['compile_s']:.1f}"
-        print(
-            f"{k:{width}s}| {v['best_us']:13.2f} | {v['median_us']:8.2f} | "
-            f"{v['ratio_vs_route_1']:9.2f} | {comp:>21s}"
+    table = [
+        (
+            k,
+            v["best_us"],
+            v["median_us"],
+            "" if v["compile_s"] is None else f"{v['trace_lower_s']:.1f} + {v['compile_s']:.1f}",
         )
+        for k, v in ((k, res[k]) for k in order if k in res)
+    ]
+    print(
+        "\n".join(
+            format_table(
+                ("route", "us/solve best", "median", "compile s (trace+XLA)"),
+                table,
+                ("", ".2f", ".2f", ""),
+                ratio=("x route 1", 1, 0),  # order[0] is route 1
+            )
+        )
+    )
     g_ratio, np_speedup = res[R1G]["ratio_vs_route_1"], res[NPW]["ratio_vs_route_1"]
     targets = {
         f"route 1, all {n_balls} balls < {TARGET_US:g} us": (base, base < TARGET_US),
@@ -323,11 +320,11 @@ def main(argv=None):
     print("Agreement of loads (max elementwise rel. diff, max diff / component scale):")
     for k, v in agreement.items():
         print(f"  {k:40s} {v[0]:.2e}, {v[1]:.2e}")
-    load_end = os.getloadavg()
+    prov = finish(prov)
     print(
-        f"Setup: bj.prepare {t_prepare:.1f} s. Load average (1 min) {load_start[0]:.2f} at "
-        f"start, {load_end[0]:.2f} at end, on {os.cpu_count()} shared CPUs; "
-        f"total {time.perf_counter() - t_start:.0f} s"
+        f"Setup: bj.prepare {t_prepare:.1f} s. Load average (1 min) "
+        f"{prov['load_average_start'][0]:.2f} at start, {prov['load_average_end'][0]:.2f} at end, "
+        f"on {prov['cpus']} shared CPUs; total {time.perf_counter() - t_start:.0f} s"
     )
 
     result = {
@@ -336,7 +333,7 @@ def main(argv=None):
         "repeats": args.repeats,
         "numpy_repeats": args.numpy_repeats,
         "n_balls": n_balls,
-        "newton_steps_dynamic": _dynamics.NEWTON_STEPS_DYNAMIC,
+        "newton_steps_dynamic": NEWTON_STEPS_DYNAMIC,
         "newton_steps_statics": STATIC_NEWTON_STEPS,
         "routes": res,
         "targets": {k: {"measured": v, "pass": bool(ok)} for k, (v, ok) in targets.items()},
@@ -345,20 +342,10 @@ def main(argv=None):
         "agreement": agreement,
         "offsets_m": [float(e) for e in offsets],
         "prepare_s": t_prepare,
-        "environment": {
-            "jax": jax.__version__,
-            "numpy": np.__version__,
-            "python": sys.version,
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            "load_average_start": load_start,
-            "load_average_end": load_end,
-            "xla_flags": os.environ.get("XLA_FLAGS"),
-            **git_state(),
-        },
+        "provenance": prov,
         "total_s": time.perf_counter() - t_start,
     }
-    os.chmod(bj.io.write_json(OUT, result), 0o644)  # atomic; bj.io.write_json leaves mode 0600
+    bj.io.write_json(OUT, result)  # atomic
     print(f"wrote {OUT}")
     return result
 

@@ -31,19 +31,17 @@ Writes ``experiments/out/benchmark_identify.json`` (atomically).
 """
 
 import argparse
-import os
 import sys
-import time
 from pathlib import Path
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 import bearingjax as bj
-from bearingjax import _misfit as misfit
+from bearingjax.internal import misfit
 
-sys.path.insert(0, str(Path(__file__).parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench import finish, header, load, print_table, provenance, timed  # noqa: E402
 from identify_twin import experiment_1, experiment_2  # noqa: E402
 
 OUT = Path(__file__).parent / "out"
@@ -77,22 +75,9 @@ def optimistix_lm(model, meas, unk, template, initial, transient, steps=40):
             residuals, solver, theta0, pb, options=dict(jac="fwd"), max_steps=steps, throw=False
         )
 
-    times = []
-    for _ in range(2):
-        t0 = time.perf_counter()
-        sol = jax.block_until_ready(solve(jnp.log(jnp.asarray(initial)), pb))
-        times.append(time.perf_counter() - t0)
-    return times[0], times[1], int(sol.stats["num_steps"]), np.exp(np.asarray(sol.value))
-
-
-def best_of(fn, repeats):
-    out = jax.block_until_ready(fn())  # compile
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        ts.append(time.perf_counter() - t0)
-    return out, min(ts)
+    t = timed(solve, jnp.log(jnp.asarray(initial)), pb, repeat=1)
+    sol = t.out
+    return t.first_s, t.best_s, int(sol.stats["num_steps"]), np.exp(np.asarray(sol.value))
 
 
 def main(argv=None):
@@ -111,11 +96,8 @@ def main(argv=None):
     ap.add_argument("--no-costs", action="store_true", help="skip (b)")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
-    print(
-        f"benchmark_identify: jax {jax.__version__}, {os.cpu_count()} CPUs, load average "
-        f"{os.getloadavg()[0]:.2f}",
-        flush=True,
-    )
+    prov = provenance()
+    print(header("benchmark_identify", prov), flush=True)
     model = bj.prepare(bj.presets.jang_jeong_2004())
     setups = {1: experiment_1, 2: experiment_2}
     rows, costs = [], []
@@ -144,7 +126,7 @@ def main(argv=None):
                         "evaluations": out.evaluations,
                         "max_error": err,
                         "converged": out.converged,
-                        "load": os.getloadavg()[0],
+                        "load": load(),
                     }
                 )
                 print(
@@ -166,7 +148,7 @@ def main(argv=None):
                         "evaluations": it,
                         "max_error": float(np.max(np.abs(vals - truth) / truth)),
                         "converged": True,
-                        "load": os.getloadavg()[0],
+                        "load": load(),
                     }
                 )
                 print(
@@ -179,9 +161,9 @@ def main(argv=None):
         # (b) cost of one evaluation of each program at the start point, warm
         pb = problem(model, meas, unk, template, args.transient)
         th = jnp.log(jnp.asarray(initial))[None]
-        _, t_f = best_of(lambda: misfit.forward(th, pb)[0], args.repeats)
-        _, t_g = best_of(lambda: misfit.values_and_grads(th, pb)[:2], args.repeats)
-        _, t_j = best_of(lambda: misfit.jacobians(th, pb)[:2], args.repeats)
+        t_f = timed(lambda: misfit.forward(th, pb)[0], repeat=args.repeats).best_s
+        t_g = timed(lambda: misfit.values_and_grads(th, pb)[:2], repeat=args.repeats).best_s
+        t_j = timed(lambda: misfit.jacobians(th, pb)[:2], repeat=args.repeats).best_s
         costs.append(
             {
                 "experiment": e,
@@ -200,35 +182,43 @@ def main(argv=None):
             flush=True,
         )
 
-    print(
-        "\n| experiment | optimiser | call | wall (s) | iterations | evaluations | max error |"
-        " target |\n|---|---|---|---|---|---|---|---|"
-    )
-    for r in rows:
+    def verdict(r):
         tgt = TARGET_S[r["experiment"]]
-        verdict = (
-            ""
-            if r["call"] == "warm"
-            else (f"< {tgt:.0f} s: {'PASS' if r['wall_s'] < tgt and r['converged'] else 'MISS'}")
-        )
-        print(
-            f"| {r['experiment']} | {r['optimiser']} | {r['call']} | {r['wall_s']:.1f} | "
-            f"{r['iterations']} | {r['evaluations']} | {100 * r['max_error']:.3f} % | "
-            f"{verdict} |"
-        )
-    print(
-        "\n| experiment | unknowns | forward (s) | loss + gradient | Jacobian (forward mode) |"
-        " target gradient <= 5x |\n|---|---|---|---|---|---|"
+        ok = r["wall_s"] < tgt and r["converged"]
+        return "" if r["call"] == "warm" else f"< {tgt:.0f} s: {'PASS' if ok else 'MISS'}"
+
+    print()
+    print_table(
+        ("experiment", "optimiser", "call", "wall (s)", "iterations", "evaluations", "max error")
+        + ("target",),
+        [
+            (r["experiment"], r["optimiser"], r["call"], r["wall_s"], r["iterations"])
+            + (r["evaluations"], f"{100 * r['max_error']:.3f} %", verdict(r))
+            for r in rows
+        ],
+        ("", "", "", ".1f", "", "", "", ""),
+        markdown=True,
     )
-    for c in costs:
-        print(
-            f"| {c['experiment']} | {c['unknowns']} | {c['forward_s']:.3f} | "
-            f"{c['gradient_ratio']:.2f}x | {c['jacobian_ratio']:.2f}x | "
-            f"{'PASS' if c['gradient_ratio'] <= 5 else 'MISS'} |"
-        )
+    print()
+    print_table(
+        ("experiment", "unknowns", "forward (s)", "loss + gradient", "Jacobian (forward mode)")
+        + ("target gradient <= 5x",),
+        [
+            (c["experiment"], c["unknowns"], c["forward_s"], f"{c['gradient_ratio']:.2f}x")
+            + (f"{c['jacobian_ratio']:.2f}x", "PASS" if c["gradient_ratio"] <= 5 else "MISS")
+            for c in costs
+        ],
+        ("", "", ".3f", "", "", ""),
+        markdown=True,
+    )
     bj.io.write_json(
         args.out / "benchmark_identify.json",
-        {"runs": rows, "costs": costs, "args": vars(args) | {"out": str(args.out)}},
+        {
+            "runs": rows,
+            "costs": costs,
+            "args": vars(args) | {"out": str(args.out)},
+            "provenance": finish(prov),
+        },
     )
     return 0
 

@@ -24,7 +24,6 @@ import argparse
 import os
 import platform
 import sys
-import time
 from pathlib import Path
 
 import equinox as eqx
@@ -33,7 +32,9 @@ import jax.numpy as jnp
 import numpy as np
 
 import bearingjax as bj
-from bearingjax._io import write_json
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench import clock, finish, header, load, provenance, timed  # noqa: E402
 
 Z = 16
 RACE_ORDERS = (
@@ -69,41 +70,26 @@ def random_waviness(rng, scale=1e-6):
     )
 
 
-def best_of(fn, repeats):
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        times.append(time.perf_counter() - t0)
-    return min(times)
-
-
-def first_call(fn):
-    t0 = time.perf_counter()
-    out = jax.block_until_ready(fn())
-    return time.perf_counter() - t0, out
-
-
 def speed(args):
     rng = np.random.default_rng(0)
     model = bj.prepare(bj.presets.jang_jeong_2004())
-    t_lin_first, lin = first_call(lambda: bj.linearise(model))
-    t_lin = best_of(lambda: bj.linearise(model).stiffness, args.repeats)
+    t = timed(lambda: bj.linearise(model), repeat=args.repeats)
+    t_lin_first, t_lin, lin = t.first_s, t.best_s, t.out
 
     ws = (random_waviness(rng), random_waviness(rng))
     n_lines = int(bj.linear_response(lin, ws).frequencies.shape[0])
 
     single = eqx.filter_jit(lambda lin, ws: bj.linear_response(lin, ws, throw=False).loads)
-    t_single_first, _ = first_call(lambda: single(lin, ws))
-    t_single = best_of(lambda: single(lin, ws), args.repeats)
+    t = timed(single, lin, ws, repeat=args.repeats)
+    t_single_first, t_single = t.first_s, t.best_s
     # The top-level call (checks, throw=True, result object) as a user makes it.
-    t_top = best_of(lambda: bj.linear_response(lin, ws).loads, args.repeats)
+    t_top = timed(lambda: bj.linear_response(lin, ws).loads, repeat=args.repeats).best_s
 
     batch = [(random_waviness(rng), random_waviness(rng)) for _ in range(args.batch)]
     stacked = jax.tree_util.tree_map(lambda *x: jnp.stack(x), *batch)
     vm = eqx.filter_jit(jax.vmap(lambda ws: bj.linear_response(lin, ws, throw=False).loads))
-    t_vmap_first, _ = first_call(lambda: vm(stacked))
-    t_vmap = best_of(lambda: vm(stacked), args.repeats)
+    t = timed(vm, stacked, repeat=args.repeats)
+    t_vmap_first, t_vmap = t.first_s, t.best_s
 
     def total(ws):
         res = bj.linear_response(lin, ws, throw=False)
@@ -125,8 +111,8 @@ def speed(args):
         return jax.grad(lambda p: total(eqx.tree_at(leaves, ws, p)))(leaves(ws))
 
     gvm = eqx.filter_jit(jax.vmap(grad_leaves))
-    t_grad_first, _ = first_call(lambda: gvm(stacked))
-    t_grad = best_of(lambda: gvm(stacked), args.repeats)
+    t = timed(gvm, stacked, repeat=args.repeats)
+    t_grad_first, t_grad = t.first_s, t.best_s
 
     us = 1e6
     rows = [
@@ -149,7 +135,7 @@ def speed(args):
     print(
         f"\nSpeed: {n_lines} lines per sample (20 orders x 5 components x 2 bearings, oversize), "
         f"{args.batch} samples; CPU {platform.processor() or platform.machine()}, "
-        f"load {os.getloadavg()[0]:.1f}"
+        f"load {load():.1f}"
     )
     print(f"{'what':66s} {'first call (s)':>14s} {'us/sample':>10s}")
     for name, first, warm, note in rows:
@@ -205,16 +191,16 @@ def accuracy(args):
         for a in args.amplitudes:
             ws = make(a * 1e-6)
             res = bj.linear_response(lin, ws)
-            t0 = time.perf_counter()
-            sim = bj.simulate(
-                model,
-                ws,
-                duration=args.duration,
-                transient=args.transient,
-                sample_rate=args.rate,
-                y0=res.state_at(0.0),
+            sim, dt, _ = clock(
+                lambda: bj.simulate(
+                    model,
+                    ws,
+                    duration=args.duration,
+                    transient=args.transient,
+                    sample_rate=args.rate,
+                    y0=res.state_at(0.0),
+                )
             )
-            dt = time.perf_counter() - t0
             line, err = compare_with_time_solve(res, sim)
             out[f"{name} {a} um"] = dict(line=line, time=err, simulate_s=dt)
             print(f"{name:14s} {a:14.1f} {line:20.2e} {err:15.2e} {dt:12.1f}", flush=True)
@@ -232,13 +218,16 @@ def main():
     p.add_argument("--transient", type=float, default=0.03)
     p.add_argument("--rate", type=float, default=20_000.0)
     args = p.parse_args()
+    prov = provenance()
+    print(header("benchmark_linear", prov), flush=True)
     result = {"jax": jax.__version__, "backend": jax.default_backend()}
     if not args.no_speed:
         result["speed"] = speed(args)
     if args.accuracy:
         result["accuracy"] = accuracy(args)
+    result["provenance"] = finish(prov)
     path = Path(__file__).resolve().parent / "out" / "benchmark_linear.json"
-    write_json(path, result)
+    bj.io.write_json(path, result)
     print(f"\nwrote {path}")
 
 

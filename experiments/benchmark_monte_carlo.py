@@ -28,16 +28,17 @@ Usage: ``python experiments/benchmark_monte_carlo.py [--samples 1000] [--duratio
 
 import argparse
 import inspect
-import os
 import resource
-import time
+import sys
 from pathlib import Path
 
 import numpy as np
 
 import bearingjax as bj
-from bearingjax._distributions import OrderLaw, WavinessDistribution
 from bearingjax.io import write_json
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _bench import clock, finish, header, provenance  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "out" / "benchmark_monte_carlo.json"
 TARGET_BATCH_FRACTION = 0.3
@@ -46,11 +47,11 @@ TARGET_TOTAL_S = 300.0
 
 
 def distribution(z=16):
-    return WavinessDistribution(
+    return bj.WavinessDistribution(
         z,
-        inner_radial=OrderLaw.power_law(tuple(range(2, 42, 2)), 1.0, 0.1e-6),
-        outer_radial=OrderLaw.power_law(tuple(range(3, 43, 2)), 1.0, 0.1e-6),
-        balls=OrderLaw.power_law(tuple(range(2, 22)), 1.0, 0.05e-6),
+        inner_radial=bj.OrderLaw.power_law(tuple(range(2, 42, 2)), 1.0, 0.1e-6),
+        outer_radial=bj.OrderLaw.power_law(tuple(range(3, 43, 2)), 1.0, 0.1e-6),
+        balls=bj.OrderLaw.power_law(tuple(range(2, 22)), 1.0, 0.05e-6),
         oversize_std=0.1e-6,
     )
 
@@ -71,7 +72,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.quick:
         a.samples, a.duration, a.transient, a.compare = 16, 0.01, 0.005, 8
-    load0 = os.getloadavg()
+    prov = provenance()
+    print(header("benchmark_monte_carlo", prov), flush=True)
     sp = bj.presets.jang_jeong_2004()
     model = bj.prepare(sp, damping=bj.modal_damping(sp, 0.02))
     d = distribution()
@@ -83,30 +85,21 @@ def main(argv=None):
         progress=False,
         chunk_size=a.lanes,
     )  # (c), (d): the library's default lanes (1 on a CPU: no vmap)
-    rows, out = [], {"arguments": vars(a), "load_before": load0}
+    rows, out = [], {"arguments": vars(a)}
 
     # (a) one sample alone
     w = tuple(bj.sample_waviness(x, bj.sample_key(0, 0)) for x in dist)
     sim = dict(duration=a.duration, transient=a.transient, sample_rate=25_000.0)
-    t = time.perf_counter()
-    r = bj.simulate(model, w, **sim)
-    r.q.block_until_ready()
-    single_first = time.perf_counter() - t
-    t = time.perf_counter()
-    r = bj.simulate(model, w, **sim)
-    r.q.block_until_ready()
-    single = time.perf_counter() - t
+    _, single_first, _ = clock(lambda: bj.simulate(model, w, **sim))
+    r, single, _ = clock(lambda: bj.simulate(model, w, **sim))
     rows.append(("(a) one sample, no vmap", single_first, single, int(r.steps), "", ""))
 
     # (b) one vmapped block of `lanes` samples, in this process
     rss0 = rss_mb()
-    t = time.perf_counter()
-    bj.monte_carlo(model, dist, a.lanes, 1, lanes=a.lanes, **kw)
-    block_first = time.perf_counter() - t
+    _, block_first, _ = clock(lambda: bj.monte_carlo(model, dist, a.lanes, 1, lanes=a.lanes, **kw))
     rss_chunk = rss_mb() - rss0
-    t = time.perf_counter()
-    res = bj.monte_carlo(model, dist, a.lanes, 2, lanes=a.lanes, **kw)
-    per = (time.perf_counter() - t) / a.lanes
+    res, t, _ = clock(lambda: bj.monte_carlo(model, dist, a.lanes, 2, lanes=a.lanes, **kw))
+    per = t / a.lanes
     frac = per / single
     rows.append(
         (
@@ -123,12 +116,8 @@ def main(argv=None):
     # spawned processes that each trace and compile first (in parallel), so the steady
     # throughput ratio is ``one / (two - compile)`` with `compile` from (b).
     compile_s = single_first - single  # the one-lane program of the default lanes on a CPU
-    t = time.perf_counter()
-    bj.monte_carlo(model, dist, a.compare, 3, **kw)
-    one = time.perf_counter() - t
-    t = time.perf_counter()
-    bj.monte_carlo(model, dist, a.compare, 3, workers=2, **kw)
-    two = time.perf_counter() - t
+    _, one, _ = clock(lambda: bj.monte_carlo(model, dist, a.compare, 3, **kw))
+    _, two, _ = clock(lambda: bj.monte_carlo(model, dist, a.compare, 3, workers=2, **kw))
     speedup = one / max(two - compile_s, 1e-9)
     rows.append((f"(c) {a.compare} samples, 1 process (warm)", one, one / a.compare, "", "", ""))
     rows.append(
@@ -143,9 +132,9 @@ def main(argv=None):
     )
 
     # (d) the run: `samples` in `workers` processes, compilation included
-    t = time.perf_counter()
-    big = bj.monte_carlo(model, dist, a.samples, 4, workers=a.workers, **kw)
-    total = time.perf_counter() - t
+    big, total, _ = clock(
+        lambda: bj.monte_carlo(model, dist, a.samples, 4, workers=a.workers, **kw)
+    )
     rows.append(
         (
             f"(d) {a.samples} samples, {a.workers} processes, total",
@@ -161,18 +150,20 @@ def main(argv=None):
     # the frequency-domain path, where the library has it
     if "method" in inspect.signature(bj.monte_carlo).parameters:
         lkw = dict(kw, lanes=1000, chunk_size=1000)
-        t = time.perf_counter()
-        bj.monte_carlo(model, dist, 1000, 5, method="linear", **lkw)
-        lin_first = time.perf_counter() - t
-        t = time.perf_counter()
-        bj.monte_carlo(model, dist, 1000, 6, method="linear", **lkw)
-        lin = (time.perf_counter() - t) / 1000
+        _, lin_first, _ = clock(
+            lambda: bj.monte_carlo(model, dist, 1000, 5, method="linear", **lkw)
+        )
+        _, t, _ = clock(lambda: bj.monte_carlo(model, dist, 1000, 6, method="linear", **lkw))
+        lin = t / 1000
         rows.append(("frequency-domain path, per sample (1000)", lin_first, lin, 0, "", ""))
 
-    out["load_after"] = os.getloadavg()
     out["rows"] = rows
     out["memory"] = {"chunk_rss_growth_mb": rss_chunk, "bytes_kept_per_sample": kept}
-    print(f"load average before {load0[0]:.1f}, after {out['load_after'][0]:.1f}")
+    out["provenance"] = prov = finish(prov)
+    print(
+        f"load average before {prov['load_average_start'][0]:.1f}, "
+        f"after {prov['load_average_end'][0]:.1f}"
+    )
     print(f"{'what':48s} {'first/total s':>13s} {'per sample s':>12s} {'steps':>7s}  ratio")
     for name, f, p, s, ratio, verdict in rows:
         st = f"{s:7.0f}" if s != "" else " " * 7

@@ -16,8 +16,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 import bearingjax as bj  # noqa: E402
-from bearingjax._io import save_figure, write_json  # noqa: E402
-from bearingjax._montecarlo import plot_sensitivity  # noqa: E402
+from bearingjax.io import save_figure, write_json  # noqa: E402
 
 OUT = Path(__file__).parent / "out" / "monte_carlo"
 
@@ -100,7 +99,7 @@ def main():
     if args.sensitivity_samples:
         value, _, rows = bj.sensitivity(model, dist, col, args.sensitivity_samples, 0, **kw)
         write_json(OUT / "sensitivity.json", {"column": col, "value": value, "rows": rows})
-        ax = plot_sensitivity(rows)
+        ax = bj.plot_sensitivity(rows)
         ax.set_title(f"d mean({col}) / d log(tolerance)")
         save_figure(ax.figure, OUT / "sensitivity.png", dpi=120, bbox_inches="tight")
         print("tolerances to tighten first:")
