@@ -953,24 +953,24 @@ def summary_rows(r: Results):
         f"{b['us_per_rhs']:.1f}",
         f"{1e6 * b['warm_cpu_s'] / b['rhs_evaluations_counted']:.1f}",
     )
-    if n := r.numpy_run:
+    if nr := r.numpy_run:
         add(
-            f"numpy/scipy RK45 reference, s per simulated s ({n['span_s']:g} s run)",
-            f"{n['s_per_sim_s']:.1f}",
-            f"{n['cpu_s_per_sim_s']:.1f}",
+            f"numpy/scipy RK45 reference, s per simulated s ({nr['span_s']:g} s run)",
+            f"{nr['s_per_sim_s']:.1f}",
+            f"{nr['cpu_s_per_sim_s']:.1f}",
         )
-        ratio = n["s_per_sim_s"] / b["s_per_sim_s"]
+        ratio = nr["s_per_sim_s"] / b["s_per_sim_s"]
         add(
             "  ratio numpy / bearingjax",
             f"{ratio:.0f}",
-            f"{n['cpu_s_per_sim_s'] / b['cpu_s_per_sim_s']:.0f}",
+            f"{nr['cpu_s_per_sim_s'] / b['cpu_s_per_sim_s']:.0f}",
             f">= {TARGET_NUMPY_SPEEDUP:g}",
             ratio >= TARGET_NUMPY_SPEEDUP,
         )
         add(
             "  agreement: left F_z max diff / p-p (vs baseline, vs REF)",
-            f"{n['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e}, "
-            f"{n['fz_left_maxdiff_rel_ptp_vs_reference']:.1e}",
+            f"{nr['fz_left_maxdiff_rel_ptp_vs_baseline']:.1e}, "
+            f"{nr['fz_left_maxdiff_rel_ptp_vs_reference']:.1e}",
         )
     if g := r.grad_run:
         add(
