@@ -25,7 +25,7 @@ def test_api_listing_names_every_public_name():
     listed = set(re.findall(r"`bearingjax\.(\w+)`", text))
     missing = sorted(_exported(bearingjax) - listed)
     assert not missing, f"add to docs/api/bearingjax.md: {missing}"
-    stale = sorted(n for n in listed if not hasattr(bearingjax, n))
+    stale = sorted(listed - _exported(bearingjax))
     assert not stale, f"no longer in bearingjax, remove from docs/api/bearingjax.md: {stale}"
 
 
