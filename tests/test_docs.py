@@ -22,7 +22,7 @@ def _exported(module):
 
 def test_api_listing_names_every_public_name():
     text = (DOCS / "api" / "bearingjax.md").read_text()
-    listed = set(re.findall(r"`bearingjax\.(\w+)`", text))
+    listed = set(re.findall(r"^\| \[`bearingjax\.(\w+)`\]", text, re.M))  # the table rows
     missing = sorted(_exported(bearingjax) - listed)
     assert not missing, f"add to docs/api/bearingjax.md: {missing}"
     stale = sorted(listed - _exported(bearingjax))
