@@ -5,7 +5,7 @@ The public names, in the order the physics flows: precision and result codes; ge
 Hertz contact; one ball's equilibrium; one bearing on the rotor; the rotor, spindle and its
 operating point; waviness and its frequency families; the time solve and the frequency-domain
 path; spectra, peaks and bands; measured data and identification; Monte Carlo; linearised
-coefficients and the edges (files, other tools). File-writing helpers live in ``bearingjax.io``.
+coefficients and the edges (files, other tools). File-writing helpers live in `bearingjax.io`.
 """
 
 import importlib.metadata as _metadata

@@ -1,4 +1,4 @@
-"""``python -m bearingjax``: the command line (see :mod:`bearingjax._cli`)."""
+"""`python -m bearingjax`: the command line (see `bearingjax._cli`)."""
 
 import sys
 

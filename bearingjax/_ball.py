@@ -1,33 +1,33 @@
 """Quasi-static equilibrium of one ball under Hertz contact, centrifugal force and gyroscopic
 moment (paper Eqs 9-20), vectorised over any batch of balls, differentiated implicitly.
 
-Unknowns per ball are the ball-centre coordinates ``(X_r, X_z)`` measured from the outer
+Unknowns per ball are the ball-centre coordinates `(X_r, X_z)` measured from the outer
 groove-curvature centre in the bearing's local (radial, axial) plane. The deflections follow
 from the kinematic constraints (Eq 11),
-``delta_o = |X| - l_o`` and ``delta_i = |Delta - X| - l_i``,
+`delta_o = |X| - l_o` and `delta_i = |Delta - X| - l_i`,
 so the Newton iteration solves the two force-balance equations (Eq 12) in two unknowns,
 which is the paper's four-unknown system with Eq 11 eliminated exactly.
 
-Race control (Eq 20): outer-race control, ``lambda_i = 0``, ``lambda_o = 2``, and
-``zeta = atan(d_m sin(alpha_o) / (d_m cos(alpha_o) + D))``.
+Race control (Eq 20): outer-race control, `lambda_i = 0`, `lambda_o = 2`, and
+`zeta = atan(d_m sin(alpha_o) / (d_m cos(alpha_o) + D))`.
 
-Sign of the gyroscopic moment: ``M_G = I_p omega_b omega_c sin(zeta)`` (Eq 15) with the
+Sign of the gyroscopic moment: `M_G = I_p omega_b omega_c sin(zeta)` (Eq 15) with the
 *signed* ball speed of Eq 17 (negative for a rotating inner race), as in Harris & Kotzalas.
 With this sign the friction at the outer contact opposes the gyroscopic spin and, together
 with the centrifugal force, raises the inner contact angle and lowers the outer one, which is
 what the paper reports (Section 3.2).
 
-Solvers: the statics (``jacobian="exact"``) use Newton's method with the exact Jacobian and a
+Solvers: the statics (`jacobian="exact"`) use Newton's method with the exact Jacobian and a
 backtracking line search on the residual norm, iterated per ball to round-off; it converges
-from :func:`initial_guess` where plain Newton overshoots (light loads, where the start lies on
-the open side of the inner contact). The vector field (``jacobian="corrected"``) uses a fixed
-number of cheap steps from a linear prediction. :class:`PressedInputs` poses the ball pressed
-by a known inner force (the preload solve, :func:`bearingjax._bearing.preload_solve`).
+from `initial_guess` where plain Newton overshoots (light loads, where the start lies on
+the open side of the inner contact). The vector field (`jacobian="corrected"`) uses a fixed
+number of cheap steps from a linear prediction. `PressedInputs` poses the ball pressed
+by a known inner force (the preload solve, `bearingjax._bearing.preload_solve`).
 
-Derivatives: :func:`solve_balls` is wrapped in a ``custom_jvp`` whose rule is the implicit
-function theorem, ``dX = -J^-1 (dr/dtheta) dtheta`` (never the derivative of the iterations),
-recursively (every order). :func:`solve_balls_optimistix` is the reference route through
-``optimistix.root_find`` with ``ImplicitAdjoint``; the tests compare them.
+Derivatives: [`bearingjax.internal.solve_balls`][] is wrapped in a `custom_jvp` whose rule is the
+implicit function theorem, `dX = -J^-1 (dr/dtheta) dtheta` (never the derivative of the iterations),
+recursively (every order). [`bearingjax.internal.solve_balls_optimistix`][] is the reference route
+through `optimistix.root_find` with `ImplicitAdjoint`; the tests compare them.
 """
 
 import equinox as eqx
@@ -82,11 +82,11 @@ class BallContext(eqx.Module):
 
 
 class BallInputs(eqx.Module):
-    """Per-ball geometry of one instant (arrays of one shape, e.g. ``(balls,)``).
+    """Per-ball geometry of one instant (arrays of one shape, e.g. `(balls,)`).
 
     - `delta_r`, `delta_z`: radial and axial distance (m) from the outer to the inner
       groove-curvature centre in the bearing's local frame (Eq 10).
-    - `inner_offset`, `outer_offset`: ``l_i``, ``l_o`` (m) including ball waviness and oversize
+    - `inner_offset`, `outer_offset`: `l_i`, `l_o` (m) including ball waviness and oversize
       (Eq 9).
     """
 
@@ -98,8 +98,8 @@ class BallInputs(eqx.Module):
 
 class PressedInputs(eqx.Module):
     """A ball pressed by a *given* inner contact force (used by the preload solve, where the
-    load per ball is known): inner contact angle as ``cos``/``sin``, the inner force (N) and
-    ``l_o`` (m). The unknowns are the same ball-centre coordinates; the inner race is wherever
+    load per ball is known): inner contact angle as `cos`/`sin`, the inner force (N) and
+    `l_o` (m). The unknowns are the same ball-centre coordinates; the inner race is wherever
     this force puts it."""
 
     cos_inner: Array
@@ -133,17 +133,17 @@ class BallState(eqx.Module):
 
     @property
     def inner_contact_angle(self):
-        """``alpha_i`` (rad), Eq 19."""
+        """`alpha_i` (rad), Eq 19."""
         return jnp.arctan2(self.sin_inner, self.cos_inner)
 
     @property
     def outer_contact_angle(self):
-        """``alpha_o`` (rad), Eq 19."""
+        """`alpha_o` (rad), Eq 19."""
         return jnp.arctan2(self.sin_outer, self.cos_outer)
 
     @property
     def zeta(self):
-        """Spin-axis angle ``zeta`` (rad), Eq 20."""
+        """Spin-axis angle `zeta` (rad), Eq 20."""
         return jnp.arctan2(self.sin_zeta, self.cos_zeta)
 
     @property
@@ -153,7 +153,7 @@ class BallState(eqx.Module):
 
 
 def _pos15(d):
-    """``max(d, 0)^1.5`` with finite value and gradient everywhere (double where)."""
+    """`max(d, 0)^1.5` with finite value and gradient everywhere (double where)."""
     positive = d > 0
     safe = jnp.where(positive, d, 1.0)
     return jnp.where(positive, safe * jnp.sqrt(safe), 0.0)
@@ -246,8 +246,8 @@ def _jacobian(u_r, u_z, inp, ctx):
 def _contact_jacobian(u_r, u_z, inp, ctx):
     """Residual and the analytic Jacobian of its Hertz-contact part (scaled units).
 
-    ``dF/dX = -sum_c [k_c n_c n_c^T + (f_c / L_c)(I - n_c n_c^T)]`` over the two contacts, with
-    ``k = 1.5 K delta^0.5``; the dependence of F_c and M_G on the ball position (about 1e-3 of
+    `dF/dX = -sum_c [k_c n_c n_c^T + (f_c / L_c)(I - n_c n_c^T)]` over the two contacts, with
+    `k = 1.5 K delta^0.5`; the dependence of F_c and M_G on the ball position (about 1e-3 of
     the contact stiffness for the paper's bearing) is left out, so Newton with it converges
     linearly at that rate after the quadratic phase. One residual evaluation per step instead
     of three; the implicit derivative rule still uses the exact Jacobian.
@@ -329,9 +329,9 @@ def _corrected_newton(u, inp: BallInputs, ctx: BallContext, steps: int, unroll: 
 
     Where the guess is far off (waviness of several um against a light preload) those steps do
     not converge; the balls whose residual before the last step was not yet below
-    ``_POLISH_RESIDUAL`` then continue with the globalised Newton of the statics. That loop
+    `_POLISH_RESIDUAL` then continue with the globalised Newton of the statics. That loop
     runs no iteration when every ball has converged, so the usual cost is unchanged (under
-    ``vmap`` it runs while any member needs it)."""
+    `vmap` it runs while any member needs it)."""
 
     def step(_, c):
         u, _, r_prev = c
@@ -368,7 +368,7 @@ def _corrected_newton(u, inp: BallInputs, ctx: BallContext, steps: int, unroll: 
 def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int, active=None):
     """Globalised Newton for the statics: exact Jacobian, backtracking line search on the
     squared residual norm (Armijo), iterated per ball until the full Newton step is below
-    ``_STEP_TOLERANCE`` (round-off) or `max_steps` is reached.
+    `_STEP_TOLERANCE` (round-off) or `max_steps` is reached.
 
     Plain Newton from the initial guess overshoots where a light load puts the start on the
     open side of the inner contact (the Jacobian then holds the outer contact only, and the
@@ -502,25 +502,27 @@ def solve_balls(
     """Equilibrium of every ball (Eqs 11-20) by Newton iteration with implicit derivatives.
 
     **Arguments:**
-    - `inp`: :class:`BallInputs`, arrays of any common shape (one entry per ball).
-    - `ctx`: :class:`BallContext` of the bearing.
-    - `steps`: with ``jacobian="exact"`` the most iterations (default 64; each ball stops at
-      round-off); with ``"corrected"`` the fixed number of iterations
+
+    - `inp`: [`bearingjax.internal.BallInputs`][], arrays of any common shape (one entry per ball).
+    - `ctx`: [`bearingjax.internal.BallContext`][] of the bearing.
+    - `steps`: with `jacobian="exact"` the most iterations (default 64; each ball stops at
+      round-off); with `"corrected"` the fixed number of iterations
       (required).
-    - `guess`: optional ``(x_r, x_z)`` starting point (m), e.g. a linear prediction from a
-      nearby equilibrium. It does not affect derivatives. Default: :func:`initial_guess`.
-    - `unroll`: unroll the fixed ``"corrected"`` loop (faster at run time, slower to compile).
-    - `jacobian`: ``"exact"`` (the statics): Newton with the forward-mode Jacobian of the full
+    - `guess`: optional `(x_r, x_z)` starting point (m), e.g. a linear prediction from a
+      nearby equilibrium. It does not affect derivatives. Default: `initial_guess`.
+    - `unroll`: unroll the fixed `"corrected"` loop (faster at run time, slower to compile).
+    - `jacobian`: `"exact"` (the statics): Newton with the forward-mode Jacobian of the full
       residual and a backtracking line search on the residual norm, so that it converges from
-      any start that :func:`initial_guess` gives; or ``"corrected"`` (the vector field): the
+      any start that `initial_guess` gives; or `"corrected"` (the vector field): the
       analytic Hertz-contact Jacobian plus a constant `correction` (4 arrays: the rest of the
-      Jacobian at a nearby equilibrium, see :func:`jacobian_correction`), a fixed `steps`
+      Jacobian at a nearby equilibrium, see `jacobian_correction`), a fixed `steps`
       iterations from a good `guess`, ~1 residual per step, no line search. Derivatives are
       the same whichever is used.
 
-    **Returns:** :class:`BallState`. ``converged`` is False where the force balance was not met
-    to 1e-9 of the force scale; top-level functions turn it into a result code. Derivatives
-    with respect to `inp` and `ctx` come from the implicit function theorem (every order).
+    **Returns:** [`bearingjax.internal.BallState`][]. `converged` is False where the force balance
+    was not met to 1e-9 of the force scale; top-level functions turn it into a result code.
+    Derivatives with respect to `inp` and `ctx` come from the implicit function theorem (every
+    order).
     """
     if jacobian not in ("exact", "corrected"):
         raise ValueError(f"jacobian must be 'exact' or 'corrected', got {jacobian!r}")
@@ -541,8 +543,8 @@ def solve_balls(
 
 
 def jacobian_correction(x_r, x_z, inp: BallInputs, ctx: BallContext):
-    """``J_exact - J_contact`` (scaled units, 4 arrays) at ball positions `x_r`, `x_z` (m): the
-    part of the Newton matrix due to F_c, M_G and the kinematics, for ``jacobian="corrected"``."""
+    """`J_exact - J_contact` (scaled units, 4 arrays) at ball positions `x_r`, `x_z` (m): the
+    part of the Newton matrix due to F_c, M_G and the kinematics, for `jacobian="corrected"`."""
     a = ctx.length_scale
     _, je = _jacobian(x_r / a, x_z / a, inp, ctx)
     _, jc = _contact_jacobian(x_r / a, x_z / a, inp, ctx)
@@ -550,10 +552,10 @@ def jacobian_correction(x_r, x_z, inp: BallInputs, ctx: BallContext):
 
 
 def solve_balls_optimistix(inp: BallInputs, ctx: BallContext) -> BallState:
-    """Reference route: ``optimistix.root_find`` (Newton, ``ImplicitAdjoint``) per ball.
+    """Reference route: `optimistix.root_find` (Newton, `ImplicitAdjoint`) per ball.
 
-    Same equations and result as :func:`solve_balls`; 3-4x slower than the statics path and
-    ~15x slower than the vector-field path (see ``experiments/benchmark_equilibrium.py``).
+    Same equations and result as [`bearingjax.internal.solve_balls`][]; 3-4x slower than the statics
+    path and ~15x slower than the vector-field path (see `experiments/benchmark_equilibrium.py`).
     """
     shape = inp.delta_r.shape
     flat = jax.tree_util.tree_map(lambda x: jnp.reshape(x, (-1,)), inp)
@@ -585,7 +587,8 @@ def solve_balls_optimistix(inp: BallInputs, ctx: BallContext) -> BallState:
 
 
 def context_from_bearing(bearing, inner_speed, outer_speed, centrifugal=True, gyroscopic=True):
-    """:class:`BallContext` of a :class:`~bearingjax.BallBearing` at given race speeds (rad/s)."""
+    """[`bearingjax.internal.BallContext`][] of a [`bearingjax.BallBearing`][] at given race speeds
+    (rad/s)."""
     f = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
     return BallContext(
         ball_diameter=f(bearing.ball_diameter),

@@ -1,12 +1,12 @@
 """One bearing on the rotor: groove-centre distances (Eq 10), ball equilibrium, and the forces
 and moments on the rotor (Eqs 21-22); the preload offset as an implicit function.
 
-Frames. The rotor frame has its origin at the rotor's mass centre, ``z`` along the shaft.
-Each bearing sits at axial position ``z_k`` with a contact-angle sign ``s_k = +-1``: in the
-bearing's *local* frame the axial coordinate is ``s_k z``, so that every bearing has positive
-contact angles locally. ``s_k`` encodes the arrangement (see :class:`~bearingjax.Spindle`).
+Frames. The rotor frame has its origin at the rotor's mass centre, `z` along the shaft.
+Each bearing sits at axial position `z_k` with a contact-angle sign `s_k = +-1`: in the
+bearing's *local* frame the axial coordinate is `s_k z`, so that every bearing has positive
+contact angles locally. `s_k` encodes the arrangement (see [`bearingjax.Spindle`][]).
 
-Rotor displacement ``q = (x, y, z, theta_x, theta_y)`` (m, rad). Small rotations, as Eq 10.
+Rotor displacement `q = (x, y, z, theta_x, theta_y)` (m, rad). Small rotations, as Eq 10.
 """
 
 import math
@@ -23,15 +23,15 @@ from ._results import RESULTS, first_failure, is_successful, raise_if_failed
 
 
 class ContactPerturbation(eqx.Module):
-    """Waviness and oversize seen by each ball at one instant (m), arrays ``(balls,)``.
+    """Waviness and oversize seen by each ball at one instant (m), arrays `(balls,)`.
 
-    Signs follow Eq 10: each race's waviness ``(p, q)`` displaces that race's groove-curvature
-    centre along the bearing's local ``+r`` (outward) and ``+z`` axes, so the groove-centre
-    distance changes by ``p_i - p_o`` radially and ``q_i - q_o`` axially. Positive inner
+    Signs follow Eq 10: each race's waviness `(p, q)` displaces that race's groove-curvature
+    centre along the bearing's local `+r` (outward) and `+z` axes, so the groove-centre
+    distance changes by `p_i - p_o` radially and `q_i - q_o` axially. Positive inner
     waviness therefore compresses the balls more; positive outer waviness (the outer groove
-    centre moving outward, or along ``+z`` towards the inner one) compresses them less.
-    ``ball_inner``/``ball_outer`` are the ball waviness ``w_ij``, ``w_oj`` at the two contacts
-    and ``oversize`` the ``h_j`` of Eq 9.
+    centre moving outward, or along `+z` towards the inner one) compresses them less.
+    `ball_inner`/`ball_outer` are the ball waviness `w_ij`, `w_oj` at the two contacts
+    and `oversize` the `h_j` of Eq 9.
     """
 
     inner_radial: Array = 0.0
@@ -71,15 +71,16 @@ def ball_inputs(
     """Groove-centre distances of every ball, Eq 10, with waviness, in the local frame.
 
     **Arguments:**
-    - `q`: rotor displacement ``(x, y, z, theta_x, theta_y)``, shape ``(5,)`` (m, rad).
-    - `cos_psi`, `sin_psi`: ball azimuths, shape ``(balls,)``.
-    - `position`: the bearing's axial position ``z_k`` (m) from the mass centre.
-    - `sign`: contact-angle sign ``s_k`` (+1 or -1).
-    - `axial_offset`: preload compression ``e_k`` (m) added to ``A sin(alpha_0)``.
-    - `perturbation`: :class:`ContactPerturbation` (race waviness Eqs 1-4, ball waviness
-      Eqs 5-6, oversize).
-    - `rotating`: ``"inner"`` (the rotor carries the inner rings, the paper's case) or
-      ``"outer"`` (the rotor carries the outer rings).
+
+    - `q`: rotor displacement `(x, y, z, theta_x, theta_y)`, shape `(5,)` (m, rad).
+    - `cos_psi`, `sin_psi`: ball azimuths, shape `(balls,)`.
+    - `position`: the bearing's axial position `z_k` (m) from the mass centre.
+    - `sign`: contact-angle sign `s_k` (+1 or -1).
+    - `axial_offset`: preload compression `e_k` (m) added to `A sin(alpha_0)`.
+    - `perturbation`: [`bearingjax.internal.ContactPerturbation`][] (race waviness Eqs 1-4, ball
+      waviness Eqs 5-6, oversize).
+    - `rotating`: `"inner"` (the rotor carries the inner rings, the paper's case) or
+      `"outer"` (the rotor carries the outer rings).
     """
     p = perturbation
     big_a = bearing.curvature_centre_distance
@@ -119,13 +120,13 @@ def rotor_load(
     axial_offset: Array,
     rotating: str = "inner",
 ) -> Array:
-    """Force and moment of one bearing *on the rotor*, ``(F_x, F_y, F_z, M_x, M_y)`` (N, N m).
+    """Force and moment of one bearing *on the rotor*, `(F_x, F_y, F_z, M_x, M_y)` (N, N m).
 
     Eq 21 gives the load that the rotor exerts on the balls (its equations of motion read
-    ``m x'' + F_x = 0``); this function returns the opposite, the load on the rotor, so that
-    ``m x'' = F_x``. The normal contact force acts through the groove-curvature centre; the
-    race-control friction ``lambda M_G / D`` acts at the contact point (the ``e_ij`` terms of
-    Eq 22). With inner-race rotation and outer-race control (``lambda_i = 0``) the friction
+    `m x'' + F_x = 0`); this function returns the opposite, the load on the rotor, so that
+    `m x'' = F_x`. The normal contact force acts through the groove-curvature centre; the
+    race-control friction `lambda M_G / D` acts at the contact point (the `e_ij` terms of
+    Eq 22). With inner-race rotation and outer-race control (`lambda_i = 0`) the friction
     term vanishes, as in the paper.
     """
     big_a = bearing.curvature_centre_distance
@@ -183,8 +184,8 @@ def centred_balls(
     gyroscopic: bool = True,
     guess=None,
 ) -> BallState:
-    """State of one ball (all balls alike) with the rotor centred, as an array of shape ``()``;
-    `guess` ``(x_r, x_z)`` (m) starts the ball solve (e.g. from the preload solve)."""
+    """State of one ball (all balls alike) with the rotor centred, as an array of shape `()`;
+    `guess` `(x_r, x_z)` (m) starts the ball solve (e.g. from the preload solve)."""
     wi, wo = race_speeds(speed, rotating)
     ctx = context_from_bearing(bearing, wi, wo, centrifugal, gyroscopic)
     one = jnp.ones(())
@@ -198,7 +199,7 @@ def continued_guess(
     bearing, speed, axial_offset, guess, rotating, centrifugal, gyroscopic, stages: int = 8
 ):
     """Centred ball position (m) at `speed` by continuation from `guess` (the position at rest,
-    e.g. of the preload solve in ``"position"`` mode): `stages` ball solves at speeds rising
+    e.g. of the preload solve in `"position"` mode): `stages` ball solves at speeds rising
     linearly to `speed`, each started from the last. Not differentiated (a starting point)."""
     sg = jax.lax.stop_gradient
     bearing, speed, axial_offset = jax.tree_util.tree_map(sg, (bearing, speed, axial_offset))
@@ -213,8 +214,8 @@ def continued_guess(
 
 
 def _pressed_ball(alpha, load, ctx, bearing):
-    """The centred ball carrying its share ``P / Z`` of the axial load through an inner contact
-    at angle `alpha`: inner force ``P / (Z sin(alpha))``, ball position from its equilibrium
+    """The centred ball carrying its share `P / Z` of the axial load through an inner contact
+    at angle `alpha`: inner force `P / (Z sin(alpha))`, ball position from its equilibrium
     against the outer race (F_c, M_G included)."""
     c, s = jnp.cos(alpha), jnp.sin(alpha)
     inp = PressedInputs(c, s, load / (bearing.n_balls * s), bearing.outer_ball_offset)
@@ -223,7 +224,7 @@ def _pressed_ball(alpha, load, ctx, bearing):
 
 def _preload_residual(alpha, args):
     """Radial mismatch (units of A) between where the pressed ball puts the inner groove
-    centre and where it is, ``R_i - R_o`` from the outer one: zero at the operating point."""
+    centre and where it is, `R_i - R_o` from the outer one: zero at the operating point."""
     load, ctx, bearing = args
     b = _pressed_ball(alpha, load, ctx, bearing)
     reach = bearing.inner_ball_offset + b.inner_deflection
@@ -239,8 +240,8 @@ _ALPHA_BRACKET = (1e-3, 0.5 * math.pi - 1e-3)  # inner contact angle (rad)
 def _rigid_angle(bearing, load):
     """Inner contact angle (rad) carrying `load` without F_c, M_G: the contacts as two springs
     in series along the contact line, a few fixed-point sweeps of
-    ``delta = (P / (Z K sin(alpha)))^(2/3)``, ``cos(alpha) = A cos(alpha_0) / (A + delta)``.
-    Finite at zero clearance (``alpha_0 = 0``): it starts from 15 degrees."""
+    `delta = (P / (Z K sin(alpha)))^(2/3)`, `cos(alpha) = A cos(alpha_0) / (A + delta)`.
+    Finite at zero clearance (`alpha_0 = 0`): it starts from 15 degrees."""
     sg = jax.lax.stop_gradient
     big_a = sg(bearing.curvature_centre_distance)
     dr = big_a * jnp.cos(sg(bearing.free_contact_angle))
@@ -256,7 +257,7 @@ def _rigid_angle(bearing, load):
 
 
 def _preload(bearing, axial_load, speed, rotating, centrifugal, gyroscopic):
-    """``(e, result, (x_r, x_z))``: offset, code and the centred ball position (a guess for
+    """`(e, result, (x_r, x_z))`: offset, code and the centred ball position (a guess for
     the ball solves at the operating point, which then land on the same equilibrium)."""
     load = jnp.asarray(axial_load, float)
     wi, wo = race_speeds(jnp.asarray(speed, float), rotating)
@@ -306,7 +307,7 @@ PRELOAD_MODES = ("force", "position")
 
 
 def check_preload_mode(preload_mode) -> str:
-    """Refuse a `preload_mode` other than ``"force"`` or ``"position"`` (by name)."""
+    """Refuse a `preload_mode` other than `"force"` or `"position"` (by name)."""
     if preload_mode not in PRELOAD_MODES:
         raise ValueError(f"preload_mode must be 'force' or 'position', got {preload_mode!r}")
     return preload_mode
@@ -315,13 +316,13 @@ def check_preload_mode(preload_mode) -> str:
 def preload(
     bearing, axial_load, speed, rotating, centrifugal, gyroscopic, preload_mode: str = "force"
 ):
-    """The preload rule, in one place: ``(e, result, guess)``, the axial offset that carries the
+    """The preload rule, in one place: `(e, result, guess)`, the axial offset that carries the
     preload, its code and the centred ball position at `speed` (a guess for the ball solves).
 
-    - ``"force"``: the offset is solved at the operating `speed` (a spring preload: the load
+    - `"force"`: the offset is solved at the operating `speed` (a spring preload: the load
       is carried at speed);
-    - ``"position"``: the offset that carries the load at rest is kept at speed (a rigid
-      preload), and the guess is continued from rest to `speed` (:func:`continued_guess`).
+    - `"position"`: the offset that carries the load at rest is kept at speed (a rigid
+      preload), and the guess is continued from rest to `speed` (`continued_guess`).
 
     Traceable (jit/vmap/grad; the offset is an implicit function of the inputs). `speed` of the
     rotating ring in rad/s.
@@ -342,24 +343,24 @@ def preload_solve(
     centrifugal: bool = True,
     gyroscopic: bool = True,
 ):
-    """Axial compression ``e`` (m) that makes the centred bearing carry `axial_load` (N), and
-    its result code: ``(e, result)``, jit/vmap/grad-safe; `speed` of the rotating ring in
+    """Axial compression `e` (m) that makes the centred bearing carry `axial_load` (N), and
+    its result code: `(e, result)`, jit/vmap/grad-safe; `speed` of the rotating ring in
     rad/s.
 
-    With the rotor centred every ball carries ``P / Z`` axially through its inner contact, so
-    the unknown is the inner contact angle ``alpha_i`` on the bracket ``(0, pi/2)``: for each
-    ``alpha_i`` the inner force is known, the ball's equilibrium against the outer race (F_c,
+    With the rotor centred every ball carries `P / Z` axially through its inner contact, so
+    the unknown is the inner contact angle `alpha_i` on the bracket `(0, pi/2)`: for each
+    `alpha_i` the inner force is known, the ball's equilibrium against the outer race (F_c,
     M_G) gives its position, and the residual is the radial mismatch of the inner groove
-    centre; ``e`` follows from the axial one. :func:`bearingjax._implicit.scalar_root` solves
+    centre; `e` follows from the axial one. `bearingjax._implicit.scalar_root` solves
     it (safeguarded Newton; derivatives of every order by the implicit function theorem). This
-    formulation is used because the axial load as a function of ``e`` folds back at light
-    preload and speed (two ball equilibria for one ``e``), where a root search in ``e``
-    fails; no division by ``sin(alpha_0)`` either, so zero clearance works. The axial load on
-    the outer ring is the same (``f_o sin(alpha_o) - 2 M_G cos(alpha_o) / D = f_i
-    sin(alpha_i)`` by the ball's axial balance), so `rotating` only sets the race speeds.
+    formulation is used because the axial load as a function of `e` folds back at light
+    preload and speed (two ball equilibria for one `e`), where a root search in `e`
+    fails; no division by `sin(alpha_0)` either, so zero clearance works. The axial load on
+    the outer ring is the same (`f_o sin(alpha_o) - 2 M_G cos(alpha_o) / D = f_i
+    sin(alpha_i)` by the ball's axial balance), so `rotating` only sets the race speeds.
 
-    Codes: ``preload_not_carried`` (the residual does not change sign on the bracket),
-    ``ball_equilibrium_not_converged``, ``preload_not_converged``.
+    Codes: `preload_not_carried` (the residual does not change sign on the bracket),
+    `ball_equilibrium_not_converged`, `preload_not_converged`.
     """
     e, result, _ = _preload(bearing, axial_load, speed, rotating, centrifugal, gyroscopic)
     return e, result
@@ -375,11 +376,11 @@ def preload_offset(
     *,
     throw: bool = True,
 ):
-    """Axial compression ``e`` (m) that makes the bearing carry `axial_load` (N), rotor centred.
+    """Axial compression `e` (m) that makes the bearing carry `axial_load` (N), rotor centred.
 
-    See :func:`preload_solve` (which also returns the result code). `speed` of the rotating
-    ring is in rad/s. ``throw=True`` raises :class:`~bearingjax.SolverError` with the reason
-    (under ``jit`` at run time); ``throw=False`` returns NaN where the solve failed.
+    See `preload_solve` (which also returns the result code). `speed` of the rotating
+    ring is in rad/s. `throw=True` raises [`bearingjax.SolverError`][] with the reason
+    (under `jit` at run time); `throw=False` returns NaN where the solve failed.
     """
     e, result = preload_solve(bearing, axial_load, speed, rotating, centrifugal, gyroscopic)
     if throw:

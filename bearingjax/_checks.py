@@ -1,7 +1,7 @@
 """Argument checks and the small numerical helpers every module shares (one home for each).
 
 Checks refuse bad input by name with the valid range, where the value is concrete; under
-``jit``/``vmap``/``grad`` traced values pass through unchecked (the solvers' result codes catch
+`jit`/`vmap`/`grad` traced values pass through unchecked (the solvers' result codes catch
 what goes wrong there).
 """
 
@@ -37,7 +37,7 @@ def as_float_array(x):
 
 
 def require_flag(name: str, value):
-    """Refuse a static switch that is not a real bool (``"no"`` would be truthy)."""
+    """Refuse a static switch that is not a real bool (`"no"` would be truthy)."""
     if not isinstance(value, (bool, np.bool_)):
         raise ValueError(f"{name} must be True or False, got {value!r}")
 
@@ -99,7 +99,7 @@ def real(name, value, low=None, high=None, low_open=True, high_open=True):
 
 
 def static_real(name, value, **kw):
-    """:func:`real` for arguments that fix shapes or solver settings: must be concrete."""
+    """`real` for arguments that fix shapes or solver settings: must be concrete."""
     v = real(name, value, **kw)
     if isinstance(v, jax.core.Tracer):
         raise TypeError(
@@ -110,6 +110,6 @@ def static_real(name, value, **kw):
 
 
 def safe_sqrt(p):
-    """``sqrt(p)`` for ``p > 0``, else 0, with a finite gradient everywhere (double ``where``)."""
+    """`sqrt(p)` for `p > 0`, else 0, with a finite gradient everywhere (double `where`)."""
     pos = p > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, p, 1.0)), 0.0)

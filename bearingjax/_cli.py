@@ -1,12 +1,12 @@
-"""The ``bearingjax`` command line: a study from a TOML file, results into a folder.
+"""The `bearingjax` command line: a study from a TOML file, results into a folder.
 
-Exit codes: 0 success; 1 the physics failed (``SolverError``: an equilibrium, preload or time
-solve that did not converge); 2 bad input or usage (``ValueError``, a bad configuration file, a
+Exit codes: 0 success; 1 the physics failed (`SolverError`: an equilibrium, preload or time
+solve that did not converge); 2 bad input or usage (`ValueError`, a bad configuration file, a
 missing file). Results are written atomically (temporary file + rename).
 
 JAX compiles every new structure (ball count, waviness orders, solver, channel set) once; the
-command line keeps the compiled programs in a persistent cache (``$BEARINGJAX_CACHE_DIR`` or
-``~/.cache/bearingjax/jax``; ``--no-cache`` turns it off), so the second run of a structure
+command line keeps the compiled programs in a persistent cache (`$BEARINGJAX_CACHE_DIR` or
+`~/.cache/bearingjax/jax`; `--no-cache` turns it off), so the second run of a structure
 skips XLA compilation (tracing still runs).
 """
 
@@ -27,7 +27,7 @@ def cache_dir() -> Path:
 
 
 def enable_compilation_cache(path=None) -> Path:
-    """Turn on JAX's persistent compilation cache in `path` (default :func:`cache_dir`) for
+    """Turn on JAX's persistent compilation cache in `path` (default `cache_dir`) for
     every compile (no minimum compile time or size). Call before the first jitted call."""
     import jax
 
@@ -228,7 +228,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    """Entry point of the ``bearingjax`` console script. **Returns:** the exit code."""
+    """Entry point of the `bearingjax` console script. **Returns:** the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -1,18 +1,18 @@
 """Linearised bearing coefficients over speed: the 5x5 stiffness (and damping) of each bearing at
 its preloaded operating point, about the bearing's own centre, on a speed grid.
 
-:func:`~bearingjax.bearing_stiffness` gives ``K_k = -d(load of bearing k on the rotor)/dq`` with
-``q = (x, y, z, theta_x, theta_y)`` of the rotor's mass centre. Rotor codes (ROSS, finite
+[`bearingjax.bearing_stiffness`][] gives `K_k = -d(load of bearing k on the rotor)/dq` with
+`q = (x, y, z, theta_x, theta_y)` of the rotor's mass centre. Rotor codes (ROSS, finite
 elements) put a bearing at a node, with the displacement *of that node*: at axial position
-``z_k`` a small rotation moves the point by ``theta x r``, so ``q_k = T q`` with
-``x_k = x + z_k theta_y``, ``y_k = y - z_k theta_x`` and ``K_c = T^T K_k T``; this module
-returns ``K_k = T^-T K_c T^-1``, the stiffness about the bearing centre (its translational
-block is what a rotor code calls ``kxx, kxy, kyx, kyy, kzz``; its rows 3-4 are the bearing's own
+`z_k` a small rotation moves the point by `theta x r`, so `q_k = T q` with
+`x_k = x + z_k theta_y`, `y_k = y - z_k theta_x` and `K_c = T^T K_k T`; this module
+returns `K_k = T^-T K_c T^-1`, the stiffness about the bearing centre (its translational
+block is what a rotor code calls `kxx, kxy, kyx, kyy, kzz`; its rows 3-4 are the bearing's own
 tilt stiffness, which depends on the contact angles and the pitch radius).
 
-Damping. The model's only damping is the paper's numerical damping ``c diag(K)`` on the
-translations (:func:`~bearingjax.prepare`); :func:`bearing_coefficients` reports that
-(``numerical_damping=0`` for none), per bearing.
+Damping. The model's only damping is the paper's numerical damping `c diag(K)` on the
+translations ([`bearingjax.prepare`][]); [`bearingjax.bearing_coefficients`][] reports that
+(`numerical_damping=0` for none), per bearing.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from ._rotor import Spindle, bearing_stiffness
 
 
 def transfer(position: float) -> np.ndarray:
-    """``T`` with ``q_bearing = T q_centre`` for a bearing at axial `position` (m)."""
+    """`T` with `q_bearing = T q_centre` for a bearing at axial `position` (m)."""
     t = np.eye(5)
     t[0, 4] = position
     t[1, 3] = -position
@@ -33,7 +33,7 @@ def transfer(position: float) -> np.ndarray:
 
 
 def to_centre(stiffness_local, position: float) -> np.ndarray:
-    """``T^T K T``: a stiffness about the bearing centre back to the rotor's mass centre."""
+    """`T^T K T`: a stiffness about the bearing centre back to the rotor's mass centre."""
     t = transfer(position)
     return t.T @ np.asarray(stiffness_local, float) @ t
 
@@ -42,11 +42,11 @@ def to_centre(stiffness_local, position: float) -> np.ndarray:
 class BearingCoefficients:
     """Linearised coefficients of one bearing over speed, about the bearing centre (SI).
 
-    - `speeds_rpm` ``(n,)``; `speeds` ``(n,)`` in rad/s (what ROSS calls ``frequency``).
-    - `stiffness`, `damping`: ``(n, 5, 5)`` over ``(x, y, z, theta_x, theta_y)`` (N/m, N/rad,
+    - `speeds_rpm` `(n,)`; `speeds` `(n,)` in rad/s (what ROSS calls `frequency`).
+    - `stiffness`, `damping`: `(n, 5, 5)` over `(x, y, z, theta_x, theta_y)` (N/m, N/rad,
       N m/m, N m/rad; N s/m ...).
     - `position` (m, from the mass centre), `index` (the bearing in the spindle).
-    - Properties ``kxx, kyy, kxy, kyx, kzz, cxx, cyy, cxy, cyx, czz`` ``(n,)``.
+    - Properties `kxx, kyy, kxy, kyx, kzz, cxx, cyy, cxy, cyx, czz` `(n,)`.
     """
 
     speeds_rpm: np.ndarray
@@ -77,7 +77,7 @@ class BearingCoefficients:
     czz = property(lambda s: s._c(2, 2))
 
     def at_centre(self) -> np.ndarray:
-        """The stiffness about the rotor's mass centre, ``(n, 5, 5)`` (what the spindle sees)."""
+        """The stiffness about the rotor's mass centre, `(n, 5, 5)` (what the spindle sees)."""
         return np.stack([to_centre(k, self.position) for k in self.stiffness])
 
     def as_dict(self) -> dict:
@@ -103,12 +103,12 @@ def bearing_coefficients(spindle: Spindle, speeds_rpm, numerical_damping: float 
     derivative (forward-mode AD through the implicit ball equilibrium). One compiled program
     serves the whole grid (the speed is a traced leaf).
 
-    **Arguments:** `speeds_rpm` (rev/min, >= 0); `numerical_damping` ``c`` (s) of the model's
-    damping ``c diag(K)`` on the translations (as :func:`~bearingjax.prepare`; 0 for none).
+    **Arguments:** `speeds_rpm` (rev/min, >= 0); `numerical_damping` `c` (s) of the model's
+    damping `c diag(K)` on the translations (as [`bearingjax.prepare`][]; 0 for none).
 
-    **Returns:** tuple of :class:`BearingCoefficients`, one per bearing.
+    **Returns:** tuple of [`bearingjax.BearingCoefficients`][], one per bearing.
 
-    **Raises:** ``ValueError`` for negative or non-finite speeds; the stiffness's own errors.
+    **Raises:** `ValueError` for negative or non-finite speeds; the stiffness's own errors.
     """
     speeds = np.atleast_1d(np.asarray(speeds_rpm, float))
     if (

@@ -1,5 +1,5 @@
-"""The commands of the ``bearingjax`` command line (``cmd_*``, one per subcommand) and their
-helpers; the parser, the exit codes and ``main`` are in ``_cli.py``."""
+"""The commands of the `bearingjax` command line (`cmd_*`, one per subcommand) and their
+helpers; the parser, the exit codes and `main` are in `_cli.py`."""
 
 from __future__ import annotations
 
@@ -62,7 +62,7 @@ def _write_npz(path, **arrays):
 
 
 def _grid(text, what):
-    """``"a:b:n"`` (n points from a to b) or ``"a,b,c"``."""
+    """`"a:b:n"` (n points from a to b) or `"a,b,c"`."""
     import numpy as np
 
     try:

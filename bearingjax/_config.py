@@ -1,11 +1,11 @@
 """Precision policy: bearingjax computes in float64.
 
 Ball deflections are ~1e-5 of the bearing dimensions and contact forces enter through
-``delta ** 1.5``; float32 loses the waviness signal entirely. We therefore switch JAX to
-64-bit on import (``jax_enable_x64``). This is a process-wide JAX setting: it is the
+`delta ** 1.5`; float32 loses the waviness signal entirely. We therefore switch JAX to
+64-bit on import (`jax_enable_x64`). This is a process-wide JAX setting: it is the
 choice diffrax's and jax-md's test suites make, and a library of this kind is useless in
 float32. If a user has explicitly disabled x64 *after* importing bearingjax, the public
-entry points raise :class:`PrecisionError` with the fix.
+entry points raise [`bearingjax.PrecisionError`][] with the fix.
 """
 
 import os
@@ -21,7 +21,7 @@ XLA_CPU_FLAG = "--xla_cpu_enable_concurrency_optimized_scheduler=false"
 
 
 def _tune_xla_cpu() -> str:
-    """Add :data:`XLA_CPU_FLAG` to ``XLA_FLAGS`` if allowed; returns what was done."""
+    """Add `XLA_CPU_FLAG` to `XLA_FLAGS` if allowed; returns what was done."""
     if os.environ.get("BEARINGJAX_XLA_CPU_TUNING", "1").strip().lower() in ("0", "false", "no"):
         return "off (BEARINGJAX_XLA_CPU_TUNING=0)"
     current = os.environ.get("XLA_FLAGS", "")
@@ -52,7 +52,7 @@ class PrecisionError(RuntimeError):
 
 
 def check_float64() -> None:
-    """Raise :class:`PrecisionError` unless JAX computes in float64."""
+    """Raise [`bearingjax.PrecisionError`][] unless JAX computes in float64."""
     if jnp.zeros(()).dtype != jnp.float64:
         raise PrecisionError(
             "bearingjax needs float64: call jax.config.update('jax_enable_x64', True) "

@@ -2,17 +2,18 @@
 integrated by Diffrax.
 
 At every right-hand-side evaluation, for every bearing: the ball azimuths advance with the
-cage speed of the unperturbed operating point, ``psi_j = omega_c0 t + 2 pi (j-1)/Z``; the
+cage speed of the unperturbed operating point, `psi_j = omega_c0 t + 2 pi (j-1)/Z`; the
 waviness (Eqs 1-6) and the rotor displacement give each ball's groove-centre distances (Eqs
 9-10); each ball's equilibrium (Eqs 11-20, with its own contact angles, centrifugal force and
 gyroscopic moment) is solved by Newton iteration started from a linear prediction about the
 operating point; the ball forces give the bearing loads on the rotor (Eqs 21-22), and
-``M q'' + (G + C) q' = sum of bearing loads`` (Eq 23 with the gyroscopic term corrected).
+`M q'' + (G + C) q' = sum of bearing loads` (Eq 23 with the gyroscopic term corrected).
 
-The prepared model (:class:`RotorModel`, :func:`prepare`, the damping) is in ``_model.py``.
+The prepared model ([`bearingjax.RotorModel`][], [`bearingjax.prepare`][], the damping) is in
+`_model.py`.
 
-State scaling. The solver integrates ``y = (q / s, q' / (s w0))`` with ``s`` = 1 um (1 urad
-for tilts) and ``w0 = 2 pi 1 kHz``, so that one scalar absolute tolerance means the same thing
+State scaling. The solver integrates `y = (q / s, q' / (s w0))` with `s` = 1 um (1 urad
+for tilts) and `w0 = 2 pi 1 kHz`, so that one scalar absolute tolerance means the same thing
 for every component; outputs are in SI.
 """
 
@@ -80,13 +81,13 @@ def _inputs_and_guess(b, bm, position, sign, q, cos_psi, sin_psi, pert, sp: Spin
 
 
 def bearing_loads_at(model: RotorModel, t, q, wavinesses):
-    """Loads ``(bearings, 5)`` on the rotor at time `t` and displacement `q`, and a flag that is
+    """Loads `(bearings, 5)` on the rotor at time `t` and displacement `q`, and a flag that is
     True when every ball's equilibrium converged.
 
     All balls of all bearings are solved as one batch (one set of array operations over, e.g.,
     32 balls: XLA's per-kernel cost dominates at these sizes), by Newton iteration from a linear
     prediction about the operating point with the analytic contact Jacobian plus a constant
-    correction (``jacobian="corrected"``), ``model.newton_steps`` steps; derivatives are the
+    correction (`jacobian="corrected"`), `model.newton_steps` steps; derivatives are the
     implicit ones.
     """
     loads, ok, _ = _loads_and_contacts(model, t, q, wavinesses)
@@ -94,8 +95,8 @@ def bearing_loads_at(model: RotorModel, t, q, wavinesses):
 
 
 def _loads_and_contacts(model: RotorModel, t, q, wavinesses):
-    """:func:`bearing_loads_at` plus the smallest contact load of each bearing's balls (N,
-    shape ``(bearings,)``; 0 where a ball has lost a contact)."""
+    """[`bearingjax.internal.bearing_loads_at`][] plus the smallest contact load of each bearing's
+    balls (N, shape `(bearings,)`; 0 where a ball has lost a contact)."""
     sp = model.spindle
     nb = len(sp.bearings)
     signs = [jnp.asarray(x, float) for x in sp.contact_signs]
@@ -234,18 +235,18 @@ def vector_field(t, y, args):
 class SimulationResult(eqx.Module):
     """A time simulation: uniform samples after the transient was discarded (SI units).
 
-    - `ts`: times (s), shape ``(n,)``; `dt`: sample interval (s).
-    - `q`, `qdot`: rotor displacement ``(x, y, z, theta_x, theta_y)`` and its rate, ``(n, 5)``.
-    - `loads`: per bearing ``(F_x, F_y, F_z, M_x, M_y)`` on the rotor, ``(n, bearings, 5)``.
+    - `ts`: times (s), shape `(n,)`; `dt`: sample interval (s).
+    - `q`, `qdot`: rotor displacement `(x, y, z, theta_x, theta_y)` and its rate, `(n, 5)`.
+    - `loads`: per bearing `(F_x, F_y, F_z, M_x, M_y)` on the rotor, `(n, bearings, 5)`.
     - `min_contact_load`: smallest ball contact load of each bearing over the record (N,
-      ``(bearings,)``): how close the bearing came to unloading a ball (0: a ball lost contact).
-    - `model`: the :class:`RotorModel` (operating point) it was run at.
+      `(bearings,)`): how close the bearing came to unloading a ball (0: a ball lost contact).
+    - `model`: the [`bearingjax.RotorModel`][] (operating point) it was run at.
     - `steps`, `rejected_steps`: integrator statistics; `rhs_evaluations`: vector-field calls
       (stages x steps + one per output sample).
-    - `result`: a :class:`~bearingjax.RESULTS` code (``successful``; Diffrax's, e.g.
-      ``max_steps_reached``; ``contact_lost`` when a ball lost a contact during the record;
-      ``ball_equilibrium_not_converged``); `success` is ``result == successful``. After a
-      failure the samples from the failure on are ``inf`` (Diffrax's convention).
+    - `result`: a [`bearingjax.RESULTS`][] code (`successful`; Diffrax's, e.g.
+      `max_steps_reached`; `contact_lost` when a ball lost a contact during the record;
+      `ball_equilibrium_not_converged`); `success` is `result == successful`. After a
+      failure the samples from the failure on are `inf` (Diffrax's convention).
     """
 
     ts: Array
@@ -268,14 +269,14 @@ class SimulationResult(eqx.Module):
         return self.ts[1] - self.ts[0]
 
     def radial_force(self, bearing: int) -> Array:
-        """``(F_x, F_y)`` of one bearing, ``(n, 2)`` (N)."""
+        """`(F_x, F_y)` of one bearing, `(n, 2)` (N)."""
         return self.loads[:, bearing, :2]
 
     def axial_force(self, bearing: int) -> Array:
         return self.loads[:, bearing, 2]
 
     def moment(self, bearing: int) -> Array:
-        """``(M_x, M_y)`` (N m)."""
+        """`(M_x, M_y)` (N m)."""
         return self.loads[:, bearing, 3:]
 
     def channels(self) -> dict:
@@ -399,45 +400,46 @@ def simulate(
     """Simulate the rotor excited by bearing waviness (Eqs 1-23), by Diffrax.
 
     **Arguments:**
-    - `model`: a :class:`RotorModel` from :func:`prepare` (or a :class:`Spindle`, prepared with
-      the defaults).
-    - `waviness`: tuple with one :class:`~bearingjax.Waviness` (or None) per bearing; None for
+
+    - `model`: a [`bearingjax.RotorModel`][] from [`bearingjax.prepare`][] (or a
+      [`bearingjax.Spindle`][], prepared with the defaults).
+    - `waviness`: tuple with one [`bearingjax.Waviness`][] (or None) per bearing; None for
       perfect bearings.
     - `duration`: simulated time kept for output (s), > 0; the frequency resolution of a
-      spectrum of it is ``1/duration`` Hz.
+      spectrum of it is `1/duration` Hz.
     - `transient`: simulated time before that, discarded (s), >= 0.
     - `sample_rate`: output sampling rate (Hz); outputs come from the solver's dense output
-      (``SaveAt(ts=...)``), no linear interpolation. An :class:`AliasingWarning` names any
+      (`SaveAt(ts=...)`), no linear interpolation. An [`bearingjax.AliasingWarning`][] names any
       principal line above Nyquist.
-    - `solver`: ``"dopri8"`` (default: the cheapest per simulated second at these tolerances,
-      see ``experiments/benchmark_simulate.py``), ``"tsit5"``, ``"dopri5"``, ``"rkf45"`` (the
+    - `solver`: `"dopri8"` (default: the cheapest per simulated second at these tolerances,
+      see `experiments/benchmark_simulate.py`), `"tsit5"`, `"dopri5"`, `"rkf45"` (the
       paper's) or a Diffrax solver.
     - `rtol`, `atol`: tolerances of the PID step-size controller, in (0, 1) and > 0 (`atol` on
       the scaled state, 1 unit = 1 um or 1 urad; 1 unit/ms for rates).
-    - `y0`: initial ``(q, qdot)`` (SI, shape ``(10,)``); default the static preloaded equilibrium
+    - `y0`: initial `(q, qdot)` (SI, shape `(10,)`); default the static preloaded equilibrium
       (the centred rotor, where the bearing loads balance).
-    - `max_steps`: default from the span (:func:`default_max_steps`).
+    - `max_steps`: default from the span ([`bearingjax.internal.default_max_steps`][]).
     - `adjoint`: Diffrax adjoint for gradients (default
-      ``RecursiveCheckpointAdjoint(checkpoints=...)`` with one checkpoint per ~16 steps).
+      `RecursiveCheckpointAdjoint(checkpoints=...)` with one checkpoint per ~16 steps).
     - `stepsize_controller`: a Diffrax step-size controller instead of the default
-      ``PIDController(rtol, atol, dtmin=1e-12)``; e.g. ``diffrax.ConstantStepSize()`` with `dt0`
+      `PIDController(rtol, atol, dtmin=1e-12)`; e.g. `diffrax.ConstantStepSize()` with `dt0`
       the step, for a discrete map that is smooth in its inputs to every order (adaptive step
       choices are not differentiated, so second derivatives through an adaptive solve are only
       approximate).
     - `progress`: show a progress bar from inside the compiled solve (Diffrax's
-      ``TqdmProgressMeter`` if tqdm is installed, else ``TextProgressMeter``); results are
+      `TqdmProgressMeter` if tqdm is installed, else `TextProgressMeter`); results are
       unchanged.
     - `max_simulated_time`, `max_output_bytes`: a run longer than this (s of simulated time,
       transient included) or with larger outputs is refused up front with its time and memory
       estimate; raise them to run it anyway.
-    - `throw`: raise :class:`~bearingjax.SolverError` if the solve fails, with the reason;
-      with False the result carries the code in ``result`` (per sample under ``vmap``).
+    - `throw`: raise [`bearingjax.SolverError`][] if the solve fails, with the reason;
+      with False the result carries the code in `result` (per sample under `vmap`).
 
-    **Returns:** :class:`SimulationResult`.
+    **Returns:** [`bearingjax.SimulationResult`][].
 
-    Differentiable (``jax.grad``) with respect to waviness amplitudes/phases, geometry, speed;
-    ``jit``- and ``vmap``-able; the ball equilibria are differentiated implicitly. A ball
-    solve that fails makes the step fail; the step size then falls below ``1e-12`` s within
+    Differentiable (`jax.grad`) with respect to waviness amplitudes/phases, geometry, speed;
+    `jit`- and `vmap`-able; the ball equilibria are differentiated implicitly. A ball
+    solve that fails makes the step fail; the step size then falls below `1e-12` s within
     a few dozen rejected steps and the solve stops with a code, instead of burning max_steps.
     """
     check_float64()

@@ -1,9 +1,9 @@
 """Vibration frequency families of wavy bearings (paper Tables 3, 4 and 5).
 
 All frequencies are in the stationary frame, in Hz, from an operating point's shaft frequency
-``f``, cage frequency ``f_c`` and ball spin frequency ``f_b``. Tables 3-5 are written for a
+`f`, cage frequency `f_c` and ball spin frequency `f_b`. Tables 3-5 are written for a
 rotating inner race and a stationary outer race; for a rotating outer race the same rules are
-applied with the race frequencies relative to the cage (``|f_r - f_c|``) and ``f`` the speed of
+applied with the race frequencies relative to the cage (`|f_r - f_c|`) and `f` the speed of
 the rotating ring, which reduces to the tables for an inner-ring rotation.
 """
 
@@ -14,9 +14,9 @@ import numpy as np
 
 @dataclass(frozen=True)
 class SpectralLine:
-    """A predicted line: `frequency` (Hz), `label` as the paper marks it (``"O"``, ``"I"``,
-    ``"B"``, ``"C"``, ``"I*2"`` for a harmonic, ``"(i,j)"`` for a sideband), `direction`
-    (``"axial"`` or ``"radial"``), `source` (which waviness), and the harmonic/sideband indices."""
+    """A predicted line: `frequency` (Hz), `label` as the paper marks it (`"O"`, `"I"`,
+    `"B"`, `"C"`, `"I*2"` for a harmonic, `"(i,j)"` for a sideband), `direction`
+    (`"axial"` or `"radial"`), `source` (which waviness), and the harmonic/sideband indices."""
 
     frequency: float
     label: str
@@ -38,14 +38,15 @@ def principal_lines(op, component: str, order: int, harmonics: int = 3) -> list:
     """Principal lines (i = 1) and harmonics (i > 1) of one waviness component (Table 3).
 
     **Arguments:**
-    - `op`: an :class:`~bearingjax.OperatingPoint`.
-    - `component`: ``"outer"``, ``"inner"`` (race waviness), ``"ball"`` (ball waviness) or
-      ``"oversize"`` (one oversized ball; `order` ignored).
-    - `order`: waviness order ``l``.
-    - `harmonics`: highest ``i``.
 
-    **Returns:** list of :class:`SpectralLine`; empty if Table 3 lists no line for this order
-    (e.g. outer race ``l = 5`` with ``Z = 16``).
+    - `op`: an [`bearingjax.OperatingPoint`][].
+    - `component`: `"outer"`, `"inner"` (race waviness), `"ball"` (ball waviness) or
+      `"oversize"` (one oversized ball; `order` ignored).
+    - `order`: waviness order `l`.
+    - `harmonics`: highest `i`.
+
+    **Returns:** list of [`bearingjax.SpectralLine`][]; empty if Table 3 lists no line for this
+    order (e.g. outer race `l = 5` with `Z = 16`).
     """
     base = _table3(op, component, order, harmonics)
     # Harmonics (*) from the load-deflection non-linearity multiply the carrier of a line and
@@ -125,11 +126,12 @@ def _table3(op, component, order, harmonics):
 def sideband_lines(op, first: tuple, second: tuple, i_max: int = 2, j_max: int = 2) -> list:
     """Sidebands from the interaction of two waviness components (Tables 4 and 5).
 
-    **Arguments:** `first`, `second`: ``(component, order)`` pairs as in :func:`principal_lines`
-    (the order of the pair does not matter). `i_max`, `j_max`: ranges of ``i`` and ``j``.
+    **Arguments:** `first`, `second`: `(component, order)` pairs as in
+    [`bearingjax.principal_lines`][] (the order of the pair does not matter). `i_max`, `j_max`:
+    ranges of `i` and `j`.
 
-    **Returns:** list of :class:`SpectralLine` labelled ``"(i,j)"``; the carrier is ``i`` times
-    the principal line of one component, ``j`` counts the other's modulation. Lines at or below
+    **Returns:** list of [`bearingjax.SpectralLine`][] labelled `"(i,j)"`; the carrier is `i` times
+    the principal line of one component, `j` counts the other's modulation. Lines at or below
     0 Hz are dropped. Both the Table 4 (same direction) and Table 5 (axial x radial) families
     are generated: each carrier of one component modulated by each principal of the other.
     """
@@ -212,8 +214,8 @@ def table6_lines(op) -> dict:
 
 
 def classic_frequencies(bearing, speed_rpm: float, contact_angle=None) -> dict:
-    """Classic rigid-body kinematics (no load, no F_c/M_G): ``f_c = f (1 - gamma)/2`` and
-    ``f_b = f d_m/(2D) (1 - gamma^2)`` with ``gamma = D cos(alpha)/d_m`` (Hz). The "prior model"
+    """Classic rigid-body kinematics (no load, no F_c/M_G): `f_c = f (1 - gamma)/2` and
+    `f_b = f d_m/(2D) (1 - gamma^2)` with `gamma = D cos(alpha)/d_m` (Hz). The "prior model"
     column of Table 6 is this at the free contact angle."""
     f = speed_rpm / 60.0
     a = float(bearing.free_contact_angle) if contact_angle is None else contact_angle
@@ -234,13 +236,13 @@ def classic_frequencies(bearing, speed_rpm: float, contact_angle=None) -> dict:
 
 @dataclass
 class LineSet:
-    """Candidate lines for labelling, built by :func:`candidate_lines`."""
+    """Candidate lines for labelling, built by [`bearingjax.candidate_lines`][]."""
 
     lines: list = field(default_factory=list)
 
     def nearest(self, frequency: float, tolerance: float):
         """The line nearest `frequency` (Hz) within `tolerance` (Hz), or None. A natural
-        frequency (``source == "rotor"``) counts as ``tolerance / 2`` farther than it is, so a
+        frequency (`source == "rotor"`) counts as `tolerance / 2` farther than it is, so a
         forcing line within half the tolerance of it wins; at equal distance a principal line
         wins over a harmonic (lower harmonic first), and both over a sideband."""
         best, err = None, tolerance
@@ -258,7 +260,7 @@ class LineSet:
 
 @dataclass(frozen=True)
 class LineContext:
-    """What the frequency families need: `bearing`-like object with ``n_balls``, shaft, cage and
+    """What the frequency families need: `bearing`-like object with `n_balls`, shaft, cage and
     ball spin frequencies (Hz), and the race frequencies."""
 
     n_balls: int
@@ -274,7 +276,7 @@ class LineContext:
 
 
 def line_contexts(model) -> list:
-    """One :class:`LineContext` per bearing of a :class:`~bearingjax.RotorModel`."""
+    """One `LineContext` per bearing of a [`bearingjax.RotorModel`][]."""
     sp = model.spindle
     f = float(sp.speed) / (2 * np.pi)
     out = []
@@ -297,7 +299,7 @@ def candidate_lines(
 ) -> LineSet:
     """All lines that Tables 3-5 predict for the given waviness of each bearing, the sidebands
     between every pair of components (within a bearing and across bearings, Section 3.3), the
-    shaft frequency, and the rotor's natural frequencies (labelled ``"n:<mode>"``)."""
+    shaft frequency, and the rotor's natural frequencies (labelled `"n:<mode>"`)."""
     ctxs = line_contexts(model)
     comps = []
     for k, w in enumerate(waviness or ()):

@@ -13,7 +13,7 @@ from ._hertz import hertz_constant, race_curvatures
 
 
 def as_float(x):
-    """Field converter: numbers become float64 JAX arrays (so that ``eqx.filter_jit`` traces
+    """Field converter: numbers become float64 JAX arrays (so that `eqx.filter_jit` traces
     them instead of baking them in as constants); arrays and tracers pass through."""
     if isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_)):
         return jnp.asarray(x, dtype=float)
@@ -21,7 +21,7 @@ def as_float(x):
 
 
 def _as_count(x):
-    """Field converter for a count: numpy integers become ``int``; anything else is left for
+    """Field converter for a count: numpy integers become `int`; anything else is left for
     the check to refuse (a float such as 16.5, a bool)."""
     if isinstance(x, np.integer):
         return int(x)
@@ -36,7 +36,7 @@ class Material(eqx.Module):
     """Elastic material of balls and races (one material for both).
 
     The paper gives no material; the default is bearing steel (AISI 52100):
-    ``E = 208 GPa``, ``nu = 0.3``, ``rho = 7850 kg/m^3``. This is an assumption.
+    `E = 208 GPa`, `nu = 0.3`, `rho = 7850 kg/m^3`. This is an assumption.
     """
 
     youngs_modulus: float | Scalar = real_field(default=208e9)
@@ -50,7 +50,7 @@ class Material(eqx.Module):
 
     @property
     def contact_modulus(self) -> Scalar:
-        """``E' = E/(1-nu^2)`` (Pa), the Hertz contact modulus of two bodies of this material."""
+        """`E' = E/(1-nu^2)` (Pa), the Hertz contact modulus of two bodies of this material."""
         return self.youngs_modulus / (1.0 - self.poisson_ratio**2)
 
 
@@ -58,15 +58,16 @@ class BallBearing(eqx.Module):
     """An angular-contact (or deep-groove) ball bearing, SI units.
 
     **Fields:**
-    - `n_balls`: number of balls ``Z`` (static).
-    - `ball_diameter`: ``D`` (m).
-    - `pitch_diameter`: free pitch diameter ``d_m'`` (m).
-    - `inner_groove_radius`, `outer_groove_radius`: ``r_i``, ``r_o`` (m), each ``> D/2``.
-    - `diametral_clearance`: ``P_d`` (m), ``0 <= P_d < 2 (r_i + r_o - D)``.
-    - `material`: :class:`Material` (bearing steel by default).
 
-    Invalid geometry raises ``ValueError`` naming the field and its valid range. Use
-    :meth:`from_mm` to build from millimetres.
+    - `n_balls`: number of balls `Z` (static).
+    - `ball_diameter`: `D` (m).
+    - `pitch_diameter`: free pitch diameter `d_m'` (m).
+    - `inner_groove_radius`, `outer_groove_radius`: `r_i`, `r_o` (m), each `> D/2`.
+    - `diametral_clearance`: `P_d` (m), `0 <= P_d < 2 (r_i + r_o - D)`.
+    - `material`: [`bearingjax.Material`][] (bearing steel by default).
+
+    Invalid geometry raises `ValueError` naming the field and its valid range. Use
+    [`bearingjax.BallBearing.from_mm`][] to build from millimetres.
     """
 
     n_balls: int = eqx.field(static=True, converter=_as_count)
@@ -138,47 +139,47 @@ class BallBearing(eqx.Module):
     # ---- derived geometry -------------------------------------------------------------
     @property
     def curvature_centre_distance(self) -> Scalar:
-        """``A = r_i + r_o - D`` (m), distance of the groove centres at zero load."""
+        """`A = r_i + r_o - D` (m), distance of the groove centres at zero load."""
         return self.inner_groove_radius + self.outer_groove_radius - self.ball_diameter
 
     @property
     def free_contact_angle(self) -> Scalar:
-        """``alpha_0 = arccos(1 - P_d / (2A))`` (rad)."""
+        """`alpha_0 = arccos(1 - P_d / (2A))` (rad)."""
         return jnp.arccos(1.0 - self.diametral_clearance / (2.0 * self.curvature_centre_distance))
 
     @property
     def inner_ball_offset(self) -> Scalar:
-        """``l_i = r_i - D/2`` (m), ball centre to inner groove centre at zero load (Eq 9)."""
+        """`l_i = r_i - D/2` (m), ball centre to inner groove centre at zero load (Eq 9)."""
         return self.inner_groove_radius - 0.5 * self.ball_diameter
 
     @property
     def outer_ball_offset(self) -> Scalar:
-        """``l_o = r_o - D/2`` (m), ball centre to outer groove centre at zero load (Eq 9)."""
+        """`l_o = r_o - D/2` (m), ball centre to outer groove centre at zero load (Eq 9)."""
         return self.outer_groove_radius - 0.5 * self.ball_diameter
 
     @property
     def inner_groove_centre_radius(self) -> Scalar:
-        """``R_i = d_m'/2 + l_i cos(alpha_0)`` (m), Eq 7."""
+        """`R_i = d_m'/2 + l_i cos(alpha_0)` (m), Eq 7."""
         return 0.5 * self.pitch_diameter + self.inner_ball_offset * jnp.cos(self.free_contact_angle)
 
     @property
     def outer_groove_centre_radius(self) -> Scalar:
-        """``R_o = d_m'/2 - l_o cos(alpha_0)`` (m), Eq 8."""
+        """`R_o = d_m'/2 - l_o cos(alpha_0)` (m), Eq 8."""
         return 0.5 * self.pitch_diameter - self.outer_ball_offset * jnp.cos(self.free_contact_angle)
 
     @property
     def ball_mass(self) -> Scalar:
-        """``m_b = rho pi D^3 / 6`` (kg)."""
+        """`m_b = rho pi D^3 / 6` (kg)."""
         return self.material.density * jnp.pi * self.ball_diameter**3 / 6.0
 
     @property
     def ball_polar_inertia(self) -> Scalar:
-        """``I_p = m_b D^2 / 10`` (kg m^2), solid sphere."""
+        """`I_p = m_b D^2 / 10` (kg m^2), solid sphere."""
         return self.ball_mass * self.ball_diameter**2 / 10.0
 
     @property
     def inner_hertz_constant(self) -> Scalar:
-        """``K_i`` (N/m^1.5) of Eq 13, exact Hertz theory at the free contact angle."""
+        """`K_i` (N/m^1.5) of Eq 13, exact Hertz theory at the free contact angle."""
         rho = race_curvatures(
             self.ball_diameter,
             self.inner_groove_radius,
@@ -190,7 +191,7 @@ class BallBearing(eqx.Module):
 
     @property
     def outer_hertz_constant(self) -> Scalar:
-        """``K_o`` (N/m^1.5) of Eq 13, exact Hertz theory at the free contact angle."""
+        """`K_o` (N/m^1.5) of Eq 13, exact Hertz theory at the free contact angle."""
         rho = race_curvatures(
             self.ball_diameter,
             self.outer_groove_radius,

@@ -1,20 +1,20 @@
 """Hertz point contact: complete elliptic integrals and load-deflection constants.
 
-The load-deflection law of a ball on a raceway is ``Q = K delta**1.5`` (paper Eq 13). ``K``
+The load-deflection law of a ball on a raceway is `Q = K delta**1.5` (paper Eq 13). `K`
 follows from classical Hertz theory (Harris & Kotzalas, *Rolling Bearing Analysis*, ch. 6):
 
-- curvature sum ``sum_rho`` and difference ``F(rho)`` of the two bodies,
-- the ellipticity ``kappa = a/b`` solves
-  ``F(rho) = ((kappa^2+1) E(e) - 2 K(e)) / ((kappa^2-1) E(e))``
-  with ``e^2 = 1 - 1/kappa^2`` (exact, no curve fit),
-- ``delta* = (2 K(e)/pi) (pi / (2 kappa^2 E(e)))^(1/3)`` and
-  ``K = (E'/3) (2/delta*)^(3/2) / sqrt(sum_rho)`` with ``E' = E/(1-nu^2)`` for two bodies of one
+- curvature sum `sum_rho` and difference `F(rho)` of the two bodies,
+- the ellipticity `kappa = a/b` solves
+  `F(rho) = ((kappa^2+1) E(e) - 2 K(e)) / ((kappa^2-1) E(e))`
+  with `e^2 = 1 - 1/kappa^2` (exact, no curve fit),
+- `delta* = (2 K(e)/pi) (pi / (2 kappa^2 E(e)))^(1/3)` and
+  `K = (E'/3) (2/delta*)^(3/2) / sqrt(sum_rho)` with `E' = E/(1-nu^2)` for two bodies of one
   material.
 
 Everything is JAX and differentiable. The elliptic integrals use the arithmetic-geometric mean
-(quadratic convergence, a fixed 8 steps reach float64 round-off for ``m < 0.9999``); the
+(quadratic convergence, a fixed 8 steps reach float64 round-off for `m < 0.9999`); the
 ellipticity is a safeguarded Newton solve differentiated to every order by the implicit
-function theorem (:mod:`bearingjax._implicit`).
+function theorem (`bearingjax._implicit`).
 """
 
 import jax
@@ -28,13 +28,14 @@ _KAPPA_NEWTON_STEPS = 40
 
 
 def ellipk_ellipe(m: ScalarLike) -> tuple[Scalar, Scalar]:
-    """Complete elliptic integrals of the first and second kind, ``K(m)`` and ``E(m)``.
+    """Complete elliptic integrals of the first and second kind, `K(m)` and `E(m)`.
 
     **Arguments:**
-    - `m`: the parameter ``m = e^2`` (modulus squared), ``0 <= m < 1``.
 
-    **Returns:** ``(K(m), E(m))`` by the arithmetic-geometric mean
-    (``E = K (1 - sum_n 2^(n-1) c_n^2)``).
+    - `m`: the parameter `m = e^2` (modulus squared), `0 <= m < 1`.
+
+    **Returns:** `(K(m), E(m))` by the arithmetic-geometric mean
+    (`E = K (1 - sum_n 2^(n-1) c_n^2)`).
     """
     m = jnp.asarray(m, dtype=float)
 
@@ -60,14 +61,15 @@ def _ellipticity_residual(u, f):
 
 
 def ellipticity(curvature_difference: ScalarLike) -> Scalar:
-    """Hertz ellipticity ``kappa = a/b`` of the contact ellipse for a given ``F(rho)``.
+    """Hertz ellipticity `kappa = a/b` of the contact ellipse for a given `F(rho)`.
 
     **Arguments:**
-    - `curvature_difference`: ``F(rho)`` in ``(0, 1)``.
 
-    **Returns:** ``kappa > 1``, exact to round-off: safeguarded Newton on ``u = log kappa``
+    - `curvature_difference`: `F(rho)` in `(0, 1)`.
+
+    **Returns:** `kappa > 1`, exact to round-off: safeguarded Newton on `u = log kappa`
     from the Hamrock-Brewe estimate, differentiated to every order by the implicit function
-    theorem (:func:`bearingjax._implicit.scalar_root`).
+    theorem (`bearingjax._implicit.scalar_root`).
     """
     f = jnp.asarray(curvature_difference, dtype=float)
     # Hamrock-Brewe: kappa ~ 1.0339 (Ry/Rx)^0.636 with Ry/Rx = (1+F)/(1-F).
@@ -83,14 +85,15 @@ def ellipticity(curvature_difference: ScalarLike) -> Scalar:
 def hertz_constant(
     rho_1: ScalarLike, rho_2: ScalarLike, rho_3: ScalarLike, rho_4: ScalarLike, e_prime: ScalarLike
 ) -> Scalar:
-    """Load-deflection constant ``K`` of a Hertz point contact, ``Q = K delta^1.5`` (Eq 13).
+    """Load-deflection constant `K` of a Hertz point contact, `Q = K delta^1.5` (Eq 13).
 
     **Arguments:**
-    - `rho_1`, `rho_2`: curvatures (1/m) of body I in the planes 1 and 2 (a ball: ``2/D``, ``2/D``).
-    - `rho_3`, `rho_4`: curvatures of body II in the same planes (concave negative).
-    - `e_prime`: contact modulus ``E'`` (Pa), ``2/E' = (1-nu_I^2)/E_I + (1-nu_II^2)/E_II``.
 
-    **Returns:** ``K`` in N/m^1.5.
+    - `rho_1`, `rho_2`: curvatures (1/m) of body I in the planes 1 and 2 (a ball: `2/D`, `2/D`).
+    - `rho_3`, `rho_4`: curvatures of body II in the same planes (concave negative).
+    - `e_prime`: contact modulus `E'` (Pa), `2/E' = (1-nu_I^2)/E_I + (1-nu_II^2)/E_II`.
+
+    **Returns:** `K` in N/m^1.5.
     """
     sum_rho = rho_1 + rho_2 + rho_3 + rho_4
     f_rho = ((rho_1 - rho_2) + (rho_3 - rho_4)) / sum_rho
@@ -110,8 +113,8 @@ def race_curvatures(
 ) -> tuple[Scalar, Scalar, Scalar, Scalar]:
     """Curvatures (1/m) of a ball and an inner or outer raceway at their contact.
 
-    ``gamma = D cos(alpha)/d_m``; inner race ``(2/D) gamma/(1-gamma)`` and ``-1/r_i``; outer race
-    ``-(2/D) gamma/(1+gamma)`` and ``-1/r_o`` (Harris & Kotzalas, Eqs 2.27-2.30).
+    `gamma = D cos(alpha)/d_m`; inner race `(2/D) gamma/(1-gamma)` and `-1/r_i`; outer race
+    `-(2/D) gamma/(1+gamma)` and `-1/r_o` (Harris & Kotzalas, Eqs 2.27-2.30).
     """
     d = ball_diameter
     gamma = d * jnp.cos(contact_angle) / pitch_diameter

@@ -1,15 +1,15 @@
 """One implicit-root helper: a safeguarded scalar Newton solve whose derivatives of every order
 come from the implicit function theorem.
 
-The JVP rule calls the solve again (as ``optimistix._ad.implicit_jvp`` does), so when JAX
+The JVP rule calls the solve again (as `optimistix._ad.implicit_jvp` does), so when JAX
 differentiates the rule for a second derivative it meets this rule again rather than the
-iterations: ``x(theta)`` with ``g(x(theta), theta) = 0`` gets
-``dx = -(g_theta . dtheta) / g_x`` at every order. The older idiom, one live Newton step on a
-stop-gradient root, has the right first derivative but drops the terms of ``d(g_x)`` and gives
+iterations: `x(theta)` with `g(x(theta), theta) = 0` gets
+`dx = -(g_theta . dtheta) / g_x` at every order. The older idiom, one live Newton step on a
+stop-gradient root, has the right first derivative but drops the terms of `d(g_x)` and gives
 wrong second derivatives.
 
-The iteration is Newton's method safeguarded by bisection on a bracket ``[lo, hi]`` that is
-first expanded upward until the residual changes sign (``rtsafe`` of Numerical Recipes): it
+The iteration is Newton's method safeguarded by bisection on a bracket `[lo, hi]` that is
+first expanded upward until the residual changes sign (`rtsafe` of Numerical Recipes): it
 converges for any continuous monotone residual, including those that are flat where a contact
 opens (where plain Newton stalls on a zero slope).
 """
@@ -83,19 +83,20 @@ def _root_jvp(primals, tangents, *, fn, steps, expand, xtol):
 
 
 def scalar_root(fn, args, x0, lo, hi, *, steps: int = 60, expand: float = 2.0, xtol: float = 1e-15):
-    """Root ``x`` of ``fn(x, args) = 0``, differentiable to every order in `args`.
+    """Root `x` of `fn(x, args) = 0`, differentiable to every order in `args`.
 
     **Arguments:**
-    - `fn`: a module-level function ``(x, args) -> residual`` (scalars), continuous and
+
+    - `fn`: a module-level function `(x, args) -> residual` (scalars), continuous and
       monotone on the bracket; it must not close over arrays (pass them in `args`).
     - `args`: a pytree of arrays; derivatives flow to its floating leaves.
     - `x0`: starting point (clipped into the bracket).
-    - `lo`, `hi`: bracket; `hi` is multiplied by `expand` until ``fn`` changes sign (so `hi`
-      may be an underestimate when ``lo < hi`` and ``hi > 0``).
+    - `lo`, `hi`: bracket; `hi` is multiplied by `expand` until `fn` changes sign (so `hi`
+      may be an underestimate when `lo < hi` and `hi > 0`).
     - `steps`: most Newton/bisection iterations; `xtol`: relative step that ends them.
 
-    **Returns:** ``x`` (scalar). Check the residual ``fn(x, args)`` to judge convergence: a
-    residual that never changes sign on the expanded bracket leaves ``x`` at an end of it.
+    **Returns:** `x` (scalar). Check the residual `fn(x, args)` to judge convergence: a
+    residual that never changes sign on the expanded bracket leaves `x` at an end of it.
     """
     x0, lo, hi = (jnp.asarray(v, float) for v in (x0, lo, hi))
     return _root(args, x0, lo, hi, fn=fn, steps=steps, expand=expand, xtol=xtol)

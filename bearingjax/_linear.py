@@ -2,44 +2,44 @@
 without time stepping.
 
 Where it applies. With an axial preload only, every ball of a bearing is in the same state at
-the operating point, so for ``Z >= 3`` the linearised bearing stiffness seen by the rotor does not
+the operating point, so for `Z >= 3` the linearised bearing stiffness seen by the rotor does not
 depend on the cage angle. To first order in the waviness the rotor of Eq 23 is then a linear
 time-invariant system,
 
     M q'' + (G + C) q' + K q = f(t),     f(t) = sum over lines of Re(F_line e^{i 2 pi f_line t}),
 
-and each line's response follows from ``H(w) = (K - w^2 M + i w (G + C))^-1``.
+and each line's response follows from `H(w) = (K - w^2 M + i w (G + C))^-1`.
 
-Where the forcing comes from (nothing re-typed). Ball ``j`` sits at ``psi_j = omega_c t + phi_j``
-(``phi_j = 2 pi (j-1)/Z``). The load it puts on the rotor at ``q0`` changes, to first order, by
-``J(psi_j) dp_j(t)``, where ``dp_j`` are its seven :class:`~bearingjax.ContactPerturbation`
-inputs (race waviness under it, its own waviness at both contacts, its oversize) and ``J`` is
-the derivative of :func:`~bearingjax.bearing_loads_at` (the time solve's own load function: the
-same ball equations, Eqs 10-22, azimuths and ball solve) with respect to them, taken by
-forward-mode AD through the implicit ball equilibrium. Because the balls are alike, ``J`` of a
+Where the forcing comes from (nothing re-typed). Ball `j` sits at `psi_j = omega_c t + phi_j`
+(`phi_j = 2 pi (j-1)/Z`). The load it puts on the rotor at `q0` changes, to first order, by
+`J(psi_j) dp_j(t)`, where `dp_j` are its seven [`bearingjax.internal.ContactPerturbation`][]
+inputs (race waviness under it, its own waviness at both contacts, its oversize) and `J` is
+the derivative of [`bearingjax.internal.bearing_loads_at`][] (the time solve's own load function:
+the same ball equations, Eqs 10-22, azimuths and ball solve) with respect to them, taken by
+forward-mode AD through the implicit ball equilibrium. Because the balls are alike, `J` of a
 ball depends on its azimuth only through the rotation to the rotor frame,
-``J(psi) = sum_{m=-1}^{1} A_m e^{i m psi}``; the ``A_m`` are the discrete Fourier transform of
-the Jacobians of the ``Z`` balls at one instant (and the remainder of that transform is the check
+`J(psi) = sum_{m=-1}^{1} A_m e^{i m psi}`; the `A_m` are the discrete Fourier transform of
+the Jacobians of the `Z` balls at one instant (and the remainder of that transform is the check
 that the balls *are* alike). Every perturbation is a sinusoid per ball,
-``dp_j = Re(c_j e^{i w t})`` (Eqs 1-6):
+`dp_j = Re(c_j e^{i w t})` (Eqs 1-6):
 
-- race waviness ``A cos(l theta + alpha)``: ``w = l (omega_c - omega_r)``,
-  ``c_j = A e^{i (alpha + l phi_j)}``;
-- ball waviness: ``w = l omega_b``, ``c_j = C_j e^{i gamma_j}`` (times ``(-1)^l`` at the outer
+- race waviness `A cos(l theta + alpha)`: `w = l (omega_c - omega_r)`,
+  `c_j = A e^{i (alpha + l phi_j)}`;
+- ball waviness: `w = l omega_b`, `c_j = C_j e^{i gamma_j}` (times `(-1)^l` at the outer
   contact);
-- oversize: ``w = 0``, ``c_j = h_j``.
+- oversize: `w = 0`, `c_j = h_j`.
 
-Summing over the balls analytically gives lines at ``m omega_c + w`` with complex amplitudes
-``sum_j A_m c_j e^{i m phi_j}``. For race waviness the ball sum keeps only ``l + m = 0 (mod Z)``:
-that selection *is* Table 3's rule (``l = iZ`` axial, ``l = iZ -+ 1`` radial, ``l = 1`` at ``f``).
+Summing over the balls analytically gives lines at `m omega_c + w` with complex amplitudes
+`sum_j A_m c_j e^{i m phi_j}`. For race waviness the ball sum keeps only `l + m = 0 (mod Z)`:
+that selection *is* Table 3's rule (`l = iZ` axial, `l = iZ -+ 1` radial, `l = 1` at `f`).
 
-What it omits, by construction: the harmonics (``*n``) of Table 3 and the sidebands of Tables 4-5
+What it omits, by construction: the harmonics (`*n`) of Table 3 and the sidebands of Tables 4-5
 (products of waviness amplitudes), the cage-frequency line that ball waviness gives through the
 balls' unequal mean sizes (second order), and any dependence of the lines on the amplitude. The
-results say so: ``method = "linear"`` and ``omits = OMITS``.
+results say so: `method = "linear"` and `omits = OMITS`.
 
-Times: ``t = 0`` is the instant the time solve starts (ball 1 at azimuth 0, race and ball angles
-0), so the complex amplitudes carry the same phases as :func:`~bearingjax.simulate`'s output.
+Times: `t = 0` is the instant the time solve starts (ball 1 at azimuth 0, race and ball angles
+0), so the complex amplitudes carry the same phases as [`bearingjax.simulate`][]'s output.
 """
 
 from dataclasses import dataclass
@@ -78,22 +78,23 @@ _LOAD_NAMES = ("Fx", "Fy", "Fz", "Mx", "My")
 
 
 class LinearModel(eqx.Module):
-    """A spindle linearised about a static displacement, for :func:`linear_response`.
+    """A spindle linearised about a static displacement, for [`bearingjax.linear_response`][].
 
-    Build with :func:`linearise` (one per operating point; reuse it for many waviness samples).
+    Build with [`bearingjax.linearise`][] (one per operating point; reuse it for many waviness
+    samples).
 
-    - `model`: the :class:`~bearingjax.RotorModel`; `q0`: the displacement linearised about (5,).
-    - `static_loads`: ``(bearings, 5)`` loads on the rotor at `q0` without waviness.
-    - `stiffness`: ``(bearings, 5, 5)``, ``K_k = -d(load of bearing k)/dq`` at `q0` (AD).
-    - `sensitivity`: ``(bearings, 3, 5, 7)`` complex: ``A_m`` (``m = -1, 0, 1``) of the load of one
-      ball at azimuth ``psi`` per unit of each :data:`PERTURBATIONS` input,
-      ``J(psi) = sum_m A_m e^{i m psi}``.
-    - `mass`, `gyro`, `damping`: 5x5 ``M``, ``G``, ``C`` (``C`` is the model's, e.g. the paper's
+    - `model`: the [`bearingjax.RotorModel`][]; `q0`: the displacement linearised about (5,).
+    - `static_loads`: `(bearings, 5)` loads on the rotor at `q0` without waviness.
+    - `stiffness`: `(bearings, 5, 5)`, `K_k = -d(load of bearing k)/dq` at `q0` (AD).
+    - `sensitivity`: `(bearings, 3, 5, 7)` complex: `A_m` (`m = -1, 0, 1`) of the load of one
+      ball at azimuth `psi` per unit of each `PERTURBATIONS` input,
+      `J(psi) = sum_m A_m e^{i m psi}`.
+    - `mass`, `gyro`, `damping`: 5x5 `M`, `G`, `C` (`C` is the model's, e.g. the paper's
       numerical damping and any physical damping).
-    - `cage_speed`, `spin_speed`: ``(bearings,)`` rad/s; `race_speeds`: ``(inner, outer)`` rad/s.
+    - `cage_speed`, `spin_speed`: `(bearings,)` rad/s; `race_speeds`: `(inner, outer)` rad/s.
     - `variation`: the largest relative cage-angle dependence found (stiffness at two cage angles,
-      and the balls' sensitivities against the ``m = -1, 0, 1`` form); `result`: a
-      :class:`~bearingjax.RESULTS` code (``linearisation_not_time_invariant`` above `rtol`).
+      and the balls' sensitivities against the `m = -1, 0, 1` form); `result`: a
+      [`bearingjax.RESULTS`][] code (`linearisation_not_time_invariant` above `rtol`).
     """
 
     model: RotorModel
@@ -115,8 +116,8 @@ class LinearModel(eqx.Module):
         return tuple(b.n_balls for b in self.model.spindle.bearings)
 
     def frequency_response(self, frequency) -> Array:
-        """``H = (K - w^2 M + i w (G + C))^-1`` at `frequency` (Hz, any shape): complex, shape
-        ``(..., 5, 5)`` (m/N, rad/(N m) ...)."""
+        """`H = (K - w^2 M + i w (G + C))^-1` at `frequency` (Hz, any shape): complex, shape
+        `(..., 5, 5)` (m/N, rad/(N m) ...)."""
         w = 2 * jnp.pi * jnp.asarray(frequency, float)
         return jnp.linalg.inv(self._dynamic_stiffness(w))
 
@@ -130,22 +131,24 @@ class LinearModel(eqx.Module):
 def linearise(
     model: RotorModel | Spindle, q0=None, rtol: float = 1e-6, throw: bool = True
 ) -> LinearModel:
-    """Linearise a prepared spindle about a static displacement for :func:`linear_response`.
+    """Linearise a prepared spindle about a static displacement for
+    [`bearingjax.linear_response`][].
 
     **Arguments:**
-    - `model`: :class:`~bearingjax.RotorModel` from :func:`~bearingjax.prepare` (a
-      :class:`~bearingjax.Spindle` is prepared with the defaults).
-    - `q0`: static rotor displacement ``(x, y, z, theta_x, theta_y)`` (m, rad) to linearise about;
-      default 0, the preloaded equilibrium of :func:`~bearingjax.simulate`.
+
+    - `model`: [`bearingjax.RotorModel`][] from [`bearingjax.prepare`][] (a
+      [`bearingjax.Spindle`][] is prepared with the defaults).
+    - `q0`: static rotor displacement `(x, y, z, theta_x, theta_y)` (m, rad) to linearise about;
+      default 0, the preloaded equilibrium of [`bearingjax.simulate`][].
     - `rtol`: largest relative dependence of the linearisation on the cage angle accepted.
-    - `throw`: raise :class:`~bearingjax.SolverError` if the linearisation is not time-invariant or
-      a ball equilibrium failed (else read ``.result``).
+    - `throw`: raise [`bearingjax.SolverError`][] if the linearisation is not time-invariant or
+      a ball equilibrium failed (else read `.result`).
 
-    **Returns:** :class:`LinearModel`.
+    **Returns:** [`bearingjax.LinearModel`][].
 
-    **Raises:** :class:`~bearingjax.SolverError` (``throw=True``) when the bearing stiffness depends
+    **Raises:** [`bearingjax.SolverError`][] (`throw=True`) when the bearing stiffness depends
     on the cage angle (balls not all alike, e.g. a radial static displacement): the first-order
-    frequency-domain path would give a wrong answer there; use :func:`~bearingjax.simulate`.
+    frequency-domain path would give a wrong answer there; use [`bearingjax.simulate`][].
     """
     check_float64()
     if not isinstance(model, RotorModel):
@@ -168,13 +171,13 @@ def linearise(
 
 
 def _cis(x):
-    """``e^{i x}`` of a real array (no implicit float -> complex promotion)."""
+    """`e^{i x}` of a real array (no implicit float -> complex promotion)."""
     return jax.lax.complex(jnp.cos(x), jnp.sin(x))
 
 
 class _GivenPerturbation(eqx.Module):
-    """Stands in for a :class:`~bearingjax.Waviness` in :func:`~bearingjax.bearing_loads_at`:
-    the per-ball :class:`~bearingjax.ContactPerturbation` inputs, given directly (7, balls)."""
+    """Stands in for a [`bearingjax.Waviness`][] in [`bearingjax.internal.bearing_loads_at`][]:
+    the per-ball [`bearingjax.internal.ContactPerturbation`][] inputs, given directly (7, balls)."""
 
     inputs: Array
 
@@ -243,8 +246,8 @@ def _linearise(model: RotorModel, q0, rtol) -> LinearModel:
 @dataclass(frozen=True)
 class ChannelLine:
     """One line of one channel: `frequency` (Hz), complex one-sided `amplitude` (the signal's
-    unit; the signal is ``Re(amplitude e^{i 2 pi frequency t})``), the :class:`SpectralLine`
-    `line` that contributes most, and all `contributions` ``(SpectralLine, complex)`` that share
+    unit; the signal is `Re(amplitude e^{i 2 pi frequency t})`), the [`bearingjax.SpectralLine`][]
+    `line` that contributes most, and all `contributions` `(SpectralLine, complex)` that share
     the frequency (added as complex numbers)."""
 
     frequency: float
@@ -259,9 +262,9 @@ class ChannelLine:
 
 @dataclass(frozen=True)
 class LineSpectrum(Spectrum):
-    """A :class:`~bearingjax.Spectrum` built from lines: each line's amplitude at its nearest bin
+    """A [`bearingjax.Spectrum`][] built from lines: each line's amplitude at its nearest bin
     (lines sharing a bin add as complex numbers). It has no leakage, no noise floor and none of
-    the lines named in `omits`; `method` is ``"linear"``; `lines` the :class:`ChannelLine` list."""
+    the lines named in `omits`; `method` is `"linear"`; `lines` the `ChannelLine` list."""
 
     method: str = "linear"
     omits: str = OMITS
@@ -283,21 +286,21 @@ class LineSpectrum(Spectrum):
 
 
 class LinearResponse(eqx.Module):
-    """First-order response to waviness, as lines (SI; from :func:`linear_response`).
+    """First-order response to waviness, as lines (SI; from [`bearingjax.linear_response`][]).
 
-    Each channel is ``static + sum_i Re(A_i e^{i 2 pi f_i t})``, ``t`` from the start of the time
+    Each channel is `static + sum_i Re(A_i e^{i 2 pi f_i t})`, `t` from the start of the time
     solve.
 
-    - `frequencies`: ``(lines,)`` Hz (>= 0; several lines may share a frequency).
-    - `q`: ``(lines, 5)`` complex amplitudes of ``(x, y, z, theta_x, theta_y)``.
-    - `loads`: ``(lines, bearings, 5)`` complex amplitudes of each bearing's
-      ``(F_x, F_y, F_z, M_x, M_y)`` on the rotor: ``F_line - K_k q_line`` (as
-      :class:`~bearingjax.SimulationResult` ``.loads``, the damping force is not part of them).
-    - `forcing`: ``(lines, 5)`` the waviness load on the rotor held at `q0` (``F_line``).
+    - `frequencies`: `(lines,)` Hz (>= 0; several lines may share a frequency).
+    - `q`: `(lines, 5)` complex amplitudes of `(x, y, z, theta_x, theta_y)`.
+    - `loads`: `(lines, bearings, 5)` complex amplitudes of each bearing's
+      `(F_x, F_y, F_z, M_x, M_y)` on the rotor: `F_line - K_k q_line` (as
+      [`bearingjax.SimulationResult`][] `.loads`, the damping force is not part of them).
+    - `forcing`: `(lines, 5)` the waviness load on the rotor held at `q0` (`F_line`).
     - `static_q`, `static_loads`: the displacement and loads without waviness.
-    - `sources`: static per-line ``(label, direction, source, harmonic, bearing, order, m)``.
-    - `linearisation`: the :class:`LinearModel`; `result`: a :class:`~bearingjax.RESULTS` code.
-    - `method` = ``"linear"``, `omits` = :data:`OMITS` (what a time solve has and this has not).
+    - `sources`: static per-line `(label, direction, source, harmonic, bearing, order, m)`.
+    - `linearisation`: the [`bearingjax.LinearModel`][]; `result`: a [`bearingjax.RESULTS`][] code.
+    - `method` = `"linear"`, `omits` = `OMITS` (what a time solve has and this has not).
     """
 
     frequencies: Array
@@ -321,8 +324,8 @@ class LinearResponse(eqx.Module):
         return self.result == RESULTS.successful
 
     def channels(self) -> dict:
-        """Complex line amplitudes per channel, ``(lines,)`` arrays, keyed as
-        :meth:`SimulationResult.channels` (``x`` ... ``theta_y``, ``Fx[k]`` ... ``My[k]``)."""
+        """Complex line amplitudes per channel, `(lines,)` arrays, keyed as
+        [`bearingjax.SimulationResult.channels`][] (`x` ... `theta_y`, `Fx[k]` ... `My[k]`)."""
         out = {n: self.q[..., i] for i, n in enumerate(_Q_NAMES)}
         for k in range(self.loads.shape[-2]):
             for i, n in enumerate(_LOAD_NAMES):
@@ -338,7 +341,7 @@ class LinearResponse(eqx.Module):
 
     def signals(self, ts) -> dict:
         """The channels as time signals at times `ts` (s, from the start of the time solve), static
-        part included: what :meth:`SimulationResult.channels` holds, to first order."""
+        part included: what [`bearingjax.SimulationResult.channels`][] holds, to first order."""
         ts = jnp.asarray(ts, float)
         rot = _cis((2 * jnp.pi) * self.frequencies[..., None, :] * ts[..., :, None])
         stat = self._static()
@@ -348,8 +351,8 @@ class LinearResponse(eqx.Module):
         }
 
     def state_at(self, t=0.0) -> Array:
-        """``(q, q')`` at time `t` (s), shape ``(10,)`` (SI): e.g. ``y0`` for
-        :func:`~bearingjax.simulate`, to start on the steady state (no start-up transient)."""
+        """`(q, q')` at time `t` (s), shape `(10,)` (SI): e.g. `y0` for
+        [`bearingjax.simulate`][], to start on the steady state (no start-up transient)."""
         rot = _cis((2 * jnp.pi) * self.frequencies * jnp.asarray(t, float))
         w = (2 * jnp.pi) * self.frequencies
         q = self.static_q + jnp.real(jnp.einsum("...l,...li->...i", rot, self.q))
@@ -366,7 +369,7 @@ class LinearResponse(eqx.Module):
         return jnp.sum(jnp.where(near, a, jnp.zeros((), complex)), axis=-1)
 
     def amplitude_at(self, channel: str, frequency, tolerance: float = 1e-6):
-        """``|complex_amplitude_at(...)|``: the line's amplitude as a spectrum reads it."""
+        """`|complex_amplitude_at(...)|`: the line's amplitude as a spectrum reads it."""
         return jnp.abs(self.complex_amplitude_at(channel, frequency, tolerance))
 
     def line_table(
@@ -376,9 +379,9 @@ class LinearResponse(eqx.Module):
         tolerance: float = 1e-6,
         include_static: bool = False,
     ) -> list:
-        """The lines of one channel as :class:`ChannelLine` (strongest first), lines at the same
+        """The lines of one channel as `ChannelLine` (strongest first), lines at the same
         frequency (within `tolerance` Hz) merged as complex numbers, those below `threshold`
-        times the strongest dropped; the 0 Hz line only with `include_static` (outside ``jit``)."""
+        times the strongest dropped; the 0 Hz line only with `include_static` (outside `jit`)."""
         if self.frequencies.ndim != 1:
             raise ValueError("line_table needs one response (not a vmapped batch)")
         f = np.asarray(self.frequencies)
@@ -424,11 +427,11 @@ class LinearResponse(eqx.Module):
         remove_mean: bool = True,
         threshold: float = 0.0,
     ) -> LineSpectrum:
-        """A :class:`LineSpectrum` of one channel on the grid of a record of `duration` (s) sampled
-        at `sample_rate` (Hz), the grid :func:`~bearingjax.amplitude_spectrum` gives such a record:
-        resolution ``1/duration``, bins up to ``sample_rate/2``. Each line lands on its nearest bin
-        (lines in one bin add as complex numbers); with `remove_mean` the 0 Hz bin is 0, as
-        ``amplitude_spectrum(remove_mean=True)`` makes it. Lines above the Nyquist frequency are
+        """A [`bearingjax.LineSpectrum`][] of one channel on the grid of a record of `duration` (s)
+        sampled at `sample_rate` (Hz), the grid [`bearingjax.amplitude_spectrum`][] gives such a
+        record: resolution `1/duration`, bins up to `sample_rate/2`. Each line lands on its nearest
+        bin (lines in one bin add as complex numbers); with `remove_mean` the 0 Hz bin is 0, as
+        `amplitude_spectrum(remove_mean=True)` makes it. Lines above the Nyquist frequency are
         dropped (a sampled record would alias them)."""
         n = int(round(duration * sample_rate))
         if n < 4:
@@ -457,7 +460,8 @@ class LinearResponse(eqx.Module):
         )
 
     def spectral_lines(self) -> list:
-        """Every line (all channels) as a :class:`SpectralLine`, once per source and frequency."""
+        """Every line (all channels) as a [`bearingjax.SpectralLine`][], once per source and
+        frequency."""
         seen, out = set(), []
         for i in range(len(self.sources)):
             ln = self._spectral_line(i)
@@ -473,24 +477,28 @@ def linear_response(
 ) -> LinearResponse:
     """First-order (small-waviness) response of the rotor, line by line in the frequency domain.
 
-    The linear time-invariant counterpart of :func:`~bearingjax.simulate`: the same channels and
-    phases (``t = 0`` where the time solve starts), no time stepping, no transient. Each waviness
+    The linear time-invariant counterpart of [`bearingjax.simulate`][]: the same channels and
+    phases (`t = 0` where the time solve starts), no time stepping, no transient. Each waviness
     component's forcing at each of its lines is the derivative of the ball equations (Eqs 10-22)
     with respect to the per-ball perturbation, summed analytically over the balls (module
     docstring); lines of different components at one frequency add as complex numbers.
 
     **Arguments:**
-    - `model`: a :class:`LinearModel` from :func:`linearise` (reuse it across waviness samples),
-      or a :class:`~bearingjax.RotorModel` / :class:`~bearingjax.Spindle` (linearised here).
-    - `waviness`: tuple with one :class:`~bearingjax.Waviness` (or None) per bearing, as for
-      :func:`~bearingjax.simulate`.
-    - `q0`, `rtol`: as :func:`linearise` (used when `model` is not yet a :class:`LinearModel`).
-    - `throw`: raise if the linearisation is not applicable (else read ``.result``).
 
-    **Returns:** :class:`LinearResponse` (``method="linear"``, ``omits=OMITS``: it has none of the
-    harmonics and sidebands of Tables 3 ``*n``, 4 and 5, which are of higher order in the waviness).
+    - `model`: a [`bearingjax.LinearModel`][] from [`bearingjax.linearise`][] (reuse it across
+      waviness samples), or a [`bearingjax.RotorModel`][] / [`bearingjax.Spindle`][] (linearised
+      here).
+    - `waviness`: tuple with one [`bearingjax.Waviness`][] (or None) per bearing, as for
+      [`bearingjax.simulate`][].
+    - `q0`, `rtol`: as [`bearingjax.linearise`][] (used when `model` is not yet a
+      [`bearingjax.LinearModel`][]).
+    - `throw`: raise if the linearisation is not applicable (else read `.result`).
 
-    ``jit``/``vmap``/``grad``-able in the waviness amplitudes and phases (and the model); one
+    **Returns:** [`bearingjax.LinearResponse`][] (`method="linear"`, `omits=OMITS`: it has none of
+    the harmonics and sidebands of Tables 3 `*n`, 4 and 5, which are of higher order in the
+    waviness).
+
+    `jit`/`vmap`/`grad`-able in the waviness amplitudes and phases (and the model); one
     compilation per waviness structure (orders, ball count).
     """
     check_float64()
@@ -517,7 +525,7 @@ def linear_response(
 
 
 def _race_lines(z, orders):
-    """Static selection: for each order the ``m`` in (-1, 0, 1) with ``l + m = 0 (mod Z)``."""
+    """Static selection: for each order the `m` in (-1, 0, 1) with `l + m = 0 (mod Z)`."""
     sel = []
     for i, order in enumerate(orders):
         for m in (-1, 0, 1):
@@ -527,7 +535,7 @@ def _race_lines(z, orders):
 
 
 def _race_label(comp, order, m, z):
-    """Table 3's label and harmonic index ``i`` (``l + m = i Z``) of a race line."""
+    """Table 3's label and harmonic index `i` (`l + m = i Z`) of a race line."""
     if order + m == 0:  # l = 1: the shaft frequency (inner) or a static load (stationary outer)
         return ("f" if comp == "inner" else "static"), 0
     return ("I" if comp == "inner" else "O"), (order + m) // z

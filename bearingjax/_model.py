@@ -4,9 +4,9 @@ prediction of the ball solve, the Newton correction) and the rotor's matrices (E
 damping that goes with it.
 
 Damping. The paper adds "small numerical damping, 10^-5 of the stiffness, to the equations of
-translational motion only": ``C = diag(c K_xx, c K_yy, c K_zz, 0, 0)`` with ``c = 1e-5 s``
-(:attr:`RotorModel.numerical_damping`), plus an optional physical damping matrix
-(:func:`modal_damping` builds one from modal damping ratios).
+translational motion only": `C = diag(c K_xx, c K_yy, c K_zz, 0, 0)` with `c = 1e-5 s`
+(`RotorModel.numerical_damping`), plus an optional physical damping matrix
+([`bearingjax.modal_damping`][] builds one from modal damping ratios).
 """
 
 import collections
@@ -37,7 +37,7 @@ NEWTON_STEPS_DYNAMIC = 3
 
 
 class BearingModel(eqx.Module):
-    """Precomputed per-bearing data of the dynamic model (see :func:`prepare`)."""
+    """Precomputed per-bearing data of the dynamic model (see [`bearingjax.prepare`][])."""
 
     offset: Array  # preload compression (m)
     cage_speed: Array  # omega_c0 (rad/s)
@@ -52,7 +52,7 @@ class BearingModel(eqx.Module):
 class RotorModel(eqx.Module):
     """A spindle prepared for time simulation: operating point, stiffness, damping, matrices.
 
-    Build with :func:`prepare`; it is a pytree (``jit``/``vmap``/``grad`` friendly).
+    Build with [`bearingjax.prepare`][]; it is a pytree (`jit`/`vmap`/`grad` friendly).
     """
 
     spindle: Spindle
@@ -97,21 +97,22 @@ def prepare(
     layout: str = "concat",
     throw: bool = True,
 ) -> RotorModel:
-    """Operating point and linearisation of `spindle` for :func:`simulate`.
+    """Operating point and linearisation of `spindle` for [`bearingjax.simulate`][].
 
     **Arguments:**
-    - `spindle`: :class:`~bearingjax.Spindle`.
-    - `numerical_damping`: ``c`` (s) of the paper's damping ``C = c diag(K)`` on the three
-      translations (1e-5 as in the paper; 0 to switch off), ``>= 0``.
-    - `damping`: optional extra 5x5 damping matrix (N s/m, N m s/rad), e.g. physical damping;
-      symmetric positive semi-definite. ``None`` is a zero matrix (one compiled structure).
-    - `newton_steps`: Newton steps per ball solve in the vector field (>= 1).
-    - `layout`: ``"concat"`` or ``"grid"`` ball batch layout (see :class:`RotorModel`).
-    - `throw`: raise :class:`~bearingjax.SolverError` if the spindle has no equilibrium
-      (the preload cannot be carried, a ball loses contact, a ball solve fails); with False
-      the model carries the code in ``result``.
 
-    **Returns:** :class:`RotorModel`.
+    - `spindle`: [`bearingjax.Spindle`][].
+    - `numerical_damping`: `c` (s) of the paper's damping `C = c diag(K)` on the three
+      translations (1e-5 as in the paper; 0 to switch off), `>= 0`.
+    - `damping`: optional extra 5x5 damping matrix (N s/m, N m s/rad), e.g. physical damping;
+      symmetric positive semi-definite. `None` is a zero matrix (one compiled structure).
+    - `newton_steps`: Newton steps per ball solve in the vector field (>= 1).
+    - `layout`: `"concat"` or `"grid"` ball batch layout (see [`bearingjax.RotorModel`][]).
+    - `throw`: raise [`bearingjax.SolverError`][] if the spindle has no equilibrium
+      (the preload cannot be carried, a ball loses contact, a ball solve fails); with False
+      the model carries the code in `result`.
+
+    **Returns:** [`bearingjax.RotorModel`][].
     """
     check_float64()
     if not isinstance(spindle, Spindle):
@@ -182,7 +183,7 @@ def _all_equal(trees) -> bool:
 
 
 def _with_ball_batch(model: RotorModel) -> RotorModel:
-    """Fill ``ball_ctx``/``ball_corr`` for the "concat" batch (see :class:`RotorModel`; also
+    """Fill `ball_ctx`/`ball_corr` for the "concat" batch (see [`bearingjax.RotorModel`][]; also
     for a "grid" model, which falls back to it when its bearings' ball counts differ)."""
     ctxs = [bm.ctx for bm in model.bearings]
     corrs = [tuple(bm.corr) for bm in model.bearings]
@@ -199,7 +200,7 @@ def _with_ball_batch(model: RotorModel) -> RotorModel:
 
 @eqx.filter_jit
 def _prepare(spindle: Spindle, numerical_damping, damping, newton_steps, layout) -> RotorModel:
-    """Jitted body of :func:`prepare`."""
+    """Jitted body of [`bearingjax.prepare`][]."""
     TRACE_COUNTS["prepare"] += 1
     # The one equilibrium judgement shared with operating_point, natural_frequencies, campbell.
     eq = check_spindle(spindle)
@@ -255,12 +256,12 @@ def _prepare(spindle: Spindle, numerical_damping, damping, newton_steps, layout)
 
 def modal_damping(model_or_spindle, zeta=0.02) -> np.ndarray:
     """A 5x5 damping matrix giving modal damping ratio(s) `zeta` to the undamped modes
-    ``K phi = omega^2 M phi`` of the rotor (gyroscopic coupling ignored for the modes):
-    ``C = M Phi diag(2 zeta_r omega_r) Phi^T M`` with ``Phi^T M Phi = I``. Symmetric, positive
-    semi-definite; pass it as ``prepare(spindle, damping=...)``.
+    `K phi = omega^2 M phi` of the rotor (gyroscopic coupling ignored for the modes):
+    `C = M Phi diag(2 zeta_r omega_r) Phi^T M` with `Phi^T M Phi = I`. Symmetric, positive
+    semi-definite; pass it as `prepare(spindle, damping=...)`.
 
-    **Arguments:** a :class:`Spindle` or :class:`RotorModel`; `zeta` a scalar or 5 ratios
-    (ascending natural frequency), each in ``[0, 1)``.
+    **Arguments:** a [`bearingjax.Spindle`][] or [`bearingjax.RotorModel`][]; `zeta` a scalar or 5
+    ratios (ascending natural frequency), each in `[0, 1)`.
     """
     if isinstance(model_or_spindle, RotorModel):
         spindle, k = model_or_spindle.spindle, np.asarray(model_or_spindle.stiffness)

@@ -27,14 +27,14 @@ __all__ = [
 
 
 class OperatingPoint(eqx.Module):
-    """One bearing at its operating point. Per-ball arrays have shape ``(balls,)`` (or
-    ``(batch..., balls)`` under ``vmap``); SI units.
+    """One bearing at its operating point. Per-ball arrays have shape `(balls,)` (or
+    `(batch..., balls)` under `vmap`); SI units.
 
-    The bearing-level properties (``cage_frequency`` etc.) are means over the balls (the last
+    The bearing-level properties (`cage_frequency` etc.) are means over the balls (the last
     axis; all balls are alike under a pure axial load). `result` is a
-    :class:`~bearingjax.RESULTS` code (one per sample under ``vmap``): ``successful``, or
-    ``preload_not_carried``, ``preload_not_converged``, ``ball_equilibrium_not_converged``,
-    ``contact_lost`` (a ball touches only one race, or none), ``nonfinite_value``. The other
+    [`bearingjax.RESULTS`][] code (one per sample under `vmap`): `successful`, or
+    `preload_not_carried`, `preload_not_converged`, `ball_equilibrium_not_converged`,
+    `contact_lost` (a ball touches only one race, or none), `nonfinite_value`. The other
     fields of a failed point hold the values where the solve stopped.
     """
 
@@ -47,32 +47,32 @@ class OperatingPoint(eqx.Module):
 
     @property
     def success(self):
-        """True where `result` is ``successful``."""
+        """True where `result` is `successful`."""
         return self.result == RESULTS.successful
 
     @property
     def inner_contact_angle(self):
-        """Mean inner contact angle ``alpha_i`` (rad)."""
+        """Mean inner contact angle `alpha_i` (rad)."""
         return jnp.mean(self.balls.inner_contact_angle, axis=-1)
 
     @property
     def outer_contact_angle(self):
-        """Mean outer contact angle ``alpha_o`` (rad)."""
+        """Mean outer contact angle `alpha_o` (rad)."""
         return jnp.mean(self.balls.outer_contact_angle, axis=-1)
 
     @property
     def cage_frequency(self):
-        """``f_c = omega_c / (2 pi)`` (Hz), Eq 16."""
+        """`f_c = omega_c / (2 pi)` (Hz), Eq 16."""
         return jnp.mean(self.balls.cage_speed, axis=-1) / (2 * jnp.pi)
 
     @property
     def ball_spin_frequency(self):
-        """``f_b = |omega_b| / (2 pi)`` (Hz), Eq 17 (the sign of omega_b is in ``balls``)."""
+        """`f_b = |omega_b| / (2 pi)` (Hz), Eq 17 (the sign of omega_b is in `balls`)."""
         return jnp.mean(jnp.abs(self.balls.ball_speed), axis=-1) / (2 * jnp.pi)
 
     @property
     def shaft_frequency(self):
-        """``f = Omega / (2 pi)`` (Hz)."""
+        """`f = Omega / (2 pi)` (Hz)."""
         return self.speed / (2 * jnp.pi)
 
     @property
@@ -172,21 +172,22 @@ def operating_point(
     """Operating point of one bearing under a pure axial load at a speed.
 
     **Arguments:**
-    - `bearing`: :class:`~bearingjax.BallBearing`.
+
+    - `bearing`: [`bearingjax.BallBearing`][].
     - `axial_load`: axial load (N), > 0 (the paper's preload, 10 kN).
     - `speed_rpm`: speed of the rotating ring (rev/min), >= 0.
     - `centrifugal`, `gyroscopic`: include F_c (Eq 14) and M_G (Eq 15). Both on by default.
-    - `rotating`: ``"inner"`` or ``"outer"``.
-    - `preload_mode`: ``"force"`` (the load is carried at speed) or ``"position"`` (the axial
+    - `rotating`: `"inner"` or `"outer"`.
+    - `preload_mode`: `"force"` (the load is carried at speed) or `"position"` (the axial
       offset that carries the load at rest is kept at speed).
-    - `throw`: True raises :class:`~bearingjax.SolverError` naming the reason when there is no
-      equilibrium (under ``jit``: at run time); False returns the point with its `result`
-      code. Works under ``jit``, ``vmap`` and ``grad`` (derivatives by the implicit function
+    - `throw`: True raises [`bearingjax.SolverError`][] naming the reason when there is no
+      equilibrium (under `jit`: at run time); False returns the point with its `result`
+      code. Works under `jit`, `vmap` and `grad` (derivatives by the implicit function
       theorem, every order).
 
-    **Returns:** :class:`OperatingPoint`.
+    **Returns:** [`bearingjax.OperatingPoint`][].
 
-    **Raises:** ``ValueError`` for invalid arguments (checked where concrete).
+    **Raises:** `ValueError` for invalid arguments (checked where concrete).
 
     Eqs 9-20; the preload is an implicit function solved by a bracketed Newton method.
     """
@@ -225,9 +226,9 @@ def _operating_point(
 def spindle_operating_point(spindle: Spindle, q=None, *, throw: bool = True) -> tuple:
     """Operating point of every bearing of a spindle (rotor at displacement `q`, default centred).
 
-    **Returns:** tuple of :class:`OperatingPoint`, one per bearing, each with its own `result`
-    (from :func:`check_spindle`). **Raises:** as :func:`operating_point` with ``throw=True``,
-    naming the bearing.
+    **Returns:** tuple of [`bearingjax.OperatingPoint`][], one per bearing, each with its own
+    `result` (from `check_spindle`). **Raises:** as [`bearingjax.operating_point`][] with
+    `throw=True`, naming the bearing.
     """
     check_float64()
     if not isinstance(spindle, Spindle):
@@ -265,19 +266,19 @@ def convergence_map(
     rotating: str = "inner",
     preload_mode: str = "force",
 ) -> dict:
-    """Operating points on a grid of loads x speeds as one compiled program (``vmap``), for
+    """Operating points on a grid of loads x speeds as one compiled program (`vmap`), for
     convergence maps and parameter sweeps.
 
     **Arguments:** `axial_loads` (N) and `speeds_rpm` (rev/min), 1-D; the rest as
-    :func:`operating_point`.
+    [`bearingjax.operating_point`][].
 
-    **Returns:** dict of numpy arrays of shape ``(loads, speeds)``: ``"result"`` (code names,
-    e.g. ``"successful"``, ``"contact_lost"``), ``"success"`` (bool),
-    ``"inner_contact_angle_deg"``, ``"outer_contact_angle_deg"``, ``"cage_frequency_hz"``,
-    ``"shaft_frequency_hz"``, ``"axial_load_n"`` (carried), ``"residual_n"`` (largest ball
-    force-balance residual), ``"axial_offset_m"``, ``"inner_deflection_m"``,
-    ``"outer_deflection_m"``, ``"pitch_diameter_m"``, plus ``"axial_loads"`` and
-    ``"speeds_rpm"``. Values of failed points are where the solve stopped.
+    **Returns:** dict of numpy arrays of shape `(loads, speeds)`: `"result"` (code names,
+    e.g. `"successful"`, `"contact_lost"`), `"success"` (bool),
+    `"inner_contact_angle_deg"`, `"outer_contact_angle_deg"`, `"cage_frequency_hz"`,
+    `"shaft_frequency_hz"`, `"axial_load_n"` (carried), `"residual_n"` (largest ball
+    force-balance residual), `"axial_offset_m"`, `"inner_deflection_m"`,
+    `"outer_deflection_m"`, `"pitch_diameter_m"`, plus `"axial_loads"` and
+    `"speeds_rpm"`. Values of failed points are where the solve stopped.
     """
     from ._results import code_names
 

@@ -17,9 +17,9 @@ _SCALLOP_DB = 4.0
 @dataclass(frozen=True)
 class Peak:
     """A spectral peak: the line's true `frequency` (Hz) and `amplitude` (interpolated with the
-    window's kernel, see :func:`~bearingjax._spectrum.fit_lines`), `level_db` re the strongest
-    peak, its label (the matched :class:`SpectralLine` or None for "unexplained"), and the raw
-    `bin_frequency` and `bin_amplitude` of the peak's bin."""
+    window's kernel, see `fit_lines`), `level_db` re the strongest
+    peak, its label (the matched [`bearingjax.SpectralLine`][] or None for "unexplained"), and the
+    raw `bin_frequency` and `bin_amplitude` of the peak's bin."""
 
     frequency: float
     amplitude: float
@@ -40,11 +40,11 @@ def find_peaks(
     fmax: float | None = None,
     max_peaks: int = 40,
 ) -> list:
-    """Lines of `spectrum` in ``[fmin, fmax]``, strongest first, as :class:`Peak`.
+    """Lines of `spectrum` in `[fmin, fmax]`, strongest first, as [`bearingjax.Peak`][].
 
-    A peak is a local maximum of the bin values (``a[k-1] <= a[k] > a[k+1]``); its true amplitude
-    and frequency come from :meth:`Spectrum.interpolate`. `level_db` is relative to the largest
-    of the true peak amplitudes and the bin values in range; peaks below `threshold_db` are
+    A peak is a local maximum of the bin values (`a[k-1] <= a[k] > a[k+1]`); its true amplitude
+    and frequency come from [`bearingjax.Spectrum.interpolate`][]. `level_db` is relative to the
+    largest of the true peak amplitudes and the bin values in range; peaks below `threshold_db` are
     dropped, at most `max_peaks` kept.
     """
     f, a = spectrum.frequencies, spectrum.amplitudes
@@ -72,7 +72,7 @@ def find_peaks(
 
 def label_peaks(peaks: list, lines: LineSet, tolerance: float) -> list:
     """Attach to each peak the nearest candidate line within `tolerance` (Hz) of its (true)
-    frequency, else None (:meth:`LineSet.nearest` gives the precedence rules)."""
+    frequency, else None (`LineSet.nearest` gives the precedence rules)."""
     return [dataclasses.replace(p, line=lines.nearest(p.frequency, tolerance)) for p in peaks]
 
 
@@ -84,7 +84,8 @@ def labelled_peaks(
     tolerance_bins: float = 1.5,
     **kw,
 ) -> list:
-    """:func:`find_peaks` then :func:`label_peaks` against :func:`candidate_lines`."""
+    """[`bearingjax.find_peaks`][] then [`bearingjax.label_peaks`][] against
+    [`bearingjax.candidate_lines`][]."""
     lines = candidate_lines(model, waviness, **kw)
     # Skip the lowest bins, where the start-up transient leaks.
     peaks = find_peaks(spectrum, threshold_db, fmin=max(1.0, 2.5 * spectrum.resolution))

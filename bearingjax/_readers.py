@@ -2,17 +2,17 @@
 (pyuff), WAV, CSV/NPZ and TDMS (npTDMS), mapped explicitly onto the model's channels.
 
 **What a measured channel is compared with.** The model's channels (see
-:meth:`SimulationResult.channels`) are the rotor displacements ``x, y, z`` (m) and tilts
-``theta_x, theta_y`` (rad) at the mass centre, and the loads of bearing ``k`` on the rotor
-``Fx[k] ... My[k]`` (N, N m). An accelerometer measures acceleration, not a bearing force: map it
-onto ``x``/``y``/``z`` with ``quantity="acceleration"`` and it is integrated twice (in the
-frequency domain, divided by ``(i w)^2``, with a high-pass below `highpass_hz`) into the model's
-quantity, displacement. A force sensor maps onto ``F*[k]``. Velocities, displacements and
+[`bearingjax.SimulationResult.channels`][]) are the rotor displacements `x, y, z` (m) and tilts
+`theta_x, theta_y` (rad) at the mass centre, and the loads of bearing `k` on the rotor
+`Fx[k] ... My[k]` (N, N m). An accelerometer measures acceleration, not a bearing force: map it
+onto `x`/`y`/`z` with `quantity="acceleration"` and it is integrated twice (in the
+frequency domain, divided by `(i w)^2`, with a high-pass below `highpass_hz`) into the model's
+quantity, displacement. A force sensor maps onto `F*[k]`. Velocities, displacements and
 accelerations of the model's rotor channels are available from a simulation with
-:func:`rotor_signal`, to compare in the measured quantity instead.
+[`bearingjax.rotor_signal`][], to compare in the measured quantity instead.
 
-Readers return :class:`MeasuredSignals` (signals in the model's quantity and SI unit, and the
-sample rate), whose :meth:`MeasuredSignals.spectrum` feeds :func:`~bearingjax.identify`.
+Readers return [`bearingjax.MeasuredSignals`][] (signals in the model's quantity and SI unit, and
+the sample rate), whose [`bearingjax.MeasuredSignals.spectrum`][] feeds [`bearingjax.identify`][].
 Wrong or missing sample rates, missing channels, clipped data (runs of samples at the end of the
 range) and NaN data are refused with the file and channel named.
 """
@@ -61,8 +61,8 @@ _ORDER = {"displacement": 0, "velocity": 1, "acceleration": 2}
 
 
 def model_quantity(channel: str) -> str:
-    """The quantity of a model channel: ``x, y, z`` displacement, ``theta_x, theta_y`` angle,
-    ``F*[k]`` force, ``M*[k]`` moment."""
+    """The quantity of a model channel: `x, y, z` displacement, `theta_x, theta_y` angle,
+    `F*[k]` force, `M*[k]` moment."""
     if channel in ("x", "y", "z"):
         return "displacement"
     if channel in ("theta_x", "theta_y"):
@@ -81,10 +81,10 @@ def model_quantity(channel: str) -> str:
 class ChannelMap:
     """How one file channel becomes one model channel.
 
-    - `model`: the model channel, e.g. ``"x"`` or ``"Fz[0]"``.
-    - `quantity`: what the file holds (``"acceleration"``, ``"velocity"``, ``"displacement"``,
-      ``"force"``, ...); default: from `unit`, else the file's own (UFF), else the model's.
-    - `unit`: unit of the file values after `calibration` (e.g. ``"g"``, ``"mm/s"``, ``"N"``);
+    - `model`: the model channel, e.g. `"x"` or `"Fz[0]"`.
+    - `quantity`: what the file holds (`"acceleration"`, `"velocity"`, `"displacement"`,
+      `"force"`, ...); default: from `unit`, else the file's own (UFF), else the model's.
+    - `unit`: unit of the file values after `calibration` (e.g. `"g"`, `"mm/s"`, `"N"`);
       default SI.
     - `calibration`: factor from file values to `unit` (e.g. sensitivity 1/(V per g) for a
       voltage recording, or full-scale value of a normalised WAV).
@@ -134,7 +134,7 @@ class MeasuredSignals:
     notes: list = field(default_factory=list)
 
     def spectrum(self, is_complex: bool = False):
-        """:class:`~bearingjax.MeasuredSpectrum` of the signals (magnitude unless the signals
+        """[`bearingjax.MeasuredSpectrum`][] of the signals (magnitude unless the signals
         are order-tracked: phases referenced to the first sample)."""
         from ._identify.measured import MeasuredSpectrum
 
@@ -156,8 +156,8 @@ def convert_quantity(
     highpass_hz: float | None = None,
 ):
     """Displacement, velocity and acceleration into each other, in the frequency domain:
-    integrate by dividing by ``i w`` (differentiate by multiplying), with every bin below
-    `highpass_hz` set to zero (needed when integrating: default ``10 df`` or 1 Hz, whichever is
+    integrate by dividing by `i w` (differentiate by multiplying), with every bin below
+    `highpass_hz` set to zero (needed when integrating: default `10 df` or 1 Hz, whichever is
     larger). The mean is removed. **Returns:** the converted signal (same length)."""
     if from_quantity == to_quantity:
         return np.asarray(signal, float)
@@ -185,9 +185,9 @@ def convert_quantity(
 
 
 def rotor_signal(result, channel: str, quantity: str = "displacement"):
-    """A rotor channel of a :class:`~bearingjax.SimulationResult` (``x, y, z, theta_x,
-    theta_y``) as displacement (m, rad), velocity (the solver's ``q'``) or acceleration
-    (``q'`` differentiated in the frequency domain)."""
+    """A rotor channel of a [`bearingjax.SimulationResult`][] (`x, y, z, theta_x,
+    theta_y`) as displacement (m, rad), velocity (the solver's `q'`) or acceleration
+    (`q'` differentiated in the frequency domain)."""
     names = ("x", "y", "z", "theta_x", "theta_y")
     if channel not in names:
         raise ValueError(f"rotor_signal: channel {channel!r} is not one of {names}")
@@ -220,7 +220,7 @@ def _require_rate(rate, where):
 
 def check_signal(x, name: str, source: str, full_scale=None, clip_run: int = 4):
     """Refuse NaN/inf and clipped data: `clip_run` or more consecutive samples at the end of
-    the range (``+-full_scale`` when known, for integer formats the largest code; otherwise the
+    the range (`+-full_scale` when known, for integer formats the largest code; otherwise the
     signal's own extreme value, repeated exactly)."""
     x = np.asarray(x)
     bad = ~np.isfinite(x)
@@ -413,8 +413,8 @@ def _format_of(path, fmt):
 
 
 def list_channels(path, format=None) -> list:
-    """Names of the channels in a measured-data file (WAV: ``"0", "1", ...``; UFF58: the
-    ``id1`` of each dataset; TDMS: ``"group/channel"``; CSV/NPZ: the column/array names)."""
+    """Names of the channels in a measured-data file (WAV: `"0", "1", ...`; UFF58: the
+    `id1` of each dataset; TDMS: `"group/channel"`; CSV/NPZ: the column/array names)."""
     raw, _ = _READERS[_format_of(path, format)](path)
     return list(raw) if raw is not None else list(_)
 
@@ -432,25 +432,26 @@ def read_measured(
     """Read measured time signals (or spectra) from a file and map them onto model channels.
 
     **Arguments:**
-    - `path`: a ``.uff``/``.unv`` (dataset 58), ``.wav``, ``.tdms``, ``.csv`` (header
-      ``time_s,<ch>,...`` or channels only, with `sample_rate`) or ``.npz`` (``sample_rate`` or
-      ``time_s`` and one array per channel) file; `format` overrides the suffix.
-    - `channels`: mapping file channel -> model channel, given as a name (``"Fz[0]"``), a
-      :class:`ChannelMap` or a dict of its fields; None keeps the file's names (which must then
-      be model channel names). WAV channels are ``"0", "1", ...``, normalised to +-1 full
+
+    - `path`: a `.uff`/`.unv` (dataset 58), `.wav`, `.tdms`, `.csv` (header
+      `time_s,<ch>,...` or channels only, with `sample_rate`) or `.npz` (`sample_rate` or
+      `time_s` and one array per channel) file; `format` overrides the suffix.
+    - `channels`: mapping file channel -> model channel, given as a name (`"Fz[0]"`), a
+      [`bearingjax.ChannelMap`][] or a dict of its fields; None keeps the file's names (which must
+      then be model channel names). WAV channels are `"0", "1", ...`, normalised to +-1 full
       scale: give `calibration` (physical value of full scale) and `unit`.
     - `sample_rate` (Hz): required when the file has none; if the file has one, it must agree
       (to 1e-6, or 1e-5 for UFF58, whose header keeps 6 digits of the increment) and the exact
       value given here is used.
-    - `highpass_hz`: lower limit of the integration (see :func:`convert_quantity`).
+    - `highpass_hz`: lower limit of the integration (see [`bearingjax.convert_quantity`][]).
     - `clip_run`: refuse this many consecutive samples at the end of the range (0: off);
       `full_scale`: that end, when the file does not give it (in file units).
 
-    **Returns:** :class:`MeasuredSignals` in the model's quantities (SI), or a
-    :class:`~bearingjax.MeasuredSpectrum` when the file holds spectra (UFF58 function types
+    **Returns:** [`bearingjax.MeasuredSignals`][] in the model's quantities (SI), or a
+    [`bearingjax.MeasuredSpectrum`][] when the file holds spectra (UFF58 function types
     other than time response).
 
-    **Raises:** ``ValueError`` naming the file and channel (missing channel with the closest
+    **Raises:** `ValueError` naming the file and channel (missing channel with the closest
     name, missing or conflicting sample rate, NaN data, clipped data, a quantity that cannot be
     compared with the model channel).
     """
@@ -559,9 +560,9 @@ def _uff_spectrum(path, spectra, channels):
 
 
 def read_measured_table(table: dict, is_complex: bool = False):
-    """The ``[measured]`` table of a configuration file (keys ``file``, ``format``,
-    ``sample_rate_hz``, ``highpass_hz``, ``channels``, ``clip_run``, ``full_scale``) ->
-    :class:`~bearingjax.MeasuredSpectrum`."""
+    """The `[measured]` table of a configuration file (keys `file`, `format`,
+    `sample_rate_hz`, `highpass_hz`, `channels`, `clip_run`, `full_scale`) ->
+    [`bearingjax.MeasuredSpectrum`][]."""
     t = dict(table)
     r = read_measured(
         t["file"],

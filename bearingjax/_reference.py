@@ -1,29 +1,29 @@
 """An independent numpy implementation of the model (Eqs 1-23), to check the JAX one against.
 
-Private: the benchmarks (``experiments/benchmark_*.py``) time it and ``tests/test_reference.py``
-holds ``bearingjax.vector_field`` and ``bearingjax.bearing_loads_at`` to it. It shares no code
-with the library: it reads only the *inputs* (the fields of ``BallBearing``, ``Rotor``,
-``Spindle`` and ``Waviness``) and recomputes everything from them, from the paper's equations:
+Private: the benchmarks (`experiments/benchmark_*.py`) time it and `tests/test_reference.py`
+holds `bearingjax.vector_field` and `bearingjax.bearing_loads_at` to it. It shares no code
+with the library: it reads only the *inputs* (the fields of `BallBearing`, `Rotor`,
+`Spindle` and `Waviness`) and recomputes everything from them, from the paper's equations:
 
 - geometry (Eqs 7-8, 18) and the Hertz constants of Eq 13 (exact Hertz theory with SciPy's
   complete elliptic integrals and a bracketed root for the ellipticity);
-- the preload offset (a bracketed scalar root of ``Z f_i sin(alpha_i) = P``), the operating
+- the preload offset (a bracketed scalar root of `Z f_i sin(alpha_i) = P`), the operating
   point (cage and ball spin speed of the centred rotor) and the rotor stiffness (complex-step
-  derivative of the loads, so exact to round-off) for the damping ``C = c diag(K)``;
+  derivative of the loads, so exact to round-off) for the damping `C = c diag(K)`;
 - waviness (Eqs 1-6) and oversize (Eq 9), the groove-centre distances of Eq 10 with both races
-  entering as differences ``p_i - p_o`` and ``q_i - q_o`` (the outer groove centre is displaced
-  along the local ``+r``, ``+z`` axes by ``(p_o, q_o)``);
+  entering as differences `p_i - p_o` and `q_i - q_o` (the outer groove centre is displaced
+  along the local `+r`, `+z` axes by `(p_o, q_o)`);
 - every ball's equilibrium (Eqs 11-20) by Newton's method vectorised over all balls of all
   bearings, with the exact 2x2 Jacobian by complex step, iterated to convergence;
 - the loads on the rotor (Eqs 21-22, inner ring on the rotor, lambda_i = 0) and the scaled
-  state ``y = (q / s, q' / (s w0))`` of ``bearingjax.vector_field`` (Eq 23 with the corrected
-  gyroscopic term ``I_p Omega``).
+  state `y = (q / s, q' / (s w0))` of `bearingjax.vector_field` (Eq 23 with the corrected
+  gyroscopic term `I_p Omega`).
 
 Conventions that the library chose where the paper is silent or ambiguous, and that this
 module follows so that the two can be compared: the signed ball speed of Eq 17 in Eq 15;
-``d_m = 2 (R_o + X_r)`` with the nominal ``R_o`` (Eq 18); the moment levers of Eq 22 at the
-nominal groove centre (without waviness); race angles ``psi_j - omega_race t``; ball spin angle
-``|omega_b0| t`` and azimuths ``psi_j = omega_c0 t + 2 pi (j-1)/Z`` at the centred operating
+`d_m = 2 (R_o + X_r)` with the nominal `R_o` (Eq 18); the moment levers of Eq 22 at the
+nominal groove centre (without waviness); race angles `psi_j - omega_race t`; ball spin angle
+`|omega_b0| t` and azimuths `psi_j = omega_c0 t + 2 pi (j-1)/Z` at the centred operating
 point. Inner-ring rotation only (the paper's case).
 
 numpy only at import; SciPy (a dev dependency) is imported inside the functions that need it.
@@ -43,8 +43,8 @@ def _f(x) -> float:
 
 # ---- Hertz contact (Eq 13) ---------------------------------------------------------------------
 def ellipticity(curvature_difference: float) -> float:
-    """``kappa = a / b`` solving ``F(rho) = ((k^2 + 1) E - 2 K) / ((k^2 - 1) E)``,
-    ``m = 1 - 1/k^2``."""
+    """`kappa = a / b` solving `F(rho) = ((k^2 + 1) E - 2 K) / ((k^2 - 1) E)`,
+    `m = 1 - 1/k^2`."""
     from scipy.optimize import brentq
     from scipy.special import ellipe, ellipk
 
@@ -58,7 +58,7 @@ def ellipticity(curvature_difference: float) -> float:
 
 
 def hertz_constant(ball_diameter, groove_radius, pitch_diameter, contact_angle, race, e_prime):
-    """``K`` (N/m^1.5) of ``Q = K delta^1.5`` for a ball on the inner or outer raceway."""
+    """`K` (N/m^1.5) of `Q = K delta^1.5` for a ball on the inner or outer raceway."""
     from scipy.special import ellipe, ellipk
 
     d = ball_diameter
@@ -76,7 +76,7 @@ def hertz_constant(ball_diameter, groove_radius, pitch_diameter, contact_angle, 
 
 
 class Geometry:
-    """Plain-float geometry of one ``BallBearing`` (SI), recomputed from its fields."""
+    """Plain-float geometry of one `BallBearing` (SI), recomputed from its fields."""
 
     def __init__(self, bearing):
         self.n = int(bearing.n_balls)
@@ -114,15 +114,15 @@ class BallConstants:
 
 # ---- one ball (Eqs 11-20) ----------------------------------------------------------------------
 def _pos15(d):
-    """``max(d, 0)^1.5``, complex-step safe (the sign is read from the real part)."""
+    """`max(d, 0)^1.5`, complex-step safe (the sign is read from the real part)."""
     pos = np.real(d) > 0
     safe = np.where(pos, d, 1.0)
     return np.where(pos, safe * np.sqrt(safe), 0.0)
 
 
 def ball_residual(x_r, x_z, dr, dz, l_i, l_o, c: BallConstants):
-    """Force balance of Eq 12 at ball centre ``(X_r, X_z)`` (from the outer groove centre), with
-    Eqs 11, 13-20 (outer-race control). Real or complex arrays. Returns ``(r_r, r_z, parts)``."""
+    """Force balance of Eq 12 at ball centre `(X_r, X_z)` (from the outer groove centre), with
+    Eqs 11, 13-20 (outer-race control). Real or complex arrays. Returns `(r_r, r_z, parts)`."""
     d = c.D
     len_o = np.sqrt(x_r * x_r + x_z * x_z)
     cos_o, sin_o = x_r / len_o, x_z / len_o  # Eq 19
@@ -175,9 +175,9 @@ def _scaled(u_r, u_z, inp, c):
 
 
 def _residual_and_jacobian(u_r, u_z, inp, c):
-    """Scaled residual and its exact Jacobian ``(j_rr, j_rz, j_zr, j_zz)`` by complex step.
+    """Scaled residual and its exact Jacobian `(j_rr, j_rz, j_zr, j_zz)` by complex step.
 
-    Real inputs: one complex evaluation of shape ``(2, balls)``. Complex inputs (an outer
+    Real inputs: one complex evaluation of shape `(2, balls)`. Complex inputs (an outer
     complex step): the Jacobian at the real parts, the residual at the complex point."""
     cplx = any(np.iscomplexobj(v) for v in (u_r, u_z, *inp))
     ure, uze = np.real(u_r), np.real(u_z)
@@ -191,7 +191,7 @@ def _residual_and_jacobian(u_r, u_z, inp, c):
 
 def contact_jacobian(u_r, u_z, inp, c):
     """Scaled residual and the analytic Jacobian of its Hertz-contact part only (real inputs):
-    ``-sum_c [k n n^T + (f / L)(I - n n^T)]``, ``k = 1.5 K delta^0.5``."""
+    `-sum_c [k n n^T + (f / L)(I - n n^T)]`, `k = 1.5 K delta^0.5`."""
     a = c.A
     r_r, r_z, p = ball_residual(u_r * a, u_z * a, *inp, c)
 
@@ -230,14 +230,15 @@ def solve_balls(inp, c: BallConstants, guess=None, steps=None, jacobian="exact",
     """Equilibrium of every ball (Eqs 11-20) by Newton's method, vectorised over the balls.
 
     **Arguments:**
-    - `inp`: ``(delta_r, delta_z, l_i, l_o)`` arrays (m), real or complex (complex step).
-    - `c`: :class:`BallConstants`.
-    - `guess`: ``(x_r, x_z)`` start (m); default :func:`initial_guess`.
+
+    - `inp`: `(delta_r, delta_z, l_i, l_o)` arrays (m), real or complex (complex step).
+    - `c`: `BallConstants`.
+    - `guess`: `(x_r, x_z)` start (m); default `initial_guess`.
     - `steps`: None iterates to convergence (at most 60 steps); an int takes that many.
-    - `jacobian`: ``"exact"`` (complex step) or ``"corrected"`` (analytic contact part plus the
+    - `jacobian`: `"exact"` (complex step) or `"corrected"` (analytic contact part plus the
       constant `correction`, the library's vector-field algorithm, for like-for-like timing).
 
-    **Returns:** ``(x_r, x_z, parts, converged)``.
+    **Returns:** `(x_r, x_z, parts, converged)`.
     """
     a = c.A
     x_r, x_z = initial_guess(inp, c) if guess is None else guess
@@ -263,7 +264,7 @@ def solve_balls(inp, c: BallConstants, guess=None, steps=None, jacobian="exact",
 
 # ---- waviness (Eqs 1-6, 9) ---------------------------------------------------------------------
 class WavinessData:
-    """Numpy copy of one bearing's ``Waviness`` (orders, amplitudes, phases)."""
+    """Numpy copy of one bearing's `Waviness` (orders, amplitudes, phases)."""
 
     RACES = ("inner_radial", "outer_radial", "inner_axial", "outer_axial")
 
@@ -290,7 +291,7 @@ class WavinessData:
         self.oversize = np.asarray(w.oversize, float)
 
     def at(self, psi, t, wi, wo, spin):
-        """``{p_i, p_o, q_i, q_o, w_i, w_o, h}`` (m) for ball azimuths `psi` at time `t`."""
+        """`{p_i, p_o, q_i, q_o, w_i, w_o, h}` (m) for ball azimuths `psi` at time `t`."""
         z = psi.shape[0]
         out = dict(
             inner_radial=np.zeros(z),
@@ -321,9 +322,10 @@ class ReferenceRotor:
     """The spindle's loads and scaled right-hand side, in numpy, from the inputs alone.
 
     **Arguments:**
-    - `spindle`: a ``bearingjax.Spindle`` (inner ring rotating).
-    - `wavinesses`: one ``Waviness`` (or None) per bearing, or None.
-    - `numerical_damping`: ``c`` of ``C = c diag(K)`` on the translations (s).
+
+    - `spindle`: a `bearingjax.Spindle` (inner ring rotating).
+    - `wavinesses`: one `Waviness` (or None) per bearing, or None.
+    - `numerical_damping`: `c` of `C = c diag(K)` on the translations (s).
     - `damping`: optional extra 5x5 damping matrix.
     - `newton_steps`: None iterates every ball solve to convergence; an int fixes the steps
       (from the linear prediction about the operating point; the benchmark's fast setting).
@@ -331,7 +333,7 @@ class ReferenceRotor:
     Attributes: `offsets` (m), `cage_speeds`, `spin_speeds` (rad/s), `stiffness` (5x5),
     `damping`, `mass`, `gyro`; `unconverged_calls` counts load evaluations whose ball solve
     missed the tolerance; `last_residual` is the largest force-balance residual of the last
-    ball solve (``|r_r| + |r_z|``, in units of the force scale).
+    ball solve (`|r_r| + |r_z|`, in units of the force scale).
     """
 
     def __init__(
@@ -412,14 +414,14 @@ class ReferenceRotor:
 
     @classmethod
     def from_model(cls, model, wavinesses=None, **kw):
-        """The reference for a ``bearingjax.RotorModel``: its spindle and numerical damping.
+        """The reference for a `bearingjax.RotorModel`: its spindle and numerical damping.
         (Extra damping: pass `damping`; the model's total damping matrix mixes it with its own
         stiffness, which this class recomputes.)"""
         return cls(model.spindle, wavinesses, numerical_damping=_f(model.numerical_damping), **kw)
 
     # -- Eq 10 -----------------------------------------------------------------------------------
     def ball_inputs(self, t, q, waviness=True):
-        """``(delta_r, delta_z, l_i, l_o)`` of every ball and ``(cos psi, sin psi)`` at time `t`,
+        """`(delta_r, delta_z, l_i, l_o)` of every ball and `(cos psi, sin psi)` at time `t`,
         rotor displacement `q` (m, rad; may be complex)."""
         psi = self._cage * t + self._phi
         c, s = np.cos(psi), np.sin(psi)
@@ -462,11 +464,11 @@ class ReferenceRotor:
 
     # -- ball solves and loads (Eqs 11-22) ---------------------------------------------------
     def balls(self, t, q, waviness=True, steps="default", jacobian="exact", start="warm"):
-        """Every ball's state: ``(x_r, x_z, parts, converged, inputs, (cos psi, sin psi))``.
+        """Every ball's state: `(x_r, x_z, parts, converged, inputs, (cos psi, sin psi))`.
 
-        `steps`: ``"default"`` (the instance's `newton_steps`), None (to convergence) or an int;
-        `jacobian`: as :func:`solve_balls`; `start`: ``"warm"`` (linear prediction about the
-        operating point) or ``"cold"`` (:func:`initial_guess`)."""
+        `steps`: `"default"` (the instance's `newton_steps`), None (to convergence) or an int;
+        `jacobian`: as [`bearingjax.internal.solve_balls`][]; `start`: `"warm"` (linear prediction
+        about the operating point) or `"cold"` (`initial_guess`)."""
         inp, cs = self.ball_inputs(t, q, waviness)
         guess = None
         if start == "warm":
@@ -483,8 +485,8 @@ class ReferenceRotor:
         return x_r, x_z, parts, ok, inp, cs
 
     def loads(self, t, q, waviness=True, **kw):
-        """Loads ``(bearings, 5)``, ``(F_x, F_y, F_z, M_x, M_y)`` on the rotor, and the flag
-        that every ball converged (as ``bearingjax.bearing_loads_at``)."""
+        """Loads `(bearings, 5)`, `(F_x, F_y, F_z, M_x, M_y)` on the rotor, and the flag
+        that every ball converged (as `bearingjax.bearing_loads_at`)."""
         _, _, p, ok, _, (c, s) = self.balls(t, q, waviness, **kw)
         if not ok:
             self.unconverged_calls += 1
@@ -500,7 +502,7 @@ class ReferenceRotor:
         return np.add.reduceat(per_ball, self._starts, axis=1).T, ok
 
     def _stiffness(self):
-        """``K = -d(sum of loads)/dq`` at the centred rotor, t = 0, no waviness (complex step)."""
+        """`K = -d(sum of loads)/dq` at the centred rotor, t = 0, no waviness (complex step)."""
         k = np.zeros((5, 5))
         for j in range(5):
             dq = np.zeros(5, complex)
@@ -511,8 +513,8 @@ class ReferenceRotor:
 
     # -- Eq 23 -----------------------------------------------------------------------------------
     def rhs(self, t, y):
-        """Right-hand side of the scaled state ``y = (q / s, q' / (s w0))`` (as
-        ``bearingjax.vector_field(t, y, (model, wavinesses))``)."""
+        """Right-hand side of the scaled state `y = (q / s, q' / (s w0))` (as
+        `bearingjax.vector_field(t, y, (model, wavinesses))`)."""
         sq, sv = Q_SCALE, Q_SCALE * W0
         y = np.asarray(y, float)
         q, v = y[:5] * sq, y[5:] * sv
@@ -528,7 +530,7 @@ def _centred_inputs(g: Geometry, e):
 
 
 def _ball_sensitivity(inp, c, x):
-    """``dX / d(delta_r, delta_z, l_i, l_o)`` (2x4) at a solution, by complex step."""
+    """`dX / d(delta_r, delta_z, l_i, l_o)` (2x4) at a solution, by complex step."""
     out = np.zeros((2, 4))
     for j in range(4):
         pert = [v.astype(complex) for v in inp]
@@ -539,8 +541,8 @@ def _ball_sensitivity(inp, c, x):
 
 
 def preload_offset(g: Geometry, load, speed, centrifugal=True, gyroscopic=True):
-    """Axial compression ``e`` (m) that makes the centred bearing carry `load` (N):
-    ``Z f_i sin(alpha_i) = P`` by Brent's method over the converged ball equilibrium."""
+    """Axial compression `e` (m) that makes the centred bearing carry `load` (N):
+    `Z f_i sin(alpha_i) = P` by Brent's method over the converged ball equilibrium."""
     from scipy.optimize import brentq
 
     c1 = BallConstants([g], [1], speed, 0.0, centrifugal, gyroscopic)

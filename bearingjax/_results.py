@@ -1,16 +1,16 @@
 """One way to fail: result codes carried by every result object, and the `throw=` policy.
 
-:class:`RESULTS` extends Diffrax's enumeration (which extends optimistix's and lineax's), so
-every code a Diffrax solve can return is one of ours too (``RESULTS.promote(sol.result)``), and
-bearingjax adds the reasons its own solves fail for. Every result object carries a ``result``
-field (an element of :class:`RESULTS`, batched under ``vmap``: one code per sample).
+[`bearingjax.RESULTS`][] extends Diffrax's enumeration (which extends optimistix's and lineax's), so
+every code a Diffrax solve can return is one of ours too (`RESULTS.promote(sol.result)`), and
+bearingjax adds the reasons its own solves fail for. Every result object carries a `result`
+field (an element of [`bearingjax.RESULTS`][], batched under `vmap`: one code per sample).
 
-Every entry point takes ``throw``:
+Every entry point takes `throw`:
 
-- ``throw=True`` (default): a failure raises :class:`SolverError` with the reason, outside
-  ``jit``; under an outer ``jit``/``vmap`` it raises at run time through ``eqx.error_if``.
-- ``throw=False``: the result comes back with its code (and the values it had), never a
-  silent NaN in a field that claims success. Read ``result.result`` (or ``.success``).
+- `throw=True` (default): a failure raises [`bearingjax.SolverError`][] with the reason, outside
+  `jit`; under an outer `jit`/`vmap` it raises at run time through `eqx.error_if`.
+- `throw=False`: the result comes back with its code (and the values it had), never a
+  silent NaN in a field that claims success. Read `result.result` (or `.success`).
 """
 
 import diffrax
@@ -46,7 +46,8 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
 
 
 class SolverError(RuntimeError):
-    """A solve failed; `result` is the :class:`RESULTS` code and the message gives the reason."""
+    """A solve failed; `result` is the [`bearingjax.RESULTS`][] code and the message gives the
+    reason."""
 
     def __init__(self, message: str, result=None):
         super().__init__(message)
@@ -54,19 +55,19 @@ class SolverError(RuntimeError):
 
 
 def is_successful(result) -> jax.Array:
-    """Boolean array: True where `result` is ``RESULTS.successful`` (elementwise under vmap)."""
+    """Boolean array: True where `result` is `RESULTS.successful` (elementwise under vmap)."""
     return result == RESULTS.successful
 
 
 def code_names(result) -> np.ndarray:
-    """The codes' names (e.g. ``"contact_lost"``) as a numpy string array of the batch shape."""
+    """The codes' names (e.g. `"contact_lost"`) as a numpy string array of the batch shape."""
     names = {int(item._value): name for name, item in RESULTS._name_to_item.items()}
     values = np.asarray(result._value)
     return np.vectorize(lambda v: names[int(v)], otypes=[object])(values).astype(str)
 
 
 def code_counts(result) -> dict:
-    """``{name: count}`` over a (batched) result, failures and successes alike."""
+    """`{name: count}` over a (batched) result, failures and successes alike."""
     names, counts = np.unique(code_names(result).ravel(), return_counts=True)
     return {str(n): int(c) for n, c in zip(names, counts)}
 
@@ -82,10 +83,10 @@ def message(result) -> str:
 
 
 def raise_if_failed(result, what: str, token=None, detail: str = ""):
-    """Apply ``throw=True``: raise :class:`SolverError` naming `what` and the reason.
+    """Apply `throw=True`: raise [`bearingjax.SolverError`][] naming `what` and the reason.
 
-    Concrete `result` (outside ``jit``): raises at once. Traced `result`: returns `token` with
-    an ``eqx.error_if`` attached, so that the error is raised at run time. Batched results
+    Concrete `result` (outside `jit`): raises at once. Traced `result`: returns `token` with
+    an `eqx.error_if` attached, so that the error is raised at run time. Batched results
     raise if any member failed, with the count.
     """
     if result.is_traced():
@@ -102,10 +103,10 @@ def raise_if_failed(result, what: str, token=None, detail: str = ""):
 
 
 def first_failure(*checks) -> "RESULTS":
-    """Combine ``(failed, code)`` pairs in order of priority: the first that fails wins.
+    """Combine `(failed, code)` pairs in order of priority: the first that fails wins.
 
     Each `failed` is a boolean array (broadcastable across the pairs); returns a result of the
-    broadcast shape that is ``successful`` where none failed.
+    broadcast shape that is `successful` where none failed.
     """
     value = jnp.asarray(RESULTS.successful._value)
     for failed, code in reversed(checks):
@@ -114,12 +115,12 @@ def first_failure(*checks) -> "RESULTS":
 
 
 def _item(value) -> "RESULTS":
-    """A (possibly batched) :class:`RESULTS` element from its integer value(s)."""
+    """A (possibly batched) [`bearingjax.RESULTS`][] element from its integer value(s)."""
     return eqx.tree_at(lambda r: r._value, RESULTS.successful, value)
 
 
 def where_failed(result, value, fill):
-    """``value`` where `result` is successful, else `fill` (for masking per-sample summaries)."""
+    """`value` where `result` is successful, else `fill` (for masking per-sample summaries)."""
     ok = is_successful(result)
     return jax.tree_util.tree_map(
         lambda v: jnp.where(

@@ -1,22 +1,22 @@
-"""Export of bearing coefficients to ROSS (``ross-rotordynamics``, optional extra ``ross``).
+"""Export of bearing coefficients to ROSS (`ross-rotordynamics`, optional extra `ross`).
 
-What ROSS cannot carry. A ROSS ``BearingElement`` has translational coefficients only
-(``kxx, kxy, kyx, kyy, kzz`` and the same for damping and mass) at one node: no tilt
+What ROSS cannot carry. A ROSS `BearingElement` has translational coefficients only
+(`kxx, kxy, kyx, kyy, kzz` and the same for damping and mass) at one node: no tilt
 stiffness, and no coupling between translation and tilt. A ball bearing has both (rows 3-4 of
-:attr:`BearingCoefficients.stiffness`, from the contact angles and the pitch radius). They are
+`BearingCoefficients.stiffness`, from the contact angles and the pitch radius). They are
 dropped, with a warning. Consequence: in ROSS the shaft's rocking is restrained only by the
 bearings' radial stiffness times their distance from the mass centre. For short spans the
 difference is large: for the paper's spindle (80 mm span, face-to-face) the local
 translation-tilt coupling of the bearings softens the rocking, so ROSS's rocking modes come out
 at 807/895 Hz against bearingjax's 626/714 Hz at 10000 rpm; the radial and axial modes are
 unaffected (1989 and 2534 Hz in both). To see the effect, compare with bearingjax's modes with
-those rows zeroed (:func:`natural_frequencies_without_tilt`); to keep the tilt stiffness in
+those rows zeroed (`natural_frequencies_without_tilt`); to keep the tilt stiffness in
 ROSS, add it by hand (e.g. a short stiff shaft stub with rotational springs).
 
-Speed tables. ROSS interpolates every coefficient over ``frequency`` (rad/s) with
-``scipy.interpolate.UnivariateSpline`` (cubic; ``interp1d`` for 2-3 points), which *extrapolates*
-outside the table without notice. :func:`to_ross` returns an element that warns (default) or
-raises when a speed outside the table is asked for.
+Speed tables. ROSS interpolates every coefficient over `frequency` (rad/s) with
+`scipy.interpolate.UnivariateSpline` (cubic; `interp1d` for 2-3 points), which *extrapolates*
+outside the table without notice. [`bearingjax.to_ross`][] returns an element that warns (default)
+or raises when a speed outside the table is asked for.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ def _guarded_class(ross):
         return _GUARDED["cls"]
 
     class GuardedBearingElement(ross.BearingElement):
-        """A ``ross.BearingElement`` that refuses (or warns about) speeds outside its table."""
+        """A `ross.BearingElement` that refuses (or warns about) speeds outside its table."""
 
         def _guard(self, frequency):
             lo, hi = getattr(self, "_table_range", (None, None))
@@ -92,20 +92,21 @@ def to_ross(
     warn_tilt: bool = True,
     **kwargs,
 ):
-    """A ``ross.BearingElement`` at node `n` with the speed-dependent coefficients.
+    """A `ross.BearingElement` at node `n` with the speed-dependent coefficients.
 
     **Arguments:**
-    - `coefficients`: :class:`BearingCoefficients` (from
-      :func:`~bearingjax.bearing_coefficients`); its speeds become ROSS's ``frequency``
+
+    - `coefficients`: [`bearingjax.BearingCoefficients`][] (from
+      [`bearingjax.bearing_coefficients`][]); its speeds become ROSS's `frequency`
       (rad/s). One speed gives constant coefficients; 2-3 speeds interpolate linearly /
       quadratically; 4 or more by a cubic spline (ROSS's choice).
-    - `outside`: ``"warn"`` (default) or ``"raise"`` when ROSS evaluates the element at a speed
-      outside the table; `guard=False` returns a plain ``ross.BearingElement`` (no check,
-      e.g. to ``save`` it).
+    - `outside`: `"warn"` (default) or `"raise"` when ROSS evaluates the element at a speed
+      outside the table; `guard=False` returns a plain `ross.BearingElement` (no check,
+      e.g. to `save` it).
     - `warn_tilt`: warn that the tilt rows (moments) are dropped.
-    - other keywords go to ``ross.BearingElement`` (``n_link``, ``scale_factor``, ...).
+    - other keywords go to `ross.BearingElement` (`n_link`, `scale_factor`, ...).
 
-    **Raises:** ``ImportError`` naming the extra if ROSS is not installed.
+    **Raises:** `ImportError` naming the extra if ROSS is not installed.
     """
     ross = _import_ross()
     if outside not in ("warn", "raise"):
@@ -148,7 +149,7 @@ def to_ross(
 def natural_frequencies_without_tilt(spindle, coefficients, speed_rpm: float):
     """bearingjax's natural modes of `spindle` at `speed_rpm` with every bearing's tilt rows and
     columns (the part ROSS cannot carry) zeroed, from the coefficients at that speed (which
-    must be in the table). **Returns:** list of :class:`~bearingjax.NaturalMode`."""
+    must be in the table). **Returns:** list of [`bearingjax.NaturalMode`][]."""
     from ._rotor import _modes_from_matrices
 
     sp = spindle.with_speed_rpm(float(speed_rpm))

@@ -3,17 +3,17 @@ point, stiffness by automatic differentiation, and natural frequencies with gyro
 
 Paper gaps resolved here (see README, "Paper errata"):
 
-- **Inertia labels (Table 1 vs Eq 23).** Table 1 calls ``3.985e-3 kg m^2`` radial and
-  ``7.534e-3`` polar, while Eq 23 multiplies the acceleration by ``I_z`` and the gyroscopic
-  term by ``I_r``. For a rotor at ``Omega``, the rocking pair splits by
-  ``f_fwd - f_bwd = I_p Omega / (2 pi I_t)``: the paper's 745 - 657 = 88 Hz at 10000 rpm gives
-  ``I_p / I_t = 0.528 = 3.985 / 7.534``. So the *polar* inertia is 3.985e-3 and the
+- **Inertia labels (Table 1 vs Eq 23).** Table 1 calls `3.985e-3 kg m^2` radial and
+  `7.534e-3` polar, while Eq 23 multiplies the acceleration by `I_z` and the gyroscopic
+  term by `I_r`. For a rotor at `Omega`, the rocking pair splits by
+  `f_fwd - f_bwd = I_p Omega / (2 pi I_t)`: the paper's 745 - 657 = 88 Hz at 10000 rpm gives
+  `I_p / I_t = 0.528 = 3.985 / 7.534`. So the *polar* inertia is 3.985e-3 and the
   *transverse* 7.534e-3: Eq 23 uses the numbers correctly and Table 1's labels are swapped.
-  :class:`Rotor` takes ``polar_inertia`` and ``transverse_inertia`` by name.
-- **Eq 23's first moment equation** reads ``I_r Omega theta_x'`` where the gyroscopic coupling
-  must be ``I_p Omega theta_y'`` (angular momentum ``H = I_p Omega n + I_t theta'``, with
-  ``n = (theta_y, -theta_x, 1)``); we use the latter.
-- **Arrangement.** The paper does not state it. See ``presets.jang_jeong_2004`` for how the
+  [`bearingjax.Rotor`][] takes `polar_inertia` and `transverse_inertia` by name.
+- **Eq 23's first moment equation** reads `I_r Omega theta_x'` where the gyroscopic coupling
+  must be `I_p Omega theta_y'` (angular momentum `H = I_p Omega n + I_t theta'`, with
+  `n = (theta_y, -theta_x, 1)`); we use the latter.
+- **Arrangement.** The paper does not state it. See `presets.jang_jeong_2004` for how the
   rocking frequencies decide it.
 """
 
@@ -63,12 +63,12 @@ class Rotor(eqx.Module):
 
     @property
     def mass_matrix(self) -> Array:
-        """``diag(m, m, m, I_t, I_t)`` for ``q = (x, y, z, theta_x, theta_y)``."""
+        """`diag(m, m, m, I_t, I_t)` for `q = (x, y, z, theta_x, theta_y)`."""
         m, it = self.mass, self.transverse_inertia
         return jnp.diag(jnp.array([m, m, m, it, it], dtype=float))
 
     def gyroscopic_matrix(self, speed) -> Array:
-        """``G`` of ``M q'' + G q' + K q = 0`` (Eq 23, corrected): ``I_p Omega`` couples the
+        """`G` of `M q'' + G q' + K q = 0` (Eq 23, corrected): `I_p Omega` couples the
         tilts."""
         g = self.polar_inertia * speed
         z = jnp.zeros((), dtype=float)
@@ -88,16 +88,17 @@ class Spindle(eqx.Module):
     """A rigid rotor on two or more ball bearings, at one speed, with axial preload.
 
     **Fields:**
-    - `rotor`: :class:`Rotor`.
-    - `bearings`: tuple of :class:`~bearingjax.BallBearing`, one per support.
+
+    - `rotor`: [`bearingjax.Rotor`][].
+    - `bearings`: tuple of [`bearingjax.BallBearing`][], one per support.
     - `positions`: axial position of each bearing from the mass centre (m).
-    - `contact_signs`: contact-angle sign of each bearing, ``+1`` or ``-1`` (static); see
-      ``ARRANGEMENTS`` and :meth:`two_bearing`.
-    - `speed`: rotor speed ``Omega`` (rad/s).
+    - `contact_signs`: contact-angle sign of each bearing, `+1` or `-1` (static); see
+      `ARRANGEMENTS` and [`bearingjax.Spindle.two_bearing`][].
+    - `speed`: rotor speed `Omega` (rad/s).
     - `preload`: axial preload carried by every bearing (N).
-    - `rotating`: ``"inner"`` (default, the paper) or ``"outer"`` ring on the rotor (static).
-    - `preload_mode`: ``"force"`` (the offset is re-solved at the operating speed, a spring
-      preload) or ``"position"`` (the offset that gives `preload` at rest is kept fixed).
+    - `rotating`: `"inner"` (default, the paper) or `"outer"` ring on the rotor (static).
+    - `preload_mode`: `"force"` (the offset is re-solved at the operating speed, a spring
+      preload) or `"position"` (the offset that gives `preload` at rest is kept fixed).
     - `centrifugal`, `gyroscopic`: include F_c and M_G of the balls (static).
     """
 
@@ -159,10 +160,10 @@ class Spindle(eqx.Module):
         arrangement: str = "face_to_face",
         **kwargs,
     ) -> "Spindle":
-        """Two identical bearings at ``-span/2`` and ``+span/2`` around the mass centre.
+        """Two identical bearings at `-span/2` and `+span/2` around the mass centre.
 
         **Arguments:** `span` (m), `preload` (N), `speed_rpm` (rev/min), `arrangement` one of
-        ``"back_to_back"``, ``"face_to_face"``; other keywords go to the fields.
+        `"back_to_back"`, `"face_to_face"`; other keywords go to the fields.
         """
         if arrangement not in ("back_to_back", "face_to_face"):
             raise ValueError(
@@ -188,9 +189,9 @@ class Spindle(eqx.Module):
     def axial_offsets(self, throw: bool = True) -> tuple:
         """Preload compression of each bearing (m): an implicit function of the inputs.
 
-        ``throw=True`` raises :class:`~bearingjax.SolverError` (under ``jit`` at run time) if a
-        preload cannot be carried or solved; ``throw=False`` gives NaN there (use
-        :func:`check_spindle` for the reasons)."""
+        `throw=True` raises [`bearingjax.SolverError`][] (under `jit` at run time) if a
+        preload cannot be carried or solved; `throw=False` gives NaN there (use
+        `check_spindle` for the reasons)."""
         offsets, _, results = _offsets_and_guesses(self)
         if throw:
             return tuple(raise_if_failed(r, "preload_offset", e) for e, r in zip(offsets, results))
@@ -202,7 +203,7 @@ class Spindle(eqx.Module):
 
 
 def ball_azimuths(n_balls: int, cage_angle=0.0):
-    """``(cos psi_j, sin psi_j)`` of ``psi_j = cage_angle + 2 pi (j-1)/Z``."""
+    """`(cos psi_j, sin psi_j)` of `psi_j = cage_angle + 2 pi (j-1)/Z`."""
     psi = cage_angle + (2.0 * jnp.pi / n_balls) * jnp.arange(n_balls, dtype=float)
     return jnp.cos(psi), jnp.sin(psi)
 
@@ -213,18 +214,20 @@ def bearing_loads(
     """Loads of every bearing on the rotor at displacement `q` (Eqs 10-22).
 
     **Arguments:**
-    - `q`: rotor displacement ``(x, y, z, theta_x, theta_y)`` (m, rad), shape ``(5,)``.
-    - `offsets`: preload offsets (default: :meth:`Spindle.axial_offsets`).
+
+    - `q`: rotor displacement `(x, y, z, theta_x, theta_y)` (m, rad), shape `(5,)`.
+    - `offsets`: preload offsets (default: [`bearingjax.Spindle.axial_offsets`][]).
     - `cage_angles`: azimuth of ball 1 in each bearing (rad), default 0.
-    - `perturbations`: per bearing :class:`~bearingjax._bearing.ContactPerturbation` or None.
-    - `guesses`: per bearing ``(x_r, x_z)`` (m) starting the ball solves (broadcast over the
+    - `perturbations`: per bearing [`bearingjax.internal.ContactPerturbation`][] or None.
+    - `guesses`: per bearing `(x_r, x_z)` (m) starting the ball solves (broadcast over the
       balls); default: the centred equilibrium of the preload solve when `offsets` is None,
-      else :func:`~bearingjax._ball.initial_guess`. At light preload and speed one groove
+      else `initial_guess`. At light preload and speed one groove
       geometry can hold two ball equilibria; starting from the preload's picks the operating
       point's.
 
-    **Returns:** ``(loads, balls)``: ``loads`` of shape ``(bearings, 5)`` with
-    ``(F_x, F_y, F_z, M_x, M_y)`` on the rotor (N, N m), and a tuple of :class:`BallState`.
+    **Returns:** `(loads, balls)`: `loads` of shape `(bearings, 5)` with
+    `(F_x, F_y, F_z, M_x, M_y)` on the rotor (N, N m), and a tuple of
+    [`bearingjax.internal.BallState`][].
     """
     q = jnp.asarray(q, float)
     offsets, guesses = _given_or_preload_offsets(spindle, offsets, guesses)
@@ -234,7 +237,7 @@ def bearing_loads(
 
 
 def _bearing_loads(spindle, q, offsets, cage_angles=None, perturbations=None, guesses=None):
-    """Traceable body of :func:`bearing_loads` (offsets given)."""
+    """Traceable body of [`bearingjax.bearing_loads`][] (offsets given)."""
     wi, wo = spindle.race_speeds
     loads, states = [], []
     for k, b in enumerate(spindle.bearings):
@@ -293,8 +296,8 @@ def combine_results(*results):
 
 def ball_result(balls: BallState, batch_ndim: int = 1):
     """Code of a set of solved balls (the last `batch_ndim` axes are the balls):
-    ``ball_equilibrium_not_converged`` if a force balance failed, else ``contact_lost`` if a
-    converged ball touches only one race (or none), else ``nonfinite_value`` if a value is
+    `ball_equilibrium_not_converged` if a force balance failed, else `contact_lost` if a
+    converged ball touches only one race (or none), else `nonfinite_value` if a value is
     NaN/inf."""
     axes = tuple(range(-batch_ndim, 0))
     finite = (
@@ -310,7 +313,7 @@ def ball_result(balls: BallState, batch_ndim: int = 1):
 
 
 class SpindleEquilibrium(eqx.Module):
-    """Result of :func:`check_spindle`: preload offsets (m), ball states, one code per
+    """Result of `check_spindle`: preload offsets (m), ball states, one code per
     bearing (`results`) and the spindle's code (`result`, the first failing bearing's)."""
 
     offsets: tuple
@@ -329,14 +332,15 @@ class SpindleEquilibrium(eqx.Module):
 
 def check_spindle(spindle: "Spindle", q=None, offsets=None) -> SpindleEquilibrium:
     """THE equilibrium check of a spindle ("is there an operating point, and if not, why"),
-    shared by :func:`spindle_operating_point`, :func:`natural_frequencies`, :func:`campbell`
-    and :func:`~bearingjax.prepare`. Traceable (``jit``/``vmap``/``grad``), never raises.
+    shared by [`bearingjax.spindle_operating_point`][], [`bearingjax.natural_frequencies`][],
+    [`bearingjax.campbell`][] and [`bearingjax.prepare`][]. Traceable (`jit`/`vmap`/`grad`), never
+    raises.
 
     Solves every bearing's preload (unless `offsets` are given) and the ball equilibrium at
     rotor displacement `q` (default centred). Per bearing: the preload's code
-    (``preload_not_carried``, ``preload_not_converged``, ``ball_equilibrium_not_converged``),
-    else :func:`ball_result` of its balls (``ball_equilibrium_not_converged``,
-    ``contact_lost``, ``nonfinite_value``).
+    (`preload_not_carried`, `preload_not_converged`, `ball_equilibrium_not_converged`),
+    else `ball_result` of its balls (`ball_equilibrium_not_converged`,
+    `contact_lost`, `nonfinite_value`).
     """
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
     if offsets is None:
@@ -391,10 +395,10 @@ def _stiffness_jit(spindle, q, offsets, guesses=None):
 
 
 def bearing_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> Array:
-    """5x5 stiffness of each bearing, ``K_k = -d(load on rotor)/dq``, by forward-mode AD
+    """5x5 stiffness of each bearing, `K_k = -d(load on rotor)/dq`, by forward-mode AD
     through the implicit ball equilibrium (not finite differences).
 
-    **Returns:** shape ``(bearings, 5, 5)`` (N/m, N/rad, N m/m, N m/rad).
+    **Returns:** shape `(bearings, 5, 5)` (N/m, N/rad, N m/m, N m/rad).
     """
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
     offsets, guesses = _given_or_preload_offsets(spindle, offsets, guesses)
@@ -403,8 +407,8 @@ def bearing_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> A
 
 def rotor_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> Array:
     """Sum of the bearing stiffnesses (5x5) seen by the rotor. `guesses`: per bearing
-    ``(x_r, x_z)`` starting the ball solves (see :func:`bearing_loads`; with `offsets` from
-    :func:`check_spindle`, pass its ``guesses`` too)."""
+    `(x_r, x_z)` starting the ball solves (see [`bearingjax.bearing_loads`][]; with `offsets` from
+    `check_spindle`, pass its `guesses` too)."""
     return bearing_stiffness(spindle, q, offsets, guesses).sum(axis=0)
 
 
@@ -412,7 +416,7 @@ def rotor_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> Arr
 class NaturalMode:
     """A natural mode of the rotor: frequency (Hz), `kind` ("rocking", "radial", "axial"),
     `whirl` ("forward", "backward" or "" when not applicable/degenerate), its multiplicity, and
-    the complex mode shape over ``(x, y, z, theta_x, theta_y)``."""
+    the complex mode shape over `(x, y, z, theta_x, theta_y)`."""
 
     frequency: float
     kind: str
@@ -467,7 +471,8 @@ def _modes_from_matrices(m, g, k, speed, length):
 
 
 class NaturalModes(list):
-    """List of :class:`NaturalMode` with the equilibrium's `result` code (empty on failure)."""
+    """List of [`bearingjax.NaturalMode`][] with the equilibrium's `result` code (empty on
+    failure)."""
 
     result: RESULTS = RESULTS.successful
 
@@ -478,17 +483,17 @@ class NaturalModes(list):
 
 def natural_frequencies(spindle: Spindle, offsets=None, *, throw: bool = True) -> NaturalModes:
     """Natural modes of the spindle about its preloaded operating point, with gyroscopic
-    coupling (Eq 23 linearised: ``M q'' + G q' + K q = 0``, K by AD).
+    coupling (Eq 23 linearised: `M q'' + G q' + K q = 0`, K by AD).
 
-    **Returns:** a :class:`NaturalModes` list of :class:`NaturalMode`, ascending in
+    **Returns:** a `NaturalModes` list of [`bearingjax.NaturalMode`][], ascending in
     frequency; degenerate pairs (the radial translation of an axisymmetric spindle) appear once
-    with ``multiplicity=2``. The paper quotes 657 (backward rocking), 745 (forward rocking),
-    2361 (radial) and 3073 Hz (axial) at 10000 rpm. Its ``result`` is the code of
-    :func:`check_spindle`.
+    with `multiplicity=2`. The paper quotes 657 (backward rocking), 745 (forward rocking),
+    2361 (radial) and 3073 Hz (axial) at 10000 rpm. Its `result` is the code of
+    `check_spindle`.
 
-    **Raises:** with ``throw=True``, :class:`~bearingjax.SolverError` naming the reason when the
-    spindle has no operating point (e.g. ``contact_lost``); with ``throw=False`` the list is
-    empty there and ``result`` holds the code.
+    **Raises:** with `throw=True`, [`bearingjax.SolverError`][] naming the reason when the
+    spindle has no operating point (e.g. `contact_lost`); with `throw=False` the list is
+    empty there and `result` holds the code.
     """
     require_flag("throw", throw)
     if not isinstance(spindle, Spindle):
@@ -516,11 +521,11 @@ def natural_frequencies(spindle: Spindle, offsets=None, *, throw: bool = True) -
 def campbell(spindle: Spindle, speeds_rpm, *, throw: bool = True) -> dict:
     """Natural frequencies over speed (the Campbell diagram's data).
 
-    **Returns:** ``{"speed_rpm": array, mode name: array of Hz}`` with the operating point
-    (preload offsets, contact angles, stiffness) recomputed at every speed. ``throw=True``
-    raises :class:`~bearingjax.SolverError` naming the speed and the reason where there is no
-    operating point; with ``throw=False`` such a speed gives NaN for every mode and the dict
-    has one more key, ``"result"``: a tuple of codes, one per speed.
+    **Returns:** `{"speed_rpm": array, mode name: array of Hz}` with the operating point
+    (preload offsets, contact angles, stiffness) recomputed at every speed. `throw=True`
+    raises [`bearingjax.SolverError`][] naming the speed and the reason where there is no
+    operating point; with `throw=False` such a speed gives NaN for every mode and the dict
+    has one more key, `"result"`: a tuple of codes, one per speed.
     """
     require_flag("throw", throw)
     speeds = [float(n) for n in np.atleast_1d(np.asarray(speeds_rpm, float))]

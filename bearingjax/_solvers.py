@@ -63,7 +63,7 @@ SOLVERS = {
 
 
 def get_solver(name_or_solver):
-    """A Diffrax solver from a name (``"tsit5"``, ``"dopri5"``, ``"dopri8"``, ``"rkf45"``), or
+    """A Diffrax solver from a name (`"tsit5"`, `"dopri5"`, `"dopri8"`, `"rkf45"`), or
     a Diffrax solver as it is."""
     if isinstance(name_or_solver, str):
         try:

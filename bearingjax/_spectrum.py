@@ -1,14 +1,14 @@
 """Spectra of simulated (or measured) signals: the one spectrum definition (jnp, jit/vmap/grad),
 the true amplitude and frequency of a line between bins, and band levels (ISO 15242).
 
-A sinusoid ``A cos(2 pi f t + phi)`` sampled ``n`` times at ``dt`` reads, at bin ``q``,
+A sinusoid `A cos(2 pi f t + phi)` sampled `n` times at `dt` reads, at bin `q`,
 
     S[q] = A e^{i phi} g(q - b) + A e^{-i phi} g(q + b),      b = f n dt (bins),
 
-with ``g(nu) = W(2 pi nu / n) / W(0)`` the window's normalised transform (its "kernel"). The bin
-value ``|S[m]|`` at the bin nearest ``b`` reads ``A |g(m - b)|``: up to 15 % low for Hann and 36 %
+with `g(nu) = W(2 pi nu / n) / W(0)` the window's normalised transform (its "kernel"). The bin
+value `|S[m]|` at the bin nearest `b` reads `A |g(m - b)|`: up to 15 % low for Hann and 36 %
 for a rectangular window when the line lies half-way between bins (scalloping). Fitting this
-model to the three bins around a peak gives ``A`` and ``b`` whatever the window.
+model to the three bins around a peak gives `A` and `b` whatever the window.
 """
 
 from dataclasses import dataclass
@@ -36,8 +36,8 @@ def _require_window(window):
 
 
 def window_function(window: str, n: int) -> np.ndarray:
-    """The (symmetric) window of `n` samples: ``"hann"`` (``np.hanning``), ``"flattop"``
-    (five-term, accurate amplitudes between bins) or ``"rect"``."""
+    """The (symmetric) window of `n` samples: `"hann"` (`np.hanning`), `"flattop"`
+    (five-term, accurate amplitudes between bins) or `"rect"`."""
     _require_window(window)
     if window == "hann":
         return np.hanning(n)
@@ -47,14 +47,14 @@ def window_function(window: str, n: int) -> np.ndarray:
 
 
 def equivalent_noise_bandwidth(window: str, n: int) -> float:
-    """Equivalent noise bandwidth of the window in bins, ``n sum(w^2) / sum(w)^2`` (1 for
-    ``"rect"``, about 1.5 for ``"hann"``, 3.77 for ``"flattop"``)."""
+    """Equivalent noise bandwidth of the window in bins, `n sum(w^2) / sum(w)^2` (1 for
+    `"rect"`, about 1.5 for `"hann"`, 3.77 for `"flattop"`)."""
     w = window_function(window, n)
     return float(n * np.sum(w * w) / np.sum(w) ** 2)
 
 
 def _bin_scale(window, n):
-    """One-sided scaling: ``2/sum(w)``, but ``1/sum(w)`` at 0 Hz and (even n) at Nyquist."""
+    """One-sided scaling: `2/sum(w)`, but `1/sum(w)` at 0 Hz and (even n) at Nyquist."""
     w = window_function(window, n)
     s = np.full(n // 2 + 1, 2.0 / np.sum(w))
     s[0] /= 2.0
@@ -67,13 +67,14 @@ def spectrum_core(signal, window: str = "hann", remove_mean: bool = True) -> jax
     """One-sided complex spectrum: the library's one spectrum definition.
 
     **Arguments:**
-    - `signal`: real samples, shape ``(..., n)`` (any leading batch axes), ``n >= 4``.
-    - `window`: ``"hann"`` (default), ``"flattop"`` or ``"rect"`` (static).
+
+    - `signal`: real samples, shape `(..., n)` (any leading batch axes), `n >= 4`.
+    - `window`: `"hann"` (default), `"flattop"` or `"rect"` (static).
     - `remove_mean`: subtract each signal's mean first (static).
 
-    **Returns:** complex array ``(..., n // 2 + 1)`` on the grid ``k / (n dt)``: ``rfft(x w)``
-    times ``2 / sum(w)`` (``1 / sum(w)`` at 0 Hz and, for even ``n``, at Nyquist), so that a
-    sinusoid of amplitude ``A`` on a bin reads ``|S| = A`` there (a constant ``c`` reads ``c`` at
+    **Returns:** complex array `(..., n // 2 + 1)` on the grid `k / (n dt)`: `rfft(x w)`
+    times `2 / sum(w)` (`1 / sum(w)` at 0 Hz and, for even `n`, at Nyquist), so that a
+    sinusoid of amplitude `A` on a bin reads `|S| = A` there (a constant `c` reads `c` at
     0 Hz). Differentiable (jit, vmap, grad); no check of finiteness (it may be traced).
     """
     x = jnp.asarray(signal)
@@ -88,8 +89,8 @@ def spectrum_core(signal, window: str = "hann", remove_mean: bool = True) -> jax
 
 
 def amplitude_core(signal, window: str = "hann", remove_mean: bool = True) -> jax.Array:
-    """``|spectrum_core(signal, window, remove_mean)|``, written so that its derivative is finite
-    (zero) where a bin is exactly zero. Shape ``(..., n // 2 + 1)``."""
+    """`|spectrum_core(signal, window, remove_mean)|`, written so that its derivative is finite
+    (zero) where a bin is exactly zero. Shape `(..., n // 2 + 1)`."""
     z = spectrum_core(signal, window, remove_mean)
     return safe_sqrt(jnp.real(z) ** 2 + jnp.imag(z) ** 2)
 
@@ -98,7 +99,7 @@ def amplitude_core(signal, window: str = "hann", remove_mean: bool = True) -> ja
 
 
 def _dirichlet(x, n):
-    """``sin(n x/2) / sin(x/2)`` (``n cos(n x/2) / cos(x/2)`` where ``sin(x/2) = 0``)."""
+    """`sin(n x/2) / sin(x/2)` (`n cos(n x/2) / cos(x/2)` where `sin(x/2) = 0`)."""
     s = np.sin(0.5 * x)
     small = np.abs(s) < 1e-12
     return np.where(
@@ -109,7 +110,7 @@ def _dirichlet(x, n):
 
 
 def window_kernel(window: str, n: int, nu) -> np.ndarray:
-    """Normalised complex response ``g(nu) = W(2 pi nu / n) / W(0)`` of the `n`-sample window at
+    """Normalised complex response `g(nu) = W(2 pi nu / n) / W(0)` of the `n`-sample window at
     an offset of `nu` bins (exact, closed form: a sum of shifted Dirichlet kernels)."""
     _require_window(window)
     nu = np.asarray(nu, float)
@@ -128,15 +129,16 @@ def fit_lines(values, bins, window: str, n: int):
     """True frequency (in bins) and amplitude of the line at each peak bin.
 
     **Arguments:**
-    - `values`: one-sided spectrum as :func:`spectrum_core` scales it; complex (preferred: the
-      model then includes the line's negative-frequency image, which matters for ``"rect"``) or
-      magnitudes.
+
+    - `values`: one-sided spectrum as [`bearingjax.internal.spectrum_core`][] scales it; complex
+      (preferred: the model then includes the line's negative-frequency image, which matters for
+      `"rect"`) or magnitudes.
     - `bins`: integer indices of the peaks (local maxima), each with a neighbour on both sides.
     - `window`, `n`: the window and the number of samples the spectrum was made from.
 
-    **Returns:** ``(position, amplitude)`` arrays: the line's position ``m + delta`` in bins and its
-    amplitude. Fits the model of the module docstring to the three bins ``m-1, m, m+1`` by least
-    squares (linear in the complex amplitude; in ``delta``, a grid on ``[-0.75, 0.75]`` then a
+    **Returns:** `(position, amplitude)` arrays: the line's position `m + delta` in bins and its
+    amplitude. Fits the model of the module docstring to the three bins `m-1, m, m+1` by least
+    squares (linear in the complex amplitude; in `delta`, a grid on `[-0.75, 0.75]` then a
     golden-section search); exact for one isolated sinusoid up to the far leakage of other lines
     (and, within a few bins of 0 Hz, of the removed mean).
     """
@@ -204,9 +206,9 @@ def fit_lines(values, bins, window: str, n: int):
 class Spectrum:
     """Single-sided amplitude spectrum: `frequencies` (Hz), `amplitudes` (the signal's unit; a
     sinusoid of amplitude A reads A at its bin, window-corrected), `resolution` = 1/T (Hz),
-    `window`, the signal's `name` and `unit`, and (from :func:`amplitude_spectrum`) the
-    `complex_amplitudes` (``amplitudes == |complex_amplitudes|``) and `n_samples`, which the
-    line interpolation uses (without them it fits magnitudes, for ``n = 2 (bins - 1)``)."""
+    `window`, the signal's `name` and `unit`, and (from [`bearingjax.amplitude_spectrum`][]) the
+    `complex_amplitudes` (`amplitudes == |complex_amplitudes|`) and `n_samples`, which the
+    line interpolation uses (without them it fits magnitudes, for `n = 2 (bins - 1)`)."""
 
     frequencies: np.ndarray
     amplitudes: np.ndarray
@@ -222,8 +224,8 @@ class Spectrum:
         return self.n_samples if self.n_samples is not None else 2 * (len(self.amplitudes) - 1)
 
     def interpolate(self, bins):
-        """True ``(frequency (Hz), amplitude)`` arrays of the lines whose peaks are at the given
-        bin indices (each with a neighbour on both sides), by :func:`fit_lines`."""
+        """True `(frequency (Hz), amplitude)` arrays of the lines whose peaks are at the given
+        bin indices (each with a neighbour on both sides), by `fit_lines`."""
         v = self.complex_amplitudes if self.complex_amplitudes is not None else self.amplitudes
         pos, amp = fit_lines(v, bins, self.window, self.samples)
         return pos * self.resolution, amp
@@ -253,15 +255,15 @@ def amplitude_spectrum(
     remove_mean: bool = True,
 ) -> Spectrum:
     """Single-sided amplitude spectrum of a uniformly sampled real signal (numpy-facing wrapper
-    of :func:`spectrum_core`).
+    of [`bearingjax.internal.spectrum_core`][]).
 
-    **Arguments:** `signal` shape ``(n,)``; `dt` sample interval (s); `window` ``"hann"``
-    (default), ``"flattop"`` or ``"rect"``; `remove_mean` subtracts the static part (the
+    **Arguments:** `signal` shape `(n,)`; `dt` sample interval (s); `window` `"hann"`
+    (default), `"flattop"` or `"rect"`; `remove_mean` subtracts the static part (the
     preload), which would otherwise leak into low bins.
 
-    **Returns:** :class:`Spectrum` with resolution ``1/(n dt)``; its bin values read a line
-    between bins low (scalloping), :func:`find_peaks` and :meth:`Spectrum.amplitude_at` give the
-    true amplitude.
+    **Returns:** [`bearingjax.Spectrum`][] with resolution `1/(n dt)`; its bin values read a line
+    between bins low (scalloping), [`bearingjax.find_peaks`][] and
+    [`bearingjax.Spectrum.amplitude_at`][] give the true amplitude.
 
     **Raises:** ValueError for a signal that is not 1-D with at least 4 finite samples, a
     non-positive `dt` or an unknown window.
@@ -283,9 +285,9 @@ def amplitude_spectrum(
 
 
 class Band(eqx.Module):
-    """A frequency band ``[low_hz, high_hz)`` with a `name` and the `quantity` its level is
-    meant for (``"velocity"`` for ISO 15242; informational: :func:`band_rms` measures whatever
-    signal it gets, see its `derivative`). Edges may be traced (e.g. scaled with a vmapped
+    """A frequency band `[low_hz, high_hz)` with a `name` and the `quantity` its level is
+    meant for (`"velocity"` for ISO 15242; informational: [`bearingjax.band_rms`][] measures
+    whatever signal it gets, see its `derivative`). Edges may be traced (e.g. scaled with a vmapped
     speed)."""
 
     name: str = eqx.field(static=True)
@@ -323,11 +325,11 @@ def iso15242_bands(speed_rpm=None, scale_with_speed: bool = False) -> tuple:
     defined for a test at 1800 rpm.
 
     **Arguments:** `scale_with_speed` (default False: the standard's edges, as an ISO 15242
-    test at 1800 rpm uses them) multiplies the edges by ``speed_rpm / 1800`` so that they keep
+    test at 1800 rpm uses them) multiplies the edges by `speed_rpm / 1800` so that they keep
     their place relative to the bearing's frequencies at another speed; `speed_rpm` (may be
     traced) is then required, and is ignored otherwise.
 
-    **Returns:** tuple of three :class:`Band`.
+    **Returns:** tuple of three [`bearingjax.Band`][].
     """
     if not scale_with_speed:
         return ISO15242_BANDS
@@ -343,23 +345,24 @@ def band_rms(
 ) -> jax.Array:
     """RMS of a signal in frequency bands, from its one-sided spectrum (jit/vmap/grad-able).
 
-    ``rms^2 = sum_{low <= f_k < high} P_k / ENBW``, with ``P_k = |S_k|^2 / 2`` (``|S_k|^2`` at
-    0 Hz and Nyquist), ``S`` as :func:`spectrum_core` scales it and ``ENBW`` the window's
-    :func:`equivalent_noise_bandwidth`: a sinusoid of amplitude ``A`` whose main lobe lies in a
-    band gives ``A / sqrt(2)`` wherever it falls between bins, and white noise gives its RMS; over
-    all bins the result is ``sqrt(sum(w^2 x^2) / sum(w^2))`` exactly (Parseval; with ``"rect"``
+    `rms^2 = sum_{low <= f_k < high} P_k / ENBW`, with `P_k = |S_k|^2 / 2` (`|S_k|^2` at
+    0 Hz and Nyquist), `S` as [`bearingjax.internal.spectrum_core`][] scales it and `ENBW` the
+    window's `equivalent_noise_bandwidth`: a sinusoid of amplitude `A` whose main lobe lies in a
+    band gives `A / sqrt(2)` wherever it falls between bins, and white noise gives its RMS; over
+    all bins the result is `sqrt(sum(w^2 x^2) / sum(w^2))` exactly (Parseval; with `"rect"`
     the RMS of the mean-removed signal).
 
     **Arguments:**
-    - `signal`: samples ``(..., n)`` with `dt` (s), or a :class:`Spectrum` (uses its window and
-      complex amplitudes; `dt`, `window`, `remove_mean` ignored).
-    - `bands`: sequence of :class:`Band` (e.g. :func:`iso15242_bands`) or an array ``(B, 2)`` of
-      ``[low, high)`` edges in Hz.
-    - `derivative`: weight each bin by ``(2 pi f_k)^derivative``: 1 gives velocity from a
-      displacement (ISO 15242 levels), 2 acceleration (a per-bin weighting: exact for lines on
-      bins, within ``~ derivative / b`` relative for a line ``b`` bins from 0 Hz).
 
-    **Returns:** array ``(..., B)`` in the signal's unit (times s^-derivative).
+    - `signal`: samples `(..., n)` with `dt` (s), or a [`bearingjax.Spectrum`][] (uses its window
+      and complex amplitudes; `dt`, `window`, `remove_mean` ignored).
+    - `bands`: sequence of [`bearingjax.Band`][] (e.g. [`bearingjax.iso15242_bands`][]) or an array
+      `(B, 2)` of `[low, high)` edges in Hz.
+    - `derivative`: weight each bin by `(2 pi f_k)^derivative`: 1 gives velocity from a
+      displacement (ISO 15242 levels), 2 acceleration (a per-bin weighting: exact for lines on
+      bins, within `~ derivative / b` relative for a line `b` bins from 0 Hz).
+
+    **Returns:** array `(..., B)` in the signal's unit (times s^-derivative).
 
     **Raises:** ValueError for a band above the Nyquist frequency or bad arguments (when the
     edges are concrete).

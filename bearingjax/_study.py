@@ -1,7 +1,7 @@
 """Configuration files (TOML): what a study needs, with units in the key names, converted to SI
 at the edge and built by the library's own constructors.
 
-Schema (every table and key optional unless noted; ``examples/*.toml`` are complete files)::
+Schema (every table and key optional unless noted; `examples/*.toml` are complete files):
 
     [bearings.<name>]            # one or more bearing types (required)
     n_balls, ball_diameter_mm, pitch_diameter_mm, inner_groove_radius_mm,
@@ -167,20 +167,20 @@ class ConfigError(ValueError):
 class Study:
     """What a configuration file describes.
 
-    - `spindle`: :class:`~bearingjax.Spindle` (SI).
-    - `waviness`: tuple with one :class:`~bearingjax.Waviness` per bearing.
-    - `simulation`: keywords of :func:`~bearingjax.simulate` (SI: ``duration``, ``transient``,
-      ``sample_rate``, ``solver``, ``rtol``, ``atol``) plus ``numerical_damping`` (of
-      :func:`~bearingjax.prepare`) and ``channels`` (list of channel names).
-    - `identification`: dict (``unknowns``: list of ``(Unknown, initial value in SI)``; other
-      keywords of :func:`~bearingjax.identify`; ``measured``: absolute path or None).
-    - `measured`: dict of the ``[measured]`` table (paths absolute) or None.
-    - `output`: absolute output folder (default ``<config folder>/out``).
+    - `spindle`: [`bearingjax.Spindle`][] (SI).
+    - `waviness`: tuple with one [`bearingjax.Waviness`][] per bearing.
+    - `simulation`: keywords of [`bearingjax.simulate`][] (SI: `duration`, `transient`,
+      `sample_rate`, `solver`, `rtol`, `atol`) plus `numerical_damping` (of
+      [`bearingjax.prepare`][]) and `channels` (list of channel names).
+    - `identification`: dict (`unknowns`: list of `(Unknown, initial value in SI)`; other
+      keywords of [`bearingjax.identify`][]; `measured`: absolute path or None).
+    - `measured`: dict of the `[measured]` table (paths absolute) or None.
+    - `output`: absolute output folder (default `<config folder>/out`).
     - `path`: the file read (None when built in Python); `title`.
-    - `monte_carlo`: dict of the ``[monte_carlo]`` table (``distribution``: a tuple of
-      :class:`~bearingjax.WavinessDistribution`/None per bearing; ``samples``, ``seed``,
-      ``chunk_size``, ``workers``, ``damping_ratio``, ``store`` (absolute, or None for
-      ``<output>/store``), ``limits``) or None.
+    - `monte_carlo`: dict of the `[monte_carlo]` table (`distribution`: a tuple of
+      [`bearingjax.WavinessDistribution`][]/None per bearing; `samples`, `seed`,
+      `chunk_size`, `workers`, `damping_ratio`, `store` (absolute, or None for
+      `<output>/store`), `limits`) or None.
     """
 
     spindle: Spindle
@@ -496,8 +496,8 @@ def _si(src, table, d, keymap, skip=()):
 
 
 def parse_config(data: dict, source="<config>", base: Path | None = None) -> Study:
-    """Build a :class:`Study` from a parsed TOML document (`data`, a dict). Paths in it are
-    relative to `base` (default the current folder). Raises :class:`ConfigError`."""
+    """Build a [`bearingjax.Study`][] from a parsed TOML document (`data`, a dict). Paths in it are
+    relative to `base` (default the current folder). Raises [`bearingjax.ConfigError`][]."""
     src = str(source)
     base = Path.cwd() if base is None else Path(base)
     _check_keys(src, "top level", data, _TOP)
@@ -568,7 +568,7 @@ _LAW_COMPONENTS = COMPONENTS
 
 
 def _monte_carlo_from(src, d, spindle, base, folder):
-    """The ``[monte_carlo]`` table: a :class:`~bearingjax.WavinessDistribution` per bearing
+    """The `[monte_carlo]` table: a [`bearingjax.WavinessDistribution`][] per bearing
     and the run's settings."""
     from ._montecarlo.distributions import LAWS, OrderLaw, WavinessDistribution
 
@@ -701,11 +701,11 @@ def _unknowns_from(src, entries, spindle):
 
 
 def load_config(path) -> Study:
-    """Read a study from a TOML file (schema in the docstring of ``bearingjax._study``).
+    """Read a study from a TOML file (schema in the docstring of `bearingjax._study`).
 
-    **Returns:** :class:`Study`. **Raises:** :class:`ConfigError` (a ``ValueError``) naming the
-    file, table and key for unknown keys (with the closest valid name), missing keys and
-    invalid values; ``FileNotFoundError``.
+    **Returns:** [`bearingjax.Study`][]. **Raises:** [`bearingjax.ConfigError`][] (a `ValueError`)
+    naming the file, table and key for unknown keys (with the closest valid name), missing keys and
+    invalid values; `FileNotFoundError`.
     """
     path = Path(path)
     try:

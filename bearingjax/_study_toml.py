@@ -1,5 +1,5 @@
-"""Writing a study file: :func:`to_toml` and :func:`save_config`, the inverse of
-:func:`~bearingjax.load_config` (the schema is in ``_study.py``)."""
+"""Writing a study file: [`bearingjax.to_toml`][] and [`bearingjax.save_config`][], the inverse of
+[`bearingjax.load_config`][] (the schema is in `_study.py`)."""
 
 import math
 from pathlib import Path
@@ -60,8 +60,9 @@ def _f(x):
 
 def to_toml(spindle: Spindle, waviness=None, simulation=None, output=None, title="") -> str:
     """A configuration file (TOML text) for `spindle` (and `waviness`, `simulation` keywords in
-    SI as :class:`Study` holds them, an `output` folder), read back by :func:`load_config` into
-    equal objects. Ball waviness is written per ball (explicit phases)."""
+    SI as [`bearingjax.Study`][] holds them, an `output` folder), read back by
+    [`bearingjax.load_config`][] into equal objects. Ball waviness is written per ball (explicit
+    phases)."""
     lines = [f"# bearingjax configuration{': ' + title if title else ''}"]
     if title:
         lines.append(f"title = {_toml_value(title)}")
@@ -148,5 +149,5 @@ def to_toml(spindle: Spindle, waviness=None, simulation=None, output=None, title
 def save_config(
     path, spindle: Spindle, waviness=None, simulation=None, output=None, title=""
 ) -> Path:
-    """Write :func:`to_toml` to `path` atomically. **Returns:** the path."""
+    """Write [`bearingjax.to_toml`][] to `path` atomically. **Returns:** the path."""
     return atomic_write_bytes(path, to_toml(spindle, waviness, simulation, output, title).encode())

@@ -1,19 +1,19 @@
 """Waviness of races and balls and ball oversize (paper Eqs 1-6, 9).
 
-Race waviness of order ``l`` is a sinusoid fixed to the race: the ball ``j`` at azimuth
-``psi_j = omega_c t + 2 pi (j-1)/Z`` sees the race point at race angle ``psi_j - omega_r t``,
+Race waviness of order `l` is a sinusoid fixed to the race: the ball `j` at azimuth
+`psi_j = omega_c t + 2 pi (j-1)/Z` sees the race point at race angle `psi_j - omega_r t`,
 
     p_j(t) = sum_l A_l cos(l (psi_j - omega_r t) + alpha_l)
            = sum_l A_l cos(-l (omega_r - omega_c) t + 2 pi l (j-1)/Z + alpha_l)      (Eqs 1-4)
 
 Ball waviness spins with the ball; the outer contact is half a ball turn ahead (Eqs 5-6):
-``w_ij = sum_l C_jl cos(l omega_b t + gamma_jl)``,
-``w_oj = sum_l C_jl cos(l omega_b (t + pi/omega_b) + gamma_jl)``. Amplitudes and phases are
+`w_ij = sum_l C_jl cos(l omega_b t + gamma_jl)`,
+`w_oj = sum_l C_jl cos(l omega_b (t + pi/omega_b) + gamma_jl)`. Amplitudes and phases are
 differentiable leaves; orders are static.
 
-Sign conventions (the bearing's local frame), as Eq 10 states them: race waviness ``(p, q)``
-displaces the race's groove-curvature centre along local ``+r`` and ``+z``, and enters the
-groove-centre distance as ``p_i - p_o`` and ``q_i - q_o``. Positive inner waviness stands proud
+Sign conventions (the bearing's local frame), as Eq 10 states them: race waviness `(p, q)`
+displaces the race's groove-curvature centre along local `+r` and `+z`, and enters the
+groove-centre distance as `p_i - p_o` and `q_i - q_o`. Positive inner waviness stands proud
 toward the balls (more compression); positive outer waviness recedes from them (less).
 """
 
@@ -29,9 +29,10 @@ from ._custom_types import Array
 # files, distributions, the misfit, the Monte Carlo) imports these. A new component is a field of
 # Waviness plus an entry here (and its physics in `Waviness.perturbation`).
 RACE_COMPONENTS = ("inner_radial", "outer_radial", "inner_axial", "outer_axial")
-"""Race waviness components (fields of :class:`Waviness` holding a :class:`RaceWaviness`)."""
+"""Race waviness components (fields of [`bearingjax.Waviness`][] holding a
+[`bearingjax.RaceWaviness`][])."""
 COMPONENTS = RACE_COMPONENTS + ("balls",)
-"""Waviness components: the race components and the balls' (a :class:`BallWaviness`)."""
+"""Waviness components: the race components and the balls' (a [`bearingjax.BallWaviness`][])."""
 LINE_FAMILY = {
     "inner_radial": "inner",
     "inner_axial": "inner",
@@ -39,7 +40,7 @@ LINE_FAMILY = {
     "outer_axial": "outer",
     "balls": "ball",
 }
-"""Frequency family of Tables 3-5 (``"inner"``, ``"outer"``, ``"ball"``) of each component."""
+"""Frequency family of Tables 3-5 (`"inner"`, `"outer"`, `"ball"`) of each component."""
 
 
 def _check_orders(orders, what):
@@ -80,7 +81,7 @@ def _check_values(amplitudes, phases, what):
 
 class RaceWaviness(eqx.Module):
     """Sinusoidal waviness of one race surface: `orders` (static ints), `amplitudes` (m) and
-    `phases` (rad), arrays of shape ``(len(orders),)``."""
+    `phases` (rad), arrays of shape `(len(orders),)`."""
 
     orders: tuple = eqx.field(static=True)
     amplitudes: Array = eqx.field(converter=as_float_array)
@@ -121,7 +122,7 @@ class RaceWaviness(eqx.Module):
 
 class BallWaviness(eqx.Module):
     """Waviness of every ball: `orders` (static), `amplitudes` and `phases` of shape
-    ``(balls, len(orders))`` (m, rad)."""
+    `(balls, len(orders))` (m, rad)."""
 
     orders: tuple = eqx.field(static=True)
     amplitudes: Array = eqx.field(converter=as_float_array)
@@ -148,8 +149,8 @@ class BallWaviness(eqx.Module):
     ) -> "BallWaviness":
         """All balls (or the listed `balls`) with one waviness order of one amplitude (m).
 
-        `phases`: ``"random"`` (uniform in [0, 2 pi), reproducible with `seed`; the default
-        used for the paper's cases), ``"identical"`` (all zero), or an array ``(balls,)``.
+        `phases`: `"random"` (uniform in [0, 2 pi), reproducible with `seed`; the default
+        used for the paper's cases), `"identical"` (all zero), or an array `(balls,)`.
         """
         if isinstance(phases, str):
             if phases == "random":
@@ -172,7 +173,7 @@ class BallWaviness(eqx.Module):
         )
 
     def at(self, spin_angle: Array) -> tuple[Array, Array]:
-        """``(w_i, w_o)`` (m) of every ball for a ball spin angle ``omega_b t`` (Eqs 5-6)."""
+        """`(w_i, w_o)` (m) of every ball for a ball spin angle `omega_b t` (Eqs 5-6)."""
         n = self.amplitudes.shape[0]
         if not self.orders:
             z = jnp.zeros((n,)) * spin_angle
@@ -185,11 +186,11 @@ class BallWaviness(eqx.Module):
 
 
 class Waviness(eqx.Module):
-    """All imperfections of one bearing (Eqs 1-6, 9): radial (``p``) and axial (``q``) waviness of
-    the inner and outer race, waviness of each ball and the oversize ``h_j`` of each ball (m).
+    """All imperfections of one bearing (Eqs 1-6, 9): radial (`p`) and axial (`q`) waviness of
+    the inner and outer race, waviness of each ball and the oversize `h_j` of each ball (m).
 
-    Build with keywords, e.g. ``Waviness.none(16)`` or
-    ``Waviness(n_balls=16, inner_radial=RaceWaviness.single(16, 1e-6))``.
+    Build with keywords, e.g. `Waviness.none(16)` or
+    `Waviness(n_balls=16, inner_radial=RaceWaviness.single(16, 1e-6))`.
     """
 
     inner_radial: RaceWaviness
@@ -242,13 +243,13 @@ class Waviness(eqx.Module):
         return self.oversize.shape[0]
 
     def amplitude_arrays(self) -> dict:
-        """``{component: amplitudes (m)}`` of every component, for checks and summaries."""
+        """`{component: amplitudes (m)}` of every component, for checks and summaries."""
         out = {name: getattr(self, name).amplitudes for name in COMPONENTS}
         out["oversize"] = jnp.abs(self.oversize)
         return out
 
     def components(self) -> list:
-        """``(component, order)`` pairs present, for labelling spectra."""
+        """`(component, order)` pairs present, for labelling spectra."""
         out = []
         for name in COMPONENTS:
             fam = LINE_FAMILY[name]
@@ -262,11 +263,11 @@ class Waviness(eqx.Module):
     def perturbation(
         self, cage_angles: Array, inner_angle, outer_angle, spin_angle
     ) -> ContactPerturbation:
-        """:class:`ContactPerturbation` at one instant.
+        """[`bearingjax.internal.ContactPerturbation`][] at one instant.
 
-        **Arguments:** `cage_angles` the ball azimuths ``psi_j`` (rad, shape ``(balls,)``),
-        `inner_angle`/`outer_angle` the race rotation angles ``omega_r t``, `spin_angle`
-        ``omega_b t``.
+        **Arguments:** `cage_angles` the ball azimuths `psi_j` (rad, shape `(balls,)`),
+        `inner_angle`/`outer_angle` the race rotation angles `omega_r t`, `spin_angle`
+        `omega_b t`.
         """
         on_inner = cage_angles - inner_angle
         on_outer = cage_angles - outer_angle
@@ -284,7 +285,7 @@ class Waviness(eqx.Module):
 
 def paper_phase_convention(left: Waviness, right: Waviness) -> tuple[Waviness, Waviness]:
     """Section 3.1: "the radial and axial waviness at the left and right ball bearings have 0 and
-    180 degree phase differences". Returns ``(left, right')`` where the right bearing's race
+    180 degree phase differences". Returns `(left, right')` where the right bearing's race
     waviness phases are set to the left's (radial, 0 deg) and the left's + pi (axial, 180 deg) for
     every order that both bearings share. Orders present in only one bearing are left as they
     are. An explicit helper, never a hidden default.

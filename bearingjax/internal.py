@@ -1,16 +1,16 @@
 # ruff: noqa: I001  (grouped in the order the physics flows, as in bearingjax/__init__.py)
 """Pieces for advanced users and for bearingjax's own notebooks, experiments and tests.
 
-The top level, ``bearingjax``, is the user's API: build a bearing and a spindle, find their
+The top level, `bearingjax`, is the user's API: build a bearing and a spindle, find their
 operating point, simulate, take spectra, identify, run a Monte Carlo. This module holds what lies
-under it (as ``equinox.internal`` does for equinox): the ball-level equilibrium and its inputs, the
+under it (as `equinox.internal` does for equinox): the ball-level equilibrium and its inputs, the
 Hertz constants, the load function and vector field of the time solve, spectrum cores, solver
 pieces, the identification misfit and the independent numpy reference model. These names are
 documented and tested, but they may change between releases without notice; the top level will
 not.
 
-Use them as ``from bearingjax.internal import solve_balls`` or
-``import bearingjax.internal as bji``.
+Use them as `from bearingjax.internal import solve_balls` or
+`import bearingjax.internal as bji`.
 """
 
 # Hertz contact (Eq 13) and one ball's equilibrium (Eqs 9-20).

@@ -41,7 +41,7 @@ def jang_jeong_2004_bearing(material: Material | None = None) -> BallBearing:
 
 
 def jang_jeong_2004_rotor() -> Rotor:
-    """The rotor of Table 1 with the inertia labels corrected (see ``bearingjax._rotor``):
+    """The rotor of Table 1 with the inertia labels corrected (see `bearingjax._rotor`):
     mass 0.86 kg, transverse inertia 7.534e-3 kg m^2, polar inertia 3.985e-3 kg m^2."""
     return Rotor(mass=0.86, transverse_inertia=7.534e-3, polar_inertia=3.985e-3)
 
@@ -73,21 +73,21 @@ def jang_jeong_2004(
 
 
 def jang_jeong_2004_case(case: int, amplitude: float = 1e-6, ball_phases="random", seed: int = 0):
-    """Waviness of the paper's two-bearing cases (Section 3.3), one :class:`Waviness` per bearing
-    (left = bearing 0 at z = -40 mm, right = bearing 1).
+    """Waviness of the paper's two-bearing cases (Section 3.3), one [`bearingjax.Waviness`][] per
+    bearing (left = bearing 0 at z = -40 mm, right = bearing 1).
 
     - case 1: left bearing ball waviness of order 2, right bearing inner race order 16;
     - case 2: left bearing inner race order 15, right bearing outer race order 16.
 
-    Amplitude 1 um (Table 2), radial waviness (``p`` of Eqs 1-2; the paper does not give axial
-    amplitudes for these cases, so ``q = 0``), race phases 0.
+    Amplitude 1 um (Table 2), radial waviness (`p` of Eqs 1-2; the paper does not give axial
+    amplitudes for these cases, so `q = 0`), race phases 0.
 
     **Ball phases.** The paper does not say how the 16 balls' waviness phases relate. With
     identical phases the radial forces of the balls cancel around the pitch circle and ball
-    waviness gives only the axial line ``2 f_b``; the paper's Fig 5 shows the radial lines
-    ``2 f_b +- f_c``, so the balls cannot all be alike. We default to independent uniformly
-    random phases (`seed`), which is also what a real set of balls looks like; ``"identical"``
-    is available to show the difference (``experiments/paper_cases.py --ball-phases``).
+    waviness gives only the axial line `2 f_b`; the paper's Fig 5 shows the radial lines
+    `2 f_b +- f_c`, so the balls cannot all be alike. We default to independent uniformly
+    random phases (`seed`), which is also what a real set of balls looks like; `"identical"`
+    is available to show the difference (`experiments/paper_cases.py --ball-phases`).
     """
     from ._waviness import BallWaviness, RaceWaviness, Waviness
 

@@ -1,10 +1,10 @@
 """Identification of waviness from measured spectra, one concern a file:
 
-- ``measured``: measured spectra and their files (CSV/NPZ, the sample rate as metadata);
-- ``misfit``: unknowns, the bands around their lines, the misfit and its compiled programs;
-- ``identifiability``: what the data cannot say (band, noise floor, phases), standard errors;
-- ``optimisers``: Levenberg-Marquardt, optax L-BFGS/Adam, checks of the first evaluation;
-- ``driver``: `identify`, the driver and its result.
+- `measured`: measured spectra and their files (CSV/NPZ, the sample rate as metadata);
+- `misfit`: unknowns, the bands around their lines, the misfit and its compiled programs;
+- `identifiability`: what the data cannot say (band, noise floor, phases), standard errors;
+- `optimisers`: Levenberg-Marquardt, optax L-BFGS/Adam, checks of the first evaluation;
+- `driver`: `identify`, the driver and its result.
 """
 
 from .driver import IdentificationResult as IdentificationResult

@@ -1,10 +1,11 @@
 """Identify waviness from measured spectra through the whole differentiable simulation.
 
 The driver: check the arguments and the starting values (refusing implausible ones before
-anything is compiled), set aside the unknowns the data cannot inform (:mod:`._identifiability`),
-fit the others (:mod:`._optimisers` on the misfit of :mod:`._misfit`), and assess the optimum
-(standard errors, identifiability). Gradients are reverse mode through Diffrax (checkpointed)
-and the implicit ball equilibria, Jacobians forward mode; never finite differences.
+anything is compiled), set aside the unknowns the data cannot inform
+(`bearingjax._identify.identifiability`), fit the others (`bearingjax._identify.optimisers` on the
+misfit of `bearingjax._identify.misfit`), and assess the optimum (standard errors,
+identifiability). Gradients are reverse mode through Diffrax (checkpointed) and the implicit ball
+equilibria, Jacobians forward mode; never finite differences.
 """
 
 import time
@@ -39,7 +40,7 @@ _AMPLITUDE_LIMIT = 1e-3
 
 @dataclass
 class IdentificationResult:
-    """Result of :func:`identify`.
+    """Result of [`bearingjax.identify`][].
 
     - `unknowns`, `values` (physical units: m, rad), `standard_errors` (NaN where not
       identifiable), `identifiable` (bool per unknown) and `notes` (why not). An unknown the
@@ -48,13 +49,13 @@ class IdentificationResult:
     - `loss_history` (per iteration, best start), `loss`, `starts` (final loss of every start).
     - `iterations`, `converged`, `message` (of the best start); `evaluations`: calls of the
       compiled loss-and-gradient (or Jacobian) program, each covering all starts.
-    - `result`: :class:`~bearingjax.RESULTS` code: ``successful``,
-      ``identification_not_converged``, or the failure of the simulation at the start.
-    - `measured`, `fitted` (:class:`MeasuredSpectrum` of the model at the optimum; None when
+    - `result`: [`bearingjax.RESULTS`][] code: `successful`,
+      `identification_not_converged`, or the failure of the simulation at the start.
+    - `measured`, `fitted` ([`bearingjax.MeasuredSpectrum`][] of the model at the optimum; None when
       nothing was simulated), `waviness`.
-    - `lines`: ``(frequency, label)`` of the lines of the unknowns' components (Table 3).
+    - `lines`: `(frequency, label)` of the lines of the unknowns' components (Table 3).
     - `start_values`: final values of every start (starts x fitted unknowns).
-    - `method`: ``"time"`` or ``"linear"``, how the model spectra were computed.
+    - `method`: `"time"` or `"linear"`, how the model spectra were computed.
     """
 
     unknowns: list
@@ -173,37 +174,38 @@ def identify(
     """Identify waviness amplitudes/phases from a measured spectrum.
 
     **Arguments:**
-    - `model`: :class:`RotorModel` of the spindle (:func:`prepare`).
-    - `measured`: :class:`MeasuredSpectrum` (magnitude or complex). Its grid and sample rate
-      fix the record: duration ``1/df``, ``sample_rate/df`` samples; the grid may stop below
+
+    - `model`: [`bearingjax.RotorModel`][] of the spindle ([`bearingjax.prepare`][]).
+    - `measured`: [`bearingjax.MeasuredSpectrum`][] (magnitude or complex). Its grid and sample rate
+      fix the record: duration `1/df`, `sample_rate/df` samples; the grid may stop below
       Nyquist. The simulation runs `transient` seconds first.
-    - `unknowns`: list of :class:`Unknown`.
-    - `template`: waviness tuple (one :class:`Waviness` per bearing) holding the known values
-      and the structure (orders) of the unknown ones.
+    - `unknowns`: list of [`bearingjax.Unknown`][].
+    - `template`: waviness tuple (one [`bearingjax.Waviness`][] per bearing) holding the known
+      values and the structure (orders) of the unknown ones.
     - `initial`: starting values (physical units: m, rad), default the template's.
     - `sample_rate`: of the measured record (Hz) when `measured` carries none (else it must
       agree with it).
     - `optimiser`:
-        - ``"levenberg-marquardt"`` (default): Gauss-Newton steps with Marquardt's damping on
+        - `"levenberg-marquardt"` (default): Gauss-Newton steps with Marquardt's damping on
           the forward-mode Jacobian of the residuals (the same Jacobian gives the standard
           errors). The misfit is a sum of squares of few unknowns, the case Gauss-Newton is
           made for: 3 iterations on twin experiments 1 and 2 against 8-12 for L-BFGS, and
-          the fastest in wall time (``experiments/benchmark_identify.py``);
-        - ``"lbfgs"``: optax L-BFGS directions with a backtracking (Armijo) line search and
+          the fastest in wall time (`experiments/benchmark_identify.py`);
+        - `"lbfgs"`: optax L-BFGS directions with a backtracking (Armijo) line search and
           expansion; every trial point is one evaluation of one compiled loss-and-gradient
           program (reverse mode);
-        - ``"adam"``: optax Adam with an exponentially decaying learning rate `learning_rate`.
+        - `"adam"`: optax Adam with an exponentially decaying learning rate `learning_rate`.
     - `steps`: most iterations.
     - `starts`: number of starts; extra starts draw the unknown phases uniformly at random and
       scale the starting amplitudes by random factors in [1/2, 2] (multi-start), all evaluated
-      together with ``vmap`` in one compiled program; the best is returned.
+      together with `vmap` in one compiled program; the best is returned.
     - `band_bins`: half-width of the bands around the unknowns' lines (bins).
-    - `amplitude`: misfit of a magnitude spectrum in the bands: ``"log"`` (relative errors,
+    - `amplitude`: misfit of a magnitude spectrum in the bands: `"log"` (relative errors,
       every line counts, floor 60 dB below the strongest band bin; the default with
-      ``method="time"``) or ``"linear"`` (absolute errors, normalised by the strongest band bin:
-      the strong lines dominate; the default with ``method="linear"``, whose model lacks the
+      `method="time"`) or `"linear"` (absolute errors, normalised by the strongest band bin:
+      the strong lines dominate; the default with `method="linear"`, whose model lacks the
       weak second-order lines that a log misfit would make it chase: measured on case 1 at
-      1 um, the inner-race amplitude came out 30 % high with ``"log"``).
+      1 um, the inner-race amplitude came out 30 % high with `"log"`).
       Complex spectra are always compared on their real and imaginary parts.
     - `broadband_weight`: weight of the whole-spectrum term (linear amplitude).
     - `rtol`, `atol`: tolerances of the simulation.
@@ -211,23 +213,23 @@ def identify(
       the optimum the loss is the noise; 1e-3 leaves an error of about 0.03 standard errors).
     - `xtol`: or when no unknown moves by more than this (log amplitude, or radians).
     - `progress`: print iteration, loss, parameters and time.
-    - `throw`: True raises :class:`SolverError` when the optimiser stops before converging
+    - `throw`: True raises [`bearingjax.SolverError`][] when the optimiser stops before converging
       (or the simulation fails at every start); False returns the result with its code.
-    - `method`: how the model spectra are computed. ``"time"`` (default): the Diffrax time
-      solve, every line of Tables 3-5. ``"linear"``: the first-order frequency-domain path
-      (:func:`~bearingjax.linear_response`; the record is synthesised from its lines at the
+    - `method`: how the model spectra are computed. `"time"` (default): the Diffrax time
+      solve, every line of Tables 3-5. `"linear"`: the first-order frequency-domain path
+      ([`bearingjax.linear_response`][]; the record is synthesised from its lines at the
       record's sample times and analysed as a simulated one), no time stepping: a fast first
-      pass for small waviness, whose result is a good `initial` for a ``"time"`` refinement
-      (``notebooks/03_identification.ipynb``). It has none of the second-order lines (Tables
-      4-5) and no start-up transient; it refuses (``SolverError``) spindles whose stiffness
-      depends on the cage angle, as :func:`~bearingjax.linearise` does. `rtol`/`atol` are unused.
+      pass for small waviness, whose result is a good `initial` for a `"time"` refinement
+      (`notebooks/03_identification.ipynb`). It has none of the second-order lines (Tables
+      4-5) and no start-up transient; it refuses (`SolverError`) spindles whose stiffness
+      depends on the cage angle, as [`bearingjax.linearise`][] does. `rtol`/`atol` are unused.
 
-    **Returns:** :class:`IdentificationResult`.
+    **Returns:** [`bearingjax.IdentificationResult`][].
 
     **Raises:** ValueError for bad input, refused before anything is compiled: NaN or inf
     starts, amplitudes <= 0 or > 1 mm (micrometres given as metres), no sample rate; and at
     the first evaluation: line levels of the model and the measurement 1000x apart (units), a
-    misfit with zero derivatives. :class:`SolverError` as for `throw`.
+    misfit with zero derivatives. [`bearingjax.SolverError`][] as for `throw`.
 
     The first call with a given structure (model, unknowns, template orders, channels, grid)
     compiles the loss and its derivatives (about 20-40 s); later calls of the same structure
@@ -283,7 +285,7 @@ def identify(
 
 
 def _fit(optimiser, pb, thetas, template, is_complex, **kw) -> dict:
-    """Run the optimiser and assess the best start: the fit's fields for :func:`_merge`."""
+    """Run the optimiser and assess the best start: the fit's fields for `_merge`."""
     thetas, losses, history, iters, evals, message = run(optimiser, pb, thetas, **kw)
     best = int(np.nanargmin(np.where(np.isfinite(losses), losses, np.nan)))
     a = assess(pb, template, is_complex, thetas[best])

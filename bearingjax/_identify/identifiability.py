@@ -41,7 +41,7 @@ _FLOOR_MIN_BINS = 8
 
 
 def active_components(waviness) -> set:
-    """``(bearing, component, order)`` of every waviness component (one of ``COMPONENTS``)
+    """`(bearing, component, order)` of every waviness component (one of `COMPONENTS`)
     with a non-zero amplitude."""
     out = set()
     for k, w in enumerate(waviness):
@@ -78,7 +78,7 @@ def shares_lines(model, current, u, active, f, width) -> bool:
 def noise_floor(measured, model, waviness) -> dict:
     """Per channel: the median magnitude of the bins away from every line the waviness
     predicts (Tables 3-5, harmonics and sidebands, the shaft frequency) and above the lowest
-    bins; 0 where fewer than ``_FLOOR_MIN_BINS`` such bins remain (no estimate)."""
+    bins; 0 where fewer than `_FLOOR_MIN_BINS` such bins remain (no estimate)."""
     f = np.asarray(measured.frequencies)
     df = measured.resolution
     away = f > MIN_LINE_BINS * df
@@ -90,7 +90,7 @@ def noise_floor(measured, model, waviness) -> dict:
 
 
 def unseen(model, measured, unknowns, waviness, band_bins) -> dict:
-    """``{index: reason}`` of the unknowns the measured spectrum cannot inform: no line of
+    """`{index: reason}` of the unknowns the measured spectrum cannot inform: no line of
     their component inside the band, or every such line at or below the noise floor."""
     f = np.asarray(measured.frequencies)
     df = measured.resolution
@@ -123,7 +123,7 @@ def unseen(model, measured, unknowns, waviness, band_bins) -> dict:
 
 
 def phases_unseen(model, measured, unknowns, start, band_bins) -> dict:
-    """``{index: reason}`` of phases a magnitude spectrum cannot see: time-shift invariance
+    """`{index: reason}` of phases a magnitude spectrum cannot see: time-shift invariance
     makes the magnitude of a line blind to the phase of the one component that makes it."""
     if measured.is_complex:
         return {}
@@ -170,7 +170,7 @@ def assess(pb, template, is_complex, theta) -> Assessment:
 
     A phase is judged against what its own component's amplitude does to the data: that
     amplitude's column, either an unknown already or an extra ("twin") column. (In a complex
-    spectrum a component's line is ``a e^{i phi}`` times its response: the phase and
+    spectrum a component's line is `a e^{i phi}` times its response: the phase and
     log-amplitude columns have the same norm, no twin is needed.)
     """
     unknowns = pb.unknowns

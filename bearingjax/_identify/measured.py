@@ -1,8 +1,8 @@
 """Measured spectra and their files: what identification compares the model with.
 
-A :class:`MeasuredSpectrum` is a single-sided spectrum on a uniform grid ``k df`` with its
-sample rate, which fixes the record the model is simulated for (``n = sample_rate / df``
-samples). The sample rate is data: it comes from the signals (:meth:`from_signals`), from a
+A [`bearingjax.MeasuredSpectrum`][] is a single-sided spectrum on a uniform grid `k df` with its
+sample rate, which fixes the record the model is simulated for (`n = sample_rate / df`
+samples). The sample rate is data: it comes from the signals (`from_signals`), from a
 file's metadata, or from the caller; it is never guessed from the last bin (an analyser export
 that stops below Nyquist would otherwise be modelled at the wrong rate).
 """
@@ -23,7 +23,7 @@ from .._spectrum import spectrum_core
 # of _spectrum.py once that lands (same window, mean removal and 2/sum(w) scaling).
 def _spectrum_jnp(x):
     """Single-sided complex spectrum (Hann, mean removed, a sinusoid of amplitude A reads A):
-    the library's one spectrum definition, :func:`bearingjax.spectrum_core`."""
+    the library's one spectrum definition, [`bearingjax.internal.spectrum_core`][]."""
     return spectrum_core(x, "hann", remove_mean=True)
 
 
@@ -40,14 +40,14 @@ def _check_rate(sample_rate, where: str):
 
 @dataclass(frozen=True)
 class MeasuredSpectrum:
-    """A measured single-sided spectrum on a uniform grid ``k df`` (k = 0..n-1), one array per
-    channel (channel names as in :meth:`SimulationResult.channels`, e.g. ``"Fz[0]"``, ``"x"``).
+    """A measured single-sided spectrum on a uniform grid `k df` (k = 0..n-1), one array per
+    channel (channel names as in [`bearingjax.SimulationResult.channels`][], e.g. `"Fz[0]"`, `"x"`).
 
     - `is_complex`: complex values are order-tracked (phases referenced to the first sample).
-    - `units`: ``{channel: unit}`` (checked by the loaders' `units=`).
+    - `units`: `{channel: unit}` (checked by the loaders' `units=`).
     - `sample_rate`: of the time record the spectrum was computed from (Hz); the record has
-      ``sample_rate / df`` samples. The grid may stop below Nyquist (an analyser's export).
-      None when unknown: :func:`~bearingjax.identify` then needs its `sample_rate=`.
+      `sample_rate / df` samples. The grid may stop below Nyquist (an analyser's export).
+      None when unknown: [`bearingjax.identify`][] then needs its `sample_rate=`.
     """
 
     frequencies: np.ndarray
@@ -84,11 +84,11 @@ class MeasuredSpectrum:
 
     @property
     def n_samples(self) -> int:
-        """Samples of the time record: ``sample_rate / df`` (needs `sample_rate`)."""
+        """Samples of the time record: `sample_rate / df` (needs `sample_rate`)."""
         return self.record(None)[1]
 
     def record(self, sample_rate=None) -> tuple:
-        """``(sample_rate, n_samples)`` of the time record: `sample_rate` (Hz) given here, or
+        """`(sample_rate, n_samples)` of the time record: `sample_rate` (Hz) given here, or
         the spectrum's own; refuses two different ones, or none."""
         given = _check_rate(sample_rate, "sample_rate")
         own = self.sample_rate
@@ -136,7 +136,8 @@ class MeasuredSpectrum:
         return cls(f, ch, is_complex, dict(units or {}), fs)
 
     def save_npz(self, path):
-        """Write atomically to an ``.npz`` file (read back by :meth:`load_npz`)."""
+        """Write atomically to an `.npz` file (read back by
+        [`bearingjax.MeasuredSpectrum.load_npz`][])."""
         d = {"frequencies": self.frequencies, "is_complex": np.array(self.is_complex)}
         if self.sample_rate is not None:
             d["sample_rate"] = np.array(self.sample_rate)
@@ -147,9 +148,9 @@ class MeasuredSpectrum:
         return atomic_write_bytes(path, buf.getvalue())
 
     def save_csv(self, path):
-        """Write atomically to a CSV file (read back by :meth:`load_csv`): metadata lines
-        ``# sample_rate_hz=<fs>`` and ``# unit:<chan>=<unit>``, then a header
-        ``frequency_hz,<chan>[,<chan>_imag]...``, one row per frequency."""
+        """Write atomically to a CSV file (read back by [`bearingjax.MeasuredSpectrum.load_csv`][]):
+        metadata lines `# sample_rate_hz=<fs>` and `# unit:<chan>=<unit>`, then a header
+        `frequency_hz,<chan>[,<chan>_imag]...`, one row per frequency."""
         cols, names = [np.asarray(self.frequencies, float)], ["frequency_hz"]
         for k, v in self.channels.items():
             v = np.asarray(v)
@@ -174,9 +175,9 @@ class MeasuredSpectrum:
 
     @classmethod
     def load_npz(cls, path, channels=None, units=None, sample_rate=None) -> "MeasuredSpectrum":
-        """Read an ``.npz`` written by :meth:`save_npz` (keys ``frequencies``, ``is_complex``,
-        ``channel:<name>``, ``unit:<name>``, ``sample_rate``). `sample_rate` (Hz) is required
-        when the file has none."""
+        """Read an `.npz` written by [`bearingjax.MeasuredSpectrum.save_npz`][] (keys `frequencies`,
+        `is_complex`, `channel:<name>`, `unit:<name>`, `sample_rate`). `sample_rate` (Hz) is
+        required when the file has none."""
         z = np.load(path)
         if "frequencies" not in z:
             raise ValueError(f"{path}: no 'frequencies' array")
@@ -198,10 +199,10 @@ class MeasuredSpectrum:
 
     @classmethod
     def load_csv(cls, path, channels=None, units=None, sample_rate=None) -> "MeasuredSpectrum":
-        """Read a CSV: optional metadata lines ``# key=value`` (``sample_rate_hz``,
-        ``unit:<chan>``), then a header ``frequency_hz,<chan>[,<chan>_imag]...``; a channel with
-        a ``_imag`` column is complex (real part in ``<chan>``). `sample_rate` (Hz) is required
-        when the file has no ``sample_rate_hz`` line."""
+        """Read a CSV: optional metadata lines `# key=value` (`sample_rate_hz`,
+        `unit:<chan>`), then a header `frequency_hz,<chan>[,<chan>_imag]...`; a channel with
+        a `_imag` column is complex (real part in `<chan>`). `sample_rate` (Hz) is required
+        when the file has no `sample_rate_hz` line."""
         meta, skip = {}, 0
         with open(path) as fh:
             for line in fh:
@@ -264,7 +265,7 @@ class MeasuredSpectrum:
 
 
 def _record_length(fs: float, df: float, f_last: float, where: str) -> int:
-    """Samples ``n = fs / df`` of the record; refuses a rate that is not a whole number of bins
+    """Samples `n = fs / df` of the record; refuses a rate that is not a whole number of bins
     or that puts the grid's last bin above Nyquist."""
     n = fs / df
     if abs(n - round(n)) > 1e-6 * n:

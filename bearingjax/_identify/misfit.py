@@ -1,8 +1,8 @@
 """The misfit: model spectra against a measured one, on bands around the unknowns' lines.
 
-The unknowns (:class:`Unknown`) are chosen waviness amplitudes and phases of chosen bearings;
-everything else is known (the template). Amplitudes are parametrised by their logarithm (so
-they stay positive without clipping), phases are free angles (only cos/sin of them enter the
+The unknowns ([`bearingjax.Unknown`][]) are chosen waviness amplitudes and phases of chosen
+bearings; everything else is known (the template). Amplitudes are parametrised by their logarithm
+(so they stay positive without clipping), phases are free angles (only cos/sin of them enter the
 model). The band residuals compare model and measured spectra around the lines the unknown
 components produce (Table 3), on log amplitude (magnitude spectra) or on the real and imaginary
 parts (order-tracked spectra), plus a small broadband term. Three compiled programs evaluate
@@ -40,8 +40,8 @@ _LOAD_CHANNELS = ("Fx", "Fy", "Fz", "Mx", "My")
 
 @dataclass(frozen=True)
 class Unknown:
-    """One unknown: `bearing` index, waviness `component` (one of ``COMPONENTS``), `order`,
-    `kind` ``"amplitude"`` (m) or ``"phase"`` (rad). For ball waviness, `ball` selects one
+    """One unknown: `bearing` index, waviness `component` (one of `COMPONENTS`), `order`,
+    `kind` `"amplitude"` (m) or `"phase"` (rad). For ball waviness, `ball` selects one
     ball; None means the parameter is shared by all balls (their amplitudes are scaled together,
     or their phases shifted together)."""
 
@@ -64,7 +64,7 @@ class Unknown:
 
     @property
     def lines_key(self) -> tuple:
-        """``(bearing, line component, order)``: what fixes the unknown's lines."""
+        """`(bearing, line component, order)`: what fixes the unknown's lines."""
         return (self.bearing, LINE_FAMILY[self.component], self.order)
 
 
@@ -120,8 +120,8 @@ def channel_names(model) -> list:
 
 def component_lines(model, bearing, component, order, f=None) -> list:
     """Principal lines (Table 3, first two harmonics) of one waviness component (`component` in
-    ``"inner"``/``"outer"``/``"ball"``); with a grid `f`, only those inside it (lines below
-    ``MIN_LINE_BINS`` bins are left out)."""
+    `"inner"`/`"outer"`/`"ball"`); with a grid `f`, only those inside it (lines below
+    `MIN_LINE_BINS` bins are left out)."""
     lines = principal_lines(line_contexts(model)[bearing], component, order, 2)
     if f is None:
         return lines
@@ -134,7 +134,7 @@ def line_frequencies(model, bearing, component, order, f=None) -> np.ndarray:
 
 
 def labelled_lines(model, unknowns, f) -> list:
-    """``(frequency, label)`` of the unknowns' lines inside the band, for plots."""
+    """`(frequency, label)` of the unknowns' lines inside the band, for plots."""
     return [
         (
             float(ln.frequency),
@@ -209,7 +209,7 @@ def make_problem(
 ) -> Problem:
     """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`; the record
     from the measured grid and its sample rate (`sample_rate`, or the spectrum's own); the
-    model spectra from `method` (``"time"`` or ``"linear"``)."""
+    model spectra from `method` (`"time"` or `"linear"`)."""
     names = tuple(measured.channels)
     f = np.asarray(measured.frequencies)
     rate, n = measured.record(sample_rate)
@@ -261,7 +261,7 @@ def to_theta(values, unknowns) -> np.ndarray:
 def model_spectra(theta, pb: Problem, adjoint):
     """Model spectra on the measured grid and a flag: True where the simulation succeeded.
 
-    With ``pb.method == "linear"`` the record is synthesised from the first-order lines at the
+    With `pb.method == "linear"` the record is synthesised from the first-order lines at the
     record's sample times (the same times and phases as the time solve's record after its
     transient) and goes through the same spectrum as a simulated one; it has no start-up
     transient and none of the second-order lines (Tables 4-5)."""
@@ -342,7 +342,7 @@ def forward(thetas, pb):
 
 @eqx.filter_jit
 def jacobians(thetas, pb):
-    """Residual vectors, their Jacobians (forward mode: Diffrax ``ForwardMode``, one tangent
+    """Residual vectors, their Jacobians (forward mode: Diffrax `ForwardMode`, one tangent
     per unknown), the model spectra and the losses, for a batch of points."""
 
     def one(theta):

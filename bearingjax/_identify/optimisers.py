@@ -3,14 +3,14 @@ program per evaluation, driven from Python so that every trial point reuses it):
 Levenberg-Marquardt on the forward-mode residual Jacobian, optax L-BFGS directions with a
 backtracking line search, optax Adam.
 
-Each returns ``(thetas, losses, history, iterations, evaluations, messages)``; a start whose
-message begins with ``"converged"`` met its criterion. The first evaluation is checked before
-any iteration (:func:`check_start`): a start where the simulation fails everywhere, a model
+Each returns `(thetas, losses, history, iterations, evaluations, messages)`; a start whose
+message begins with `"converged"` met its criterion. The first evaluation is checked before
+any iteration (`check_start`): a start where the simulation fails everywhere, a model
 whose line levels are wildly off the measured ones (wrong units), or a misfit that cannot move
 (zero or non-finite derivatives) is refused with the likely cause.
 
-Why not optimistix's ``LevenbergMarquardt``: on the same residuals, from the same start (twin
-experiment 1, 16 ms at 6 kHz, ``experiments/benchmark_identify.py --optimistix``, 2-core CPU)
+Why not optimistix's `LevenbergMarquardt`: on the same residuals, from the same start (twin
+experiment 1, 16 ms at 6 kHz, `experiments/benchmark_identify.py --optimistix`, 2-core CPU)
 it took 10 steps against 3 iterations here, 22.8 s warm against 14.1 s (which includes the
 standard errors' Jacobian) and 96.6 s against 66.9 s on the first call; and its whole loop is
 one program, so the standard errors would need the Jacobian program compiled besides. optax's
@@ -40,7 +40,7 @@ def check_start(pb, vals, spectra, deriv):
     """Refuse a start the optimiser cannot use, with the likely cause.
 
     `vals`: losses of the starts; `spectra`: per channel, model spectra of the starts;
-    `deriv`: gradients ``(starts, p)`` or Jacobians ``(starts, m, p)``.
+    `deriv`: gradients `(starts, p)` or Jacobians `(starts, m, p)`.
     """
     if not np.any(np.isfinite(vals)):
         raise SolverError(
@@ -256,7 +256,7 @@ def levenberg_marquardt(pb, thetas, *, steps, tolerance, xtol, progress, t_start
 
 
 def run(optimiser, pb, thetas, **kw):
-    """Run `optimiser` (one of ``OPTIMISERS``) from the batch of starts `thetas`."""
+    """Run `optimiser` (one of `OPTIMISERS`) from the batch of starts `thetas`."""
     fn = levenberg_marquardt if optimiser == "levenberg-marquardt" else lbfgs_or_adam
     # optax's L-BFGS mixes int32 and int64 counters, which strict dtype promotion refuses:
     # run the optimiser under standard promotion (our own code is strict-clean).

@@ -1,12 +1,12 @@
 """Monte Carlo of random waviness, one concern a file:
 
-- ``distributions``: waviness distributions (order laws), sampling, the seed-to-key rule;
-- ``summary``: what each sample keeps (band levels, Table 3 lines, contact loads);
-- ``linear``: the same summaries by the first-order frequency-domain path;
-- ``runner``: the run record, blocks of lanes, chunks, processes, Dask, devices;
-- ``store``: the resumable per-chunk store and its manifest;
-- ``result``: the per-sample table, its summary and plots; ``statistics``: percentiles and
-  exceedance with intervals; ``sensitivities``: pathwise derivatives; ``progress``: the bar.
+- `distributions`: waviness distributions (order laws), sampling, the seed-to-key rule;
+- `summary`: what each sample keeps (band levels, Table 3 lines, contact loads);
+- `linear`: the same summaries by the first-order frequency-domain path;
+- `runner`: the run record, blocks of lanes, chunks, processes, Dask, devices;
+- `store`: the resumable per-chunk store and its manifest;
+- `result`: the per-sample table, its summary and plots; `statistics`: percentiles and
+  exceedance with intervals; `sensitivities`: pathwise derivatives; `progress`: the bar.
 """
 
 from .distributions import OrderLaw as OrderLaw

@@ -1,16 +1,16 @@
 """Random waviness: distributions of bearing imperfections for Monte Carlo studies.
 
-A :class:`WavinessDistribution` describes one bearing: for each component (inner/outer race,
-radial and axial; balls) a set of orders (static) with an :class:`OrderLaw` giving the law of
-each order's amplitude, plus a normal ball oversize. Phases are uniform in ``[0, 2 pi)``.
+A [`bearingjax.WavinessDistribution`][] describes one bearing: for each component (inner/outer race,
+radial and axial; balls) a set of orders (static) with an [`bearingjax.OrderLaw`][] giving the law
+of each order's amplitude, plus a normal ball oversize. Phases are uniform in `[0, 2 pi)`.
 Balls are independent of one another (waviness and oversize).
 
 Sampling is pure and reparameterised: a key fixes the uniform/normal draws, and amplitudes are
-smooth functions of the law parameters (``fixed``: ``a``; ``uniform`` up to a tolerance ``t``:
-``t u``; ``rayleigh`` with RMS ``r``: ``r sqrt(-log u)``; ``lognormal`` with median ``m`` and
-log-spread ``s``: ``m exp(s n)``), so ``jax.grad`` with respect to the parameters at fixed
-keys is the pathwise derivative. Sample ``i`` of a study with seed ``s`` is drawn from
-``jax.random.fold_in(jax.random.key(s), i)`` (:func:`sample_key`), whatever the chunking.
+smooth functions of the law parameters (`fixed`: `a`; `uniform` up to a tolerance `t`:
+`t u`; `rayleigh` with RMS `r`: `r sqrt(-log u)`; `lognormal` with median `m` and
+log-spread `s`: `m exp(s n)`), so `jax.grad` with respect to the parameters at fixed
+keys is the pathwise derivative. Sample `i` of a study with seed `s` is drawn from
+`jax.random.fold_in(jax.random.key(s), i)` ([`bearingjax.sample_key`][]), whatever the chunking.
 """
 
 import equinox as eqx
@@ -39,12 +39,13 @@ class OrderLaw(eqx.Module):
     """Amplitude laws of a set of waviness orders.
 
     **Fields:**
+
     - `orders`: static tuple of distinct integers >= 1 (any number, e.g. 100).
-    - `laws`: static tuple, one of ``"fixed"``, ``"uniform"``, ``"rayleigh"``, ``"lognormal"``
+    - `laws`: static tuple, one of `"fixed"`, `"uniform"`, `"rayleigh"`, `"lognormal"`
       per order (a single string is repeated).
     - `scale` (m, one per order): the fixed amplitude, the uniform tolerance (upper bound), the
-      Rayleigh RMS (``sqrt(E[A^2])``) or the lognormal median.
-    - `spread` (one per order): the lognormal standard deviation of ``log A`` (ignored by the
+      Rayleigh RMS (`sqrt(E[A^2])`) or the lognormal median.
+    - `spread` (one per order): the lognormal standard deviation of `log A` (ignored by the
       other laws; default 0.5).
     """
 
@@ -73,11 +74,11 @@ class OrderLaw(eqx.Module):
     def power_law(
         cls, orders, exponent: float, total_rms: float, law: str = "rayleigh", spread: float = 0.5
     ) -> "OrderLaw":
-        """Orders with mean-square amplitude ``E[A_l^2] ~ l^(-2 exponent)`` (amplitude ``~
-        l^-p``), scaled so that the profile's expected total RMS ``sqrt(sum_l E[A_l^2] / 2)``
-        is `total_rms` (m). With ``law="rayleigh"`` the scale is the per-order RMS; for the
-        other laws the scale is set to give the same ``E[A_l^2]`` (uniform: ``t^2/3``,
-        fixed: ``a^2``, lognormal: ``m^2 exp(2 s^2)``)."""
+        """Orders with mean-square amplitude `E[A_l^2] ~ l^(-2 exponent)` (amplitude `~
+        l^-p`), scaled so that the profile's expected total RMS `sqrt(sum_l E[A_l^2] / 2)`
+        is `total_rms` (m). With `law="rayleigh"` the scale is the per-order RMS; for the
+        other laws the scale is set to give the same `E[A_l^2]` (uniform: `t^2/3`,
+        fixed: `a^2`, lognormal: `m^2 exp(2 s^2)`)."""
         orders = tuple(int(o) for o in orders)
         lv = np.asarray(orders, float)
         ms = lv ** (-2.0 * float(exponent))
@@ -93,7 +94,7 @@ class OrderLaw(eqx.Module):
         return cls(orders, law, np.sqrt(ms * factor[law]), spread)
 
     def mean_square(self) -> Array:
-        """``E[A^2]`` per order (m^2)."""
+        """`E[A^2]` per order (m^2)."""
         out = []
         for i, law in enumerate(self.laws):
             s, sp = self.scale[i], self.spread[i]
@@ -108,7 +109,7 @@ class OrderLaw(eqx.Module):
         return jnp.stack(out) if out else jnp.zeros(0)
 
     def sample_amplitudes(self, key, shape=()) -> Array:
-        """Amplitudes (m) of shape ``shape + (len(orders),)``, >= 0."""
+        """Amplitudes (m) of shape `shape + (len(orders),)`, >= 0."""
         n = len(self.orders)
         ku, kn = jax.random.split(key)
         u = 1.0 - jax.random.uniform(ku, shape + (n,), dtype=float)  # (0, 1]
@@ -138,7 +139,7 @@ class WavinessDistribution(eqx.Module):
     """The random imperfections of one bearing with `n_balls` balls.
 
     **Fields:** `inner_radial`, `outer_radial`, `inner_axial`, `outer_axial` (race waviness),
-    `balls` (each ball's waviness, independent per ball): :class:`OrderLaw` or None;
+    `balls` (each ball's waviness, independent per ball): [`bearingjax.OrderLaw`][] or None;
     `oversize_std` (m): standard deviation of each ball's oversize (normal, zero mean; 0 for
     none).
     """
@@ -179,7 +180,7 @@ class WavinessDistribution(eqx.Module):
             raise ValueError(f"oversize_std = {o} m must be finite and >= 0")
 
     def sample(self, key) -> Waviness:
-        """One :class:`~bearingjax.Waviness` drawn with `key` (pure, vmappable,
+        """One [`bearingjax.Waviness`][] drawn with `key` (pure, vmappable,
         differentiable in the law parameters)."""
         kw = {}
         for c, name in enumerate(RACE_COMPONENTS):
@@ -205,7 +206,7 @@ class WavinessDistribution(eqx.Module):
         return Waviness(self.n_balls, **kw)
 
     def components(self) -> list:
-        """``(line component, order)`` pairs this distribution can excite (for Table 3)."""
+        """`(line component, order)` pairs this distribution can excite (for Table 3)."""
         out = []
         for name in WAVINESS_COMPONENTS:
             law, fam = getattr(self, name), LINE_FAMILY[name]
@@ -217,11 +218,11 @@ class WavinessDistribution(eqx.Module):
 
 
 def sample_key(seed, index) -> Array:
-    """The key of sample `index` of a study with `seed`: ``fold_in(key(seed), index)``.
+    """The key of sample `index` of a study with `seed`: `fold_in(key(seed), index)`.
 
-    The one home of the seed-to-key rule: :func:`~bearingjax.monte_carlo` draws every sample's
-    key here (with `seed` and `index` as traced ``uint32`` arrays inside its compiled blocks,
-    which give the same keys as Python integers). `seed` an integer in ``[0, 2^32)``."""
+    The one home of the seed-to-key rule: [`bearingjax.monte_carlo`][] draws every sample's
+    key here (with `seed` and `index` as traced `uint32` arrays inside its compiled blocks,
+    which give the same keys as Python integers). `seed` an integer in `[0, 2^32)`."""
     s = concrete_array(seed)
     if s is not None and not (s.ndim == 0 and s == np.floor(s) and 0 <= s < 2**32):
         raise ValueError(f"seed = {seed!r} must be an integer in [0, 2^32)")
@@ -231,9 +232,9 @@ def sample_key(seed, index) -> Array:
 
 
 def sample_waviness(distribution, key):
-    """Draw from a :class:`WavinessDistribution` (a :class:`Waviness`) or from a tuple of them,
-    one per bearing (None for a perfect bearing), giving a tuple; bearing ``k`` uses
-    ``fold_in(key, k)``."""
+    """Draw from a [`bearingjax.WavinessDistribution`][] (a [`bearingjax.Waviness`][]) or from a
+    tuple of them, one per bearing (None for a perfect bearing), giving a tuple; bearing `k` uses
+    `fold_in(key, k)`."""
     if isinstance(distribution, WavinessDistribution):
         return distribution.sample(key)
     if not isinstance(distribution, (tuple, list)):
@@ -248,9 +249,9 @@ def sample_waviness(distribution, key):
 
 
 def parameter_names(distribution) -> list:
-    """Names of the differentiable parameters, in the order of ``jax.tree_util.tree_leaves``
-    of ``eqx.filter(distribution, eqx.is_inexact_array)`` flattened element by element, e.g.
-    ``"b0.inner_radial.scale[l=16]"``."""
+    """Names of the differentiable parameters, in the order of `jax.tree_util.tree_leaves`
+    of `eqx.filter(distribution, eqx.is_inexact_array)` flattened element by element, e.g.
+    `"b0.inner_radial.scale[l=16]"`."""
     dists = distribution if isinstance(distribution, (tuple, list)) else (distribution,)
     names = []
     for k, d in enumerate(dists):
@@ -269,6 +270,6 @@ def parameter_names(distribution) -> list:
 
 def flat_parameters(tree) -> np.ndarray:
     """The differentiable leaves of a distribution (or of its gradient) as one flat vector, in
-    the order of :func:`parameter_names`."""
+    the order of [`bearingjax.internal.parameter_names`][]."""
     leaves = jax.tree_util.tree_leaves(eqx.filter(tree, eqx.is_inexact_array))
     return np.concatenate([np.ravel(np.asarray(x)) for x in leaves]) if leaves else np.zeros(0)

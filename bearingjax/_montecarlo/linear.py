@@ -1,55 +1,55 @@
 """Monte Carlo by the first-order frequency-domain path: per-sample summaries from the lines of
-:func:`~bearingjax.linear_response`, with the columns and meaning of the time solve's
-:func:`~bearingjax._montecarlo.sample_summary` (``monte_carlo(..., method="linear")``).
+[`bearingjax.linear_response`][], with the columns and meaning of the time solve's
+`sample_summary` (`monte_carlo(..., method="linear")`).
 
 Each sample draws its waviness exactly as the time solve does (same key, same draws) and takes
 the complex amplitude of every first-order line of the rotor velocity at each bearing and of each
-bearing's forces from the :class:`~bearingjax.LinearModel` (computed once per study). Lines at one
-frequency (within :data:`FREQ_TOL`) add as complex numbers first; a static (0 Hz) line is the
+bearing's forces from the [`bearingjax.LinearModel`][] (computed once per study). Lines at one
+frequency (within `FREQ_TOL`) add as complex numbers first; a static (0 Hz) line is the
 mean, which the time solve removes, and is left out of every band.
 
-Band levels. A pure line of amplitude ``A`` at ``f`` carries ``A^2 / 2`` of mean square. With
-``leakage="window"`` (the default, what ``monte_carlo`` uses) that power is spread over the bins
-of the record the time solve would analyse (``n = round(duration sample_rate)`` samples, its
+Band levels. A pure line of amplitude `A` at `f` carries `A^2 / 2` of mean square. With
+`leakage="window"` (the default, what `monte_carlo` uses) that power is spread over the bins
+of the record the time solve would analyse (`n = round(duration sample_rate)` samples, its
 window) exactly as the window's kernel spreads a steady line: a band gets
-``A^2 / 2 sum_{q in band} c_q (|g(q - b)|^2 + |g(q + b)|^2) / ENBW`` (``b = f n dt`` the line's
-position in bins, ``g`` the window's normalised transform, ``c_q = 1/2`` at 0 Hz and Nyquist,
-``ENBW`` the equivalent noise bandwidth: the sum over all bins is ``A^2 / 2`` whatever ``b``).
-So a line within a main lobe (2 bins for Hann, ``2 / duration`` Hz) of a band edge is split
-between the two bands as the time solve's :func:`~bearingjax.band_rms` splits it, and a line
+`A^2 / 2 sum_{q in band} c_q (|g(q - b)|^2 + |g(q + b)|^2) / ENBW` (`b = f n dt` the line's
+position in bins, `g` the window's normalised transform, `c_q = 1/2` at 0 Hz and Nyquist,
+`ENBW` the equivalent noise bandwidth: the sum over all bins is `A^2 / 2` whatever `b`).
+So a line within a main lobe (2 bins for Hann, `2 / duration` Hz) of a band edge is split
+between the two bands as the time solve's [`bearingjax.band_rms`][] splits it, and a line
 above Nyquist aliases into the bins the record would put it in. Distinct lines add their
 powers (incoherently): exact for lines more than a main lobe apart; the time solve's levels of
 two lines closer than that beat with their relative phase. Not modelled: the time solve removes
-each record's mean before the window, and the mean of a line ``b`` bins from 0 Hz (up to
-``A / (pi b)``) then shows in bins 0-1 (0.3 % of the line's RMS at 32 bins, more for lines near 0
+each record's mean before the window, and the mean of a line `b` bins from 0 Hz (up to
+`A / (pi b)`) then shows in bins 0-1 (0.3 % of the line's RMS at 32 bins, more for lines near 0
 Hz); the start-up transient; every effect of second order (harmonics, sidebands). On the paper's
 spindle at 0.1 um (tests/test_mc_linear.py) the upper band, which holds the lines, agrees with
-the time solve within 4e-4 and the lines within 2.4e-3. With ``leakage="none"`` each line's
-``A^2 / 2`` goes entirely to the band ``[low, high)`` containing ``f`` (the infinite-record
+the time solve within 4e-4 and the lines within 2.4e-3. With `leakage="none"` each line's
+`A^2 / 2` goes entirely to the band `[low, high)` containing `f` (the infinite-record
 levels; the time solve's tend to them as the record grows, except for lines on an edge).
 
-Line columns (``b{k}.line.{label}.{direction}.{f}Hz``): the exact first-order amplitude of the
-lines at that frequency (axial ``|V_z|``, radial ``sqrt((|V_x|^2 + |V_y|^2) / 2)``), without the
+Line columns (`b{k}.line.{label}.{direction}.{f}Hz`): the exact first-order amplitude of the
+lines at that frequency (axial `|V_z|`, radial `sqrt((|V_x|^2 + |V_y|^2) / 2)`), without the
 leakage of neighbouring lines that the time solve's windowed projection picks up. A Table 3 line
-of second order (e.g. ball waviness's ``C`` at ``f_c``, harmonics) reads its first-order value 0.
+of second order (e.g. ball waviness's `C` at `f_c`, harmonics) reads its first-order value 0.
 
-Smallest contact load ``b{k}.min_contact_load``: a first-order *lower bound*. Each ball's inner
+Smallest contact load `b{k}.min_contact_load`: a first-order *lower bound*. Each ball's inner
 and outer contact loads are linearised about the operating point by forward-mode AD through the
-same ball equations (:func:`~bearingjax.ball_inputs`, :func:`~bearingjax.solve_balls`, implicit
-derivatives): ``dQ = J_q(psi) q(t) + J_p dp(t)`` with ``J_q(psi) = sum_m B_m e^{i m psi}``
-(``m = -1, 0, 1``, the balls' Jacobians at one instant Fourier-transformed, as
-:func:`~bearingjax.linearise` does for the loads) and ``J_p`` the same for every ball. For ball
-``j`` this is a sum of lines (the rotor's lines shifted by ``m f_c``, the race waviness under the
-ball at ``l (f_c - f_r)``, its own waviness at ``l f_b``, its oversize at 0 Hz); lines at one
-frequency add as complex numbers, and the bound is ``Q_0 + (static part) - sum |line
-amplitudes|``, the least over balls and both contacts: no instant of the first-order load is
+same ball equations ([`bearingjax.internal.ball_inputs`][], [`bearingjax.internal.solve_balls`][],
+implicit derivatives): `dQ = J_q(psi) q(t) + J_p dp(t)` with `J_q(psi) = sum_m B_m e^{i m psi}`
+(`m = -1, 0, 1`, the balls' Jacobians at one instant Fourier-transformed, as
+[`bearingjax.linearise`][] does for the loads) and `J_p` the same for every ball. For ball
+`j` this is a sum of lines (the rotor's lines shifted by `m f_c`, the race waviness under the
+ball at `l (f_c - f_r)`, its own waviness at `l f_b`, its oversize at 0 Hz); lines at one
+frequency add as complex numbers, and the bound is `Q_0 + (static part) - sum |line
+amplitudes|`, the least over balls and both contacts: no instant of the first-order load is
 below it, and the time solve's record minimum (a finite record) lies above it to first order. A
 bound at or below 0 means a ball may unload, where the linear path does not apply: that sample
-gets ``contact_lost`` (a conservative call: the time solve may keep the ball loaded).
+gets `contact_lost` (a conservative call: the time solve may keep the ball loaded).
 
-``steps`` is 0 and ``result`` the code: the linearisation's (``linearisation_not_time_invariant``,
-``ball_equilibrium_not_converged``, ``nonfinite_value``), the balls' contact linearisation's (the
-same codes), ``contact_lost`` as above, or ``nonfinite_value``; a failed sample has NaN summaries,
+`steps` is 0 and `result` the code: the linearisation's (`linearisation_not_time_invariant`,
+`ball_equilibrium_not_converged`, `nonfinite_value`), the balls' contact linearisation's (the
+same codes), `contact_lost` as above, or `nonfinite_value`; a failed sample has NaN summaries,
 as in the time solve.
 """
 
@@ -90,8 +90,8 @@ def _c(x):
 
 
 def _groups(f):
-    """Group ids of frequencies `f` (N,) (equal within :func:`_tol`), the groups' frequencies
-    and a mask of the groups in use (N,): ``segment_sum(x, ids, N)`` adds each group."""
+    """Group ids of frequencies `f` (N,) (equal within `_tol`), the groups' frequencies
+    and a mask of the groups in use (N,): `segment_sum(x, ids, N)` adds each group."""
     n = f.shape[0]
     order = jnp.argsort(f)
     fs = f[order]
@@ -123,8 +123,8 @@ def _dirichlet(x, n):
 
 
 def _kernel_power(window, n, nu):
-    """``|g(nu)|^2``: the normalised power response of the `n`-sample window at `nu` bins
-    (:func:`~bearingjax._spectrum.window_kernel` in jnp)."""
+    """`|g(nu)|^2`: the normalised power response of the `n`-sample window at `nu` bins
+    (`window_kernel` in jnp)."""
     theta = 2 * jnp.pi * nu / n
     r = jnp.zeros_like(theta)
     r0 = 0.0
@@ -136,8 +136,8 @@ def _kernel_power(window, n, nu):
 
 
 def band_weights(frequencies, spec, leakage: str = "window") -> Array:
-    """Fraction ``(lines, bands)`` of each line's mean square ``A^2 / 2`` that the band level
-    of :func:`linear_sample_summary` counts (module docstring); 0 Hz lines get none."""
+    """Fraction `(lines, bands)` of each line's mean square `A^2 / 2` that the band level
+    of `linear_sample_summary` counts (module docstring); 0 Hz lines get none."""
     if leakage not in LEAKAGE:
         raise ValueError(f"leakage must be one of {LEAKAGE}, got {leakage!r}")
     f = jnp.asarray(frequencies, float)
@@ -170,13 +170,13 @@ def band_weights(frequencies, spec, leakage: str = "window") -> Array:
 class BallLinearisation(eqx.Module):
     """First-order contact loads of the balls of each bearing, about the operating point.
 
-    - `contact`: ``(bearings, 2)`` inner and outer contact load of every ball (N).
-    - `dq`: ``(bearings, 3, 2, 5)`` complex ``B_m`` (``m = -1, 0, 1``): ``dQ/dq`` of a ball at
-      azimuth ``psi`` is ``sum_m B_m e^{i m psi}``.
-    - `dp`: ``(bearings, 2, 7)``: ``dQ`` per unit of each :data:`PERTURBATIONS` input of the
+    - `contact`: `(bearings, 2)` inner and outer contact load of every ball (N).
+    - `dq`: `(bearings, 3, 2, 5)` complex `B_m` (`m = -1, 0, 1`): `dQ/dq` of a ball at
+      azimuth `psi` is `sum_m B_m e^{i m psi}`.
+    - `dp`: `(bearings, 2, 7)`: `dQ` per unit of each `PERTURBATIONS` input of the
       ball itself (the same for every ball).
     - `variation`: largest relative difference between the balls (0 for alike balls);
-      `result`: a :class:`~bearingjax.RESULTS` code.
+      `result`: a [`bearingjax.RESULTS`][] code.
     """
 
     contact: Array
@@ -187,8 +187,8 @@ class BallLinearisation(eqx.Module):
 
 
 def ball_linearisation(lin: LinearModel) -> BallLinearisation:
-    """The balls' contact loads linearised by forward-mode AD at `lin`'s ``q0`` (cage angle 0:
-    ball ``j`` at ``2 pi j / Z``) through the ball equations of the time solve."""
+    """The balls' contact loads linearised by forward-mode AD at `lin`'s `q0` (cage angle 0:
+    ball `j` at `2 pi j / Z`) through the ball equations of the time solve."""
     model = lin.model
     sp = model.spindle
     contact, dq, dp, var, oks = [], [], [], [], []
@@ -324,9 +324,9 @@ def _contact_bound(lin, bl, res, k, w):
 
 
 class LinearMCModel(eqx.Module):
-    """What the chunks of ``monte_carlo(..., method="linear")`` run: the :class:`LinearModel`
-    `lin`, its balls' :class:`BallLinearisation` `balls` (both computed once) and the band
-    `leakage` (static, :data:`LEAKAGE`). Build with :func:`linear_model_for`."""
+    """What the chunks of `monte_carlo(..., method="linear")` run: the [`bearingjax.LinearModel`][]
+    `lin`, its balls' `BallLinearisation` `balls` (both computed once) and the band
+    `leakage` (static, `LEAKAGE`). Build with [`bearingjax.internal.linear_model_for`][]."""
 
     lin: LinearModel
     balls: BallLinearisation
@@ -336,17 +336,17 @@ class LinearMCModel(eqx.Module):
 def linear_sample_summary(
     lin: LinearModel | LinearMCModel, distribution, spec, key, leakage: str | None = None
 ) -> dict:
-    """The first-order counterpart of :func:`~bearingjax._montecarlo.sample_summary`: the same
+    """The first-order counterpart of `sample_summary`: the same
     keys and meaning (module docstring for how bands, lines and the contact load are read), for
     the waviness drawn with `key` (the time solve's draw). Vmappable, differentiable in the
     distribution's parameters.
 
-    **Arguments:** `lin`: a :class:`LinearMCModel` (:func:`linear_model_for`, computed once) or a
-    :class:`LinearModel` (its balls are then linearised here: under ``vmap`` once per call);
-    `distribution`, `spec`, `key` as :func:`~bearingjax._montecarlo.sample_summary`; `leakage`:
-    ``"window"`` (default: band levels of the record `spec` describes, its window's leakage
-    included) or ``"none"`` (each line entirely in the band holding its frequency); default the
-    :class:`LinearMCModel`'s.
+    **Arguments:** `lin`: a `LinearMCModel` ([`bearingjax.internal.linear_model_for`][], computed
+    once) or a [`bearingjax.LinearModel`][] (its balls are then linearised here: under `vmap` once
+    per call); `distribution`, `spec`, `key` as `sample_summary`; `leakage`:
+    `"window"` (default: band levels of the record `spec` describes, its window's leakage
+    included) or `"none"` (each line entirely in the band holding its frequency); default the
+    `LinearMCModel`'s.
     """
     if isinstance(lin, LinearMCModel):
         lin, bl, leakage = lin.lin, lin.balls, leakage or lin.leakage
@@ -407,8 +407,8 @@ METHODS = ("time", "linear")
 
 
 def split_linear(model, method):
-    """``(rotor model, given)`` for ``monte_carlo(..., method=...)``: `given` is the
-    :class:`LinearModel` or :class:`LinearMCModel` passed as `model` (then its rotor model is
+    """`(rotor model, given)` for `monte_carlo(..., method=...)`: `given` is the
+    [`bearingjax.LinearModel`][] or `LinearMCModel` passed as `model` (then its rotor model is
     returned), else None."""
     if method not in METHODS:
         raise ValueError(f"method = {method!r} must be one of {METHODS}")
@@ -421,10 +421,10 @@ def split_linear(model, method):
 
 
 def linear_model_for(model, lin=None, leakage: str = "window") -> LinearMCModel:
-    """The :class:`LinearMCModel` the chunks of ``method="linear"`` run, from `lin` (a
-    :class:`LinearModel`, or a :class:`LinearMCModel`, returned as it is) or
-    ``linearise(model)``; raises :class:`~bearingjax.SolverError` where the linearisation or
-    the balls' contact linearisation does not apply (e.g. ``linearisation_not_time_invariant``)."""
+    """The `LinearMCModel` the chunks of `method="linear"` run, from `lin` (a
+    [`bearingjax.LinearModel`][], or a `LinearMCModel`, returned as it is) or
+    `linearise(model)`; raises [`bearingjax.SolverError`][] where the linearisation or
+    the balls' contact linearisation does not apply (e.g. `linearisation_not_time_invariant`)."""
     if leakage not in LEAKAGE:
         raise ValueError(f"leakage must be one of {LEAKAGE}, got {leakage!r}")
     if isinstance(lin, LinearMCModel):

@@ -13,12 +13,12 @@ from .summary import SummarySpec
 
 @dataclasses.dataclass
 class MonteCarloResult:
-    """A Monte Carlo study: `table` ``{name: (n_samples,) array}`` in sample order (``index``,
-    ``result`` codes, ``steps`` and NaN-masked summaries), `seed`, `spec`
-    (:class:`SummarySpec`), `wall_time` (s of this call).
+    """A Monte Carlo study: `table` `{name: (n_samples,) array}` in sample order (`index`,
+    `result` codes, `steps` and NaN-masked summaries), `seed`, `spec`
+    (`SummarySpec`), `wall_time` (s of this call).
 
-    ``failed_indices``: samples whose code is not ``successful``; re-run one alone with
-    ``distribution.sample(sample_key(seed, i))``."""
+    `failed_indices`: samples whose code is not `successful`; re-run one alone with
+    `distribution.sample(sample_key(seed, i))`."""
 
     table: dict
     seed: int
@@ -40,7 +40,7 @@ class MonteCarloResult:
 
     @property
     def failures(self) -> dict:
-        """``{"count", "codes": {name: count}, "indices"}`` of the failed samples."""
+        """`{"count", "codes": {name: count}, "indices"}` of the failed samples."""
         bad = ~self.success
         names = code_names(_codes(self.table["result"][bad])) if bad.any() else []
         codes = {}
@@ -54,7 +54,7 @@ class MonteCarloResult:
 
     def summary(self, limits=None, confidence=0.95) -> dict:
         """Per column: mean, P50/P90/P99 with order-statistic intervals and, where `limits`
-        ``{column: limit}`` names one, the exceedance probability with its Wilson interval,
+        `{column: limit}` names one, the exceedance probability with its Wilson interval,
         over the successful samples."""
         from .statistics import exceedance, percentiles
 
@@ -77,7 +77,7 @@ class MonteCarloResult:
     def plot(self, columns=None, limits=None, confidence=0.95, axes=None):
         """Histogram and empirical CDF of each of `columns` (default: the radial velocity bands
         of bearing 0) over the successful samples, with the P90 and its interval and, where
-        `limits` ``{column: limit}`` names one, the limit and its exceedance probability with
+        `limits` `{column: limit}` names one, the limit and its exceedance probability with
         interval. Returns the axes (2 per column: histogram, CDF)."""
         import matplotlib.pyplot as plt
 
@@ -118,7 +118,7 @@ class MonteCarloResult:
 
 def plot_exceedance(tolerances, results, column: str, limit: float, confidence=0.95, ax=None):
     """Exceedance probability of `limit` in `column` (with its interval) against a tolerance
-    scale: one :class:`MonteCarloResult` per value of `tolerances`."""
+    scale: one [`bearingjax.MonteCarloResult`][] per value of `tolerances`."""
     import matplotlib.pyplot as plt
 
     from .statistics import exceedance

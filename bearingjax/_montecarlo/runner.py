@@ -1,7 +1,7 @@
 """Monte Carlo of random waviness: per-sample summaries, a chunked runner with a resumable
 store, processes / Dask / devices, and pathwise sensitivities.
 
-Each sample ``i`` draws its waviness from ``fold_in(key(seed), i)``, runs :func:`simulate`
+Each sample `i` draws its waviness from `fold_in(key(seed), i)`, runs [`bearingjax.simulate`][]
 and keeps only summaries (never the time series): band RMS of the rotor velocity at each
 bearing (radial, axial) and of the bearing forces, the amplitude of every Table 3 line of the
 sampled components, the smallest ball contact load and the result code. Failed samples keep
@@ -11,12 +11,12 @@ Samples run in chunks (the unit of storage and of work for processes and Dask wo
 computed as blocks of exactly `lanes` samples by one compiled vmapped program per structure
 (the last block padded, not recompiled). A sample's result depends only on (seed, index,
 lanes): bit-identical whatever the chunk size, process, Dask worker, device count or resume
-(see :func:`run_chunk`).
+(see `run_chunk`).
 
 Damping. With the paper's numerical damping alone the rocking modes never decay and the
 start-up transient dominates short records: pass a physical damping, e.g.
-``prepare(spindle, damping=modal_damping(spindle, 0.02))`` (2 % modal damping, the default
-suggested here), and discard a `transient` of a few time constants ``1 / (zeta omega_n)``.
+`prepare(spindle, damping=modal_damping(spindle, 0.02))` (2 % modal damping, the default
+suggested here), and discard a `transient` of a few time constants `1 / (zeta omega_n)`.
 """
 
 import concurrent.futures as cf
@@ -90,7 +90,7 @@ class RunRecord:
     def stored_arguments(self) -> dict:
         """The part of the record that decides the results (the store refuses to mix runs that
         differ in it): not the devices, workers or strategy, which leave results bit-identical
-        (``shard_map`` agrees to the solver tolerance only; see :func:`run_chunk`)."""
+        (`shard_map` agrees to the solver tolerance only; see `run_chunk`)."""
         return {
             "method": self.method,
             "n_samples": int(self.n_samples),
@@ -114,9 +114,9 @@ def _chunk(model, distribution, spec, seed, indices):
 
 
 def _chunk_sharded(model, distribution, spec, seed, indices, n_devices):
-    """The block split over `n_devices` devices with ``jax.shard_map`` (explicit mesh), each
+    """The block split over `n_devices` devices with `jax.shard_map` (explicit mesh), each
     device running `indices.size / n_devices` lanes. Not bit-identical to the one-device
-    program (see :func:`run_chunk`)."""
+    program (see `run_chunk`)."""
     from jax.sharding import NamedSharding
     from jax.sharding import PartitionSpec as P
 
@@ -141,7 +141,7 @@ def _chunk_sharded(model, distribution, spec, seed, indices, n_devices):
 
 
 def _lane_blocks(start, stop, lanes):
-    """Sample indices ``start..stop-1`` in blocks of `lanes`, the last padded with its last
+    """Sample indices `start..stop-1` in blocks of `lanes`, the last padded with its last
     sample (the padding's results are dropped)."""
     idx = np.arange(start, stop)
     n_blocks = -(-idx.size // lanes)
@@ -154,7 +154,7 @@ def run_chunk(model, distribution, spec, record: RunRecord, chunk: int):
     dropped).
 
     Bit-identity. Every sample is computed by the same compiled program: a vmap over exactly
-    `lanes` samples. The chunk runs as ``ceil(chunk_size / lanes)`` such blocks, so a sample's
+    `lanes` samples. The chunk runs as `ceil(chunk_size / lanes)` such blocks, so a sample's
     result depends only on (seed, index, lanes), not on the chunk size, the process, the Dask
     worker, the device or a resume. Measured: lanes are independent of their position and of
     their neighbours within a block (shifted and reversed blocks agree bitwise), but a vmap of
@@ -162,10 +162,10 @@ def run_chunk(model, distribution, spec, record: RunRecord, chunk: int):
     step sequence carries up to the solver tolerance (widths 1, 2, 8 and 16 differ by ~1e-6
     relative and one step in ~100).
 
-    Devices (`devices` > 1). ``device_strategy="dispatch"`` (default): blocks go round-robin to
+    Devices (`devices` > 1). `device_strategy="dispatch"` (default): blocks go round-robin to
     the devices, each running the same one-device program on its committed inputs
     (asynchronous dispatch, so the devices work at once): bit-identical to one device.
-    ``"shard_map"``: each group of ``devices`` blocks runs as one ``jax.shard_map`` over a
+    `"shard_map"`: each group of `devices` blocks runs as one `jax.shard_map` over a
     device mesh; XLA compiles the partitioned program differently, so it agrees with one
     device only to the solver tolerance (measured ~1e-4 relative on the bands of the
     forces), not bitwise.
@@ -242,43 +242,45 @@ def monte_carlo(
     """Run `n_samples` simulations with waviness drawn from `distribution`; keep summaries.
 
     **Arguments:**
-    - `model`: a :class:`RotorModel` (e.g. ``prepare(spindle, damping=modal_damping(spindle))``)
-      or a :class:`Spindle` (prepared with 2 % modal damping).
-    - `distribution`: a :class:`WavinessDistribution` per bearing (tuple, None for a perfect
+
+    - `model`: a [`bearingjax.RotorModel`][] (e.g. `prepare(spindle,
+      damping=modal_damping(spindle))`) or a [`bearingjax.Spindle`][] (prepared with 2 % modal
+      damping).
+    - `distribution`: a [`bearingjax.WavinessDistribution`][] per bearing (tuple, None for a perfect
       bearing) or one for the first bearing.
-    - `n_samples`, `seed`: sample ``i`` uses ``fold_in(key(seed), i)``.
+    - `n_samples`, `seed`: sample `i` uses `fold_in(key(seed), i)`.
     - `chunk_size`: samples per chunk: per store file, per process / Dask task, per progress
       update.
     - `lanes`: samples per compiled call (a vmap of that many; 1: no vmap). Default: for the
       time solve 1 on a CPU (a vmapped block of 8 cost 1.2-1.6x per sample of a lone run) and 8
-      on an accelerator; 256 for ``method="linear"`` (there the per-call overhead dominates
+      on an accelerator; 256 for `method="linear"` (there the per-call overhead dominates
       small blocks; use a `chunk_size` that is a multiple). The default is stored with the
       run, so resuming on another backend refuses rather than mixes. Results are
       bit-identical for any `chunk_size`, worker or device count at one `lanes`; another
       `lanes` agrees to the solver tolerance.
     - `duration`, `transient`, `sample_rate`: of each record (s, s, Hz); the transient is
       discarded.
-    - `bands`: :class:`Band` sequence or ``[(low, high), ...]`` Hz; default ISO 15242 (needs
-      ``sample_rate >= 20 kHz``).
+    - `bands`: [`bearingjax.Band`][] sequence or `[(low, high), ...]` Hz; default ISO 15242 (needs
+      `sample_rate >= 20 kHz`).
     - `window`: spectral window of the band levels and line projections.
-    - `store`: a directory: one ``chunk_NNNNNN.npz`` per finished chunk and ``manifest.json``
+    - `store`: a directory: one `chunk_NNNNNN.npz` per finished chunk and `manifest.json`
       (arguments, versions, completed chunks), written atomically. The same call into the same
       store resumes (finished chunks are read back, not recomputed); other arguments refuse.
     - `progress`: a tqdm bar over samples.
     - `workers`: run chunks in that many spawned processes on this machine.
-    - `client`: a ``dask.distributed.Client``: chunks become Dask tasks (each writes its chunk
+    - `client`: a `dask.distributed.Client`: chunks become Dask tasks (each writes its chunk
       file into `store` if given, so the store must be on a shared file system).
     - `devices`: run the blocks of each chunk on that many JAX devices at once.
-      `device_strategy`: ``"dispatch"`` (each device runs the one-device program:
-      bit-identical) or ``"shard_map"`` (a device mesh; agrees to the solver tolerance only, see
-      :func:`run_chunk`).
-    - `simulate_options`: extra keywords for :func:`simulate` (``solver``, ``rtol``, ...).
-    - `method`: ``"time"`` (the time solve) or ``"linear"``: the first-order frequency-domain
-      path (:func:`linearise` once, then each sample's lines; no time stepping, same columns;
-      see ``bearingjax._mc_linear``). `model` may then be a :class:`LinearModel`. Raises
-      :class:`SolverError` where the linearisation does not apply.
+      `device_strategy`: `"dispatch"` (each device runs the one-device program:
+      bit-identical) or `"shard_map"` (a device mesh; agrees to the solver tolerance only, see
+      `run_chunk`).
+    - `simulate_options`: extra keywords for [`bearingjax.simulate`][] (`solver`, `rtol`, ...).
+    - `method`: `"time"` (the time solve) or `"linear"`: the first-order frequency-domain
+      path ([`bearingjax.linearise`][] once, then each sample's lines; no time stepping, same
+      columns; see `bearingjax._montecarlo.linear`). `model` may then be a [`bearingjax.LinearModel`][].
+      Raises [`bearingjax.SolverError`][] where the linearisation does not apply.
 
-    **Returns:** :class:`MonteCarloResult`.
+    **Returns:** [`bearingjax.MonteCarloResult`][].
     """
     t0 = time.perf_counter()
     model, lin = split_linear(model, method)

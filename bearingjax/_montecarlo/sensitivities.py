@@ -12,8 +12,8 @@ from .summary import SummarySpec, sample_summary, summary_spec
 
 def mean_level(model, distribution, spec: SummarySpec, column: str, keys, limit=None, width=None):
     """Mean of summary `column` over the samples of `keys` (or, with `limit` and `width`, the
-    smoothed exceedance probability ``mean(sigmoid((level - limit) / width))``); the function
-    whose gradient :func:`sensitivity` takes. Differentiable in `distribution`."""
+    smoothed exceedance probability `mean(sigmoid((level - limit) / width))`); the function
+    whose gradient [`bearingjax.sensitivity`][] takes. Differentiable in `distribution`."""
     vals = jax.vmap(lambda k: sample_summary(model, distribution, spec, k)[column])(keys)
     if limit is not None:
         vals = jax.nn.sigmoid((vals - limit) / width)
@@ -45,15 +45,15 @@ def sensitivity(
 ):
     """Pathwise derivative of the mean of `column` (or of the smoothed exceedance probability
     of `limit`, with sigmoid `width`) with respect to every parameter of `distribution`, at
-    fixed keys ``sample_key(seed, i)``, through the vmapped simulation and the implicit ball
+    fixed keys `sample_key(seed, i)`, through the vmapped simulation and the implicit ball
     equilibria.
 
-    **Returns:** ``(value, gradient, table)``: the value, the gradient (a distribution-shaped
-    pytree) and a list of ``(parameter name, derivative, derivative x parameter)`` rows sorted
-    by ``|derivative x parameter|`` (the effect of a 100 % change of a tolerance, to first
+    **Returns:** `(value, gradient, table)`: the value, the gradient (a distribution-shaped
+    pytree) and a list of `(parameter name, derivative, derivative x parameter)` rows sorted
+    by `|derivative x parameter|` (the effect of a 100 % change of a tolerance, to first
     order): the order whose tolerance to tighten comes first.
 
-    `method`: ``"time"`` or ``"linear"`` (the first-order path, as :func:`monte_carlo`).
+    `method`: `"time"` or `"linear"` (the first-order path, as [`bearingjax.monte_carlo`][]).
     """
     model, lin = split_linear(model, method)
 
@@ -75,7 +75,7 @@ def sensitivity(
 
 
 def plot_sensitivity(rows, ax=None, top: int = 15):
-    """Bar plot of the sensitivity table (``derivative x parameter``), largest first."""
+    """Bar plot of the sensitivity table (`derivative x parameter`), largest first."""
     import matplotlib.pyplot as plt
 
     rows = [r for r in rows if r[2] != 0][:top]

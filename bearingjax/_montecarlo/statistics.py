@@ -10,7 +10,7 @@ import numpy as np
 
 
 def _binom_cdf(k, n, p):
-    """``P(X <= k)`` for ``X ~ Bin(n, p)``, vectorised over integer `k` (numpy array)."""
+    """`P(X <= k)` for `X ~ Bin(n, p)`, vectorised over integer `k` (numpy array)."""
     k = np.asarray(k)
     if p <= 0:
         return np.where(k >= 0, 1.0, 0.0)
@@ -26,9 +26,9 @@ def _binom_cdf(k, n, p):
 
 
 def quantile_interval_ranks(n: int, q: float, confidence: float = 0.95):
-    """1-based ranks ``(l, u)`` such that ``[x_(l), x_(u)]`` covers the `q`-quantile with
+    """1-based ranks `(l, u)` such that `[x_(l), x_(u)]` covers the `q`-quantile with
     probability >= `confidence` for any continuous distribution (equal tails of
-    ``(1 - confidence) / 2``); ``l = 0`` / ``u = n + 1`` mean unbounded (too few samples).
+    `(1 - confidence) / 2`); `l = 0` / `u = n + 1` mean unbounded (too few samples).
     Also returns the exact coverage."""
     a = 0.5 * (1 - confidence)
     cdf = _binom_cdf(np.arange(-1, n + 1), n, q)  # cdf[i] = P(X <= i - 1)
@@ -44,9 +44,9 @@ def quantile_interval_ranks(n: int, q: float, confidence: float = 0.95):
 
 
 def percentiles(x, qs=(50, 90, 99), confidence: float = 0.95) -> dict:
-    """``{q: (estimate, low, high, coverage)}`` for percentiles `qs` (in %) of the finite
-    samples `x`: the estimate is ``np.percentile`` (linear), the interval the distribution-free
-    order-statistic interval ``[x_(l), x_(u)]`` (NaN bounds where ``n`` is too small for it)."""
+    """`{q: (estimate, low, high, coverage)}` for percentiles `qs` (in %) of the finite
+    samples `x`: the estimate is `np.percentile` (linear), the interval the distribution-free
+    order-statistic interval `[x_(l), x_(u)]` (NaN bounds where `n` is too small for it)."""
     x = np.sort(np.asarray(x, float)[np.isfinite(np.asarray(x, float))])
     n = x.size
     out = {}
@@ -62,7 +62,7 @@ def percentiles(x, qs=(50, 90, 99), confidence: float = 0.95) -> dict:
 
 
 def wilson_interval(k: int, n: int, confidence: float = 0.95):
-    """Wilson score interval of a binomial proportion ``k / n``."""
+    """Wilson score interval of a binomial proportion `k / n`."""
     if n <= 0:
         return (math.nan, math.nan)
     z = _z(confidence)
@@ -91,7 +91,7 @@ def clopper_pearson_interval(k: int, n: int, confidence: float = 0.95):
 
 
 def _z(confidence):
-    """Standard normal quantile ``Phi^-1((1 + confidence) / 2)`` (bisection on erf)."""
+    """Standard normal quantile `Phi^-1((1 + confidence) / 2)` (bisection on erf)."""
     target = 0.5 * (1 + confidence)
     lo, hi = 0.0, 10.0
     for _ in range(80):
@@ -105,7 +105,7 @@ def _z(confidence):
 
 def exceedance(x, limit: float, confidence: float = 0.95, method: str = "wilson") -> dict:
     """Probability that a level exceeds `limit` (over finite samples) with its interval:
-    ``{"p", "low", "high", "k", "n"}``; `method` ``"wilson"`` or ``"clopper-pearson"``."""
+    `{"p", "low", "high", "k", "n"}`; `method` `"wilson"` or `"clopper-pearson"`."""
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
     n, k = int(x.size), int(np.sum(x > limit))
@@ -119,8 +119,8 @@ def exceedance(x, limit: float, confidence: float = 0.95, method: str = "wilson"
 
 
 def convergence(x, limit=None, q: float = 90, confidence: float = 0.95, points: int = 8):
-    """Estimates after the first ``n`` samples for ``points`` values of ``n`` (geometric):
-    rows ``(n, percentile, low, high[, p_exceed, p_low, p_high])``, to show how the
+    """Estimates after the first `n` samples for `points` values of `n` (geometric):
+    rows `(n, percentile, low, high[, p_exceed, p_low, p_high])`, to show how the
     estimates and their intervals settle."""
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]

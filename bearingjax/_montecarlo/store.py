@@ -1,5 +1,5 @@
-"""The resumable store of a Monte Carlo run: one ``chunk_NNNNNN.npz`` per finished chunk and a
-``manifest.json`` (store version, arguments, package versions, completed chunks), every file
+"""The resumable store of a Monte Carlo run: one `chunk_NNNNNN.npz` per finished chunk and a
+`manifest.json` (store version, arguments, package versions, completed chunks), every file
 written atomically, so that a killed run resumes where it stopped and ends bit-identical.
 """
 

@@ -4,8 +4,8 @@ result code (never the time series).
 
 Damping. With the paper's numerical damping alone the rocking modes never decay and the
 start-up transient dominates short records: pass a physical damping, e.g.
-``prepare(spindle, damping=modal_damping(spindle, 0.02))`` (2 % modal damping, the default
-suggested here), and discard a `transient` of a few time constants ``1 / (zeta omega_n)``.
+`prepare(spindle, damping=modal_damping(spindle, 0.02))` (2 % modal damping, the default
+suggested here), and discard a `transient` of a few time constants `1 / (zeta omega_n)`.
 """
 
 import dataclasses
@@ -89,8 +89,8 @@ def _lines(model, distribution, duration, sample_rate, harmonics=1):
 
 
 def _project(x, freq, dt, window):
-    """Complex amplitude of `x` ``(n,)`` at `freq` (Hz) by a windowed DFT at that exact
-    frequency (``2 / sum(w) sum w x e^{-i 2 pi f t}``): a line at `freq` reads its amplitude."""
+    """Complex amplitude of `x` `(n,)` at `freq` (Hz) by a windowed DFT at that exact
+    frequency (`2 / sum(w) sum w x e^{-i 2 pi f t}`): a line at `freq` reads its amplitude."""
     n = x.shape[-1]
     wn = np.asarray(window_function(window, n), float)
     w = jnp.asarray(wn)
@@ -103,17 +103,17 @@ def _project(x, freq, dt, window):
 
 def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> dict:
     """Summaries of one sample drawn with `key` (vmappable, differentiable in the
-    distribution's parameters). Keys: ``b{k}.velocity_radial.{band}`` (m/s),
-    ``b{k}.velocity_axial.{band}``, ``b{k}.force_radial.{band}`` (N), ``b{k}.force_axial.{band}``,
-    line amplitudes of the velocity ``b{k}.line.{label}.{direction}.{f}Hz`` (m/s),
-    ``b{k}.min_contact_load`` (N), ``steps`` and ``result`` (the code's integer value).
+    distribution's parameters). Keys: `b{k}.velocity_radial.{band}` (m/s),
+    `b{k}.velocity_axial.{band}`, `b{k}.force_radial.{band}` (N), `b{k}.force_axial.{band}`,
+    line amplitudes of the velocity `b{k}.line.{label}.{direction}.{f}Hz` (m/s),
+    `b{k}.min_contact_load` (N), `steps` and `result` (the code's integer value).
 
-    Radial levels are direction-averaged single-axis levels, ``sqrt((L_x^2 + L_y^2) / 2)``
+    Radial levels are direction-averaged single-axis levels, `sqrt((L_x^2 + L_y^2) / 2)`
     (the reading of one radial transducer for a circular whirl); the rotor velocity at bearing
-    ``k`` (axial position ``a``) is ``(xdot + a thetadot_y, ydot - a thetadot_x, zdot)``.
+    `k` (axial position `a`) is `(xdot + a thetadot_y, ydot - a thetadot_x, zdot)`.
 
-    A :class:`~bearingjax.LinearModel` (or ``_mc_linear.LinearMCModel``) as `model` gives the
-    first-order summaries instead (``method="linear"``: ``_mc_linear.linear_sample_summary``).
+    A [`bearingjax.LinearModel`][] (or `_montecarlo.linear.LinearMCModel`) as `model` gives the
+    first-order summaries instead (`method="linear"`: `_montecarlo.linear.linear_sample_summary`).
     """
     if isinstance(model, (LinearModel, LinearMCModel)):
         return linear_sample_summary(model, distribution, spec, key)
