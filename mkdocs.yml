@@ -1,6 +1,7 @@
 site_name: bearingjax
 site_description: Differentiable vibration of a rigid rotor on wavy ball bearings, in JAX (Jang & Jeong 2004).
 docs_dir: docs
+watch: [bearingjax, README.md]  # mkdocs serve reloads on docstring edits too
 strict: true  # warnings are errors (CI runs `mkdocs build --strict` as well)
 
 theme:
