@@ -42,6 +42,7 @@ Times: ``t = 0`` is the instant the time solve starts (ball 1 at azimuth 0, race
 0), so the complex amplitudes carry the same phases as :func:`~bearingjax.simulate`'s output.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import equinox as eqx
@@ -58,21 +59,14 @@ from ._model import RotorModel, prepare
 from ._results import RESULTS, first_failure, raise_if_failed
 from ._rotor import Spindle
 from ._spectrum import Spectrum
+from ._waviness import LINE_FAMILY, RACE_COMPONENTS, RACE_DIRECTION
 
 OMITS = (
     "harmonics (Table 3 '*n') and sidebands (Tables 4-5), the second-order cage line of ball "
     "waviness, and every effect of second or higher order in the waviness amplitudes"
 )
 # ContactPerturbation fields, in order: the seven per-ball inputs differentiated.
-PERTURBATIONS = (
-    "inner_radial",
-    "outer_radial",
-    "inner_axial",
-    "outer_axial",
-    "ball_inner",
-    "ball_outer",
-    "oversize",
-)
+PERTURBATIONS = tuple(f.name for f in dataclasses.fields(ContactPerturbation))
 _Q_NAMES = ("x", "y", "z", "theta_x", "theta_y")
 _LOAD_NAMES = ("Fx", "Fy", "Fz", "Mx", "My")
 
@@ -546,13 +540,9 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
         a = lin.sensitivity[k]  # (3, 5, 7): A_m, m = -1, 0, 1
         wc, wb = lin.cage_speed[k], lin.spin_speed[k]
         phi = jnp.asarray(2 * np.pi * np.arange(z) / z)
-        races = (
-            ("inner", "radial", 0, w.inner_radial, wi),
-            ("outer", "radial", 1, w.outer_radial, wo),
-            ("inner", "axial", 2, w.inner_axial, wi),
-            ("outer", "axial", 3, w.outer_axial, wo),
-        )
-        for comp, kind, ch, race, wr in races:
+        for ch, name in enumerate(RACE_COMPONENTS):  # input ch of ContactPerturbation
+            comp, kind, race = LINE_FAMILY[name], RACE_DIRECTION[name], getattr(w, name)
+            wr = wi if comp == "inner" else wo
             sel = _race_lines(z, race.orders)
             if not sel:
                 continue

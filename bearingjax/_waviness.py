@@ -40,6 +40,15 @@ LINE_FAMILY = {
     "balls": "ball",
 }
 """Frequency family of Tables 3-5 (``"inner"``, ``"outer"``, ``"ball"``) of each component."""
+RACE_DIRECTION = {
+    "inner_radial": "radial",
+    "outer_radial": "radial",
+    "inner_axial": "axial",
+    "outer_axial": "axial",
+}
+"""Direction in which each race component displaces its groove centre (Eq 10). The race
+components are also the first four :class:`~bearingjax.internal.ContactPerturbation` inputs, in
+the order of ``RACE_COMPONENTS``."""
 
 
 def _check_orders(orders, what):

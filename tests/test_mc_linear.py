@@ -309,3 +309,29 @@ def test_statistics_cover_the_closed_form_on_simulated_lines(linear_model):
         hits["p"] += e["low"] <= 0.2 <= e["high"]
     for k, h in hits.items():
         assert h / reps >= 0.88, (k, h / reps)
+
+
+def test_store_of_the_previous_layout_resumes(linear_model, tmp_path):
+    """A store written before the package moved into wings (commit 640fd55, store version 2;
+    ``tests/data/mc_store_v2``: a 6-sample linear run killed after its first chunk) resumes:
+    the finished chunk is read back, the other computed, and the table equals, bit for bit,
+    the one the old code gave for the whole run. A store of another version is refused with a
+    message naming the version."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data"
+    store = tmp_path / "store"
+    shutil.copytree(data / "mc_store_v2", store)
+    res = bj.monte_carlo(linear_model, dist(), 2 * N, SEED, method="linear", store=store, **KW)
+    with np.load(data / "mc_store_v2_full_table.npz") as old:
+        assert set(old.files) == set(res.table)
+        for k in old.files:
+            np.testing.assert_array_equal(res.table[k], old[k], err_msg=k)
+    assert json.loads((store / "manifest.json").read_text())["completed_chunks"] == [0, 1]
+    man = json.loads((store / "manifest.json").read_text())
+    man["store_version"] = 1
+    (store / "manifest.json").write_text(json.dumps(man))
+    with pytest.raises(ValueError, match="store version 1"):
+        bj.monte_carlo(linear_model, dist(), 2 * N, SEED, method="linear", store=store, **KW)

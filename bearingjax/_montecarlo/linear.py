@@ -66,7 +66,7 @@ from .._linear import PERTURBATIONS, LinearModel, _cis, linear_response, lineari
 from .._results import RESULTS, first_failure, is_successful, raise_if_failed
 from .._spectrum import _COSINE_SUM, equivalent_noise_bandwidth
 from .._spectrum import _dirichlet as _dirichlet_np
-from .._waviness import Waviness
+from .._waviness import LINE_FAMILY, RACE_COMPONENTS, Waviness
 from .distributions import sample_waviness
 
 LEAKAGE = ("window", "none")
@@ -277,13 +277,9 @@ def _ball_terms(lin, bl, res, k, w):
         freqs.append(res.frequencies + m * fc)
     if w is not None:
         d = bl.dp[k].astype(complex)  # (2, 7)
-        races = (
-            (w.inner_radial, 0, wi),
-            (w.outer_radial, 1, wo),
-            (w.inner_axial, 2, wi),
-            (w.outer_axial, 3, wo),
-        )
-        for race, ch, wr in races:
+        for ch, name in enumerate(RACE_COMPONENTS):  # input ch of ContactPerturbation
+            race = getattr(w, name)
+            wr = wi if LINE_FAMILY[name] == "inner" else wo
             if not race.orders:
                 continue
             ls = jnp.asarray(race.orders, float)
