@@ -277,8 +277,9 @@ def monte_carlo(
     - `simulate_options`: extra keywords for [`bearingjax.simulate`][] (`solver`, `rtol`, ...).
     - `method`: `"time"` (the time solve) or `"linear"`: the first-order frequency-domain
       path ([`bearingjax.linearise`][] once, then each sample's lines; no time stepping, same
-      columns; see `bearingjax._montecarlo.linear`). `model` may then be a [`bearingjax.LinearModel`][].
-      Raises [`bearingjax.SolverError`][] where the linearisation does not apply.
+      columns; see `bearingjax._montecarlo.linear`). `model` may then be a
+      [`bearingjax.LinearModel`][]. Raises [`bearingjax.SolverError`][] where the linearisation
+      does not apply.
 
     **Returns:** [`bearingjax.MonteCarloResult`][].
     """
