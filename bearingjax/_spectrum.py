@@ -271,6 +271,7 @@ def amplitude_spectrum(
         raise ValueError(f"signal must be 1-D with at least 4 samples, got shape {x.shape}")
     if not np.all(np.isfinite(x)):
         raise ValueError("signal contains NaN or inf")
+    dt = float(dt)  # a JAX scalar (SimulationResult.dt) would mix into numpy's int arrays
     if not dt > 0:
         raise ValueError(f"dt must be positive, got {dt!r}")
     _require_window(window)

@@ -19,9 +19,8 @@ of Eqs 11-20, Eqs 21-22) for N = 1000 random small rotor states q inside ONE com
    Jacobian + constant correction, same number of steps; the reference computes its own warm
    start and correction): the like-for-like baseline of the ">= 30x" target;
    (b) cold start + exact Newton by complex step, ``STATIC_NEWTON_STEPS`` steps, as route 3.
-6. One PROTOTYPE row (not library code): route 1 with ONE shared scalar ``BallContext`` and
-   correction instead of the per-ball copies that ``bearing_loads_at`` concatenates (valid for
-   identical bearings, as here): what those copies cost.
+(The former PROTOTYPE row, one shared scalar ``BallContext`` for identical bearings, is what
+``bearing_loads_at`` does since the speed issue: route 1 measures it.)
 
 Compile times (trace+lower, XLA) are reported apart; timing is in interleaved rounds, one call
 of each route per round, so that load from other processes hits all alike; best of rounds.
@@ -40,7 +39,6 @@ import jax.numpy as jnp
 import numpy as np
 
 import bearingjax as bj
-from bearingjax import _dynamics  # the PROTO row only: bearing_loads_at's private steps
 from bearingjax.internal import (
     NEWTON_STEPS_DYNAMIC,
     ReferenceRotor,
@@ -48,7 +46,6 @@ from bearingjax.internal import (
     ball_inputs,
     context_from_bearing,
     rotor_load,
-    solve_balls,
     solve_balls_optimistix,
 )
 
@@ -72,7 +69,7 @@ NPW, NPC = (
     "5a numpy, same algorithm as route 1 (warm, corrected J)",
     "5b numpy, cold start + exact Newton (as route 3)",
 )
-PROTO, OVERHEAD = "PROTO: route 1 with one shared scalar BallContext", "loop overhead (q -> 2q)"
+OVERHEAD = "loop overhead (q -> 2q)"
 
 
 def random_states(n, seed=0):
@@ -107,47 +104,6 @@ def np_loads(q, ref, warm):
         kw = dict(steps=STATIC_NEWTON_STEPS, jacobian="exact", start="cold")
     loads, _ = ref.loads(0.0, q, waviness=False, **kw)
     return loads, ref.last_residual
-
-
-# ---- PROTOTYPE (not library code): bearing_loads_at with one shared scalar BallContext -----------
-def proto_loads_shared_ctx(model, t, q):
-    """``bearing_loads_at(model, t, q, None)``, flattened, but the 32-ball batch gets bearing 0's
-    scalar BallContext and correction (valid for identical bearings only) instead of per-ball
-    concatenated copies."""
-    sp, D = model.spindle, _dynamics
-    signs = [jnp.asarray(x, float) for x in sp.contact_signs]
-    sizes = [b.n_balls for b in sp.bearings]
-    inps, guesses, azim = [], [], []
-    for k, (b, bm) in enumerate(zip(sp.bearings, model.bearings)):
-        psi, c, s = D._azimuths(bm, b.n_balls, t)
-        pert = D._perturbation(model, k, t, psi, None)
-        inp, guess = D._inputs_and_guess(b, bm, sp.positions[k], signs[k], q, c, s, pert, sp)
-        inps.append(inp), guesses.append(guess), azim.append((c, s))
-    bm0 = model.bearings[0]
-    balls = solve_balls(
-        D._concat(inps, sizes),
-        bm0.ctx,
-        NEWTON_STEPS_DYNAMIC,
-        guess=D._concat(guesses, sizes),
-        jacobian="corrected",
-        correction=bm0.corr,
-    )
-    edges, loads = np.cumsum([0] + sizes), []
-    for k, (b, bm) in enumerate(zip(sp.bearings, model.bearings)):
-        part = jax.tree_util.tree_map(lambda x: x[edges[k] : edges[k + 1]], balls)
-        loads.append(
-            rotor_load(b, part, *azim[k], sp.positions[k], signs[k], bm.offset, sp.rotating)
-        )
-    ok = jnp.all(balls.converged)[None].astype(float)
-    return jnp.concatenate([jnp.stack(loads).reshape(-1), ok])
-
-
-def shared_context_valid(model):
-    """True if all bearings have the same BallContext and correction (the paper's spindle)."""
-    leaves = [jax.tree_util.tree_leaves((bm.ctx, bm.corr)) for bm in model.bearings]
-    return all(
-        len(lv) == len(leaves[0]) and all(map(np.array_equal, lv, leaves[0])) for lv in leaves
-    )
 
 
 # ---- Utilities and main --------------------------------------------------------------------------
@@ -211,8 +167,6 @@ def main(argv=None):
         R3: (lambda q, sp, o: bj.bearing_loads(sp, q, o)[0], (spindle, offsets)),
         R4: (lambda q, sp, o: loads_optimistix(sp, q, o), (spindle, offsets)),
     }
-    if shared_context_valid(model):
-        bodies[PROTO] = (lambda q, m: proto_loads_shared_ctx(m, 0.0, q), (model,))
     print("compiling (model / spindle are traced arguments, as under eqx.filter_jit):", flush=True)
     routes = {}
     for name, (body, extra) in bodies.items():
@@ -223,9 +177,7 @@ def main(argv=None):
     out = {k: np.asarray(r["fn"](*r["args"])) for k, r in routes.items()}
     out1 = out[R1][:, :-1].reshape(n, -1, 5)
     converged = {
-        name: bool(np.all(out[k][:, -1] == 1.0))
-        for name, k in (("route 1", R1), ("PROTO", PROTO))
-        if k in out
+        name: bool(np.all(out[k][:, -1] == 1.0)) for name, k in (("route 1", R1),) if k in out
     }
     p = ReferenceRotor.from_model(model)
     npw, npw_res = zip(*(np_loads(q, p, True) for q in qs_np))
@@ -236,8 +188,6 @@ def main(argv=None):
         "5a numpy (same algorithm) vs route 1": rel_diffs(np.stack(npw), out1),
         "5b numpy (cold, exact) vs route 3": rel_diffs(np.stack(npc), out[R3]),
     }
-    if PROTO in out:
-        agreement["PROTO vs route 1"] = rel_diffs(out[PROTO][:, :-1].reshape(out1.shape), out1)
 
     print(
         f"timing: {args.repeats} interleaved rounds of {n} states per JAX route, "
@@ -268,7 +218,7 @@ def main(argv=None):
         for k, v in times.items()
     }
 
-    order = [R1, R1G, R3, R4, NPW, NPC, PROTO, OVERHEAD]
+    order = [R1, R1G, R3, R4, NPW, NPC, OVERHEAD]
     print(
         f"\nBall equilibrium of the paper's spindle ({len(spindle.bearings)} bearings x "
         f"{spindle.bearings[0].n_balls} balls = {n_balls} balls), {n} rotor states, CPU float64"

@@ -19,6 +19,7 @@ import _mc_job as job  # noqa: E402
 
 import bearingjax as bj  # noqa: E402
 from bearingjax import modal_damping, monte_carlo  # noqa: E402
+from bearingjax._montecarlo.runner import RunRecord  # noqa: E402
 from bearingjax._montecarlo.distributions import (  # noqa: E402
     OrderLaw,
     WavinessDistribution,
@@ -187,6 +188,16 @@ def test_bad_arguments_refused(setup):
         monte_carlo(model, dist, 0, 0, **job.OPTIONS)
     with pytest.raises(ValueError, match="entries"):
         monte_carlo(model, dist + (None,), 2, 0, **job.OPTIONS)
+    # Options that cannot combine are refused by name, never silently dropped (devices= used
+    # to be ignored with workers= or client=).
+    with pytest.raises(ValueError, match="devices = 2 cannot combine with workers = 2"):
+        RunRecord(seed=0, n_samples=4, devices=2, workers=2)
+    with pytest.raises(ValueError, match="devices = 2 cannot combine with client="):
+        monte_carlo(model, dist, 2, 0, devices=2, client=object(), **job.OPTIONS)
+    with pytest.raises(ValueError, match="workers= or client="):
+        monte_carlo(model, dist, 2, 0, workers=2, client=object(), **job.OPTIONS)
+    with pytest.raises(ValueError, match="seed"):
+        bj.sample_key(-1, 0)
 
 
 def _job(store, n, mode, out, env=None, wait=True):

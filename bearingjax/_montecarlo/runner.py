@@ -72,8 +72,6 @@ class RunRecord:
             raise ValueError(
                 f"device_strategy = {self.device_strategy!r} must be 'dispatch' or 'shard_map'"
             )
-        if d and d > len(jax.devices()):
-            raise ValueError(f"devices = {d} but JAX sees {len(jax.devices())}")
         w = self.workers
         if w is not None and (isinstance(w, bool) or not isinstance(w, (int, np.integer)) or w < 1):
             raise ValueError(f"workers = {w!r} must be an integer >= 1")
@@ -82,6 +80,8 @@ class RunRecord:
                 f"devices = {d} cannot combine with workers = {w}: each worker process is one "
                 "JAX process with its own devices; use devices= in one process or workers="
             )
+        if d and d > len(jax.devices()):
+            raise ValueError(f"devices = {d} but JAX sees {len(jax.devices())}")
 
     @property
     def n_chunks(self) -> int:
