@@ -19,13 +19,13 @@ import _mc_job as job  # noqa: E402
 
 import bearingjax as bj  # noqa: E402
 from bearingjax import modal_damping, monte_carlo  # noqa: E402
-from bearingjax._montecarlo.runner import RunRecord  # noqa: E402
 from bearingjax._montecarlo.distributions import (  # noqa: E402
     OrderLaw,
     WavinessDistribution,
     sample_key,
     sample_waviness,
 )
+from bearingjax._montecarlo.runner import RunRecord  # noqa: E402
 
 ROOT = Path(__file__).parent.parent
 N = 3  # seed 354: inner l=2 amplitudes 51 um, 0.05 and 0.03 um; l=16 0.18, 0.15, 0.07 um
