@@ -199,6 +199,8 @@ def test_missing_file_and_bad_grid(tmp_path, capsys):
     assert "not 'start:stop:count'" in capsys.readouterr().err
 
 
+# Slow (a CLI run of the ROSS export; tests/test_ross.py checks its physics): under 5 min.
+@pytest.mark.slow
 def test_export_ross(tmp_path, capsys):
     pytest.importorskip("ross")
     assert (
@@ -225,6 +227,8 @@ def test_export_ross(tmp_path, capsys):
     assert el.K(10000 * np.pi / 30)[0, 0] == pytest.approx(k[0, 0, 0], rel=1e-6)
 
 
+# Slow (compiles a Campbell sweep through the CLI): default suite under 5 min.
+@pytest.mark.slow
 def test_modes_and_campbell(tmp_path, capsys):
     code = main(
         [

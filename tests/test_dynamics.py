@@ -326,6 +326,8 @@ def test_paper_phase_convention():
     assert float(r2.inner_axial.phases[0]) == pytest.approx(0.4 + np.pi)
 
 
+# Slow (compiles a simulation for max_steps=20 alone): default suite under 5 min.
+@pytest.mark.slow
 def test_max_steps_error_is_clear(model):
     with pytest.raises(RuntimeError, match="max_steps"):
         bj.simulate(

@@ -273,6 +273,8 @@ def test_ball_contact_lines_are_first_derivative_of_ball_loads(model, linear_mod
         np.testing.assert_allclose(pred, got, atol=1e-8 * np.max(np.abs(got)))
 
 
+# Slow (100 studies): default suite under 5 min.
+@pytest.mark.slow
 def test_statistics_cover_the_closed_form_on_simulated_lines(linear_model):
     """Inner race l = Z with a Rayleigh amplitude (RMS r): in the linear path the axial line
     Z (f - f_c) is c A, so its amplitude is Rayleigh with RMS c r (c measured from the samples,

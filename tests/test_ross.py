@@ -13,6 +13,8 @@ import pytest
 import bearingjax as bj
 from bearingjax._coefficients import bearing_coefficients, to_centre
 
+# The ROSS extra, tested for real by the long tests (.ci/run): its statics compile for ~30 s.
+pytestmark = pytest.mark.slow
 SPEEDS = [8000.0, 10000.0, 12000.0, 14000.0]
 
 

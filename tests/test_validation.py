@@ -140,6 +140,8 @@ def test_unloading_sample_fails_fast_with_its_code(slow_model):
         bj.simulate(slow_model, big, duration=0.005, transient=0.0)
 
 
+# Slow (a vmapped simulation compile); the unloading code alone stays in the default suite.
+@pytest.mark.slow
 def test_codes_per_sample_under_vmap(slow_model):
     """One sample in a batch unloads a ball: it alone carries contact_lost; the others equal
     their runs alone, and their smallest contact load is the physical one."""
