@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._optional import optional_import
+
 QUANTITIES = ("displacement", "velocity", "acceleration", "force", "moment", "angle")
 # unit -> (quantity, factor to SI)
 UNITS = {
@@ -294,10 +296,7 @@ def _read_wav(path):
 
 
 def _read_uff(path):
-    try:
-        import pyuff
-    except ImportError as e:
-        raise ImportError("reading UFF files needs pyuff: pip install 'bearingjax[files]'") from e
+    pyuff = optional_import("pyuff", "reading UFF files")
     uff = pyuff.UFF(str(path))
     sets = uff.read_sets()
     sets = [sets] if isinstance(sets, dict) else list(sets)
@@ -333,10 +332,7 @@ def _read_uff(path):
 
 
 def _read_tdms(path):
-    try:
-        from nptdms import TdmsFile
-    except ImportError as e:
-        raise ImportError("reading TDMS files needs npTDMS: pip install 'bearingjax[files]'") from e
+    TdmsFile = optional_import("nptdms", "reading TDMS files").TdmsFile
     f = TdmsFile.read(str(path))
     out, rates = {}, set()
     for g in f.groups():

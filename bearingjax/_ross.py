@@ -26,6 +26,7 @@ import warnings
 import numpy as np
 
 from ._coefficients import BearingCoefficients, to_centre
+from ._optional import optional_import
 
 
 class OutsideSpeedTableWarning(UserWarning):
@@ -33,15 +34,7 @@ class OutsideSpeedTableWarning(UserWarning):
 
 
 def _import_ross():
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            import ross
-    except ImportError as e:
-        raise ImportError(
-            "the ROSS export needs ross-rotordynamics: pip install 'bearingjax[ross]'"
-        ) from e
-    return ross
+    return optional_import("ross", "the ROSS export")
 
 
 _GUARDED = {}

@@ -5,7 +5,11 @@ bearingjax computes with the bearings' tilt rows zeroed (what ROSS cannot carry)
 Tolerance: the only modelling difference left is the shaft's flexibility (E = 2e15 Pa, 200 mm
 diameter: bending stiffness ~1e7 times the bearings'), so 1e-6 relative."""
 
+import os
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,6 +17,7 @@ import pytest
 import bearingjax as bj
 from bearingjax._coefficients import bearing_coefficients, to_centre
 
+ROOT = Path(__file__).resolve().parent.parent
 SPEEDS = [8000.0, 10000.0, 12000.0, 14000.0]
 
 
@@ -91,3 +96,37 @@ def test_ross_rotor_matches_bearingjax_without_tilt(paper_spindle, coefficients)
     with warnings.catch_warnings():
         warnings.simplefilter("error", OutsideSpeedTableWarning)
         brg0.K(1000.0)
+
+
+def test_ross_import_chatter_is_kept_out_of_the_output():
+    """ROSS's dependency CoolProp prints its REFPROP search (from C) and ccp warns about it on
+    import; ``to_ross`` shows neither. Run in a fresh process, where ROSS is imported the
+    first time."""
+    pytest.importorskip("ross")
+    code = (
+        "import bearingjax as bj\n"
+        "from bearingjax._coefficients import bearing_coefficients\n"
+        "c = bearing_coefficients(bj.presets.jang_jeong_2004(), [10000.0], numerical_damping=0.0)\n"
+        "el = bj.to_ross(c[0], n=0, warn_tilt=False)\n"
+        "print('element', type(el).__mro__[1].__name__)\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        env=dict(os.environ, PYTHONPATH=str(ROOT)),
+        timeout=600,
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "element BearingElement", r.stdout
+    for text in ("REFPROP", "CoolProp", "librefprop"):
+        assert text not in r.stdout and text not in r.stderr, (r.stdout, r.stderr)
+
+
+def test_missing_optional_package_names_the_extra(monkeypatch):
+    from bearingjax._optional import optional_import
+
+    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow now raises ImportError
+    with pytest.raises(ImportError, match=r"pip install 'bearingjax\[tables\]'"):
+        optional_import("pyarrow", "writing Parquet files")

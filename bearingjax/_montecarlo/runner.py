@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .._model import RotorModel, modal_damping, prepare
+from .._optional import optional_import
 from .._rotor import Spindle
 from .distributions import WavinessDistribution, sample_key
 from .linear import linear_model_for, split_linear
@@ -347,7 +348,7 @@ def monte_carlo(
     store_arg = None if store is None else str(store)
     try:
         if client is not None:
-            from dask.distributed import as_completed
+            as_completed = optional_import("dask.distributed", "client=").as_completed
 
             futs = [client.submit(_worker_task, *task, c, store_arg, pure=False) for c in todo]
             for fut in as_completed(futs):
