@@ -39,6 +39,7 @@ from ._model import (  # noqa: E402
     _concat,
     prepare,
 )
+from ._progress import solve_meter
 from ._results import RESULTS, first_failure, is_successful, raise_if_failed
 from ._rotor import Spindle
 from ._solvers import get_solver
@@ -480,7 +481,7 @@ def simulate(
     max_steps = int(max_steps)
     if adjoint is None:
         adjoint = diffrax.RecursiveCheckpointAdjoint(checkpoints=max(max_steps // 16, 16))
-    meter = _progress_meter(progress)
+    meter = solve_meter(progress, t1)
     if stepsize_controller is None:
         stepsize_controller = diffrax.PIDController(
             rtol=rtol, atol=atol, dtmin=_DT_MIN, force_dtmin=False
@@ -505,17 +506,6 @@ def simulate(
         if res.result.is_traced():
             res = eqx.tree_at(lambda r: r.q, res, token)
     return res
-
-
-def _progress_meter(progress: bool):
-    if not progress:
-        return diffrax.NoProgressMeter()
-    try:
-        import tqdm  # noqa: F401
-
-        return diffrax.TqdmProgressMeter()
-    except ImportError:
-        return diffrax.TextProgressMeter()
 
 
 _DT_MIN = 1e-12  # s; the paper's initial step. Below it a failed ball solve ends the solve.

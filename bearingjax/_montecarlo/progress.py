@@ -1,19 +1,9 @@
 """Progress of chunked work (a host-side tqdm bar over samples)."""
 
-import os
+from .._progress import progress as _progress
 
 
 def bar(progress, total, initial):
-    if not progress:
-        return None
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        return None
-    return tqdm(
-        total=int(total),
-        initial=int(initial),
-        unit="sample",
-        desc="monte_carlo",
-        disable=os.environ.get("BEARINGJAX_NO_PROGRESS") == "1",
-    )
+    """Progress over `total` samples (`initial` done before): a tqdm bar on a terminal, plain
+    lines elsewhere, None when `progress` is off (see ``bearingjax._progress``)."""
+    return _progress("monte_carlo", int(total), "samples", initial=int(initial), enabled=progress)
