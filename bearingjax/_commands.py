@@ -91,6 +91,18 @@ def _campbell(bj, spindle, speeds):
     return {"speed_rpm": np.asarray(speeds, float), **cols}
 
 
+def _relative(path, out):
+    """`path` as seen from the output folder `out`, e.g. ``"../case1.toml"``: result files hold
+    no absolute paths (they move with their folder). None for a study built in Python; the
+    file name alone where no relative path exists (another drive)."""
+    if path is None:
+        return None
+    try:
+        return Path(os.path.relpath(Path(path).resolve(), Path(out).resolve())).as_posix()
+    except ValueError:
+        return Path(path).name
+
+
 def _safe(name):
     return "".join(c if c.isalnum() else "_" for c in name).strip("_")
 
@@ -121,7 +133,8 @@ def cmd_operating_point(ctx):
         s["axial_load_n"] = float(sp.preload)
         rows.append(s)
     out = bj.io.write_json(
-        study.output / "operating_point.json", {"config": str(study.path), "bearings": rows}
+        study.output / "operating_point.json",
+        {"config": _relative(study.path, study.output), "bearings": rows},
     )
     ctx.say(f"operating point at {rpm:.1f} rpm, preload {float(sp.preload):.1f} N")
     for s in rows:
@@ -157,7 +170,11 @@ def cmd_modes(ctx):
     files = [
         bj.io.write_json(
             study.output / "modes.json",
-            {"config": str(study.path), "speed_rpm": _speed_rpm(sp), "modes": table},
+            {
+                "config": _relative(study.path, study.output),
+                "speed_rpm": _speed_rpm(sp),
+                "modes": table,
+            },
         )
     ]
     ctx.say(f"natural frequencies at {_speed_rpm(sp):.1f} rpm:")
@@ -285,7 +302,7 @@ def cmd_simulate(ctx):
         )
     )
     summary = {
-        "config": str(study.path),
+        "config": _relative(study.path, study.output),
         "speed_rpm": _speed_rpm(study.spindle),
         "duration_s": duration,
         "dt_s": dt,
@@ -376,7 +393,7 @@ def cmd_identify(ctx):
         bj.io.write_json(
             out / "identification.json",
             {
-                "config": str(study.path),
+                "config": _relative(study.path, study.output),
                 "unknowns": rows,
                 "loss": float(fit.loss),
                 "converged": bool(fit.converged),
@@ -430,7 +447,10 @@ def cmd_export_ross(ctx):
     files = [
         bj.io.write_json(
             out / "bearing_coefficients.json",
-            {"config": str(study.path), "bearings": [c.as_dict() for c in coefs]},
+            {
+                "config": _relative(study.path, study.output),
+                "bearings": [c.as_dict() for c in coefs],
+            },
         )
     ]
     files.append(
@@ -521,7 +541,7 @@ def cmd_monte_carlo(ctx):
             {
                 "samples": res.n_samples,
                 "seed": mc["seed"],
-                "store": store,
+                "store": _relative(store, out),
                 "failures": failures,
                 "summary": summary,
             },

@@ -5,6 +5,8 @@ Each subprocess pays the JAX start-up (~3-5 s); they share one temporary compila
 
 import json
 import os
+import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -34,6 +36,41 @@ def run(args, cache, timeout=600):
         env=env,
         timeout=timeout,
     )
+
+
+def json_strings(obj):
+    if isinstance(obj, str):
+        yield obj
+    elif isinstance(obj, dict):
+        for k, v in obj.items():
+            yield k
+            yield from json_strings(v)
+    elif isinstance(obj, list):
+        for v in obj:
+            yield from json_strings(v)
+
+
+def assert_no_absolute_paths(folder, tmp_path):
+    """No string in the JSON files the command line wrote under `folder` is an absolute path
+    or names the temporary folder (result files move with their folder)."""
+    files = sorted(Path(folder).rglob("*.json"))
+    assert files
+    for f in files:
+        for text in json_strings(json.loads(f.read_text())):
+            assert not text.startswith("/") and str(tmp_path) not in text, (f.name, text)
+            assert not re.match(r"^[A-Za-z]:[\\/]", text), (f.name, text)  # Windows
+
+
+PROGRESS = re.compile(r"^(simulate|monte_carlo): \d+ % \(")
+
+
+def progress_lines(stderr, label):
+    """The plain progress lines (stderr is not a terminal here): start, every 10 %, end."""
+    assert "\r" not in stderr, stderr[-2000:]
+    lines = [x for x in stderr.splitlines() if PROGRESS.match(x)]
+    assert all(x.startswith(f"{label}: ") for x in lines), lines
+    assert lines and lines[0].startswith(f"{label}: 0 % ") and " 100 % " in lines[-1], lines
+    return lines
 
 
 def test_operating_point_of_the_paper(tmp_path, cache):
@@ -80,6 +117,15 @@ def test_simulate_end_to_end(tmp_path, cache):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["samples"] == 200 and summary["steps"] > 0
     assert "simulated 0.01 s" in r.stdout
+    # not a terminal: a few plain lines, not a redrawn bar
+    lines = progress_lines(r.stderr, "simulate")
+    assert 3 <= len(lines) <= 12, lines
+    done, total = re.match(
+        r"^simulate: 100 % \((\S+) of (\S+) s simulated, \d+ s\)$", lines[-1]
+    ).groups()
+    assert done == total and float(total) == pytest.approx(0.012, abs=1e-4)
+    assert summary["config"] == os.path.relpath(CASE1, tmp_path)
+    assert_no_absolute_paths(tmp_path, tmp_path)
 
 
 @pytest.mark.slow
@@ -183,6 +229,9 @@ def test_monte_carlo_end_to_end(tmp_path, cache):
     assert np.all(np.isfinite(v) & (v > 0)), v
     summary = json.loads((tmp_path / "monte_carlo_summary.json").read_text())
     assert summary["samples"] == 4 and (tmp_path / "monte_carlo_levels.png").stat().st_size > 0
+    assert summary["store"] == "store"
+    assert_no_absolute_paths(tmp_path, tmp_path)
+    assert len(progress_lines(r.stderr, "monte_carlo")) <= 12
     r2 = run(args, cache)
     assert r2.returncode == 0, r2.stderr
     again = dict(np.load(tmp_path / "monte_carlo_table.npz"))
@@ -271,5 +320,20 @@ def test_identify_twin(tmp_path, cache):
     assert r.returncode == 0, r.stderr
     d = json.loads((tmp_path / "identification.json").read_text())
     assert d["converged"]
+    assert_no_absolute_paths(tmp_path, tmp_path)
     for u in d["unknowns"]:
         assert u["value_si"] == pytest.approx(1e-6, rel=1e-4)
+
+
+def test_result_files_hold_no_absolute_paths(tmp_path):
+    """The study file is recorded relative to the output folder, e.g. ``"../case1.toml"``."""
+    study = tmp_path / "case1.toml"
+    shutil.copy(CASE1, study)
+    out = tmp_path / "out"
+    for cmd in (["operating-point"], ["modes"], ["export-ross", "--no-ross"]):
+        assert main([cmd[0], str(study), *cmd[1:], "--no-cache", "-q", "--out", str(out)]) == 0
+    names = {f.name for f in out.glob("*.json")}
+    assert names == {"operating_point.json", "modes.json", "bearing_coefficients.json"}
+    for f in names:
+        assert json.loads((out / f).read_text())["config"] == "../case1.toml"
+    assert_no_absolute_paths(out, tmp_path)
