@@ -533,6 +533,10 @@ def cmd_monte_carlo(ctx):
     )
     out = study.output
     files = [_write_npz(out / "monte_carlo_table.npz", **res.table)]
+    from ._optional import available
+
+    if available("pyarrow"):  # the same table for pandas, polars, DuckDB (extra "tables")
+        files.append(res.to_parquet(out / "monte_carlo_table.parquet"))
     summary = res.summary(mc["limits"] or None)
     failures = res.failures
     files.append(

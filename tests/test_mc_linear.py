@@ -309,3 +309,66 @@ def test_statistics_cover_the_closed_form_on_simulated_lines(linear_model):
         hits["p"] += e["low"] <= 0.2 <= e["high"]
     for k, h in hits.items():
         assert h / reps >= 0.88, (k, h / reps)
+
+
+def test_table_as_dataframe_and_parquet(linear_model, tmp_path):
+    """``to_pandas``: one row per sample, the table's columns and dtypes, the result code's
+    name, attrs (seed, chunk size, spec); ``to_parquet``: the same values, read back exactly by
+    pyarrow in a process without bearingjax, metadata in the key-value metadata; polars and
+    DuckDB read it where installed."""
+    pd = pytest.importorskip("pandas")
+    pytest.importorskip("pyarrow")
+    import json
+    import subprocess
+    import sys
+
+    res = linear_run(linear_model)
+    df = res.to_pandas()
+    assert list(df.columns) == list(res.table) and len(df) == N
+    assert df["index"].tolist() == list(range(N)) and df["index"].dtype == np.int64
+    assert df["result"].tolist() == ["successful"] * N
+    assert pd.api.types.is_string_dtype(df["result"])
+    assert df["steps"].dtype == res.table["steps"].dtype
+    for k in res.levels():
+        assert df[k].dtype == np.float64, k
+        np.testing.assert_array_equal(df[k].to_numpy(), res.table[k])
+    assert df.attrs["seed"] == SEED and df.attrs["chunk_size"] == N
+    assert df.attrs["spec"]["band_edges"] == [[50.0, 1000.0], [1000.0, 5000.0]]
+
+    path = res.to_parquet(tmp_path / "table.parquet")
+    assert path == tmp_path / "table.parquet" and sorted(p.name for p in tmp_path.iterdir()) == [
+        "table.parquet"
+    ]  # no temporary file left
+    read = (
+        "import json, sys\n"
+        "import pyarrow.parquet as pq\n"
+        f"t = pq.read_table({str(path)!r})\n"
+        "meta = {k.decode(): v.decode() for k, v in t.schema.metadata.items()}\n"
+        "print(json.dumps({'columns': t.to_pydict(), 'types': [str(x) for x in t.schema.types],\n"
+        "                  'meta': meta, 'bj': 'bearingjax' in sys.modules}))\n"
+    )
+    r = subprocess.run([sys.executable, "-c", read], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    back = json.loads(r.stdout)
+    assert back["bj"] is False
+    assert list(back["columns"]) == list(res.table)
+    assert back["columns"]["result"] == ["successful"] * N
+    assert back["types"][list(res.table).index("result")] == "string"
+    for k, v in res.table.items():
+        if k != "result":
+            np.testing.assert_array_equal(np.asarray(back["columns"][k], dtype=v.dtype), v)
+    meta = back["meta"]
+    assert int(meta["bearingjax.seed"]) == SEED and int(meta["bearingjax.chunk_size"]) == N
+    assert json.loads(meta["bearingjax.spec"]) == df.attrs["spec"]
+    assert meta["bearingjax.version"] == bj.__version__
+    for name, read_with in (
+        ("polars", lambda m: m.read_parquet(path)["b0.velocity_radial.band1"].to_numpy()),
+        ("duckdb", lambda m: m.sql(f"select * from '{path}'").df()["b0.velocity_radial.band1"]),
+    ):
+        try:
+            mod = __import__(name)
+        except ImportError:
+            continue
+        np.testing.assert_array_equal(
+            np.asarray(read_with(mod)), res.table["b0.velocity_radial.band1"]
+        )

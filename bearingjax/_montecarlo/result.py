@@ -2,11 +2,15 @@
 exceedance with intervals), and its plots."""
 
 import dataclasses
+import json
 import math
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
 
+from .._io import atomic_write_bytes
+from .._optional import optional_import
 from .._results import RESULTS, code_names
 from .summary import SummarySpec
 
@@ -51,6 +55,75 @@ class MonteCarloResult:
     def levels(self) -> list:
         """Names of the summary columns (band levels, lines, contact loads)."""
         return [k for k in self.table if k not in ("index", "result", "steps")]
+
+    def metadata(self) -> dict:
+        """``{"seed", "chunk_size", "spec", "bearingjax"}``: what the table was computed from
+        (the :class:`SummarySpec` as a JSON-ready dict), for ``DataFrame.attrs`` and the
+        Parquet file's key-value metadata."""
+        from .. import __version__
+
+        spec = json.loads(json.dumps(dataclasses.asdict(self.spec), default=str))
+        return {
+            "seed": int(self.seed),
+            "chunk_size": int(self.chunk_size),
+            "spec": spec,
+            "bearingjax": __version__,
+        }
+
+    def columns(self) -> dict:
+        """The table as ``{name: numpy array}`` in sample order, the ``result`` codes as their
+        names (``"successful"``, ``"contact_lost"``, ...)."""
+        out = {}
+        for k, v in self.table.items():
+            v = np.asarray(v)
+            if k == "result":
+                v = np.asarray(code_names(_codes(v)), dtype=object).reshape(v.shape)
+            out[k] = v
+        return out
+
+    def to_pandas(self):
+        """The table as a ``pandas.DataFrame``: one row per sample, the columns of `table`
+        (``index``, ``result`` as the code's name, ``steps``, the levels), and
+        ``DataFrame.attrs`` = :meth:`metadata` (seed, chunk size, spec).
+
+        **Raises:** ``ImportError`` naming the extra (``bearingjax[tables]``) without pandas.
+        """
+        pd = optional_import("pandas", "MonteCarloResult.to_pandas")
+        cols = self.columns()
+        cols["result"] = pd.array(cols["result"], dtype="string")
+        df = pd.DataFrame(cols)
+        df.attrs.update(self.metadata())
+        return df
+
+    def to_parquet(self, path) -> Path:
+        """Write the table to the Parquet file `path` (atomically: a temporary file in the same
+        folder, then renamed), readable by pandas, polars or DuckDB without bearingjax: the
+        columns of :meth:`to_pandas`, and in the file's key-value metadata
+        ``bearingjax.seed``, ``bearingjax.chunk_size``, ``bearingjax.spec`` (JSON) and
+        ``bearingjax.version``. The per-chunk store stays the source of truth.
+
+        **Returns:** the path. **Raises:** ``ImportError`` naming the extra
+        (``bearingjax[tables]``) without pyarrow.
+        """
+        pa = optional_import("pyarrow", "MonteCarloResult.to_parquet")
+        pq = optional_import("pyarrow.parquet", "MonteCarloResult.to_parquet")
+        cols = self.columns()
+        arrays = {
+            k: pa.array(v.tolist(), type=pa.string()) if k == "result" else pa.array(v)
+            for k, v in cols.items()
+        }
+        meta = self.metadata()
+        table = pa.table(arrays).replace_schema_metadata(
+            {
+                "bearingjax.seed": str(meta["seed"]),
+                "bearingjax.chunk_size": str(meta["chunk_size"]),
+                "bearingjax.spec": json.dumps(meta["spec"]),
+                "bearingjax.version": meta["bearingjax"],
+            }
+        )
+        buf = pa.BufferOutputStream()
+        pq.write_table(table, buf)
+        return atomic_write_bytes(path, buf.getvalue().to_pybytes())
 
     def summary(self, limits=None, confidence=0.95) -> dict:
         """Per column: mean, P50/P90/P99 with order-statistic intervals and, where `limits`
