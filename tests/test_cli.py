@@ -230,6 +230,13 @@ def test_monte_carlo_end_to_end(tmp_path, cache):
     summary = json.loads((tmp_path / "monte_carlo_summary.json").read_text())
     assert summary["samples"] == 4 and (tmp_path / "monte_carlo_levels.png").stat().st_size > 0
     assert summary["store"] == "store"
+    try:
+        import pyarrow.parquet as pq
+    except ImportError:
+        pass
+    else:  # the same table for pandas, polars, DuckDB
+        pt = pq.read_table(tmp_path / "monte_carlo_table.parquet").to_pydict()
+        assert pt["index"] == [0, 1, 2, 3] and pt["b0.velocity_radial.high"] == v.tolist()
     assert_no_absolute_paths(tmp_path, tmp_path)
     assert len(progress_lines(r.stderr, "monte_carlo")) <= 12
     r2 = run(args, cache)
