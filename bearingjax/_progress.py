@@ -1,7 +1,7 @@
 """Progress of long work, suited to where it is shown: on a terminal an animated bar (tqdm, or
 Diffrax's meters inside a compiled solve), elsewhere (a log file, a pipe, a notebook's
 captured output) a few plain lines on standard error: the start, every 10 %, the end, e.g.
-``simulate: 30 % (0.015 of 0.05 s simulated, 12 s)``. ``BEARINGJAX_NO_PROGRESS=1`` turns all of
+``simulate: 30 % (0.015 of 0.05 s simulated, 12.0 s)``. ``BEARINGJAX_NO_PROGRESS=1`` turns all of
 it off.
 
 :func:`progress` is the host-side helper (Monte Carlo chunks); :func:`solve_meter` the
@@ -62,7 +62,7 @@ class LineProgress:
         wall = time.perf_counter() - self.start
         print(
             f"{self.label}: {pct:.0f} % ({_number(self.done)} of {_number(self.total)} "
-            f"{self.unit}, {wall:.0f} s){note}",
+            f"{self.unit}, {wall:.1f} s){note}",
             file=self.stream,
             flush=True,
         )

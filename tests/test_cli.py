@@ -121,7 +121,7 @@ def test_simulate_end_to_end(tmp_path, cache):
     lines = progress_lines(r.stderr, "simulate")
     assert 3 <= len(lines) <= 12, lines
     done, total = re.match(
-        r"^simulate: 100 % \((\S+) of (\S+) s simulated, \d+ s\)$", lines[-1]
+        r"^simulate: 100 % \((\S+) of (\S+) s simulated, \d+\.\d s\)$", lines[-1]
     ).groups()
     assert done == total and float(total) == pytest.approx(0.012, abs=1e-4)
     assert summary["config"] == os.path.relpath(CASE1, tmp_path)

@@ -15,7 +15,7 @@ import pytest
 
 from bearingjax._progress import LineProgressMeter, progress, solve_meter
 
-LINE = re.compile(r"^(\w+): (\d+) % \(\S+ of \S+ [\w ]+, \d+ s\)(, stopped)?$")
+LINE = re.compile(r"^(\w+): (\d+) % \(\S+ of \S+ [\w ]+, \d+\.\d s\)(, stopped)?$")
 
 
 class FakeTerminal(io.StringIO):
