@@ -427,9 +427,10 @@ def simulate(
       the step, for a discrete map that is smooth in its inputs to every order (adaptive step
       choices are not differentiated, so second derivatives through an adaptive solve are only
       approximate).
-    - `progress`: show a progress bar from inside the compiled solve (Diffrax's
-      `TqdmProgressMeter` if tqdm is installed, else `TextProgressMeter`); results are
-      unchanged.
+    - `progress`: show progress from inside the compiled solve; results are unchanged. On a
+      terminal an animated bar (Diffrax's `TqdmProgressMeter` if tqdm is installed, else
+      `TextProgressMeter`); otherwise (a log, a notebook's captured stderr) a few plain lines:
+      start, every 10 %, end. `BEARINGJAX_NO_PROGRESS=1` turns it off.
     - `max_simulated_time`, `max_output_bytes`: a run longer than this (s of simulated time,
       transient included) or with larger outputs is refused up front with its time and memory
       estimate; raise them to run it anyway.

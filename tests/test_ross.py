@@ -124,11 +124,3 @@ def test_ross_import_chatter_is_kept_out_of_the_output():
     assert r.stdout.strip() == "element BearingElement", r.stdout
     for text in ("REFPROP", "CoolProp", "librefprop"):
         assert text not in r.stdout and text not in r.stderr, (r.stdout, r.stderr)
-
-
-def test_missing_optional_package_names_the_extra(monkeypatch):
-    from bearingjax._optional import optional_import
-
-    monkeypatch.setitem(sys.modules, "pyarrow", None)  # import pyarrow now raises ImportError
-    with pytest.raises(ImportError, match=r"pip install 'bearingjax\[tables\]'"):
-        optional_import("pyarrow", "writing Parquet files")

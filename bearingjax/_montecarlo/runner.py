@@ -267,7 +267,8 @@ def monte_carlo(
     - `store`: a directory: one `chunk_NNNNNN.npz` per finished chunk and `manifest.json`
       (arguments, versions, completed chunks), written atomically. The same call into the same
       store resumes (finished chunks are read back, not recomputed); other arguments refuse.
-    - `progress`: a tqdm bar over samples.
+    - `progress`: progress over samples: a tqdm bar on a terminal, else plain lines (start,
+      every 10 %, end); `BEARINGJAX_NO_PROGRESS=1` turns it off.
     - `workers`: run chunks in that many spawned processes on this machine.
     - `client`: a `dask.distributed.Client`: chunks become Dask tasks (each writes its chunk
       file into `store` if given, so the store must be on a shared file system).
