@@ -18,7 +18,7 @@ from .._spectrum import spectrum_core
 
 
 # --- the identification's spectrum function -----------------------------------------------
-# ONE definition for measured signals (from_signals) and for the model (_misfit), so both are
+# ONE definition for measured signals (from_signals) and for the model (misfit.py), so both are
 # compared like for like. It is private on purpose: switch it to the shared jnp spectrum core
 # of _spectrum.py once that lands (same window, mean removal and 2/sum(w) scaling).
 def _spectrum_jnp(x):
