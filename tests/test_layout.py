@@ -51,7 +51,7 @@ def test_modules_are_small_enough_to_read_in_one_sitting():
     long = {
         str(p.relative_to(ROOT)): n
         for p in (ROOT / "bearingjax").rglob("*.py")
-        if (n := len(p.read_text().splitlines())) > 720
+        if (n := len(p.read_text().splitlines())) > 700
     }
     assert not long, long
 
