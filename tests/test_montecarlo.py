@@ -80,6 +80,8 @@ def mc_fail():
     return res, (dist, None)
 
 
+# Slow (its own spindle without F_c/M_G compiles a second Monte Carlo): under 5 min.
+@pytest.mark.slow
 def test_failed_sample_is_masked_not_poisoning(mc_fail):
     res, dist = mc_fail
     f = res.failures

@@ -102,6 +102,8 @@ def test_prepare_refuses_bad_input(paper_spindle, paper_bearing):
         bj.prepare(paper_spindle, newton_steps=0)
 
 
+# Slow (a simulation compiled for its 2 kHz output alone): default suite under 5 min.
+@pytest.mark.slow
 def test_aliasing_warns_with_the_line(model):
     with pytest.warns(bj.AliasingWarning, match=r"I line at 1[34]\d\d\.\d Hz"):
         bj.simulate(model, (inner16(), None), duration=0.004, transient=0.0, sample_rate=2000.0)
