@@ -313,6 +313,13 @@ def check_preload_mode(preload_mode) -> str:
     return preload_mode
 
 
+def preload_speed(speed, preload_mode: str):
+    """The speed at which the preload offset is solved: the operating `speed` (``"force"``) or
+    rest (``"position"``: the offset that carries the load at rest is kept at speed)."""
+    check_preload_mode(preload_mode)
+    return speed if preload_mode == "force" else 0.0 * speed
+
+
 def preload(
     bearing, axial_load, speed, rotating, centrifugal, gyroscopic, preload_mode: str = "force"
 ):
@@ -327,8 +334,7 @@ def preload(
     Traceable (jit/vmap/grad; the offset is an implicit function of the inputs). `speed` of the
     rotating ring in rad/s.
     """
-    check_preload_mode(preload_mode)
-    pre_speed = speed if preload_mode == "force" else 0.0 * speed
+    pre_speed = preload_speed(speed, preload_mode)
     e, result, guess = _preload(bearing, axial_load, pre_speed, rotating, centrifugal, gyroscopic)
     if preload_mode == "position":
         guess = continued_guess(bearing, speed, e, guess, rotating, centrifugal, gyroscopic)

@@ -29,6 +29,8 @@ from ._bearing import (
     ball_inputs,
     check_preload_mode,
     preload,
+    preload_offset,
+    preload_speed,
     race_speeds,
     rotor_load,
 )
@@ -192,10 +194,19 @@ class Spindle(eqx.Module):
         `throw=True` raises [`bearingjax.SolverError`][] (under `jit` at run time) if a
         preload cannot be carried or solved; `throw=False` gives NaN there (use
         `check_spindle` for the reasons)."""
-        offsets, _, results = _offsets_and_guesses(self)
-        if throw:
-            return tuple(raise_if_failed(r, "preload_offset", e) for e, r in zip(offsets, results))
-        return tuple(jnp.where(is_successful(r), e, jnp.nan) for e, r in zip(offsets, results))
+        speed = preload_speed(self.speed, self.preload_mode)  # the offsets only: no guesses
+        return tuple(
+            preload_offset(
+                b,
+                self.preload,
+                speed,
+                self.rotating,
+                self.centrifugal,
+                self.gyroscopic,
+                throw=throw,
+            )
+            for b in self.bearings
+        )
 
     def with_speed_rpm(self, speed_rpm) -> "Spindle":
         """The same spindle at another speed (rev/min)."""

@@ -6,7 +6,8 @@
 - `runner`: the run record, blocks of lanes, chunks, processes, Dask, devices;
 - `store`: the resumable per-chunk store and its manifest;
 - `result`: the per-sample table, its summary and plots; `statistics`: percentiles and
-  exceedance with intervals; `sensitivities`: pathwise derivatives; `progress`: the bar.
+  exceedance with intervals; `sensitivities`: pathwise derivatives. Progress over samples
+  comes from `bearingjax._progress`.
 """
 
 from .distributions import OrderLaw as OrderLaw

@@ -32,10 +32,10 @@ import numpy as np
 
 from .._model import RotorModel, modal_damping, prepare
 from .._optional import optional_import
+from .._progress import progress as progress_bar
 from .._rotor import Spindle
 from .distributions import WavinessDistribution, sample_key
 from .linear import linear_model_for, split_linear
-from .progress import bar as progress_bar
 from .result import MonteCarloResult
 from .store import fingerprint, open_store, read_chunk, update_manifest, write_chunk
 from .summary import sample_summary, summary_spec
@@ -339,7 +339,10 @@ def monte_carlo(
         for c in man["completed_chunks"]:
             chunks[c] = read_chunk(store, c)
     todo = [c for c in range(n_chunks) if c not in chunks]
-    bar = progress_bar(progress, n_samples, sum(len(v["index"]) for v in chunks.values()))
+    done_before = sum(len(v["index"]) for v in chunks.values())
+    bar = progress_bar(
+        "monte_carlo", int(n_samples), "samples", initial=done_before, enabled=progress
+    )
 
     def done(c, data):
         chunks[c] = data
