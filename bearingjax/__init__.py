@@ -60,6 +60,9 @@ from ._linear import LinearResponse as LinearResponse
 from ._linear import LineSpectrum as LineSpectrum
 from ._linear import linear_response as linear_response
 from ._linear import linearise as linearise
+from ._spectral import SpectralModel as SpectralModel
+from ._spectral import spectral_model as spectral_model
+from ._spectral import spectral_response as spectral_response
 
 # Spectra (one jnp core), peaks and labels, band levels.
 from ._spectrum import Band as Band

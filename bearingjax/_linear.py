@@ -109,6 +109,12 @@ class LinearModel(eqx.Module):
     def n_balls(self) -> tuple:
         return tuple(b.n_balls for b in self.model.spindle.bearings)
 
+    def base_speeds(self) -> Array:
+        """`(omega_inner, omega_outer, omega_c[0], omega_b[0], omega_c[1], ...)` (rad/s): every
+        line's angular frequency is an integer combination of these (`LinearResponse.keys`)."""
+        cb = jnp.stack([self.cage_speed, self.spin_speed], axis=-1)
+        return jnp.concatenate([self.race_speeds, jnp.reshape(cb, cb.shape[:-2] + (-1,))], -1)
+
     def frequency_response(self, frequency) -> Array:
         """`H = (K - w^2 M + i w (G + C))^-1` at `frequency` (Hz, any shape): complex, shape
         `(..., 5, 5)` (m/N, rad/(N m) ...)."""
@@ -308,6 +314,14 @@ class LinearResponse(eqx.Module):
     sources: tuple = eqx.field(static=True)
     method: str = eqx.field(static=True, default="linear")
     omits: str = eqx.field(static=True, default=OMITS)
+    # Static integer combination of `base_speeds(lin)` giving each line's angular frequency
+    # (before the fold to >= 0): what the spectral engine multiplies lines by.
+    keys: tuple = eqx.field(static=True, default=())
+    order: int = eqx.field(static=True, default=1)
+    # Spectral engine (order 2): relative equation residual and smallest contact load at the
+    # check instants (None for order 1 or check=False).
+    residual: Array | None = None
+    min_contact_load: Array | None = None
 
     @property
     def model(self) -> RotorModel:
@@ -540,7 +554,18 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
     sp = lin.model.spindle
     nb = len(sp.bearings)
     wi, wo = lin.race_speeds[0], lin.race_speeds[1]
-    nus, xs, bearing_of, sources = [], [], [], []
+    nus, xs, bearing_of, sources, keys = [], [], [], [], []
+    nbase = 2 + 2 * nb
+
+    def key(k, m=0, race=None, order=0, spin=0):
+        v = np.zeros(nbase, int)
+        v[2 + 2 * k] += m
+        if race is not None:  # l (omega_c - omega_r)
+            v[2 + 2 * k] += order
+            v[race] -= order
+        v[3 + 2 * k] += spin
+        return tuple(int(x) for x in v)
+
     for k, w in enumerate(waviness):
         if w is None:
             continue
@@ -565,6 +590,7 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
                 lab, harm = _race_label(comp, order, m, z)
                 src = f"{comp} l={order}" + (" (axial waviness)" if kind == "axial" else "")
                 sources.append((lab, "axial" if m == 0 else "radial", src, harm, k, order, m))
+                keys.append(key(k, m, 0 if comp == "inner" else 1, order))
                 bearing_of.append(k)
         bw = w.balls
         if bw.orders:
@@ -582,6 +608,7 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
                 for o in bw.orders:
                     direction = "axial" if m == 0 else "radial"
                     sources.append(("B", direction, f"ball l={o}", 1, k, o, m))
+                    keys.append(key(k, m, spin=o))
                     bearing_of.append(k)
         # Oversize: constant per ball. m = -1 is the conjugate partner of m = +1 (h real), so
         # the line at f_c gets 2 A_1 sum h_j e^{i phi_j}; m = 0 is a static load.
@@ -591,6 +618,7 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
         nus.append(jnp.stack([0.0 * wc, wc]))
         sources.append(("static", "axial", "oversize", 0, k, 1, 0))
         sources.append(("C", "radial", "oversize", 1, k, 1, 1))
+        keys += [key(k), key(k, 1)]
         bearing_of += [k, k]
     if xs:
         x = jnp.concatenate(xs, axis=0)
@@ -620,4 +648,5 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
         linearisation=lin,
         result=lin.result,
         sources=tuple(sources),
+        keys=tuple(keys),
     )

@@ -39,6 +39,11 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
     identification_not_converged = (
         "The identification's optimiser stopped before meeting its convergence criterion."
     )
+    series_not_converged = (
+        "The spectral engine's series in the waviness does not converge here (its equation "
+        "residual exceeds series_rtol): the waviness is too large for the contact deflection; "
+        "use simulate (or method='time')."
+    )
     linearisation_not_time_invariant = (
         "The linearised bearings depend on the cage angle (balls not all alike, e.g. a radial "
         "load or displacement): the first-order frequency-domain path does not apply; use simulate."

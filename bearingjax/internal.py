@@ -39,6 +39,10 @@ from ._dynamics import bearing_loads_at as bearing_loads_at
 from ._dynamics import default_max_steps as default_max_steps
 from ._dynamics import vector_field as vector_field
 
+# The spectral engine's second derivatives.
+from ._spectral import SecondOrderTerms as SecondOrderTerms
+from ._spectral import second_order_terms as second_order_terms
+
 # Spectrum cores (jnp, differentiable) and windows.
 from ._spectrum import amplitude_core as amplitude_core
 from ._spectrum import spectrum_core as spectrum_core

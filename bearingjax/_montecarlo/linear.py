@@ -64,6 +64,7 @@ from .._checks import safe_sqrt
 from .._custom_types import Array
 from .._linear import PERTURBATIONS, LinearModel, _cis, linear_response, linearise
 from .._results import RESULTS, first_failure, is_successful, raise_if_failed
+from .._spectral import SERIES_RTOL, SpectralModel, _spectral, spectral_model
 from .._spectrum import _COSINE_SUM, equivalent_noise_bandwidth
 from .._spectrum import _dirichlet as _dirichlet_np
 from .._waviness import LINE_FAMILY, RACE_COMPONENTS, Waviness
@@ -329,6 +330,17 @@ class LinearMCModel(eqx.Module):
     leakage: str = eqx.field(static=True, default="window")
 
 
+class SpectralMCModel(eqx.Module):
+    """What the chunks of `monte_carlo(..., method="spectral")` run: a `LinearMCModel`'s parts
+    and the engine's [`bearingjax.SpectralModel`][] `spectral` (a class of its own, so that
+    the fingerprints of stored first-order runs stay as they were)."""
+
+    lin: LinearModel
+    balls: BallLinearisation
+    spectral: SpectralModel
+    leakage: str = eqx.field(static=True, default="window")
+
+
 def linear_sample_summary(
     lin: LinearModel | LinearMCModel, distribution, spec, key, leakage: str | None = None
 ) -> dict:
@@ -344,7 +356,10 @@ def linear_sample_summary(
     included) or `"none"` (each line entirely in the band holding its frequency); default the
     `LinearMCModel`'s.
     """
-    if isinstance(lin, LinearMCModel):
+    sm = None
+    if isinstance(lin, SpectralMCModel):
+        lin, bl, leakage, sm = lin.lin, lin.balls, leakage or lin.leakage, lin.spectral
+    elif isinstance(lin, LinearMCModel):
         lin, bl, leakage = lin.lin, lin.balls, leakage or lin.leakage
     elif isinstance(lin, LinearModel):
         bl = ball_linearisation(lin)
@@ -354,7 +369,10 @@ def linear_sample_summary(
     w = sample_waviness(distribution, key)
     if isinstance(w, Waviness):
         w = (w,) + (None,) * (len(lin.model.spindle.bearings) - 1)
-    res = linear_response(lin, w, throw=False)
+    if sm is None:
+        res = linear_response(lin, w, throw=False)
+    else:  # the spectral engine: second-order lines too, its own check (residual, contacts)
+        res = _spectral(sm, w, True, jnp.asarray(SERIES_RTOL, float))
     f = res.frequencies
     ids, fg, used = _groups(f)
     wts = band_weights(fg, spec, leakage) * jnp.where(used, 1.0, 0.0)[:, None]  # (L, B)
@@ -399,7 +417,8 @@ def linear_sample_summary(
 # ---------------------------------------------------------------- monte_carlo's method=
 
 
-METHODS = ("time", "linear")
+METHODS = ("time", "linear", "spectral")
+FREQUENCY_METHODS = ("linear", "spectral")
 
 
 def split_linear(model, method):
@@ -408,22 +427,39 @@ def split_linear(model, method):
     returned), else None."""
     if method not in METHODS:
         raise ValueError(f"method = {method!r} must be one of {METHODS}")
+    if isinstance(model, SpectralModel):
+        if method != "spectral":
+            raise ValueError("a SpectralModel runs with method='spectral' only (pass its .model)")
+        return model.model, model
+    if isinstance(model, SpectralMCModel):
+        if method != "spectral":
+            raise ValueError("a SpectralMCModel runs with method='spectral' only")
+        return model.lin.model, model
     if isinstance(model, (LinearModel, LinearMCModel)):
-        if method != "linear":
-            raise ValueError("a LinearModel runs with method='linear' only (pass its .model)")
+        if method not in FREQUENCY_METHODS:
+            raise ValueError(
+                f"a LinearModel runs with method in {FREQUENCY_METHODS} only (pass its .model)"
+            )
         lin = model.lin if isinstance(model, LinearMCModel) else model
         return lin.model, model
     return model, None
 
 
-def linear_model_for(model, lin=None, leakage: str = "window") -> LinearMCModel:
-    """The `LinearMCModel` the chunks of `method="linear"` run, from `lin` (a
-    [`bearingjax.LinearModel`][], or a `LinearMCModel`, returned as it is) or
+def linear_model_for(model, lin=None, leakage: str = "window", method: str = "linear"):
+    """The `LinearMCModel` the chunks of `method="linear"` or `"spectral"` run, from `lin` (a
+    [`bearingjax.LinearModel`][], [`bearingjax.SpectralModel`][] or a `LinearMCModel`) or
     `linearise(model)`; raises [`bearingjax.SolverError`][] where the linearisation or
     the balls' contact linearisation does not apply (e.g. `linearisation_not_time_invariant`)."""
     if leakage not in LEAKAGE:
         raise ValueError(f"leakage must be one of {LEAKAGE}, got {leakage!r}")
-    if isinstance(lin, LinearMCModel):
+    if method not in FREQUENCY_METHODS:
+        raise ValueError(f"method = {method!r} must be one of {FREQUENCY_METHODS}")
+    sm = None
+    if isinstance(lin, SpectralModel):
+        sm, lin = lin, lin.lin
+    if isinstance(lin, SpectralMCModel):
+        sm = lin.spectral if sm is None else sm
+    if isinstance(lin, (LinearMCModel, SpectralMCModel)):
         lin, bl, leakage = lin.lin, lin.balls, lin.leakage
     else:
         if lin is None:
@@ -441,4 +477,13 @@ def linear_model_for(model, lin=None, leakage: str = "window") -> LinearMCModel:
         "monte_carlo(method='linear'): the balls' contact linearisation",
         detail=f"(relative difference between balls {float(bl.variation):.3g}); use method='time'.",
     )
+    if method == "spectral" and sm is None:
+        sm = spectral_model(lin, throw=False)
+        raise_if_failed(
+            sm.result,
+            "monte_carlo(method='spectral'): the second derivatives",
+            detail="The spectral engine does not apply here; use method='time'.",
+        )
+    if method == "spectral":
+        return SpectralMCModel(lin, bl, sm, leakage)
     return LinearMCModel(lin, bl, leakage)

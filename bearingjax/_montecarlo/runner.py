@@ -277,11 +277,15 @@ def monte_carlo(
       bit-identical) or `"shard_map"` (a device mesh; agrees to the solver tolerance only, see
       `run_chunk`).
     - `simulate_options`: extra keywords for [`bearingjax.simulate`][] (`solver`, `rtol`, ...).
-    - `method`: `"time"` (the time solve) or `"linear"`: the first-order frequency-domain
-      path ([`bearingjax.linearise`][] once, then each sample's lines; no time stepping, same
-      columns; see `bearingjax._montecarlo.linear`). `model` may then be a
-      [`bearingjax.LinearModel`][]. Raises [`bearingjax.SolverError`][] where the linearisation
-      does not apply.
+    - `method`: `"time"` (the time solve), `"spectral"` (the steady-state spectral engine,
+      [`bearingjax.spectral_response`][]: every line to second order in the waviness, each
+      sample checked against the exact equations, codes `series_not_converged` and
+      `contact_lost` where it does not hold) or `"linear"` (its first-order lines only:
+      Table 3). Both frequency methods linearise once, then read each sample's lines (no time
+      stepping, the same columns, the record's window leakage; see
+      `bearingjax._montecarlo.linear`); `model` may then be a [`bearingjax.LinearModel`][] (or
+      [`bearingjax.SpectralModel`][]). Raises [`bearingjax.SolverError`][] where the
+      linearisation does not apply.
 
     **Returns:** [`bearingjax.MonteCarloResult`][].
     """
@@ -324,8 +328,8 @@ def monte_carlo(
     spec = summary_spec(
         model, distribution, duration, transient, sample_rate, bands, window, simulate_options
     )
-    if method == "linear":  # the chunks run a LinearMCModel (sample_summary dispatches on it)
-        model = linear_model_for(model, lin)
+    if method != "time":  # the chunks run a LinearMCModel (sample_summary dispatches on it)
+        model = linear_model_for(model, lin, method=method)
     n_chunks = record.n_chunks
     chunks = {}
     if store is not None:
@@ -386,4 +390,6 @@ def _default_lanes(method: str) -> int:
     as the vector field's cost grows with the batch width) and 8 on an accelerator."""
     if method == "linear":
         return 256
+    if method == "spectral":
+        return 64
     return 1 if jax.default_backend() == "cpu" else 8

@@ -53,7 +53,7 @@ def sensitivity(
     by `|derivative x parameter|` (the effect of a 100 % change of a tolerance, to first
     order): the order whose tolerance to tighten comes first.
 
-    `method`: `"time"` or `"linear"` (the first-order path, as [`bearingjax.monte_carlo`][]).
+    `method`: `"time"`, `"spectral"` or `"linear"`, as [`bearingjax.monte_carlo`][].
     """
     model, lin = split_linear(model, method)
 
@@ -66,8 +66,8 @@ def sensitivity(
     keys = jax.vmap(lambda i: sample_key(seed, i))(jnp.arange(n_samples, dtype=jnp.uint32))
     lim = None if limit is None else jnp.asarray(limit, float)
     wid = None if width is None else jnp.asarray(width, float)
-    if method == "linear":
-        model = linear_model_for(model, lin)
+    if method != "time":
+        model = linear_model_for(model, lin, method=method)
     value, grad = _value_and_grad(model, distribution, spec, column, keys, lim, wid)
     g, p = flat_parameters(grad), flat_parameters(distribution)
     rows = sorted(zip(parameter_names(distribution), g, g * p), key=lambda r: -abs(r[2]))

@@ -22,7 +22,7 @@ from .._results import is_successful
 from .._spectrum import Band, band_rms, iso15242_bands, window_function
 from .._waviness import Waviness
 from .distributions import sample_waviness
-from .linear import LinearMCModel, linear_sample_summary
+from .linear import LinearMCModel, SpectralMCModel, linear_sample_summary
 
 
 @dataclasses.dataclass(frozen=True)
@@ -113,9 +113,10 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
     `k` (axial position `a`) is `(xdot + a thetadot_y, ydot - a thetadot_x, zdot)`.
 
     A [`bearingjax.LinearModel`][] (or `_montecarlo.linear.LinearMCModel`) as `model` gives the
-    first-order summaries instead (`method="linear"`: `_montecarlo.linear.linear_sample_summary`).
+    first-order summaries instead (`method="linear"`: `_montecarlo.linear.linear_sample_summary`),
+    a `_montecarlo.linear.SpectralMCModel` the spectral engine's (`method="spectral"`).
     """
-    if isinstance(model, (LinearModel, LinearMCModel)):
+    if isinstance(model, (LinearModel, LinearMCModel, SpectralMCModel)):
         return linear_sample_summary(model, distribution, spec, key)
     w = sample_waviness(distribution, key)
     if isinstance(w, Waviness):
