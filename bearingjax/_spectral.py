@@ -68,7 +68,8 @@ _RACE_INDEX = {"inner": 0, "outer": 1}
 
 
 class SecondOrderTerms(eqx.Module):
-    """The bearings' second derivatives about `lin.q0` (from [`bearingjax.internal.second_order_terms`][]).
+    """The bearings' second derivatives about `lin.q0`
+    (from [`bearingjax.internal.second_order_terms`][]).
 
     - `pp`: `(bearings, 3, 5, 7, 7)` complex `B_m` (`m = -1, 0, 1`): `d^2 L / dp dp` of one ball
       at azimuth `psi` is `sum_m B_m e^{i m psi}` (L the ball's load on the rotor, p its inputs).
@@ -100,7 +101,6 @@ def _second_order_terms(lin: LinearModel, rtol) -> SecondOrderTerms:
     model, q0 = lin.model, lin.q0
     sp = model.spindle
     zs = [b.n_balls for b in sp.bearings]
-    nb = len(zs)
 
     def loads(q, pert, t):
         ld, ok = bearing_loads_at(model, t, q, tuple(_GivenPerturbation(p) for p in pert))

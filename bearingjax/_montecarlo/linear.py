@@ -65,12 +65,12 @@ from .._custom_types import Array
 from .._linear import PERTURBATIONS, LinearModel, _cis, linear_response, linearise
 from .._results import RESULTS, first_failure, is_successful, raise_if_failed
 from .._spectral import SERIES_RTOL, SpectralModel, _spectral, spectral_model
-from .._spectrum import _COSINE_SUM, equivalent_noise_bandwidth
+from .._spectrum import _COSINE_SUM, band_rms, equivalent_noise_bandwidth
 from .._spectrum import _dirichlet as _dirichlet_np
 from .._waviness import LINE_FAMILY, RACE_COMPONENTS, Waviness
 from .distributions import sample_waviness
 
-LEAKAGE = ("window", "none")
+LEAKAGE = ("window", "none", "record")
 FREQ_TOL = 1e-6  # Hz (plus 1e-9 relative): lines closer than this are one line
 BALL_RTOL = 1e-6  # largest relative difference between the balls' contact linearisations
 
@@ -338,7 +338,7 @@ class SpectralMCModel(eqx.Module):
     lin: LinearModel
     balls: BallLinearisation
     spectral: SpectralModel
-    leakage: str = eqx.field(static=True, default="window")
+    leakage: str = eqx.field(static=True, default="record")
 
 
 def linear_sample_summary(
@@ -365,7 +365,7 @@ def linear_sample_summary(
         bl = ball_linearisation(lin)
     else:
         raise TypeError(f"lin must be a LinearModel (bj.linearise(model)), got {type(lin)}")
-    leakage = leakage or "window"
+    leakage = leakage or ("record" if sm is not None else "window")
     w = sample_waviness(distribution, key)
     if isinstance(w, Waviness):
         w = (w,) + (None,) * (len(lin.model.spindle.bearings) - 1)
@@ -375,7 +375,26 @@ def linear_sample_summary(
         res = _spectral(sm, w, True, jnp.asarray(SERIES_RTOL, float))
     f = res.frequencies
     ids, fg, used = _groups(f)
-    wts = band_weights(fg, spec, leakage) * jnp.where(used, 1.0, 0.0)[:, None]  # (L, B)
+    if leakage == "record":
+        # The record the time solve's summary analyses, synthesised from the lines at its
+        # sample times (lines add coherently: close lines beat as in the time solve; the mean
+        # removal, window and aliasing are band_rms's own).
+        n = int(round(spec.duration * spec.sample_rate))
+        dt = 1.0 / spec.sample_rate
+        ts = spec.transient + jnp.arange(n, dtype=float) * dt
+        rot = _cis((2 * jnp.pi) * f[None, :] * ts[:, None])  # (n, L): the model's only
+        edges = jnp.asarray(spec.band_edges, float)
+
+        def levels(sig):  # (L, 3) complex -> (3, B) band mean squares
+            x = jnp.real(rot @ sig).T  # (3, n)
+            return band_rms(x, edges, dt, window=spec.window) ** 2
+
+    else:
+        wts = band_weights(fg, spec, leakage) * jnp.where(used, 1.0, 0.0)[:, None]  # (L, B)
+
+        def levels(sig):
+            return (0.5 * _abs2(_group_sum(sig, ids))).T @ wts
+
     omega = jax.lax.complex(jnp.zeros_like(f), 2 * jnp.pi * f)
     vq = omega[:, None] * res.q  # (L, 5) velocity amplitudes
     out = {}
@@ -385,7 +404,7 @@ def linear_sample_summary(
         v = jnp.stack([vq[:, 0] + pc * vq[:, 4], vq[:, 1] - pc * vq[:, 3], vq[:, 2]], axis=1)
         fo = res.loads[:, k, :3]
         for what, sig in (("velocity", v), ("force", fo)):
-            ms = (0.5 * _abs2(_group_sum(sig, ids))).T @ wts  # (3, B) mean squares
+            ms = levels(sig)  # (3, B) mean squares
             rad = safe_sqrt(0.5 * (ms[0] + ms[1]))
             ax = safe_sqrt(ms[2])
             for i, name in enumerate(spec.band_names):
@@ -445,11 +464,13 @@ def split_linear(model, method):
     return model, None
 
 
-def linear_model_for(model, lin=None, leakage: str = "window", method: str = "linear"):
+def linear_model_for(model, lin=None, leakage: str | None = None, method: str = "linear"):
     """The `LinearMCModel` the chunks of `method="linear"` or `"spectral"` run, from `lin` (a
     [`bearingjax.LinearModel`][], [`bearingjax.SpectralModel`][] or a `LinearMCModel`) or
     `linearise(model)`; raises [`bearingjax.SolverError`][] where the linearisation or
     the balls' contact linearisation does not apply (e.g. `linearisation_not_time_invariant`)."""
+    if leakage is None:
+        leakage = "record" if method == "spectral" else "window"
     if leakage not in LEAKAGE:
         raise ValueError(f"leakage must be one of {LEAKAGE}, got {leakage!r}")
     if method not in FREQUENCY_METHODS:
