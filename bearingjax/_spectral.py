@@ -148,15 +148,19 @@ def _second_order_terms(lin: LinearModel, rtol) -> SecondOrderTerms:
     return SecondOrderTerms(pp, qp, qq, variation, result)
 
 
-def second_order_terms(lin: LinearModel, rtol: float = 1e-6) -> SecondOrderTerms:
-    """The second derivatives the spectral engine needs, about `lin`'s operating point (once per
-    operating point: reuse across waviness samples). `Z >= 5` balls per bearing."""
-    for k, b in enumerate(lin.model.spindle.bearings):
+def _check_balls(spindle):
+    for k, b in enumerate(spindle.bearings):
         if b.n_balls < 5:
             raise ValueError(
                 f"bearing {k} has {b.n_balls} balls; the second-order spectral engine needs >= 5 "
                 "(the azimuth harmonics m = -2..2 of a ball's Hessian); use order=1 or simulate"
             )
+
+
+def second_order_terms(lin: LinearModel, rtol: float = 1e-6) -> SecondOrderTerms:
+    """The second derivatives the spectral engine needs, about `lin`'s operating point (once per
+    operating point: reuse across waviness samples). `Z >= 5` balls per bearing."""
+    _check_balls(lin.model.spindle)
     return _second_order_terms(lin, jnp.asarray(rtol, float))
 
 
@@ -188,6 +192,8 @@ def spectral_model(model, q0=None, rtol: float = 1e-6, throw: bool = True) -> Sp
     [`bearingjax.LinearModel`][]) and take the second derivatives the spectral engine uses.
     `q0`, `rtol`, `throw` as [`bearingjax.linearise`][]."""
     check_float64()
+    sp = model.model.spindle if isinstance(model, LinearModel) else getattr(model, "spindle", model)
+    _check_balls(sp)
     lin = model if isinstance(model, LinearModel) else linearise(model, q0, rtol, throw)
     terms = second_order_terms(lin, rtol)
     if throw:
@@ -320,7 +326,7 @@ def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
             kp, lidx, names, v, c = _p_lines(lin, k, w)
             kp = _fold_keys(kp, sm.alias)
             n = len(names)
-            vj = jnp.asarray(v)
+            vj = jnp.asarray(v).astype(complex)
             # waviness x waviness (m = -1, 0, 1): B_m[v, v'] (the model's) times the ball sum of
             # the per-ball factors (the sample's).
             ms = (-1, 0, 1)
@@ -366,7 +372,7 @@ def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
         # rotor x rotor: the whole bearing's Hessian (constant in time).
         for sign in (1, -1):
             q2 = q1 if sign > 0 else jnp.conj(q1)
-            x = 0.25 * jnp.einsum("oij,ni,pj->npo", terms.qq[k], q1, q2)
+            x = 0.25 * jnp.einsum("oij,ni,pj->npo", terms.qq[k].astype(complex), q1, q2)
             keys = k1[:, None, :] + sign * k1[None, :, :]
             idx = np.nonzero(np.ones(keys.shape[:2], bool))
             desc = [
@@ -461,9 +467,10 @@ def _spectral(sm: SpectralModel, waviness, check: bool, series_rtol):
     )
     if not check:
         return eqx.tree_at(lambda r: r.result, res, code)
-    resid, cmin = _check(lin, waviness, res, len(first.frequencies))
+    resid, cmin, ok = _check(lin, waviness, res, len(first.frequencies))
     code = first_failure(
         (~is_successful(code), code),
+        (~ok, RESULTS.ball_equilibrium_not_converged),
         (~(cmin > 0.0), RESULTS.contact_lost),
         (~jnp.isfinite(resid), RESULTS.nonfinite_value),
         (~(resid <= series_rtol), RESULTS.series_not_converged),
@@ -495,7 +502,7 @@ def _check(lin, waviness, res: LinearResponse, n1: int):
     q = res.static_q + jnp.real(jnp.einsum("tl,li->ti", rot, res.q))
     v = jnp.real(jnp.einsum("tl,li->ti", rot * iw, res.q))
     a = jnp.real(jnp.einsum("tl,li->ti", rot * iw * iw, res.q))
-    moving2 = jnp.where(f[n1:] > 0, 1.0, 0.0)
+    moving2 = jnp.where(f[n1:] > 0, 1.0, 0.0).astype(complex)
     x2m = jnp.real(jnp.einsum("tl,li->ti", rot[:, n1:] * moving2, res.forcing[n1:]))
 
     def loads_at(t, qt):
@@ -508,8 +515,7 @@ def _check(lin, waviness, res: LinearResponse, n1: int):
     r = a @ m.T + v @ (lin.gyro + lin.damping).T - (total - static_total)
     scale = jnp.sqrt(jnp.mean(jnp.sum(x2m**2, axis=-1)))
     resid = jnp.sqrt(jnp.mean(jnp.sum(r**2, axis=-1))) / jnp.maximum(scale, 1e-300)
-    resid = jnp.where(jnp.all(ok), resid, jnp.inf)
-    return resid, jnp.min(cmin)
+    return resid, jnp.min(cmin), jnp.all(ok)
 
 
 def spectral_response(

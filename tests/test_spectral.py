@@ -1,0 +1,172 @@
+"""The steady-state spectral engine (bearingjax._spectral): its second-order lines are the time
+solve's (sum, difference and harmonic lines of Tables 3-5 that the first-order path lacks), they
+scale as products of two amplitudes, its derivatives match central differences, its own check
+flags where the series fails, and the Monte Carlo by it reproduces the time solve's band levels.
+
+Sizes: the paper's spindle (Z = 16) with 2 % modal damping and the paper's case 1 at 0.1 um
+(one engine compile, one 0.03 s time solve started on the engine's steady state); the Monte
+Carlo against the time solve (a 15-ball pair at 20000 rpm, 0.1 s records) is marked slow.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import assert_rel
+from test_linear import fit_lines
+
+import bearingjax as bj
+from bearingjax._results import RESULTS, SolverError
+
+AMP = 0.1e-6
+
+
+@pytest.fixture(scope="module")
+def model(paper_spindle):
+    return bj.prepare(paper_spindle, damping=bj.modal_damping(paper_spindle, 0.02))
+
+
+@pytest.fixture(scope="module")
+def sm(model):
+    return bj.spectral_model(model)
+
+
+def case1(amp=AMP, inner_phase=0.0):
+    left, right = bj.presets.jang_jeong_2004_case(1, amplitude=amp)
+    inner = bj.RaceWaviness((16,), jnp.asarray([amp]), jnp.asarray([inner_phase]))
+    return left, bj.Waviness(16, inner_radial=inner)
+
+
+@pytest.fixture(scope="module")
+def res(sm):
+    return bj.spectral_response(sm, case1())
+
+
+def second_order(table):
+    return [ln for ln in table if ln.line.harmonic == 2]
+
+
+def test_engine_knows_its_terms(sm, res):
+    # The balls are alike: the Hessians have exactly the azimuth harmonics of the derivation.
+    assert float(sm.terms.variation) < 1e-10
+    assert res.result == RESULTS.successful and res.method == "spectral"
+    # At 0.1 um the next order is about 1 % of the last one kept (measured 0.0095).
+    assert 1e-3 < float(res.residual) < 3e-2
+    assert float(res.min_contact_load) > 0
+    # First-order lines are linear_response's, exactly.
+    lin = bj.linear_response(sm.lin, case1())
+    n1 = lin.frequencies.shape[0]
+    np.testing.assert_allclose(np.asarray(res.q[:n1]), np.asarray(lin.q), rtol=1e-12, atol=1e-22)
+
+
+def test_second_order_lines_are_the_time_solves(model, sm, res):
+    """Every line above 1e-4 of its channel's strongest, first and second order, against a
+    least-squares fit of the time solve started on the engine's steady state (no transient)."""
+    sim = bj.simulate(
+        model, case1(), duration=0.03, transient=0.0, sample_rate=20_000.0, y0=res.state_at(0.0)
+    )
+    chans = sim.channels()
+    labels = set()
+    for name in ("x", "z", "Fx[1]", "Fz[0]"):
+        table = [ln for ln in res.line_table(name, 1e-4) if ln.frequency < 10_000]
+        freqs = np.asarray(sorted({round(ln.frequency, 6) for ln in table}))
+        fitted = fit_lines(sim.ts, chans[name], freqs)
+        second = second_order(table)
+        assert len(second) >= 4, name
+        for ln in table:
+            got = fitted[np.argmin(np.abs(freqs - ln.frequency))]
+            tol = 2e-3 if ln.line.harmonic < 2 else 2e-2
+            assert abs(got - ln.amplitude) <= tol * abs(ln.amplitude), (name, ln.label, got)
+        labels |= {ln.label for ln in second}
+    # Tables 4-5 and 3 (*2): 4 f_b (ball l=2 harmonic), f_c -+ 4 f_b, inner x ball sidebands,
+    # the inner line's harmonic 32 (f_i - f_c), the oversize-free cage line of unequal balls.
+    for want in ("4f_b", "f_c-4f_b", "f_c+4f_b", "32f_i-32f_c", "f_c"):
+        assert want in labels, (want, labels)
+
+
+def test_second_order_lines_scale_as_products(sm, res):
+    """Homogeneity: doubling the ball waviness doubles its first-order lines, quadruples its
+    own harmonic (ball x ball) and doubles the ball x inner sidebands."""
+    left, right = case1()
+    balls = left.balls
+    big = bj.Waviness(16, balls=bj.BallWaviness(balls.orders, 2 * balls.amplitudes, balls.phases))
+    res2 = bj.spectral_response(sm, (big, right))
+    ctx = bj.line_contexts(sm.model)[0]
+    fb, fc = float(ctx.ball_spin_frequency), float(ctx.cage_frequency)
+    f, fi = float(ctx.shaft_frequency), float(ctx.inner_race_frequency)
+    cases = (("z", 2 * fb, 2.0), ("z", 4 * fb, 4.0), ("x", fc + 4 * fb, 4.0))
+    cases += (("z", 16 * (fi - fc) + 2 * fb, 2.0),)
+    del f
+    for ch, freq, ratio in cases:
+        a1, a2 = res.amplitude_at(ch, freq, 1e-6), res2.amplitude_at(ch, freq, 1e-6)
+        assert float(a1) > 0, (ch, freq)
+        assert_rel(float(a2 / a1), ratio, 1e-9, f"{ch} at {freq:.3f} Hz")
+
+
+def test_second_order_gradient_matches_central_difference(sm):
+    """d|line|/d(inner phase, amplitude) of a second-order sideband, by AD through the implicit
+    Hessians, against central differences."""
+    ctx = bj.line_contexts(sm.model)[0]
+    freq = 16 * float(ctx.inner_race_frequency - ctx.cage_frequency) + 2 * float(
+        ctx.ball_spin_frequency
+    )
+
+    def line(p):
+        left, _ = case1()
+        inner = bj.RaceWaviness((16,), jnp.asarray([p[0]]), jnp.asarray([p[1]]))
+        r = bj.spectral_response(sm, (left, bj.Waviness(16, inner_radial=inner)), check=False)
+        return jnp.real(r.complex_amplitude_at("x", freq, 1e-6) * jnp.exp(-1j * 0.3))
+
+    p0 = jnp.asarray([AMP, 0.4])
+    g = jax.grad(line)(p0)
+    for i, h in enumerate((1e-3 * AMP, 1e-4)):
+        e = jnp.zeros(2).at[i].set(h)
+        fd = (line(p0 + e) - line(p0 - e)) / (2 * h)
+        assert_rel(float(g[i]), float(fd), 1e-6, f"d line / d p[{i}]")
+
+
+def test_says_where_it_does_not_hold(sm):
+    # 12 um of ball waviness on the paper's preload: the series residual is far above 0.1.
+    with pytest.raises(SolverError, match="series|contact"):
+        bj.spectral_response(sm, case1(amp=12e-6))
+    bad = bj.spectral_response(sm, case1(amp=12e-6), throw=False)
+    assert bad.result in (RESULTS.series_not_converged, RESULTS.contact_lost)
+    with pytest.raises(ValueError, match="order"):
+        bj.spectral_response(sm, case1(), order=3)
+    with pytest.raises(ValueError, match="series_rtol"):
+        bj.spectral_response(sm, case1(), series_rtol=0.0)
+
+
+def test_refuses_too_few_balls():
+    b = bj.BallBearing.from_mm(4, 22.23, 125.26, 11.63, 11.63, 0.43)
+    sp = bj.Spindle.two_bearing(
+        bj.presets.jang_jeong_2004_rotor(), b, span=0.08, preload=2e3, speed_rpm=1e4
+    )
+    with pytest.raises(ValueError, match="needs >= 5"):
+        bj.spectral_model(sp)
+
+
+@pytest.mark.slow
+def test_monte_carlo_spectral_matches_time_solve_in_every_band():
+    """The issue's case: a 15-ball pair at 20000 rpm, 2 % modal damping, random inner-race
+    (orders 2-20, 0.1 um) and ball waviness with 0.1 um oversize, 0.1 s records: every band
+    within 1.5 % of the time solve (which starts from rest, 0.1 s transient), where the
+    first-order path is 99 % low in the medium bands."""
+    b = bj.BallBearing.from_mm(15, 11.112, 62.0, 0.52 * 11.112, 0.53 * 11.112, 0.12)
+    rotor = bj.Rotor(mass=2.0, transverse_inertia=2e-2, polar_inertia=1e-3)
+    sp = bj.Spindle.two_bearing(rotor, b, span=0.12, preload=500.0, speed_rpm=20000.0)
+    model = bj.prepare(sp, damping=bj.modal_damping(sp, 0.02))
+    law = bj.OrderLaw(tuple(range(2, 21)), "rayleigh", 0.1e-6)
+    dist = bj.WavinessDistribution(
+        15, inner_radial=law, balls=bj.OrderLaw((2, 3, 4), "rayleigh", 0.1e-6), oversize_std=0.1e-6
+    )
+    kw = dict(duration=0.1, transient=0.1, sample_rate=20000.0, progress=False)
+    spec = bj.monte_carlo(model, (dist, None), 2, method="spectral", **kw)
+    lin = bj.monte_carlo(model, (dist, None), 2, method="linear", **kw)
+    ref = bj.monte_carlo(model, (dist, None), 2, method="time", **kw)
+    assert np.all(np.asarray(spec.table["result"]) == 0)
+    cols = [c for c in ref.table if ".velocity_" in c or ".force_" in c]
+    worst = max(np.max(np.abs(spec.table[c] / ref.table[c] - 1)) for c in cols)
+    assert worst < 1.5e-2, worst
+    med = "b0.velocity_radial.medium"
+    assert np.all(lin.table[med] < 0.1 * ref.table[med])
