@@ -93,7 +93,7 @@ nav:
           - Frequency families: physics/frequencies.md
       - Operating point: operating-point.md
       - Simulation and spectra: simulation.md
-      - Frequency-domain path (and the steady-state engine to come): frequency-domain.md
+      - Frequency-domain paths and the spectral engine: frequency-domain.md
       - Identification: identification.md
       - Monte Carlo: monte-carlo.md
       - Command line and study files: cli.md

@@ -210,6 +210,13 @@ def build_parser() -> argparse.ArgumentParser:
             sp.add_argument(
                 "--samples", type=int, help="number of samples (overrides [monte_carlo])"
             )
+        if name in ("monte-carlo", "identify"):
+            sp.add_argument(
+                "--method",
+                choices=("time", "spectral", "linear"),
+                help="forward model: the time solve, the spectral engine or the first-order "
+                "lines (overrides the study file's method)",
+            )
         if name == "export-ross":
             sp.add_argument(
                 "--speeds-rpm",

@@ -362,6 +362,8 @@ def cmd_identify(ctx):
     if initial is not None and any(v is None for v in initial):
         raise ValueError("give initial_um/initial_deg for every unknown or for none")
     kw = {k: v for k, v in idn.items() if k not in ("measured", "unknowns")}
+    if ctx.args.method:
+        kw["method"] = ctx.args.method
     nd = study.simulation.get("numerical_damping", 1e-5)
     ctx.compiling("the identification's simulation and Jacobian")
     model = bj.prepare(study.spindle, numerical_damping=nd)
@@ -514,6 +516,7 @@ def cmd_monte_carlo(ctx):
     for k in ("channels", "numerical_damping"):
         s.pop(k, None)
     n = ctx.args.samples or mc["samples"]
+    method = ctx.args.method or mc["method"]
     store = mc["store"] or str(study.output / "store")
     ctx.compiling("the vmapped Monte Carlo chunk")
     model = bj.prepare(study.spindle, damping=bj.modal_damping(study.spindle, mc["damping_ratio"]))
@@ -529,7 +532,8 @@ def cmd_monte_carlo(ctx):
         store=store,
         progress=not ctx.quiet,
         workers=None if mc["workers"] == 1 else mc["workers"],
-        simulate_options=s or None,
+        simulate_options=(s or None) if method == "time" else None,
+        method=method,
     )
     out = study.output
     files = [_write_npz(out / "monte_carlo_table.npz", **res.table)]

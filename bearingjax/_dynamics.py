@@ -41,7 +41,7 @@ from ._model import (  # noqa: E402
     prepare,
 )
 from ._progress import solve_meter
-from ._results import RESULTS, first_failure, is_successful, raise_if_failed
+from ._results import RESULTS, code_names, first_failure, is_successful, raise_if_failed
 from ._rotor import Spindle
 from ._solvers import get_solver
 from ._waviness import Waviness
@@ -418,7 +418,10 @@ def simulate(
     - `rtol`, `atol`: tolerances of the PID step-size controller, in (0, 1) and > 0 (`atol` on
       the scaled state, 1 unit = 1 um or 1 urad; 1 unit/ms for rates).
     - `y0`: initial `(q, qdot)` (SI, shape `(10,)`); default the static preloaded equilibrium
-      (the centred rotor, where the bearing loads balance).
+      (the centred rotor, where the bearing loads balance). `"steady"`: the steady state of the
+      spectral engine ([`bearingjax.spectral_response`][] `.state_at(0)`), so that no start-up
+      transient has to die out (`transient=0` is then enough); where the engine does not apply
+      (its result code) an `UserWarning` says so and the static equilibrium is used.
     - `max_steps`: default from the span ([`bearingjax.internal.default_max_steps`][]).
     - `adjoint`: Diffrax adjoint for gradients (default
       `RecursiveCheckpointAdjoint(checkpoints=...)` with one checkpoint per ~16 steps).
@@ -468,6 +471,8 @@ def simulate(
         )
     waviness = _check_waviness(model, waviness)
     _check_aliasing(model, waviness, sample_rate)
+    if isinstance(y0, str):
+        y0 = _steady_start(model, waviness, y0)
     if y0 is not None:
         y0 = jnp.asarray(y0, dtype=float)
         if y0.shape != (10,):
@@ -509,6 +514,28 @@ def simulate(
         if res.result.is_traced():
             res = eqx.tree_at(lambda r: r.q, res, token)
     return res
+
+
+def _steady_start(model, waviness, y0: str):
+    """`y0="steady"`: the spectral engine's state at t = 0, or None (with a warning) where the
+    engine does not apply."""
+    if y0 != "steady":
+        raise ValueError(f"y0 must be an array (q, qdot) or 'steady', got {y0!r}")
+    from ._spectral import spectral_response  # the engine is built on this module
+
+    try:
+        res = spectral_response(model, waviness, throw=False)
+    except ValueError as e:  # e.g. fewer than 5 balls
+        warnings.warn(f"y0='steady': {e}; starting from the static equilibrium", stacklevel=3)
+        return None
+    if not bool(is_successful(res.result)):
+        warnings.warn(
+            f"y0='steady': the spectral engine does not apply ({code_names(res.result).item()}); "
+            "starting from the static equilibrium",
+            stacklevel=3,
+        )
+        return None
+    return res.state_at(0.0)
 
 
 _DT_MIN = 1e-12  # s; the paper's initial step. Below it a failed ball solve ends the solve.

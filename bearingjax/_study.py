@@ -40,7 +40,7 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
 
     [identification]
     measured = "file.csv"        # path relative to this file; or a [measured] table (below)
-    transient_s, optimiser, steps, starts, seed, band_bins, amplitude
+    transient_s, optimiser, steps, starts, seed, band_bins, amplitude, method
     [[identification.unknowns]]
     bearing, component, order, kind ("amplitude"/"phase"), ball, initial_um / initial_deg
 
@@ -131,6 +131,7 @@ IDENTIFICATION_KEYS = {
     "seed": "seed",
     "band_bins": "band_bins",
     "amplitude": "amplitude",
+    "method": "method",
     "unknowns": "unknowns",
 }
 _UNKNOWN_KEYS = ("bearing", "component", "order", "kind", "ball", "initial_um", "initial_deg")

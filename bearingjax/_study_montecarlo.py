@@ -14,6 +14,7 @@ from ._study import (
 from ._waviness import COMPONENTS
 
 MONTE_CARLO_KEYS = (
+    "method",
     "samples",
     "seed",
     "chunk_size",
@@ -119,8 +120,15 @@ def monte_carlo_from(src, d, spindle, base, folder):
     )
     limits = d.get("limits", {})
     _check_keys(src, "monte_carlo.limits", limits, list(limits))
+    method = d.get("method", "time")
+    if method not in ("time", "spectral", "linear"):
+        raise ConfigError(
+            f"{_where(src, 'monte_carlo')} method: {method!r} must be 'time', 'spectral' or "
+            "'linear'"
+        )
     out = {
         "distribution": dist,
+        "method": method,
         "samples": _num(src, "monte_carlo", "samples", d.get("samples", 64), integer=True),
         "seed": _num(src, "monte_carlo", "seed", d.get("seed", 0), integer=True),
         "chunk_size": _num(src, "monte_carlo", "chunk_size", d.get("chunk_size", 8), integer=True),

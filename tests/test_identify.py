@@ -447,7 +447,9 @@ def test_zero_jacobian_start_refused(setup):
 
 def test_unknown_method_refused(model, no_simulation):
     meas = _synthetic(model, None)
-    with pytest.raises(ValueError, match="method must be 'time' or 'linear', got 'fft'"):
+    with pytest.raises(
+        ValueError, match="method must be 'time', 'spectral' or 'linear', got 'fft'"
+    ):
         bj.identify(model, meas, CASE1[1:], bj.presets.jang_jeong_2004_case(1), method="fft")
 
 
@@ -468,6 +470,19 @@ def test_linear_method_twin_without_time_stepping(model, no_simulation):
     assert out.method == "linear" and out.converged
     np.testing.assert_allclose(out.values, true_values, rtol=1e-4)
     assert np.all(out.identifiable) and np.all(out.standard_errors > 0)
+
+
+@pytest.mark.slow
+def test_spectral_method_fits_a_time_solve_record(setup):
+    # Case 1 (1 um) measured by the time solve, 1 % noise, fitted by the spectral engine (log
+    # misfit, second-order lines included, no time stepping) from 50 % off: within 2 %.
+    model, truth, sig = setup
+    meas = _noisy(bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False), 0.01, 0)
+    out = bj.identify(model, meas, CASE1, truth, initial=[1.5e-6, 0.5e-6], transient=TR,
+                      method="spectral", **FAST)  # fmt: skip
+    assert out.converged and out.method == "spectral"
+    np.testing.assert_allclose(out.values, [1e-6, 1e-6], rtol=0.02)
+    print(f"spectral fit {out.iterations} iterations, values {out.values}")
 
 
 @pytest.mark.slow

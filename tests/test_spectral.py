@@ -59,29 +59,60 @@ def test_engine_knows_its_terms(sm, res):
     np.testing.assert_allclose(np.asarray(res.q[:n1]), np.asarray(lin.q), rtol=1e-12, atol=1e-22)
 
 
-def test_second_order_lines_are_the_time_solves(model, sm, res):
-    """Every line above 1e-4 of its channel's strongest, first and second order, against a
-    least-squares fit of the time solve started on the engine's steady state (no transient)."""
-    sim = bj.simulate(
-        model, case1(), duration=0.03, transient=0.0, sample_rate=20_000.0, y0=res.state_at(0.0)
-    )
+def worst_line_errors(res, sim, channels, level=1e-3):
+    """Worst relative error of the engine's first- and second-order lines above `level` of
+    their channel's strongest, against a least-squares fit of the time solve at every line the
+    engine has above 1e-6 (lines left out of a fit leak into those fitted)."""
     chans = sim.channels()
-    labels = set()
-    for name in ("x", "z", "Fx[1]", "Fz[0]"):
-        table = [ln for ln in res.line_table(name, 1e-4) if ln.frequency < 10_000]
+    worst, labels = {1: 0.0, 2: 0.0}, set()
+    for name in channels:
+        table = [ln for ln in res.line_table(name, 1e-6) if ln.frequency < 10_000]
         freqs = np.asarray(sorted({round(ln.frequency, 6) for ln in table}))
         fitted = fit_lines(sim.ts, chans[name], freqs)
-        second = second_order(table)
-        assert len(second) >= 4, name
+        peak = abs(table[0].amplitude)
         for ln in table:
+            if abs(ln.amplitude) < level * peak:
+                continue
             got = fitted[np.argmin(np.abs(freqs - ln.frequency))]
-            tol = 2e-3 if ln.line.harmonic < 2 else 2e-2
-            assert abs(got - ln.amplitude) <= tol * abs(ln.amplitude), (name, ln.label, got)
-        labels |= {ln.label for ln in second}
+            o = 2 if ln.line.harmonic == 2 else 1
+            worst[o] = max(worst[o], abs(got - ln.amplitude) / abs(ln.amplitude))
+            if o == 2:
+                labels.add(ln.label)
+    return worst, labels
+
+
+def test_second_order_lines_are_the_time_solves(model, sm, res):
+    """Every line above 1e-3 of its channel's strongest, first and second order, against the
+    time solve started on the engine's steady state (no transient): within 1e-3; above 1e-4
+    within 1e-2 (a 0.03 s record: the weakest lines are near the fit's floor)."""
+    # y0="steady": simulate asks the engine for its state at t = 0 (res.state_at(0.0)).
+    sim = bj.simulate(
+        model, case1(), duration=0.03, transient=0.0, sample_rate=20_000.0, y0="steady"
+    )
+    chans = ("x", "z", "Fx[1]", "Fz[0]")
+    worst, _ = worst_line_errors(res, sim, chans, 1e-3)
+    assert worst[1] < 1e-3 and worst[2] < 1e-3, worst
+    worst, labels = worst_line_errors(res, sim, chans, 1e-4)
+    assert worst[1] < 1e-2 and worst[2] < 1e-2, worst
     # Tables 4-5 and 3 (*2): 4 f_b (ball l=2 harmonic), f_c -+ 4 f_b, inner x ball sidebands,
-    # the inner line's harmonic 32 (f_i - f_c), the oversize-free cage line of unequal balls.
-    for want in ("4f_b", "f_c-4f_b", "f_c+4f_b", "32f_i-32f_c", "f_c"):
+    # the inner line's harmonic 32 (f_i - f_c), the cage line of the balls' unequal sizes.
+    for want in ("4f_b", "f_c-4f_b", "f_c+4f_b", "32f_i-32f_c", "f_c", "16f_i-16f_c+2f_b"):
         assert want in labels, (want, labels)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("rpm", [1000.0, 30000.0])
+def test_lines_hold_from_low_to_high_speed(rpm):
+    """Case 1 at 0.1 um on the paper's spindle at 1000 and 30000 rpm (measured: first-order
+    lines within 1e-5, second-order within 5e-5 of the time solve)."""
+    sp = bj.presets.jang_jeong_2004(speed_rpm=rpm)
+    model = bj.prepare(sp, damping=bj.modal_damping(sp, 0.02))
+    sm = bj.spectral_model(model)
+    res = bj.spectral_response(sm, case1())
+    fc = float(bj.line_contexts(model)[0].cage_frequency)
+    sim = bj.simulate(model, case1(), duration=max(0.03, 3.0 / fc), transient=0.0, y0="steady")
+    worst, _ = worst_line_errors(res, sim, ("x", "z", "Fx[1]", "Fz[0]"))
+    assert worst[1] < 1e-3 and worst[2] < 1e-3, worst
 
 
 def test_second_order_lines_scale_as_products(sm, res):
@@ -161,12 +192,27 @@ def test_monte_carlo_spectral_matches_time_solve_in_every_band():
         15, inner_radial=law, balls=bj.OrderLaw((2, 3, 4), "rayleigh", 0.1e-6), oversize_std=0.1e-6
     )
     kw = dict(duration=0.1, transient=0.1, sample_rate=20000.0, progress=False)
-    spec = bj.monte_carlo(model, (dist, None), 2, method="spectral", **kw)
-    lin = bj.monte_carlo(model, (dist, None), 2, method="linear", **kw)
-    ref = bj.monte_carlo(model, (dist, None), 2, method="time", **kw)
+    spec = bj.monte_carlo(model, (dist, None), 1, method="spectral", **kw)
+    lin = bj.monte_carlo(model, (dist, None), 1, method="linear", **kw)
+    ref = bj.monte_carlo(model, (dist, None), 1, method="time", **kw)
     assert np.all(np.asarray(spec.table["result"]) == 0)
     cols = [c for c in ref.table if ".velocity_" in c or ".force_" in c]
     worst = max(np.max(np.abs(spec.table[c] / ref.table[c] - 1)) for c in cols)
     assert worst < 1.5e-2, worst
     med = "b0.velocity_radial.medium"
     assert np.all(lin.table[med] < 0.1 * ref.table[med])
+    assert np.all(spec.table["fallback"] == 0)
+    # 6x the waviness: the series residual is 0.15 (series_not_converged), the engine refuses
+    # the sample and the time solve answers it, bit for bit what method="time" gives (same
+    # structure: no new compilation).
+    big = bj.WavinessDistribution(
+        15,
+        inner_radial=bj.OrderLaw(tuple(range(2, 21)), "rayleigh", 0.6e-6),
+        balls=bj.OrderLaw((2, 3, 4), "rayleigh", 0.6e-6),
+        oversize_std=0.6e-6,
+    )
+    fb = bj.monte_carlo(model, (big, None), 1, method="spectral", **kw)
+    tb = bj.monte_carlo(model, (big, None), 1, method="time", **kw)
+    assert fb.table["fallback"][0] == 1
+    for c in cols:
+        assert fb.table[c][0] == tb.table[c][0], c

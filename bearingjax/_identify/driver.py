@@ -55,7 +55,7 @@ class IdentificationResult:
       nothing was simulated), `waviness`.
     - `lines`: `(frequency, label)` of the lines of the unknowns' components (Table 3).
     - `start_values`: final values of every start (starts x fitted unknowns).
-    - `method`: `"time"` or `"linear"`, how the model spectra were computed.
+    - `method`: `"time"`, `"spectral"` or `"linear"`, how the model spectra were computed.
     """
 
     unknowns: list
@@ -223,6 +223,9 @@ def identify(
       (`notebooks/03_identification.ipynb`). It has none of the second-order lines (Tables
       4-5) and no start-up transient; it refuses (`SolverError`) spindles whose stiffness
       depends on the cage angle, as [`bearingjax.linearise`][] does. `rtol`/`atol` are unused.
+      `"spectral"`: the spectral engine ([`bearingjax.spectral_response`][]: second-order lines
+      too, so the log misfit is its default as with `"time"`), the record synthesised from its
+      lines likewise: the steady state, without the time solve's start-up transient.
 
     **Returns:** [`bearingjax.IdentificationResult`][].
 
@@ -236,8 +239,8 @@ def identify(
     reuse them.
     """
     t_start = time.perf_counter()
-    if method not in ("time", "linear"):
-        raise ValueError(f"method must be 'time' or 'linear', got {method!r}")
+    if method not in ("time", "linear", "spectral"):
+        raise ValueError(f"method must be 'time', 'spectral' or 'linear', got {method!r}")
     if amplitude is None:
         amplitude = "linear" if method == "linear" else "log"
     unknowns, template = _check_arguments(

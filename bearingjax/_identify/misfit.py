@@ -23,6 +23,7 @@ from .._dynamics import simulate
 from .._frequencies import line_contexts, principal_lines
 from .._linear import linear_response, linearise
 from .._model import RotorModel
+from .._spectral import SERIES_RTOL, _spectral, spectral_model
 from .._waviness import COMPONENTS, LINE_FAMILY
 from .measured import _spectrum_jnp
 
@@ -183,7 +184,8 @@ class Problem(eqx.Module):
     rtol: float = eqx.field(static=True)
     atol: float = eqx.field(static=True)
     # "time": the Diffrax solve; "linear": the first-order frequency-domain path (`linear`
-    # holds its LinearModel, linearised once per problem).
+    # holds its LinearModel, linearised once per problem); "spectral": the spectral engine
+    # (`linear` holds its SpectralModel).
     method: str = eqx.field(static=True, default="time")
     linear: object = None
 
@@ -237,7 +239,13 @@ def make_problem(
         atol=float(atol),
         method=method,
         # Raises by name where the linearisation does not apply (cage-angle dependence).
-        linear=linearise(model) if method == "linear" else None,
+        linear=(
+            linearise(model)
+            if method == "linear"
+            else spectral_model(model)
+            if method == "spectral"
+            else None
+        ),
     )
     if np.any(np.asarray(pb.scale) <= 0):
         raise ValueError("a measured channel is zero in every band of the unknowns' lines")
@@ -266,8 +274,11 @@ def model_spectra(theta, pb: Problem, adjoint):
     transient) and goes through the same spectrum as a simulated one; it has no start-up
     transient and none of the second-order lines (Tables 4-5)."""
     w = set_values(pb.template, pb.unknowns, to_values(theta, pb.unknowns))
-    if pb.method == "linear":
-        resp = linear_response(pb.linear, w, throw=False)
+    if pb.method in ("linear", "spectral"):
+        if pb.method == "linear":
+            resp = linear_response(pb.linear, w, throw=False)
+        else:  # no check inside the fit's loop: the result is checked at the end
+            resp = _spectral(pb.linear, w, False, jnp.asarray(SERIES_RTOL, float))
         ts = pb.transient + jnp.arange(pb.n, dtype=float) / pb.rate
         ch = resp.signals(ts)
         return tuple(_spectrum_jnp(ch[k])[: pb.n_bins] for k in pb.names), resp.success

@@ -28,6 +28,11 @@ the time solve within 4e-4 and the lines within 2.4e-3. With `leakage="none"` ea
 `A^2 / 2` goes entirely to the band `[low, high)` containing `f` (the infinite-record
 levels; the time solve's tend to them as the record grows, except for lines on an edge).
 
+With `leakage="record"` (what `method="spectral"` uses) the record itself is synthesised from
+the lines at its sample times and goes through `band_rms` as the time solve's does: lines add
+coherently (close lines beat as they do there), and the mean removal, the window and aliasing
+are exact. It costs `lines x samples` per channel, against `lines` for the weights above.
+
 Line columns (`b{k}.line.{label}.{direction}.{f}Hz`): the exact first-order amplitude of the
 lines at that frequency (axial `|V_z|`, radial `sqrt((|V_x|^2 + |V_y|^2) / 2)`), without the
 leakage of neighbouring lines that the time solve's windowed projection picks up. A Table 3 line

@@ -33,6 +33,7 @@ import numpy as np
 from .._model import RotorModel, modal_damping, prepare
 from .._optional import optional_import
 from .._progress import progress as progress_bar
+from .._results import RESULTS
 from .._rotor import Spindle
 from .distributions import WavinessDistribution, sample_key
 from .linear import linear_model_for, split_linear
@@ -57,6 +58,7 @@ class RunRecord:
     device_strategy: str = "dispatch"
     workers: int | None = None
     method: str = "time"
+    fallback: bool = False
 
     def __post_init__(self):
         for name in ("n_samples", "chunk_size", "lanes"):
@@ -83,6 +85,8 @@ class RunRecord:
             )
         if d and d > len(jax.devices()):
             raise ValueError(f"devices = {d} but JAX sees {len(jax.devices())}")
+        if self.fallback and self.method != "spectral":
+            raise ValueError(f"fallback=True needs method='spectral', got {self.method!r}")
 
     @property
     def n_chunks(self) -> int:
@@ -92,13 +96,16 @@ class RunRecord:
         """The part of the record that decides the results (the store refuses to mix runs that
         differ in it): not the devices, workers or strategy, which leave results bit-identical
         (`shard_map` agrees to the solver tolerance only; see `run_chunk`)."""
-        return {
+        out = {
             "method": self.method,
             "n_samples": int(self.n_samples),
             "seed": int(self.seed),
             "chunk_size": int(self.chunk_size),
             "lanes": int(self.lanes),
         }
+        if self.fallback:  # only when set: stores of runs without it keep their arguments
+            out["fallback"] = True
+        return out
 
 
 @eqx.filter_jit
@@ -201,7 +208,26 @@ def run_chunk(model, distribution, spec, record: RunRecord, chunk: int):
     n = stop - start
     out = {k: np.concatenate([np.asarray(o[k]) for o in outs])[:n] for k in outs[0]}
     out["index"] = np.arange(start, stop)
+    if record.method == "spectral":
+        out["fallback"] = np.zeros(n, np.int8)
+        if record.fallback:
+            _fall_back(model, distribution, spec, seed, out)
     return out
+
+
+def _fall_back(model, distribution, spec, seed, out):
+    """Samples the spectral engine refused (any result code) are computed again by the time
+    solve, one lane each (the time solve's own program: bit-identical to `method="time"` with
+    `lanes=1`); their `fallback` column is 1."""
+    bad = np.nonzero(out["result"] != int(RESULTS.successful._value))[0]
+    time_model = model.lin.model
+    for i in bad:
+        idx = jnp.asarray([out["index"][i]], dtype=jnp.uint32)
+        row = _chunk(time_model, distribution, spec, seed, idx)
+        for k, v in row.items():
+            if k in out:
+                out[k][i] = np.asarray(v)[0]
+        out["fallback"][i] = 1
 
 
 def _worker_task(model, distribution, spec, record: RunRecord, chunk: int, store):
@@ -238,6 +264,7 @@ def monte_carlo(
     devices: int | None = None,
     device_strategy: str = "dispatch",
     simulate_options: dict | None = None,
+    fallback: bool | None = None,
     method: str = "time",
 ) -> MonteCarloResult:
     """Run `n_samples` simulations with waviness drawn from `distribution`; keep summaries.
@@ -286,6 +313,9 @@ def monte_carlo(
       `bearingjax._montecarlo.linear`); `model` may then be a [`bearingjax.LinearModel`][] (or
       [`bearingjax.SpectralModel`][]). Raises [`bearingjax.SolverError`][] where the
       linearisation does not apply.
+    - `fallback`: with `method="spectral"` (default True there), a sample the engine refuses
+      (any result code: `series_not_converged`, `contact_lost`, ...) is computed again by the
+      time solve; the table's `fallback` column is 1 for those samples.
 
     **Returns:** [`bearingjax.MonteCarloResult`][].
     """
@@ -324,6 +354,7 @@ def monte_carlo(
         device_strategy=device_strategy,
         workers=workers,
         method=method,
+        fallback=(method == "spectral") if fallback is None else bool(fallback),
     )
     spec = summary_spec(
         model, distribution, duration, transient, sample_rate, bands, window, simulate_options
