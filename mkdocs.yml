@@ -105,6 +105,7 @@ nav:
       - Two-bearing interaction: notebooks/02_two_bearing_interaction.ipynb
       - Identification: notebooks/03_identification.ipynb
       - Monte Carlo: notebooks/04_monte_carlo.ipynb
+      - Spectral engine: notebooks/05_spectral_engine.ipynb
   - API reference:
       - bearingjax: api/bearingjax.md
       - bearingjax.internal: api/internal.md

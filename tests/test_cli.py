@@ -199,6 +199,18 @@ def test_version_and_help(capsys):
             assert w in text, (cmd, w)
 
 
+def test_forward_model_option(capsys):
+    from bearingjax._cli import build_parser
+
+    p = build_parser()
+    for cmd in ("monte-carlo", "identify"):
+        assert p.parse_args([cmd, CASE1, "--method", "spectral"]).method == "spectral"
+        assert p.parse_args([cmd, CASE1]).method is None  # the study file's (default "time")
+    with pytest.raises(SystemExit):
+        p.parse_args(["monte-carlo", CASE1, "--method", "fft"])
+    assert "invalid choice: 'fft'" in capsys.readouterr().err
+
+
 def test_monte_carlo_needs_its_table(capsys):
     assert main(["monte-carlo", CASE1, "--no-cache"]) == 2
     assert "no [monte_carlo] table" in capsys.readouterr().err

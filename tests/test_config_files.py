@@ -156,6 +156,12 @@ def test_monte_carlo_table():
         _parse(mc.replace('law = "uniform"', 'law = "gauss"'))
     with pytest.raises(ConfigError, match="nothing is random"):
         _parse(BASE + "\n[monte_carlo]\nsamples = 10\n")
+    # The forward model: the time solve by default, the spectral engine or the first-order path.
+    assert s.monte_carlo["method"] == "time"
+    spec = _parse(mc.replace("samples = 10", 'samples = 10\nmethod = "spectral"'))
+    assert spec.monte_carlo["method"] == "spectral"
+    with pytest.raises(ConfigError, match=r"\[monte_carlo\].*method: 'fft' must be 'time'"):
+        _parse(mc.replace("samples = 10", 'samples = 10\nmethod = "fft"'))
 
 
 def test_units_are_converted_at_the_edge():

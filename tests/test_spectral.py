@@ -8,6 +8,7 @@ Sizes: the paper's spindle (Z = 16) with 2 % modal damping and the paper's case 
 Carlo against the time solve (a 15-ball pair at 20000 rpm, 0.1 s records) is marked slow.
 """
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -135,8 +136,8 @@ def test_second_order_lines_scale_as_products(sm, res):
 
 
 def test_second_order_gradient_matches_central_difference(sm):
-    """d|line|/d(inner phase, amplitude) of a second-order sideband, by AD through the implicit
-    Hessians, against central differences."""
+    """d(line)/d(inner amplitude, inner phase, damping scale) of a second-order sideband, by AD
+    through the implicit Hessians and H(omega), against central differences."""
     ctx = bj.line_contexts(sm.model)[0]
     freq = 16 * float(ctx.inner_race_frequency - ctx.cage_frequency) + 2 * float(
         ctx.ball_spin_frequency
@@ -145,13 +146,14 @@ def test_second_order_gradient_matches_central_difference(sm):
     def line(p):
         left, _ = case1()
         inner = bj.RaceWaviness((16,), jnp.asarray([p[0]]), jnp.asarray([p[1]]))
-        r = bj.spectral_response(sm, (left, bj.Waviness(16, inner_radial=inner)), check=False)
+        m = eqx.tree_at(lambda s: s.lin.damping, sm, sm.lin.damping * p[2])
+        r = bj.spectral_response(m, (left, bj.Waviness(16, inner_radial=inner)), check=False)
         return jnp.real(r.complex_amplitude_at("x", freq, 1e-6) * jnp.exp(-1j * 0.3))
 
-    p0 = jnp.asarray([AMP, 0.4])
+    p0 = jnp.asarray([AMP, 0.4, 1.0])
     g = jax.grad(line)(p0)
-    for i, h in enumerate((1e-3 * AMP, 1e-4)):
-        e = jnp.zeros(2).at[i].set(h)
+    for i, h in enumerate((1e-3 * AMP, 1e-4, 1e-4)):
+        e = jnp.zeros(3).at[i].set(h)
         fd = (line(p0 + e) - line(p0 - e)) / (2 * h)
         assert_rel(float(g[i]), float(fd), 1e-6, f"d line / d p[{i}]")
 
