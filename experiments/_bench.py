@@ -27,7 +27,7 @@ from typing import Any
 
 import jax
 
-import bearingjax.internal as bji
+from bearingjax import _config
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("jax", "jaxlib", "diffrax", "equinox", "optimistix", "lineax", "numpy", "scipy")
@@ -128,7 +128,7 @@ def provenance() -> dict:
         "versions": {p: _version(p) for p in PACKAGES},
         "jax_backend": jax.default_backend(),
         "xla_flags": os.environ.get("XLA_FLAGS"),
-        "xla_cpu_tuning": bji.config.XLA_CPU_TUNING,
+        "xla_cpu_tuning": _config.XLA_CPU_TUNING,
         "git": git_state(),
     }
 

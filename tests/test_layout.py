@@ -63,3 +63,17 @@ def test_component_names_are_spelled_in_the_vocabulary_only():
     _, _, _, spell = _graph()
     allowed = {"_waviness", "_bearing", "_montecarlo.distributions", "_reference"}
     assert {m.removeprefix("bearingjax.") for m in spell} <= allowed, spell
+
+
+def test_benchmarks_provenance_runs():
+    # Every benchmark prints this header first: a broken import here breaks all of them.
+    import sys
+
+    sys.path.insert(0, str(ROOT / "experiments"))
+    try:
+        import _bench
+    finally:
+        sys.path.pop(0)
+    prov = _bench.provenance()
+    assert prov["cpus"] >= 1 and isinstance(prov["xla_cpu_tuning"], str)
+    assert "jax" in _bench.header("x", prov)
