@@ -421,7 +421,8 @@ def simulate(
       (the centred rotor, where the bearing loads balance). `"steady"`: the steady state of the
       spectral engine ([`bearingjax.spectral_response`][] `.state_at(0)`), so that no start-up
       transient has to die out (`transient=0` is then enough); where the engine does not apply
-      (its result code) an `UserWarning` says so and the static equilibrium is used.
+      (its result code) an `UserWarning` says so and the static equilibrium is used (under
+      `jit`/`vmap`, silently: e.g. `monte_carlo(..., simulate_options={"y0": "steady"})`).
     - `max_steps`: default from the span ([`bearingjax.internal.default_max_steps`][]).
     - `adjoint`: Diffrax adjoint for gradients (default
       `RecursiveCheckpointAdjoint(checkpoints=...)` with one checkpoint per ~16 steps).
@@ -528,7 +529,10 @@ def _steady_start(model, waviness, y0: str):
     except ValueError as e:  # e.g. fewer than 5 balls
         warnings.warn(f"y0='steady': {e}; starting from the static equilibrium", stacklevel=3)
         return None
-    if not bool(is_successful(res.result)):
+    ok = is_successful(res.result)
+    if isinstance(ok, jax.core.Tracer):  # under jit/vmap (e.g. a Monte Carlo): select
+        return jnp.where(ok, res.state_at(0.0), jnp.zeros(10))
+    if not bool(ok):
         warnings.warn(
             f"y0='steady': the spectral engine does not apply ({code_names(res.result).item()}); "
             "starting from the static equilibrium",

@@ -9,9 +9,12 @@ with oversize; amplitudes about 0.1 um.
 
     python experiments/benchmark_spectral.py [--samples 3] [--duration 0.1] [--transient 0.1]
 
-The time solve starts from rest and discards `--transient`; the engine reproduces the record the
-time solve analyses (window, mean removal) from its lines. Prints a cost table (with the ratio
-against the time solve in the same process) and an accuracy table per distribution and band.
+The reference is the time solve started on the steady state (`simulate_options={"y0":
+"steady"}`, no transient); the engine reproduces the record it analyses (window, mean removal)
+from its lines. A third column is the time solve started from rest after `--transient` s, the
+Monte Carlo's present way, against the same reference: the start-up transient it has not waited
+out. Prints a cost table (with the ratio against the time solve in the same process) and an
+accuracy table per distribution and band.
 """
 
 import argparse

@@ -183,8 +183,8 @@ def test_refuses_too_few_balls():
 def test_monte_carlo_spectral_matches_time_solve_in_every_band():
     """The issue's case: a 15-ball pair at 20000 rpm, 2 % modal damping, random inner-race
     (orders 2-20, 0.1 um) and ball waviness with 0.1 um oversize, 0.1 s records: every band
-    within 1.5 % of the time solve (which starts from rest, 0.1 s transient), where the
-    first-order path is 99 % low in the medium bands."""
+    within 1 % of the time solve started on the steady state (`simulate_options={"y0":
+    "steady"}`), where the first-order path is 99 % low in the medium bands."""
     b = bj.BallBearing.from_mm(15, 11.112, 62.0, 0.52 * 11.112, 0.53 * 11.112, 0.12)
     rotor = bj.Rotor(mass=2.0, transverse_inertia=2e-2, polar_inertia=1e-3)
     sp = bj.Spindle.two_bearing(rotor, b, span=0.12, preload=500.0, speed_rpm=20000.0)
@@ -193,20 +193,20 @@ def test_monte_carlo_spectral_matches_time_solve_in_every_band():
     dist = bj.WavinessDistribution(
         15, inner_radial=law, balls=bj.OrderLaw((2, 3, 4), "rayleigh", 0.1e-6), oversize_std=0.1e-6
     )
-    kw = dict(duration=0.1, transient=0.1, sample_rate=20000.0, progress=False)
+    kw = dict(duration=0.1, transient=0.0, sample_rate=20000.0, progress=False)
     spec = bj.monte_carlo(model, (dist, None), 1, method="spectral", **kw)
     lin = bj.monte_carlo(model, (dist, None), 1, method="linear", **kw)
-    ref = bj.monte_carlo(model, (dist, None), 1, method="time", **kw)
-    assert np.all(np.asarray(spec.table["result"]) == 0)
+    steady = {"y0": "steady"}
+    ref = bj.monte_carlo(model, (dist, None), 1, method="time", simulate_options=steady, **kw)
+    assert np.all(spec.table["result"] == 0) and np.all(ref.table["result"] == 0)
     cols = [c for c in ref.table if ".velocity_" in c or ".force_" in c]
     worst = max(np.max(np.abs(spec.table[c] / ref.table[c] - 1)) for c in cols)
-    assert worst < 1.5e-2, worst
+    assert worst < 1e-2, worst
     med = "b0.velocity_radial.medium"
     assert np.all(lin.table[med] < 0.1 * ref.table[med])
     assert np.all(spec.table["fallback"] == 0)
     # 6x the waviness: the series residual is 0.15 (series_not_converged), the engine refuses
-    # the sample and the time solve answers it, bit for bit what method="time" gives (same
-    # structure: no new compilation).
+    # the sample and the time solve answers it, bit for bit what method="time" gives.
     big = bj.WavinessDistribution(
         15,
         inner_radial=bj.OrderLaw(tuple(range(2, 21)), "rayleigh", 0.6e-6),
