@@ -107,16 +107,19 @@ def main():
 
     print(f"\nband levels against the time solve, {args.samples} samples each (same seeds)")
     print(
-        f"{'distribution':20s} {'band':30s} {'time (median)':>14s} {'spectral err':>13s} "
-        f"{'linear err':>11s}"
+        f"{'distribution':20s} {'band':30s} {'steady (median)':>15s} {'spectral err':>13s} "
+        f"{'linear err':>11s} {'from rest err':>14s}"
     )
     worst = 0.0
+    k0 = dict(kw, transient=0.0)
+    steady = {"y0": "steady"}
     for name, dist in distributions().items():
         d = (dist, None)
         n = args.samples
-        ref = bj.monte_carlo(model, d, n, 3, chunk_size=n, **kw)
-        spc = bj.monte_carlo(sm, d, n, 3, chunk_size=n, method="spectral", **kw)
-        lin = bj.monte_carlo(model, d, n, 3, chunk_size=n, method="linear", **kw)
+        ref = bj.monte_carlo(model, d, n, 3, chunk_size=n, simulate_options=steady, **k0)
+        spc = bj.monte_carlo(sm, d, n, 3, chunk_size=n, method="spectral", **k0)
+        lin = bj.monte_carlo(model, d, n, 3, chunk_size=n, method="linear", **k0)
+        rest = bj.monte_carlo(model, d, n, 3, chunk_size=n, **kw)
         codes = np.asarray(spc.table["result"])
         for c in sorted(ref.table):
             if ".velocity_" not in c and ".force_" not in c:
@@ -124,8 +127,9 @@ def main():
             t = np.asarray(ref.table[c])
             es = np.max(np.abs(np.asarray(spc.table[c]) / t - 1))
             el = np.max(np.abs(np.asarray(lin.table[c]) / t - 1))
+            er = np.max(np.abs(np.asarray(rest.table[c]) / t - 1))
             worst = max(worst, es)
-            print(f"{name:20s} {c:30s} {np.median(t):14.4e} {es:13.2e} {el:11.2e}")
+            print(f"{name:20s} {c:30s} {np.median(t):15.4e} {es:13.2e} {el:11.2e} {er:14.2e}")
         print(f"{name:20s} engine result codes {sorted(set(codes.tolist()))}")
     print(f"\nworst relative band error of the engine: {worst:.3e}")
 
