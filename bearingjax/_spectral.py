@@ -315,8 +315,21 @@ def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
     q_names = [f"{s[0]}[{s[2]}]" for s in first.sources]
     blocks = []  # (keys (C, nbase), amplitudes (C, 5), bearing, description per combo)
 
-    def add(keys, amps, k, desc):
-        blocks.append((keys.reshape(-1, nbase), amps.reshape(-1, 5), k, desc))
+    def add(ms, ec, key_a, key_b, names_a, names_b, sign, keep, x, k):
+        """The products kept (`keep`, `(M, Na, Nb)`), with amplitudes `x` `(M, Na, Nb, 5)` at
+        keys `m e_c + key_a +- key_b`, into `blocks`."""
+        keys = (
+            np.asarray(ms)[:, None, None, None] * ec
+            + key_a[None, :, None, :]
+            + sign * key_b[None, None, :, :]
+        )
+        idx = np.nonzero(keep)
+        op = "+" if sign > 0 else "-"
+        desc = [
+            (f"{names_a[a]} {op} {names_b[b]}", m)
+            for m, a, b in zip(np.asarray(ms)[idx[0]], *idx[1:])
+        ]
+        blocks.append((keys[idx].reshape(-1, nbase), x[idx].reshape(-1, 5), k, desc))
 
     for k, w in enumerate(waviness):
         z = sp.bearings[k].n_balls
@@ -335,19 +348,9 @@ def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
             for sign in (1, -1):
                 c2 = c if sign > 0 else jnp.conj(c)
                 keep = _keep(lidx, lidx, ms, sign, z)  # (3, n, n)
-                idx = np.nonzero(keep)
                 d = jnp.einsum("mj,nj,pj->mnp", e, c, c2)
                 x = 0.25 * g * d[..., None]
-                keys = (
-                    np.asarray(ms)[:, None, None, None] * ec
-                    + kp[None, :, None, :]
-                    + sign * kp[None, None, :, :]
-                )
-                desc = [
-                    (f"{names[a]} {'+' if sign > 0 else '-'} {names[b]}", m)
-                    for m, a, b in zip(np.asarray(ms)[idx[0]], *idx[1:])
-                ]
-                add(keys[idx], x[idx], k, desc)
+                add(ms, ec, kp, kp, names, names, sign, keep, x, k)
             # rotor x waviness (m = -2 ... 2), both orders of the product: factor 2.
             ms = (-2, -1, 0, 1, 2)
             e = _cis(jnp.asarray(np.outer(ms, phi)))  # (5, Z)
@@ -357,28 +360,14 @@ def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
                 s = jnp.einsum("mj,pj->mp", e, c2)  # (5, n)
                 keep = _keep(None, lidx, ms, sign, z)  # (5, 1, n)
                 keep = np.broadcast_to(keep, (len(ms), len(k1), n))
-                idx = np.nonzero(keep)
                 x = 0.5 * jnp.einsum("mpoi,ni,mp->mnpo", cv, q1, s)
-                keys = (
-                    np.asarray(ms)[:, None, None, None] * ec
-                    + k1[None, :, None, :]
-                    + sign * kp[None, None, :, :]
-                )
-                desc = [
-                    (f"{q_names[a]} {'+' if sign > 0 else '-'} {names[b]}", m)
-                    for m, a, b in zip(np.asarray(ms)[idx[0]], *idx[1:])
-                ]
-                add(keys[idx], x[idx], k, desc)
+                add(ms, ec, k1, kp, q_names, names, sign, keep, x, k)
         # rotor x rotor: the whole bearing's Hessian (constant in time).
         for sign in (1, -1):
             q2 = q1 if sign > 0 else jnp.conj(q1)
             x = 0.25 * jnp.einsum("oij,ni,pj->npo", terms.qq[k].astype(complex), q1, q2)
-            keys = k1[:, None, :] + sign * k1[None, :, :]
-            idx = np.nonzero(np.ones(keys.shape[:2], bool))
-            desc = [
-                (f"{q_names[a]} {'+' if sign > 0 else '-'} {q_names[b]}", 0) for a, b in zip(*idx)
-            ]
-            add(keys[idx], x[idx], k, desc)
+            keep = np.ones((1, len(k1), len(k1)), bool)
+            add((0,), ec, k1, k1, q_names, q_names, sign, keep, x[None], k)
     if not blocks:
         return np.zeros((0, nbase), int), (), jnp.zeros((0, nb, 5), complex)
     allkeys = np.concatenate([b[0] for b in blocks])
