@@ -55,6 +55,7 @@ from ._linear import (
     _cis,
     _GivenPerturbation,
     _response,
+    linear_response,
     linearise,
 )
 from ._results import RESULTS, first_failure, is_successful, raise_if_failed
@@ -549,8 +550,6 @@ def spectral_response(
     if not series_rtol > 0:
         raise ValueError(f"series_rtol = {series_rtol!r} must be > 0")
     if order == 1:
-        from ._linear import linear_response
-
         lin = model.lin if isinstance(model, SpectralModel) else model
         return linear_response(lin, waviness, q0=q0, rtol=rtol, throw=throw)
     if not isinstance(model, SpectralModel):
