@@ -9,7 +9,9 @@ first derivative (relative 1e-5).
   field w.r.t. two waviness amplitudes and the state, against central differences of the
   gradient;
 - the same through ``simulate`` (AC power of an axial force over 5 ms): slow, and marked
-  ``xfail(strict=False)``: see its reason (the adaptive solve, not the model, is the problem).
+  ``xfail(strict=False)``: see its reason (the adaptive solve, not the model, is the problem);
+- a second-order line of the spectral engine w.r.t. the speed and the preload (forward mode
+  through the operating point, the linearisation, the implicit Hessians and H(omega)): slow.
 
 Steps: the ball quantities vary on the scale of the contact deflection (~20 um), so
 ``h = 1e-8 m`` in delta_z (truncation ~(h/delta)^2 ~ 1e-7, round-off ~1e-12); speeds and
@@ -23,6 +25,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import assert_rel
 
 import bearingjax as bj
 import bearingjax.internal as bji
@@ -186,3 +189,43 @@ def test_simulate_hessian_vector_product(paper_spindle):
     fd = (np.asarray(grad(a0 + h * v)) - np.asarray(grad(a0 - h * v))) / (2 * h)
     rel = _rel(ad, fd)
     assert rel < TOL, f"H v: AD {ad} vs central differences of the gradient {fd} ({rel:.2e})"
+
+
+_AMP = 0.1e-6
+
+
+@pytest.mark.slow
+def test_spectral_line_gradient_with_respect_to_speed_and_preload(paper_spindle):
+    """d(second-order line)/d(speed, preload): through the operating point, the linearisation,
+    the implicit Hessians and H(omega) at a frequency that moves with the speed (forward mode),
+    against central differences of the whole chain."""
+    damping = bj.modal_damping(paper_spindle, 0.02)
+    rng = np.random.default_rng(0)
+    left = bj.Waviness(
+        16,
+        inner_radial=bj.RaceWaviness((16,), jnp.asarray([_AMP]), jnp.asarray([0.4])),
+        balls=bj.BallWaviness(
+            (2,), jnp.full((16, 1), _AMP), jnp.asarray(rng.uniform(0, 6, (16, 1)))
+        ),
+    )
+    first = bj.spectral_response(bj.prepare(paper_spindle, damping=damping), (left, None))
+    i = [src[0] for src in first.sources].index("16f_i-16f_c+2f_b")
+
+    def line(theta):
+        sp = eqx.tree_at(lambda s: (s.speed, s.preload), paper_spindle, (theta[0], theta[1]))
+        sm = bj.spectral_model(bj.prepare(sp, damping=damping, throw=False), throw=False)
+        r = bj.spectral_response(sm, (left, None), check=False, throw=False)
+        return jnp.real(r.q[i, 2] * jnp.exp(-1j * 0.3))
+
+    th0 = jnp.asarray([float(paper_spindle.speed), float(paper_spindle.preload)])
+    # One compiled program (about 2-4 minutes: third derivatives through nested implicit
+    # solves) gives the value and the derivative along e; its value serves the differences.
+    f = jax.jit(lambda th, e: jax.jvp(line, (th,), (e,)))
+    want = jnp.real(first.q[i, 2] * jnp.exp(-1j * 0.3))
+    for j, name in enumerate(("speed", "preload")):
+        e = jnp.zeros(2).at[j].set(1.0)
+        v, g = f(th0, e)
+        assert_rel(float(v), float(want), 1e-9, "line")
+        h = 1e-4 * float(th0[j])
+        fd = (f(th0 + h * e, e)[0] - f(th0 - h * e, e)[0]) / (2 * h)
+        assert_rel(float(g), float(fd), 1e-5, f"d line / d {name}")  # measured 2e-6, 3e-7

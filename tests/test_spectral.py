@@ -116,6 +116,30 @@ def test_lines_hold_from_low_to_high_speed(rpm):
     assert worst[1] < 1e-3 and worst[2] < 1e-3, worst
 
 
+@pytest.mark.slow
+def test_case_2_lines_are_the_time_solves(model, sm):
+    """The paper's case 2 (inner race order 15 on the left bearing, outer race order 16 on the
+    right) at 0.1 um: its first- and second-order lines within 1e-3 of the time solve above 1e-3
+    of their channel's strongest (the two races' sum line across the bearings, through the
+    rotor), within 1e-2 above 1e-4 (the outer race's harmonic 32 f_c, the difference line).
+    Labels read `f_o` (0 here: the outer ring stands) where the outer race's lines sit."""
+    waviness = bj.presets.jang_jeong_2004_case(2, amplitude=AMP)
+    res = bj.spectral_response(sm, waviness)
+    assert float(res.residual) < 3e-2
+    sim = bj.simulate(
+        model, waviness, duration=0.03, transient=0.0, sample_rate=20_000.0, y0="steady"
+    )
+    chans = ("x", "z", "Fx[1]", "Fz[0]")
+    worst, labels = worst_line_errors(res, sim, chans, 1e-3)
+    assert worst[1] < 1e-3 and worst[2] < 1e-3, worst
+    assert "15f_i-16f_o" in labels, labels  # inner (left) x outer (right), through the rotor
+    worst, labels = worst_line_errors(res, sim, chans, 1e-4)
+    assert worst[1] < 1e-2 and worst[2] < 1e-2, worst
+    # The outer race's harmonic and the difference line of the two races (above 1e-4).
+    for want in ("32f_o-32f_c", "15f_i+16f_o-32f_c"):
+        assert want in labels, (want, labels)
+
+
 def test_second_order_lines_scale_as_products(sm, res):
     """Homogeneity: doubling the ball waviness doubles its first-order lines, quadruples its
     own harmonic (ball x ball) and doubles the ball x inner sidebands."""
@@ -151,11 +175,23 @@ def test_second_order_gradient_matches_central_difference(sm):
         return jnp.real(r.complex_amplitude_at("x", freq, 1e-6) * jnp.exp(-1j * 0.3))
 
     p0 = jnp.asarray([AMP, 0.4, 1.0])
-    g = jax.grad(line)(p0)
-    for i, h in enumerate((1e-3 * AMP, 1e-4, 1e-4)):
+    grad = jax.jit(jax.grad(line))
+    g = grad(p0)
+    steps = (1e-3 * AMP, 1e-4, 1e-4)
+    for i, h in enumerate(steps):
         e = jnp.zeros(3).at[i].set(h)
         fd = (line(p0 + e) - line(p0 - e)) / (2 * h)
         assert_rel(float(g[i]), float(fd), 1e-6, f"d line / d p[{i}]")
+    # Second order: the Hessian (forward over reverse) against central differences of the
+    # gradient. The line is bilinear in the inner and ball amplitudes, so d2/da2 = 0 exactly;
+    # the amplitude-phase and phase-phase terms are not.
+    hess = np.asarray(jax.jacfwd(jax.grad(line))(p0))
+    fd = np.stack([(grad(p0 + e) - grad(p0 - e)) / (2 * h) for h, e in zip(steps, np.diag(steps))])
+    sc = np.asarray([AMP, 1.0, 1.0])  # in units of the amplitude, the phase, the damping scale
+    hs, fs = hess * np.outer(sc, sc), fd * np.outer(sc, sc)
+    assert np.max(np.abs(hs - fs)) < 1e-5 * np.max(np.abs(hs)), (hs, fs)
+    assert abs(hs[0, 0]) < 1e-9 * abs(hs[0, 1])  # bilinear in the two amplitudes
+    assert abs(float(hess[1, 1])) > 0 and abs(float(hess[0, 1])) > 0
 
 
 def test_says_where_it_does_not_hold(sm):
