@@ -404,6 +404,10 @@ def cmd_identify(ctx):
                 "notes": list(fit.notes),
                 "wall_s": float(fit.wall_seconds),
                 "loss_history": np.asarray(fit.loss_history),
+                "method": fit.method,
+                "time_check": None
+                if fit.check is None
+                else {k: v for k, v in fit.check.items() if k != "spectra"},
             },
         )
     ]

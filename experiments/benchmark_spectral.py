@@ -8,6 +8,7 @@ inner race (orders 2-20, power law), outer race radial + axial (orders 2-20), ba
 with oversize; amplitudes about 0.1 um.
 
     python experiments/benchmark_spectral.py [--samples 3] [--duration 0.1] [--transient 0.1]
+        [--accuracy 7]
 
 The reference is the time solve started on the steady state (`simulate_options={"y0":
 "steady"}`, no transient); the engine reproduces the record it analyses (window, mean removal)
@@ -15,10 +16,26 @@ from its lines. A third column is the time solve started from rest after `--tran
 Monte Carlo's present way, against the same reference: the start-up transient it has not waited
 out. Prints a cost table (with the ratio against the time solve in the same process) and an
 accuracy table per distribution and band.
+
+`--accuracy N` adds the issue's accuracy table: on the pair and on the paper's spindle (two
+sizes and ball counts), for each of the three distributions at three amplitude scales (0.05,
+0.15 and 0.5 um: `N` samples each), against the time solve started on the engine's steady
+state and run 0.1 s before its record:
+- lines: the worst relative error of the engine's lines above 1e-3 of their channel's strongest
+  (a least-squares fit of the time record minus the engine's record, at the engine's line
+  frequencies: exact line projection, not window bins), and as a bound on what is left, the
+  RMS of the engine's lines under that level and of the difference record the fit does not
+  explain (both relative to the channel's strongest line);
+- band levels: the Monte Carlo's ISO band levels of rotor velocity and bearing forces, engine
+  against time solve, on 0.1 s records and on 0.02 s records (the short records of a Monte
+  Carlo: the engine reproduces their leakage and mean removal from its lines), the worst
+  relative error over the bands at or above 1e-3 of their channel's strongest band and, apart,
+  over the bands below (where third-order lines the engine lacks can dominate).
 """
 
 import argparse
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -36,10 +53,9 @@ def pair():
     return bj.prepare(sp, damping=bj.modal_damping(sp, 0.02))
 
 
-def distributions():
+def distributions(z=15):
     orders = tuple(range(2, 21))
     law = bj.OrderLaw.power_law(orders, 1.0, 0.1e-6)
-    z = 15
     return {
         "inner power law": bj.WavinessDistribution(z, inner_radial=law),
         "outer radial+axial": bj.WavinessDistribution(
@@ -56,6 +72,7 @@ def main():
     ap.add_argument("--samples", type=int, default=3)
     ap.add_argument("--duration", type=float, default=0.1)
     ap.add_argument("--transient", type=float, default=0.1)
+    ap.add_argument("--accuracy", type=int, default=0, help="samples per scale (0: skip)")
     args = ap.parse_args()
     print(header("benchmark_spectral", provenance()), flush=True)
     model = pair()
@@ -132,6 +149,124 @@ def main():
             print(f"{name:20s} {c:30s} {np.median(t):15.4e} {es:13.2e} {el:11.2e} {er:14.2e}")
         print(f"{name:20s} engine result codes {sorted(set(codes.tolist()))}")
     print(f"\nworst relative band error of the engine: {worst:.3e}")
+    if args.accuracy:
+        accuracy(args.accuracy)
+
+
+CHANNELS = ("x", "z", "theta_x", "Fx[0]", "Fz[0]", "Fx[1]", "Fz[1]")
+# The reference starts on the engine's steady state and runs SETTLE s before its record: the
+# engine's own error in that state starts a free vibration of the lightly damped rotor modes
+# (2 %: decay times up to 40 ms), which must die before the record is the steady state.
+SETTLE = 0.1
+
+
+def line_errors(res, sim, level=1e-3):
+    """Worst relative error of the engine's lines above `level` of their channel's strongest, and
+    the RMS (over the channel's strongest line) of the engine's lines under it and of what the fit
+    leaves of the difference record."""
+    ts = np.asarray(sim.ts)
+    nyq = 0.5 / (ts[1] - ts[0])
+    mine = res.signals(ts)
+    worst, below, left = 0.0, 0.0, 0.0
+    for ch in CHANNELS:
+        table = [ln for ln in res.line_table(ch, 1e-7) if ln.frequency < 0.95 * nyq]
+        if not table:
+            continue
+        peak = abs(table[0].amplitude)
+        freqs = np.asarray([ln.frequency for ln in table])
+        d = np.asarray(sim.channels()[ch]) - np.asarray(mine[ch])
+        cols = [np.ones_like(ts)]
+        for f in freqs:
+            cols += [np.cos(2 * np.pi * f * ts), np.sin(2 * np.pi * f * ts)]
+        a = np.stack(cols, axis=1)
+        coef = np.linalg.lstsq(a, d, rcond=None)[0]
+        err = coef[1::2] - 1j * coef[2::2]
+        amp = np.abs([ln.amplitude for ln in table])
+        big = amp >= level * peak
+        worst = max(worst, float(np.max(np.abs(err[big]) / amp[big])))
+        below = max(below, float(np.sqrt(0.5 * np.sum(amp[~big] ** 2)) / peak))
+        left = max(left, float(np.sqrt(np.mean((d - a @ coef) ** 2)) / peak))
+    return worst, below, left
+
+
+def _paper():
+    sp = bj.presets.jang_jeong_2004()
+    return bj.prepare(sp, damping=bj.modal_damping(sp, 0.02))
+
+
+def _scaled(dist, s):
+    """`dist` with every amplitude scale (and the oversize's standard deviation) times `s`."""
+    laws = ("inner_radial", "outer_radial", "inner_axial", "outer_axial", "balls")
+    present = [n for n in laws if getattr(dist, n) is not None]
+    return eqx.tree_at(
+        lambda d: [getattr(d, n).scale for n in present] + [d.oversize_std],
+        dist,
+        [getattr(dist, n).scale * s for n in present] + [dist.oversize_std * s],
+    )
+
+
+def accuracy(n):
+    print(f"\naccuracy against the time solve on the steady state, {n} samples per scale")
+    print(
+        f"{'spindle':7s} {'distribution':20s} {'um':>5s} {'residual':>9s} {'lines':>9s} "
+        f"{'below':>9s} {'left':>9s} {'bands 0.1s':>10s} {'weak 0.1s':>10s} "
+        f"{'bands 0.02s':>11s} {'weak 0.02s':>10s} {'codes':>8s}"
+    )
+    steady = {"y0": "steady"}
+    worst = dict(lines=0.0, bands=0.0)
+    for sname, model in (("pair", pair()), ("paper", _paper())):
+        z = model.spindle.bearings[0].n_balls
+        sm = bj.spectral_model(model)
+        for dname, dist in distributions(z).items():
+            for um in (0.05, 0.15, 0.5):
+                d = (_scaled(dist, um / 0.1), None)
+                lines = [0.0, 0.0, 0.0]
+                resid = []
+                for i in range(n):
+                    w = sample_waviness(d[0], sample_key(11, i))
+                    res = bj.spectral_response(sm, (w, None), throw=False)
+                    resid.append(float(res.residual))
+                    if res.result != bj.RESULTS.successful:
+                        continue
+                    sim = bj.simulate(model, (w, None), duration=0.1, transient=SETTLE,
+                                      sample_rate=20_000.0, y0="steady")  # fmt: skip
+                    lines = [max(a, b) for a, b in zip(lines, line_errors(res, sim))]
+                cols = []
+                for dur in (0.1, 0.02):
+                    kw = dict(duration=dur, transient=SETTLE, sample_rate=20_000.0,
+                              progress=False)  # fmt: skip
+                    ref = bj.monte_carlo(model, d, n, 11, chunk_size=n, simulate_options=steady,
+                                         **kw)  # fmt: skip
+                    spc = bj.monte_carlo(sm, d, n, 11, chunk_size=n, method="spectral",
+                                         fallback=False, **kw)  # fmt: skip
+                    ok = np.asarray(spc.table["result"]) == 0
+                    strong, weak = 0.0, 0.0
+                    for base in {c.rsplit(".", 1)[0] for c in ref.table if "." in c}:
+                        if ".velocity_" not in base and ".force_" not in base:
+                            continue
+                        bands = [c for c in ref.table if c.rsplit(".", 1)[0] == base]
+                        t = np.stack([np.asarray(ref.table[c]) for c in bands])
+                        e = np.stack([np.asarray(spc.table[c]) for c in bands])
+                        rel = np.abs(e / t - 1)[:, ok]
+                        top = np.max(t, axis=0)[ok]
+                        is_strong = t[:, ok] >= 1e-3 * top
+                        if rel.size:
+                            strong = max(strong, float(np.max(np.where(is_strong, rel, 0))))
+                            weak = max(weak, float(np.max(np.where(is_strong, 0, rel))))
+                    cols += [strong, weak]
+                codes = sorted(set(np.asarray(spc.table["result"]).tolist()))
+                worst["lines"] = max(worst["lines"], lines[0])
+                worst["bands"] = max(worst["bands"], cols[0], cols[2])
+                print(
+                    f"{sname:7s} {dname:20s} {um:5.2f} {max(resid):9.2e} {lines[0]:9.2e} "
+                    f"{lines[1]:9.2e} {lines[2]:9.2e} {cols[0]:10.2e} {cols[1]:10.2e} "
+                    f"{cols[2]:11.2e} {cols[3]:10.2e} {str(codes):>8s}",
+                    flush=True,
+                )
+    print(
+        f"\nworst line error above 1e-3: {worst['lines']:.3e}; worst band error (bands at or "
+        f"above 1e-3 of their channel's strongest): {worst['bands']:.3e}"
+    )
 
 
 def _sim(kw):

@@ -482,6 +482,14 @@ def test_spectral_method_fits_a_time_solve_record(setup):
                       method="spectral", **FAST)  # fmt: skip
     assert out.converged and out.method == "spectral"
     np.testing.assert_allclose(out.values, [1e-6, 1e-6], rtol=0.02)
+    # The final check by the time solve at the fitted values: its band spectra are the engine's
+    # within a few percent (1 um: the series residual is about 0.1), and it explains the record
+    # (made by the time solve from rest: its start-up transient is in the record, not in the
+    # engine's steady state) better than the engine did (measured: loss 2.1e-5 against 5.0e-3).
+    chk = out.check
+    assert chk["method"] == "time" and set(chk["difference"]) == set(meas.channels)
+    assert max(chk["difference"].values()) < 0.05, chk["difference"]
+    assert chk["loss"] < 0.1 * chk["fit_loss"], (chk["loss"], chk["fit_loss"])
     print(f"spectral fit {out.iterations} iterations, values {out.values}")
 
 

@@ -56,6 +56,11 @@ class IdentificationResult:
     - `lines`: `(frequency, label)` of the lines of the unknowns' components (Table 3).
     - `start_values`: final values of every start (starts x fitted unknowns).
     - `method`: `"time"`, `"spectral"` or `"linear"`, how the model spectra were computed.
+    - `check`: for a fit by the spectral engine or the first-order path with `final_check`,
+      the time solve at the fitted values: `{"method": "time", "loss": its loss, "fit_loss":
+      the fit's own, "difference": {channel: largest |time - fit model| in the bands over the
+      strongest band bin}, "spectra": {channel: the time solve's model spectrum}}`; None
+      otherwise.
     """
 
     unknowns: list
@@ -78,6 +83,7 @@ class IdentificationResult:
     lines: list = field(default_factory=list)
     start_values: np.ndarray | None = None
     method: str = "time"
+    check: dict | None = None
 
     def table(self) -> str:
         rows = []
@@ -170,6 +176,7 @@ def identify(
     progress: bool = True,
     throw: bool = True,
     method: str = "time",
+    final_check: bool | None = None,
 ) -> IdentificationResult:
     """Identify waviness amplitudes/phases from a measured spectrum.
 
@@ -226,6 +233,11 @@ def identify(
       `"spectral"`: the spectral engine ([`bearingjax.spectral_response`][]: second-order lines
       too, so the log misfit is its default as with `"time"`), the record synthesised from its
       lines likewise: the steady state, without the time solve's start-up transient.
+    - `final_check`: evaluate the time solve (every line, this `transient`, `rtol`, `atol`) at
+      the fitted values and report it in `check` (one time solve, and its compilation the first
+      time); default True with `method="spectral"`, False otherwise (with `"time"` it is the
+      fit itself). A `difference` of more than a few percent says the fast model does not hold
+      for this spectrum: refine with `method="time"` from these values.
 
     **Returns:** [`bearingjax.IdentificationResult`][].
 
@@ -241,6 +253,8 @@ def identify(
     t_start = time.perf_counter()
     if method not in ("time", "linear", "spectral"):
         raise ValueError(f"method must be 'time', 'spectral' or 'linear', got {method!r}")
+    if final_check is None:
+        final_check = method == "spectral"
     if amplitude is None:
         amplitude = "linear" if method == "linear" else "log"
     unknowns, template = _check_arguments(
@@ -278,6 +292,11 @@ def identify(
             raise
         return done(None, template, result=e.result, message=str(e))
     waviness = out.pop("waviness")
+    if final_check and method != "time":
+        tpb = make_problem(model, measured, template, seen, sub, transient, band_bins,
+                           broadband_weight, rtol, atol, amplitude, sample_rate,
+                           "time")  # fmt: skip
+        out["check"] = _time_check(tpb, pb, out, fit, sub, progress)
     res = done(out, waviness, fit=fit)
     if throw and not res.converged:
         reason = RESULTS._index_to_message[int(res.result._value)]
@@ -400,6 +419,29 @@ def _wrap(values, unknowns) -> np.ndarray:
     """Phases to (-pi, pi], amplitudes as they are."""
     amp = is_amplitude(unknowns)
     return np.where(amp, values, np.mod(values + np.pi, 2 * np.pi) - np.pi)
+
+
+def _time_check(tpb, pb, out, fit, sub, progress) -> dict:
+    """The time solve at the fitted values (`out["values"]`): its loss, its spectra, and their
+    largest difference from the fit's model spectra in the bands (over the strongest band bin)."""
+    theta = jnp.asarray(to_theta(np.asarray(out["values"]), sub))[None]
+    loss, spectra = forward(theta, tpb)
+    band = np.asarray(pb.band)
+    diff, time_spectra = {}, {}
+    for k, s in zip(pb.names, spectra):
+        t = np.asarray(s[0])
+        m = np.asarray(out["spectra"][k])
+        top = np.max(np.abs(m)[band])
+        diff[k] = float(np.max(np.abs(np.abs(t) - np.abs(m))[band]) / top)
+        time_spectra[k] = t
+    check = dict(method="time", loss=float(np.asarray(loss)[0]), fit_loss=float(out["loss"]),
+                 difference=diff, spectra=time_spectra)  # fmt: skip
+    if progress:
+        worst = max(diff.values())
+        print(f"  identify: final check by the time solve: loss {check['loss']:.4e} (fit "
+              f"{check['fit_loss']:.4e}), band spectra within {worst:.2%} of the fit's model",
+              flush=True)  # fmt: skip
+    return check
 
 
 def _evaluate(pb, x0, seen, unknowns) -> dict:
