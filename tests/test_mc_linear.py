@@ -323,14 +323,35 @@ def test_store_of_the_previous_layout_resumes(linear_model, tmp_path):
     import shutil
     from pathlib import Path
 
+    from bearingjax._montecarlo.store import fingerprint
+
     data = Path(__file__).parent / "data"
     store = tmp_path / "store"
     shutil.copytree(data / "mc_store_v2", store)
+    man = json.loads((store / "manifest.json").read_text())
+    # The manifest pins the model's fingerprint (its array bytes) on the machine that wrote it.
+    # A CPU whose floating point gives other last bits (another vector width: measured on an
+    # AMD EPYC, line frequencies 4 ulp apart) computes another model: the store refuses to
+    # mix it in, naming what differs; the layout is then tested on this machine's own
+    # arguments, the values to round-off instead of bit for bit.
+    exact = fingerprint(linear_model) == man["arguments"]["model"]
+    if not exact:
+        with pytest.raises(ValueError, match="differing: .*'model'"):
+            bj.monte_carlo(linear_model, dist(), 2 * N, SEED, method="linear", store=store, **KW)
+        bj.monte_carlo(linear_model, dist(), 2 * N, SEED, method="linear",
+                       store=tmp_path / "here", **KW)  # fmt: skip
+        here_args = json.loads((tmp_path / "here" / "manifest.json").read_text())["arguments"]
+        man["arguments"] = {**man["arguments"], "model": here_args["model"],
+                            "spec": here_args["spec"]}  # fmt: skip
+        (store / "manifest.json").write_text(json.dumps(man))
     res = bj.monte_carlo(linear_model, dist(), 2 * N, SEED, method="linear", store=store, **KW)
     with np.load(data / "mc_store_v2_full_table.npz") as old:
         assert set(old.files) == set(res.table)
         for k in old.files:
-            np.testing.assert_array_equal(res.table[k], old[k], err_msg=k)
+            if exact or not np.issubdtype(old[k].dtype, np.floating):
+                np.testing.assert_array_equal(res.table[k], old[k], err_msg=k)
+            else:
+                np.testing.assert_allclose(res.table[k], old[k], rtol=1e-9, err_msg=k)
     assert json.loads((store / "manifest.json").read_text())["completed_chunks"] == [0, 1]
     man = json.loads((store / "manifest.json").read_text())
     man["store_version"] = 1
