@@ -20,7 +20,7 @@ accuracy table per distribution and band.
 `--accuracy N` adds the issue's accuracy table: on the pair and on the paper's spindle (two
 sizes and ball counts), for each of the three distributions at three amplitude scales (0.05,
 0.15 and 0.5 um: `N` samples each), against the time solve started on the engine's steady
-state and run 0.1 s before its record:
+state and run 0.3 s before its record, at rtol 1e-9 (see SETTLE):
 - lines: the worst relative error of the engine's lines above 1e-3 of their channel's strongest
   (a least-squares fit of the time record minus the engine's record, at the engine's line
   frequencies: exact line projection, not window bins), and as a bound on what is left, the
@@ -156,8 +156,12 @@ def main():
 CHANNELS = ("x", "z", "theta_x", "Fx[0]", "Fz[0]", "Fx[1]", "Fz[1]")
 # The reference starts on the engine's steady state and runs SETTLE s before its record: the
 # engine's own error in that state starts a free vibration of the lightly damped rotor modes
-# (2 %: decay times up to 40 ms), which must die before the record is the steady state.
-SETTLE = 0.1
+# (2 %: decay times up to 40 ms; the pair's rocking modes at 204/220 Hz sit in the low band),
+# which must die before the record is the steady state (measured: 0.1 s leaves the radial low
+# band 2-80x high, 0.3 s within 3 %). Tolerances tighter than simulate's defaults: at rtol 1e-7
+# the axial low band (1e-7 of the strongest) is 85 % high (the solve's own floor).
+SETTLE = 0.3
+REFERENCE = {"y0": "steady", "rtol": 1e-9, "atol": 1e-11}
 
 
 def line_errors(res, sim, level=1e-3):
@@ -212,7 +216,6 @@ def accuracy(n):
         f"{'below':>9s} {'left':>9s} {'bands 0.1s':>10s} {'weak 0.1s':>10s} "
         f"{'bands 0.02s':>11s} {'weak 0.02s':>10s} {'codes':>8s}"
     )
-    steady = {"y0": "steady"}
     worst = dict(lines=0.0, bands=0.0)
     for sname, model in (("pair", pair()), ("paper", _paper())):
         z = model.spindle.bearings[0].n_balls
@@ -229,14 +232,14 @@ def accuracy(n):
                     if res.result != bj.RESULTS.successful:
                         continue
                     sim = bj.simulate(model, (w, None), duration=0.1, transient=SETTLE,
-                                      sample_rate=20_000.0, y0="steady")  # fmt: skip
+                                      sample_rate=20_000.0, **REFERENCE)  # fmt: skip
                     lines = [max(a, b) for a, b in zip(lines, line_errors(res, sim))]
                 cols = []
                 for dur in (0.1, 0.02):
                     kw = dict(duration=dur, transient=SETTLE, sample_rate=20_000.0,
                               progress=False)  # fmt: skip
-                    ref = bj.monte_carlo(model, d, n, 11, chunk_size=n, simulate_options=steady,
-                                         **kw)  # fmt: skip
+                    ref = bj.monte_carlo(model, d, n, 11, chunk_size=n,
+                                         simulate_options=REFERENCE, **kw)  # fmt: skip
                     spc = bj.monte_carlo(sm, d, n, 11, chunk_size=n, method="spectral",
                                          fallback=False, **kw)  # fmt: skip
                     ok = np.asarray(spc.table["result"]) == 0
