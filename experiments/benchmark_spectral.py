@@ -25,7 +25,8 @@ state and run 0.3 s before its record, at rtol 1e-9 (see SETTLE):
   (a least-squares fit of the time record minus the engine's record, at the engine's line
   frequencies: exact line projection, not window bins), and as a bound on what is left, the
   RMS of the engine's lines under that level and of the difference record the fit does not
-  explain (both relative to the channel's strongest line);
+  explain (both relative to the channel's strongest line); lines within 1.5 bins of another
+  (which the record cannot tell apart) are counted in `close` and not scored;
 - band levels: the Monte Carlo's ISO band levels of rotor velocity and bearing forces, engine
   against time solve, on 0.1 s records and on 0.02 s records (the short records of a Monte
   Carlo: the engine reproduces their leakage and mean removal from its lines), the worst
@@ -69,12 +70,14 @@ def distributions(z=15):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--samples", type=int, default=3)
+    ap.add_argument("--samples", type=int, default=3, help="0: only the --accuracy table")
     ap.add_argument("--duration", type=float, default=0.1)
     ap.add_argument("--transient", type=float, default=0.1)
     ap.add_argument("--accuracy", type=int, default=0, help="samples per scale (0: skip)")
     args = ap.parse_args()
     print(header("benchmark_spectral", provenance()), flush=True)
+    if args.samples == 0:  # the accuracy table alone
+        return accuracy(args.accuracy)
     model = pair()
     kw = dict(
         duration=args.duration, transient=args.transient, sample_rate=20_000.0, progress=False
@@ -171,7 +174,7 @@ def line_errors(res, sim, level=1e-3):
     ts = np.asarray(sim.ts)
     nyq = 0.5 / (ts[1] - ts[0])
     mine = res.signals(ts)
-    worst, below, left = 0.0, 0.0, 0.0
+    worst, below, left, unresolved = 0.0, 0.0, 0.0, 0
     for ch in CHANNELS:
         table = [ln for ln in res.line_table(ch, 1e-7) if ln.frequency < 0.95 * nyq]
         if not table:
@@ -187,10 +190,17 @@ def line_errors(res, sim, level=1e-3):
         err = coef[1::2] - 1j * coef[2::2]
         amp = np.abs([ln.amplitude for ln in table])
         big = amp >= level * peak
-        worst = max(worst, float(np.max(np.abs(err[big]) / amp[big])))
+        # Lines closer than 1.5 bins (1.5 / record) to another line the fit holds cannot be
+        # told apart by the record: their errors are not measured (counted apart).
+        gap = np.abs(freqs[:, None] - freqs[None, :]) + np.diag(np.full(len(freqs), np.inf))
+        alone = np.min(gap, axis=1) > 1.5 / (ts[-1] - ts[0])
+        unresolved += int(np.sum(big & ~alone))
+        sel = big & alone
+        if np.any(sel):
+            worst = max(worst, float(np.max(np.abs(err[sel]) / amp[sel])))
         below = max(below, float(np.sqrt(0.5 * np.sum(amp[~big] ** 2)) / peak))
         left = max(left, float(np.sqrt(np.mean((d - a @ coef) ** 2)) / peak))
-    return worst, below, left
+    return worst, below, left, unresolved
 
 
 def _paper():
@@ -214,7 +224,7 @@ def accuracy(n):
     print(
         f"{'spindle':7s} {'distribution':20s} {'um':>5s} {'residual':>9s} {'lines':>9s} "
         f"{'below':>9s} {'left':>9s} {'bands 0.1s':>10s} {'weak 0.1s':>10s} "
-        f"{'bands 0.02s':>11s} {'weak 0.02s':>10s} {'codes':>8s}"
+        f"{'bands 0.02s':>11s} {'weak 0.02s':>10s} {'codes':>8s} {'close':>5s}"
     )
     worst = dict(lines=0.0, bands=0.0)
     for sname, model in (("pair", pair()), ("paper", _paper())):
@@ -223,7 +233,7 @@ def accuracy(n):
         for dname, dist in distributions(z).items():
             for um in (0.05, 0.15, 0.5):
                 d = (_scaled(dist, um / 0.1), None)
-                lines = [0.0, 0.0, 0.0]
+                lines = [0.0, 0.0, 0.0, 0]
                 resid = []
                 for i in range(n):
                     w = sample_waviness(d[0], sample_key(11, i))
@@ -233,7 +243,8 @@ def accuracy(n):
                         continue
                     sim = bj.simulate(model, (w, None), duration=0.1, transient=SETTLE,
                                       sample_rate=20_000.0, **REFERENCE)  # fmt: skip
-                    lines = [max(a, b) for a, b in zip(lines, line_errors(res, sim))]
+                    e = line_errors(res, sim)
+                    lines = [max(a, b) for a, b in zip(lines[:3], e[:3])] + [lines[3] + e[3]]
                 cols = []
                 for dur in (0.1, 0.02):
                     kw = dict(duration=dur, transient=SETTLE, sample_rate=20_000.0,
@@ -263,7 +274,7 @@ def accuracy(n):
                 print(
                     f"{sname:7s} {dname:20s} {um:5.2f} {max(resid):9.2e} {lines[0]:9.2e} "
                     f"{lines[1]:9.2e} {lines[2]:9.2e} {cols[0]:10.2e} {cols[1]:10.2e} "
-                    f"{cols[2]:11.2e} {cols[3]:10.2e} {str(codes):>8s}",
+                    f"{cols[2]:11.2e} {cols[3]:10.2e} {str(codes):>8s} {lines[3]:5d}",
                     flush=True,
                 )
     print(
