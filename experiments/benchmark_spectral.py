@@ -236,12 +236,12 @@ def accuracy(n):
                 lines = [0.0, 0.0, 0.0, 0]
                 resid = []
                 for i in range(n):
-                    w = sample_waviness(d[0], sample_key(11, i))
-                    res = bj.spectral_response(sm, (w, None), throw=False)
+                    w = sample_waviness(d, sample_key(11, i))  # the Monte Carlo's sample i
+                    res = bj.spectral_response(sm, w, throw=False)
                     resid.append(float(res.residual))
                     if res.result != bj.RESULTS.successful:
                         continue
-                    sim = bj.simulate(model, (w, None), duration=0.1, transient=SETTLE,
+                    sim = bj.simulate(model, w, duration=0.1, transient=SETTLE,
                                       sample_rate=20_000.0, **REFERENCE)  # fmt: skip
                     e = line_errors(res, sim)
                     lines = [max(a, b) for a, b in zip(lines[:3], e[:3])] + [lines[3] + e[3]]
