@@ -231,6 +231,7 @@ def accuracy(n):
         z = model.spindle.bearings[0].n_balls
         sm = bj.spectral_model(model)
         for dname, dist in distributions(z).items():
+            jax.clear_caches()  # each distribution compiles its own programs: free the last ones
             for um in (0.05, 0.15, 0.5):
                 d = (_scaled(dist, um / 0.1), None)
                 lines = [0.0, 0.0, 0.0, 0]
