@@ -296,7 +296,7 @@ def identify(
         tpb = make_problem(model, measured, template, seen, sub, transient, band_bins,
                            broadband_weight, rtol, atol, amplitude, sample_rate,
                            "time")  # fmt: skip
-        out["check"] = _time_check(tpb, pb, out, fit, sub, progress)
+        out["check"] = _time_check(tpb, pb, out, sub, progress)
     res = done(out, waviness, fit=fit)
     if throw and not res.converged:
         reason = RESULTS._index_to_message[int(res.result._value)]
@@ -421,7 +421,7 @@ def _wrap(values, unknowns) -> np.ndarray:
     return np.where(amp, values, np.mod(values + np.pi, 2 * np.pi) - np.pi)
 
 
-def _time_check(tpb, pb, out, fit, sub, progress) -> dict:
+def _time_check(tpb, pb, out, sub, progress) -> dict:
     """The time solve at the fitted values (`out["values"]`): its loss, its spectra, and their
     largest difference from the fit's model spectra in the bands (over the strongest band bin)."""
     theta = jnp.asarray(to_theta(np.asarray(out["values"]), sub))[None]
