@@ -89,6 +89,9 @@ from ._identify import IdentificationResult as IdentificationResult
 from ._identify import MeasuredSpectrum as MeasuredSpectrum
 from ._identify import Unknown as Unknown
 from ._identify import identify as identify
+from ._identify import Exclusions as Exclusions
+from ._identify import NoiseFloor as NoiseFloor
+from ._identify import estimate_noise as estimate_noise
 
 # Monte Carlo of random waviness.
 from ._montecarlo import OrderLaw as OrderLaw

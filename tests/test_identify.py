@@ -17,6 +17,8 @@ from bearingjax._results import RESULTS, SolverError
 
 DUR, TR, RATE = 0.016, 0.004, 6000.0
 FAST = dict(rtol=1e-6, atol=1e-8, progress=False)
+# the twins below carry relative (multiplicative) noise per bin: the log misfit is theirs
+LOG = dict(FAST, misfit="log")
 CASE1 = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
 
 
@@ -171,8 +173,9 @@ def test_unseen_unknowns_are_held_not_fitted(model, no_simulation):
     strong = {"Fz[0]": meas.channels["Fz[0]"] + 100.0 * (np.abs(f - 78.4) < 6)}
     loud = dataclasses.replace(meas, channels=strong)
     assert unseen(model, loud, CASE1, truth, 2.0).keys() == {1}
-    floor = noise_floor(meas, model, truth)["Fz[0]"]
-    assert 0.8 < floor / (np.sqrt(2 * np.log(2))) < 1.25  # median of unit Rayleigh noise
+    floor = noise_floor(meas, model, truth)["Fz[0]"]  # one value per bin
+    assert floor.shape == f.shape
+    assert 0.8 < np.median(floor) / (np.sqrt(2 * np.log(2))) < 1.25  # median of unit Rayleigh
 
 
 def test_check_start_refuses_units_and_a_misfit_that_cannot_move(model):
@@ -214,7 +217,7 @@ def test_identify_input_errors(model):
         bj.identify(model, meas, [bj.Unknown(2, "balls", 2)], truth, **FAST)
     with pytest.raises(ValueError, match="optimiser must be"):
         bj.identify(model, meas, unk, truth, optimiser="newton", **FAST)
-    with pytest.raises(ValueError, match="amplitude must be"):
+    with pytest.raises(ValueError, match="misfit must be"):
         bj.identify(model, meas, unk, truth, amplitude="dB", **FAST)
     with pytest.raises(ValueError, match="order 3 is not in the template"):
         bj.identify(model, meas, [bj.Unknown(0, "balls", 3)], truth, **FAST)

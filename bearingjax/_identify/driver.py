@@ -32,6 +32,7 @@ from .misfit import (
     to_theta,
     to_values,
 )
+from .noise import Exclusions, NoiseFloor, estimate_noise
 from .optimisers import OPTIMISERS, run
 
 # Starting amplitudes above this (m) are micrometres given as metres: waviness is um-sized.
@@ -56,6 +57,12 @@ class IdentificationResult:
     - `lines`: `(frequency, label)` of the lines of the unknowns' components (Table 3).
     - `start_values`: final values of every start (starts x fitted unknowns).
     - `method`: `"time"`, `"spectral"` or `"linear"`, how the model spectra were computed.
+    - `misfit`: `"likelihood"`, `"log"` or `"linear"`, what was minimised.
+    - `noise`: [`bearingjax.NoiseFloor`][] of the measured spectrum (its `sigma(f)` per
+      channel, the lines the model lacks that were left out); None where not estimated.
+    - `information`: with the likelihood, `{"share": {unknown: {channel: share of its Fisher
+      information}}, "snr": {unknown: {channel: its strongest line over the noise sigma}},
+      "silent": [channels that carry under 1 % of every unknown's]}`.
     - `check`: for a fit by the spectral engine or the first-order path with `final_check`,
       the time solve at the fitted values: `{"method": "time", "loss": its loss, "fit_loss":
       the fit's own, "difference": {channel: largest |time - fit model| in the bands over the
@@ -84,6 +91,9 @@ class IdentificationResult:
     start_values: np.ndarray | None = None
     method: str = "time"
     check: dict | None = None
+    misfit: str = "log"
+    noise: NoiseFloor | None = None
+    information: dict = field(default_factory=dict)
 
     def table(self) -> str:
         rows = []
@@ -168,6 +178,9 @@ def identify(
     seed: int = 0,
     band_bins: float = 2.0,
     amplitude: str | None = None,
+    misfit: str | None = None,
+    exclude: Exclusions | None = None,
+    noise_floor: dict | None = None,
     broadband_weight: float = 1e-3,
     rtol: float = 1e-7,
     atol: float = 1e-9,
@@ -207,13 +220,32 @@ def identify(
       scale the starting amplitudes by random factors in [1/2, 2] (multi-start), all evaluated
       together with `vmap` in one compiled program; the best is returned.
     - `band_bins`: half-width of the bands around the unknowns' lines (bins).
-    - `amplitude`: misfit of a magnitude spectrum in the bands: `"log"` (relative errors,
-      every line counts, floor 60 dB below the strongest band bin; the default with
-      `method="time"`) or `"linear"` (absolute errors, normalised by the strongest band bin:
-      the strong lines dominate; the default with `method="linear"`, whose model lacks the
-      weak second-order lines that a log misfit would make it chase: measured on case 1 at
-      1 um, the inner-race amplitude came out 30 % high with `"log"`).
-      Complex spectra are always compared on their real and imaginary parts.
+    - `misfit`: what is minimised in the bands around the unknowns' lines:
+        - `"likelihood"` (the default where the floor can be estimated, i.e. at least 8
+          bins lie 3 bins away from every predicted line; otherwise `"log"`, or `"linear"` with
+          `method="linear"`, whose model lacks the weak second-order lines that a log misfit
+          would chase: on case 1 at 1 um, 30 % high with `"log"`): the negative
+          log-likelihood under the statistics of what is measured, with each channel's
+          noise floor `sigma(f)` estimated from the record ([`bearingjax.estimate_noise`][])
+          or given (`noise_floor`): Gaussian for complex spectra, Rice for magnitudes (a bin
+          at the noise floor carries almost no information about a line under it, so a
+          channel that holds only noise cannot move the fit). The standard errors come from
+          the Fisher information with the window's correlation between bins (a sandwich, by
+          drawing the noise the spectrum definition makes), not from the residual scatter;
+          `information` says which channels carried the information;
+        - `"log"`: relative errors of magnitudes, every line counts, floor 60 dB below the
+          strongest band bin (the default before the likelihood; right for spectra with
+          relative, multiplicative noise);
+        - `"linear"`: absolute errors of magnitudes, normalised by the strongest band bin: the
+          strong lines dominate.
+      For `"log"`/`"linear"` complex spectra are compared on their real and imaginary parts,
+      normalised by the strongest band bin, and the standard errors scale with the residual
+      scatter. `amplitude` is the former name of this argument.
+    - `exclude`: [`bearingjax.Exclusions`][]: lines the model lacks (shaft orders, mains and
+      its harmonics, any frequencies) left out of the bands, the broadband term and the
+      floor; strong unpredicted lines are detected and left out too (`result.notes`).
+    - `noise_floor`: `{channel: sigma}` (per real component; a number or one value per bin)
+      instead of the estimate.
     - `broadband_weight`: weight of the whole-spectrum term (linear amplitude).
     - `rtol`, `atol`: tolerances of the simulation.
     - `tolerance`: stop when an iteration lowers the loss by less than this fraction of it (at
@@ -255,8 +287,11 @@ def identify(
         raise ValueError(f"method must be 'time', 'spectral' or 'linear', got {method!r}")
     if final_check is None:
         final_check = method == "spectral"
-    if amplitude is None:
-        amplitude = "linear" if method == "linear" else "log"
+    if amplitude is not None and misfit is not None and amplitude != misfit:
+        raise ValueError(f"amplitude={amplitude!r} and misfit={misfit!r} disagree; give misfit")
+    amplitude = misfit if misfit is not None else amplitude
+    auto = amplitude is None
+    amplitude = "likelihood" if auto else amplitude
     unknowns, template = _check_arguments(
         model, measured, unknowns, template, optimiser, starts, steps, transient, amplitude
     )
@@ -264,18 +299,22 @@ def identify(
     x0 = _check_initial(initial, template, unknowns)
     # What the data cannot say: held at the starting values, never fitted.
     start = set_values(template, unknowns, jnp.asarray(x0))
-    blind = unseen(model, measured, unknowns, start, band_bins)
+    noise = _noise(measured, model, start, exclude, noise_floor, "log" if auto else amplitude)
+    if auto and noise is None:  # no bins away from the lines: no noise statistics to use
+        amplitude = "linear" if method == "linear" else "log"
+    blind = unseen(model, measured, unknowns, start, band_bins, noise)
     held = blind | phases_unseen(model, measured, unknowns, start, band_bins)
     template = set_values(template, [unknowns[i] for i in held], jnp.asarray(x0[list(held)]))
     fit = [i for i in range(len(unknowns)) if i not in held]
     seen = [u for i, u in enumerate(unknowns) if i not in blind]  # their lines make the bands
-    done = partial(_merge, unknowns, x0, held, measured, model, t_start, method=method)
+    done = partial(_merge, unknowns, x0, held, measured, model, t_start, method=method,
+                   misfit=amplitude, noise=noise)  # fmt: skip
     if not seen:
         return done(None, template)
     sub = tuple(unknowns[i] for i in fit) or tuple(seen)  # (all held: evaluate, fit nothing)
     pb = make_problem(model, measured, template, seen, sub, transient, band_bins,
                       broadband_weight, rtol, atol, amplitude, sample_rate,
-                      method)  # fmt: skip
+                      method, noise)  # fmt: skip
     if not fit:
         return done(_evaluate(pb, x0, seen, unknowns), template)
     if progress:
@@ -295,7 +334,7 @@ def identify(
     if final_check and method != "time":
         tpb = make_problem(model, measured, template, seen, sub, transient, band_bins,
                            broadband_weight, rtol, atol, amplitude, sample_rate,
-                           "time")  # fmt: skip
+                           "time", noise)  # fmt: skip
         out["check"] = _time_check(tpb, pb, out, sub, progress)
     res = done(out, waviness, fit=fit)
     if throw and not res.converged:
@@ -313,11 +352,25 @@ def _fit(optimiser, pb, thetas, template, is_complex, **kw) -> dict:
     a = assess(pb, template, is_complex, thetas[best])
     return dict(
         values=a.values, standard_errors=a.standard_errors, identifiable=a.identifiable,
-        notes=a.notes, spectra=a.spectra, waviness=a.waviness, loss_history=history[:, best],
+        notes=a.notes, spectra=a.spectra, waviness=a.waviness, information=a.information,
+        loss_history=history[:, best],
         loss=float(losses[best]), starts=np.asarray(losses), evaluations=int(evals),
         iterations=int(iters[best]), message=str(message[best]),
         start_values=_wrap(np.array(to_values(jnp.asarray(thetas), pb.unknowns)), pb.unknowns),
     )  # fmt: skip
+
+
+def _noise(measured, model, start, exclude, noise_floor, misfit):
+    """The noise floor and the exclusions: needed by the likelihood, used by every misfit for
+    the exclusions; None for the other misfits where the floor cannot be estimated."""
+    if exclude is not None and not isinstance(exclude, Exclusions):
+        raise ValueError(f"exclude must be a bearingjax.Exclusions, got {type(exclude).__name__}")
+    try:
+        return estimate_noise(measured, model, start, exclude, noise_floor)
+    except ValueError:
+        if misfit == "likelihood" or exclude is not None or noise_floor is not None:
+            raise
+        return None
 
 
 def _check_arguments(
@@ -361,8 +414,8 @@ def _check_arguments(
         raise ValueError(f"starts ({starts}) and steps ({steps}) must be >= 1")
     if transient < 0:
         raise ValueError(f"transient must be >= 0 s, got {transient}")
-    if amplitude not in ("log", "linear"):
-        raise ValueError(f"amplitude must be 'log' or 'linear', got {amplitude!r}")
+    if amplitude not in ("likelihood", "log", "linear"):
+        raise ValueError(f"misfit must be 'likelihood', 'log' or 'linear', got {amplitude!r}")
     for k, w in enumerate(template):
         for name in COMPONENTS if w is not None else ():
             a = np.asarray(getattr(w, name).amplitudes)
@@ -472,6 +525,8 @@ def _merge(
     result=RESULTS.successful,
     message="nothing to fit",
     method="time",
+    misfit="log",
+    noise=None,
 ) -> IdentificationResult:
     """The result over all unknowns: the fitted ones from `fitted` (a dict of the fit's
     fields, or None when nothing was simulated), the held ones at their starting values."""
@@ -486,6 +541,11 @@ def _merge(
     notes = [
         f"{unknowns[i].name}: not identifiable ({why})" for i, why in held.items()
     ] + fitted.pop("notes", [])
+    if noise is not None:
+        notes += [
+            f"unmodelled line at {fl:.2f} Hz in {ch} ({snr:.0f}x the noise): left out of the fit"
+            for fl, ch, snr in noise.lines
+        ]
     spectra = fitted.pop("spectra", None)
     if spectra is not None and not measured.is_complex:
         spectra = {k: np.abs(v) for k, v in spectra.items()}
@@ -522,6 +582,8 @@ def _merge(
         result=result,
         lines=labelled_lines(model, unknowns, measured.frequencies),
         method=method,
+        misfit=misfit,
+        noise=noise,
         **fitted,
     )
 

@@ -19,7 +19,6 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 
-from .._frequencies import candidate_lines
 from .._waviness import COMPONENTS, LINE_FAMILY
 from .misfit import (
     MIN_LINE_BINS,
@@ -29,15 +28,12 @@ from .misfit import (
     set_values,
     template_values,
 )
+from .noise import RAYLEIGH_MEDIAN, Exclusions, band_sandwich, estimate_noise
 
 # A line is seen when its strongest bin stands this far above the channel's noise floor (the
 # median of the bins away from predicted lines; Rayleigh noise exceeds 4x its median with
 # probability ~1e-5 per bin).
 LINE_SNR = 4.0
-# Bins kept clear of each predicted line when estimating the floor (Hann main lobe: +-2 bins).
-_FLOOR_CLEARANCE_BINS = 3.0
-# Fewer bins than this away from the lines: no floor estimate (the floor check is skipped).
-_FLOOR_MIN_BINS = 8
 
 
 def active_components(waviness) -> set:
@@ -75,23 +71,22 @@ def shares_lines(model, current, u, active, f, width) -> bool:
     return False
 
 
-def noise_floor(measured, model, waviness) -> dict:
-    """Per channel: the median magnitude of the bins away from every line the waviness
-    predicts (Tables 3-5, harmonics and sidebands, the shaft frequency) and above the lowest
-    bins; 0 where fewer than `_FLOOR_MIN_BINS` such bins remain (no estimate)."""
-    f = np.asarray(measured.frequencies)
-    df = measured.resolution
-    away = f > MIN_LINE_BINS * df
-    for ln in candidate_lines(model, waviness).lines:
-        away &= np.abs(f - ln.frequency) > _FLOOR_CLEARANCE_BINS * df
-    if away.sum() < _FLOOR_MIN_BINS:
-        return {k: 0.0 for k in measured.channels}
-    return {k: float(np.median(np.abs(v)[away])) for k, v in measured.channels.items()}
+def noise_floor(measured, model, waviness, noise=None) -> dict:
+    """Per channel: the noise floor as the median magnitude of noise (`sigma sqrt(2 ln 2)`, from
+    [`bearingjax.estimate_noise`][] or the given `noise`), one value per bin; 0 where it
+    cannot be estimated (fewer than 8 bins away from every predicted line)."""
+    if noise is None:
+        try:
+            noise = estimate_noise(measured, model, waviness, Exclusions(detect=False))
+        except ValueError:
+            return {k: 0.0 for k in measured.channels}
+    return {k: RAYLEIGH_MEDIAN * np.asarray(s) for k, s in noise.sigma.items()}
 
 
-def unseen(model, measured, unknowns, waviness, band_bins) -> dict:
+def unseen(model, measured, unknowns, waviness, band_bins, noise=None) -> dict:
     """`{index: reason}` of the unknowns the measured spectrum cannot inform: no line of
-    their component inside the band, or every such line at or below the noise floor."""
+    their component inside the band, or every such line at or below the noise floor (of
+    `noise`, a `NoiseFloor`, or estimated)."""
     f = np.asarray(measured.frequencies)
     df = measured.resolution
     floor = None
@@ -107,12 +102,14 @@ def unseen(model, measured, unknowns, waviness, band_bins) -> dict:
             )
             continue
         if floor is None:
-            floor = noise_floor(measured, model, waviness)
+            floor = noise_floor(measured, model, waviness, noise)
         near = np.zeros(f.shape, bool)
         for fl in inside:
             near |= np.abs(f - fl) <= band_bins * df
         snr = [
-            np.max(np.abs(v)[near]) / floor[k] for k, v in measured.channels.items() if floor[k] > 0
+            np.max(np.abs(v)[near] / np.broadcast_to(floor[k], f.shape)[near])
+            for k, v in measured.channels.items()
+            if np.all(np.asarray(floor[k]) > 0)
         ]
         if snr and max(snr) < LINE_SNR:
             out[i] = (
@@ -163,6 +160,7 @@ class Assessment:
     notes: list
     waviness: tuple
     spectra: dict
+    information: dict = dataclasses.field(default_factory=dict)
 
 
 def assess(pb, template, is_complex, theta) -> Assessment:
@@ -195,7 +193,7 @@ def assess(pb, template, is_complex, theta) -> Assessment:
     tw = template_values(current, twins) if twins else np.zeros(0)
     theta_ext = np.concatenate([theta, np.log(np.maximum(tw, 1e-30))])
     pb_ext = dataclasses.replace(pb, unknowns=unknowns + tuple(twins))
-    r, jac, spectra, _ = jacobians(jnp.asarray(theta_ext)[None], pb_ext)
+    r, jac, spectra, _, jac_sb = jacobians(jnp.asarray(theta_ext)[None], pb_ext)
     m = pb.band_size
     r_b = np.asarray(r[0])[:m]
     jac_ext = np.asarray(jac[0])[:m]
@@ -218,6 +216,7 @@ def assess(pb, template, is_complex, theta) -> Assessment:
             flag(i, "the data do not depend on it")
     idx = np.where(identifiable)[0]
     se_theta = np.full(p, np.nan)
+    information = {}
     if idx.size:
         bad = idx[inseparable(h[np.ix_(idx, idx)])]
         for i in bad:
@@ -227,10 +226,47 @@ def assess(pb, template, is_complex, theta) -> Assessment:
                 + ", ".join(unknowns[j].name for j in bad if j != i),
             )
         idx = np.where(identifiable)[0]
-        if idx.size:
+        if idx.size and pb.misfit == "likelihood":
+            band = np.asarray(pb.band)
+            sb = np.stack([np.asarray(s[0])[band] for s in spectra])
+            ds = np.asarray(jac_sb[0])[:, :, :p]
+            hh, v, h_c = band_sandwich(sb, ds, np.asarray(pb.sigma), band, pb.is_complex, pb.n)
+            hi = np.linalg.inv(hh[np.ix_(idx, idx)])
+            se_theta[idx] = np.sqrt(np.diag(hi @ v[np.ix_(idx, idx)] @ hi))
+            information = _information(pb, h_c, hh, idx, sb)
+        elif idx.size:
             sigma2 = float(r_b @ r_b) / max(m - idx.size, 1)
             se_theta[idx] = np.sqrt(np.diag(sigma2 * np.linalg.inv(h[np.ix_(idx, idx)])))
     se = np.where(amp, values * se_theta, se_theta)
     values = np.where(amp, values, np.mod(values + np.pi, 2 * np.pi) - np.pi)
     fitted = {k: np.asarray(s[0]) for k, s in zip(pb.names, spectra)}
-    return Assessment(values, se, identifiable, notes, current, fitted)
+    for ch in information.get("silent", ()):
+        notes.append(f"channel {ch}: carries none of the information on the unknowns (its "
+                     "lines are under its noise); it does not move the fit")  # fmt: skip
+    return Assessment(values, se, identifiable, notes, current, fitted, information)
+
+
+def _information(pb, h_c, h, idx, sb) -> dict:
+    """Per unknown, the share of its Fisher information each channel carries and the SNR of its
+    lines per channel (the model's strongest band bin within 2 bins of them over the noise
+    sigma there); the channels that carry under 1 % of every unknown's information."""
+    share, snr = {}, {}
+    band = np.asarray(pb.band)
+    df = pb.rate / pb.n
+    fb = band * df
+    sig = np.asarray(pb.sigma)
+    for i in idx:
+        u = pb.unknowns[i]
+        tot = h[i, i]
+        share[u.name] = {
+            k: float(h_c[c, i, i] / tot) if tot > 0 else 0.0 for c, k in enumerate(pb.names)
+        }
+        near = np.zeros(band.shape, bool)
+        for fl in line_frequencies(pb.model, *u.lines_key):
+            near |= np.abs(fb - fl) <= 2.0 * df
+        snr[u.name] = {
+            k: float(np.max(np.abs(sb[c])[near] / sig[c][near])) if near.any() else 0.0
+            for c, k in enumerate(pb.names)
+        }
+    silent = [k for k in pb.names if all(sh[k] < 0.01 for sh in share.values())]
+    return {"share": share, "snr": snr, "silent": silent}

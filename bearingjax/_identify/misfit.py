@@ -26,6 +26,7 @@ from .._model import RotorModel
 from .._spectral import SERIES_RTOL, _spectral, spectral_model
 from .._waviness import COMPONENTS, LINE_FAMILY
 from .measured import _spectrum_jnp
+from .noise import rice_reference, rice_residual
 
 # Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
 # more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
@@ -176,7 +177,9 @@ class Problem(eqx.Module):
     unknowns: tuple = eqx.field(static=True)
     names: tuple = eqx.field(static=True)
     is_complex: bool = eqx.field(static=True)
-    log_amplitude: bool = eqx.field(static=True)
+    # "likelihood" (Gaussian for complex spectra, Rice for magnitudes, `noise.py`), "log" or
+    # "linear" (magnitude spectra: log or absolute amplitude; complex: real and imaginary parts)
+    misfit: str = eqx.field(static=True)
     n: int = eqx.field(static=True)  # samples of the simulated record
     n_bins: int = eqx.field(static=True)  # bins of the measured grid (may stop below Nyquist)
     rate: float = eqx.field(static=True)
@@ -188,10 +191,40 @@ class Problem(eqx.Module):
     # (`linear` holds its SpectralModel).
     method: str = eqx.field(static=True, default="time")
     linear: object = None
+    # the likelihood's noise: sigma per channel and band bin, the Rice references (a*, g(a*),
+    # g''(a*)) of the measured magnitudes; `keep`: 1 for the bins of the broadband term, 0 for
+    # the lines left out (declared or detected)
+    sigma: jax.Array | None = None
+    rice: tuple | None = None
+    keep: jax.Array | None = None
+
+    @property
+    def log_amplitude(self) -> bool:
+        return self.misfit == "log"
 
     @property
     def band_size(self) -> int:
         return int(self.band.shape[0]) * len(self.names) * (2 if self.is_complex else 1)
+
+
+# The last few models' linearisations (first-order, and with the spectral engine's second
+# derivatives: seconds of work): every fit of the same model reuses them (e.g. the records of
+# a coverage study). Keyed by identity; the model is held so that its id stays its own.
+_LINEARISED: dict = {}
+
+
+def _linearised(model, method):
+    if method not in ("linear", "spectral"):
+        return None
+    key = (id(model), method)
+    hit = _LINEARISED.get(key)
+    if hit is not None and hit[0] is model:
+        return hit[1]
+    lin = linearise(model) if method == "linear" else spectral_model(model)
+    while len(_LINEARISED) >= 4:
+        _LINEARISED.pop(next(iter(_LINEARISED)))
+    _LINEARISED[key] = (model, lin)
+    return lin
 
 
 def make_problem(
@@ -208,15 +241,35 @@ def make_problem(
     amplitude="log",
     sample_rate=None,
     method="time",
+    noise=None,
 ) -> Problem:
     """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`; the record
     from the measured grid and its sample rate (`sample_rate`, or the spectrum's own); the
-    model spectra from `method` (`"time"` or `"linear"`)."""
+    model spectra from `method` (`"time"`, `"spectral"` or `"linear"`); the misfit
+    `amplitude` (`"likelihood"`, which needs `noise`, a `NoiseFloor`; `"log"`, `"linear"`).
+    The bins `noise.excluded` (lines the model lacks) are left out of the bands and the
+    broadband term."""
     names = tuple(measured.channels)
     f = np.asarray(measured.frequencies)
     rate, n = measured.record(sample_rate)
     mask = band_mask(model, unknowns, f, band_bins)
+    if noise is not None:
+        mask &= ~noise.excluded
+        if not mask.any():
+            raise ValueError("every bin of the unknowns' bands is excluded (Exclusions)")
+    if amplitude == "likelihood" and noise is None:
+        raise ValueError("the likelihood misfit needs a noise floor (estimate_noise)")
     dtype = complex if measured.is_complex else float
+    band_idx = np.nonzero(mask)[0]
+    sigma = rice = keep = None
+    if noise is not None:
+        keep = jnp.asarray((~noise.excluded).astype(float))
+    if amplitude == "likelihood":
+        sig = np.stack([np.asarray(noise.sigma[k])[band_idx] for k in names])
+        sigma = jnp.asarray(sig)
+        if not measured.is_complex:
+            meas_b = np.stack([np.abs(np.asarray(measured.channels[k]))[band_idx] for k in names])
+            rice = tuple(jnp.asarray(x) for x in rice_reference(meas_b, sig))
     pb = Problem(
         model=model,
         template=tuple(template),
@@ -225,12 +278,12 @@ def make_problem(
         broad_scale=jnp.asarray(
             [np.max(np.abs(measured.channels[k])[int(MIN_LINE_BINS) :]) for k in names], float
         ),
-        band=jnp.asarray(np.nonzero(mask)[0]),
+        band=jnp.asarray(band_idx),
         broadband_weight=jnp.asarray(float(broadband_weight)),
         unknowns=tuple(fitted),
         names=names,
         is_complex=bool(measured.is_complex),
-        log_amplitude=amplitude == "log",
+        misfit=amplitude,
         n=n,
         n_bins=len(f),
         rate=float(rate),
@@ -239,13 +292,10 @@ def make_problem(
         atol=float(atol),
         method=method,
         # Raises by name where the linearisation does not apply (cage-angle dependence).
-        linear=(
-            linearise(model)
-            if method == "linear"
-            else spectral_model(model)
-            if method == "spectral"
-            else None
-        ),
+        linear=_linearised(model, method),
+        sigma=sigma,
+        rice=rice,
+        keep=keep,
     )
     if np.any(np.asarray(pb.scale) <= 0):
         raise ValueError("a measured channel is zero in every band of the unknowns' lines")
@@ -305,7 +355,16 @@ def residual_parts(spectra, pb: Problem):
     band, broad = [], []
     for i, (s, m) in enumerate(zip(spectra, pb.measured)):
         sc = pb.scale[i]
-        if pb.is_complex:
+        if pb.misfit == "likelihood":
+            sig = pb.sigma[i]
+            if pb.is_complex:
+                r = (s[pb.band] - m[pb.band]) / sig.astype(s.dtype)
+                band += [jnp.real(r), jnp.imag(r)]
+            else:
+                a_ref, g_ref, c_ref = (x[i] for x in pb.rice)
+                a = jnp.abs(s[pb.band])
+                band.append(rice_residual(a, jnp.abs(m[pb.band]), sig, a_ref, g_ref, c_ref))
+        elif pb.is_complex:
             r = (s - m) / sc.astype(s.dtype)
             band += [jnp.real(r)[pb.band], jnp.imag(r)[pb.band]]
         elif pb.log_amplitude:
@@ -313,7 +372,8 @@ def residual_parts(spectra, pb: Problem):
             band.append(r[pb.band])
         else:
             band.append(((jnp.abs(s) - jnp.abs(m)) / sc)[pb.band])
-        broad.append((jnp.abs(s) - jnp.abs(m)) / pb.broad_scale[i])
+        b = (jnp.abs(s) - jnp.abs(m)) / pb.broad_scale[i]
+        broad.append(b if pb.keep is None else b * pb.keep)
     return jnp.concatenate(band), jnp.concatenate(broad)
 
 
@@ -354,16 +414,18 @@ def forward(thetas, pb):
 @eqx.filter_jit
 def jacobians(thetas, pb):
     """Residual vectors, their Jacobians (forward mode: Diffrax `ForwardMode`, one tangent
-    per unknown), the model spectra and the losses, for a batch of points."""
+    per unknown), the model spectra, the losses, and the Jacobians of the model's band spectra
+    (complex, `(channels, band bins, unknowns)`), for a batch of points."""
 
     def one(theta):
         def r(t):
             spectra, ok = model_spectra(t, pb, diffrax.ForwardMode())
             vec = residual_vector(spectra, pb)
-            return vec, (vec, spectra, ok)
+            sb = jnp.stack([s[pb.band] for s in spectra])
+            return (vec, jnp.stack([jnp.real(sb), jnp.imag(sb)])), (vec, spectra, ok)
 
-        jac, (vec, spectra, ok) = jax.jacfwd(r, has_aux=True)(theta)
-        return vec, jac, spectra, loss_of(vec, ok, pb)
+        (jac, jac_sb), (vec, spectra, ok) = jax.jacfwd(r, has_aux=True)(theta)
+        return vec, jac, spectra, loss_of(vec, ok, pb), jax.lax.complex(jac_sb[0], jac_sb[1])
 
     return jax.vmap(one)(thetas)
 
@@ -373,6 +435,10 @@ def level_ratio(spectra, pb: Problem) -> np.ndarray:
     spectra of one point). Far from 1 at a plausible start means wrong units or scale."""
     idx = np.asarray(pb.band)
     out = []
-    for s, sc in zip(spectra, np.asarray(pb.scale)):
-        out.append(float(np.max(np.abs(np.asarray(s))[idx])) / float(sc))
+    for i, (s, sc) in enumerate(zip(spectra, np.asarray(pb.scale))):
+        top = float(np.max(np.abs(np.asarray(s))[idx]))
+        if pb.sigma is not None:  # lines under the noise floor: compared with the floor
+            fl = 3.0 * float(np.max(np.asarray(pb.sigma[i])))
+            top, sc = max(top, fl), max(float(sc), fl)
+        out.append(top / float(sc))
     return np.array(out)

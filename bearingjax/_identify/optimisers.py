@@ -201,7 +201,7 @@ def lbfgs_or_adam(
 
 
 def _jac(thetas, pb):
-    r, jac, spectra, loss = jacobians(jnp.asarray(thetas), pb)
+    r, jac, spectra, loss, _ = jacobians(jnp.asarray(thetas), pb)
     return np.asarray(r), np.asarray(jac), np.asarray(loss), spectra
 
 

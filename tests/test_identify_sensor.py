@@ -1,0 +1,119 @@
+"""Identification from sensor-like records (issue 18): a record the fit did not make (the time
+solve, white sensor noise added to the time signals, a channel that sees none of the unknowns'
+lines, lines the model lacks), fitted by the spectral engine under the likelihood."""
+
+import numpy as np
+import pytest
+
+import bearingjax as bj
+
+TRUTH = np.array([0.8e-6, 0.5e-6])
+RATE, DUR = 20_000.0, 0.05
+# sensor noise per sample: the axial load cell's (1e-3 N a bin) buries every line of these
+# radial unknowns (~1e-5 N there); the other two see their strongest lines 32-37 dB over the
+# noise (20 log10 of the line over the noise's RMS magnitude sigma sqrt 2)
+NOISE = {"x": 4e-9, "Fx[0]": 1.0, "Fz[0]": 0.02}
+UNKNOWNS = [bj.Unknown(0, "inner_radial", 16), bj.Unknown(0, "outer_radial", 14)]
+START = TRUTH * [1.5, 0.6]  # 50 % high, 40 % low
+FIT = dict(method="spectral", progress=False, final_check=False)
+
+
+def waviness(inner, outer):
+    return (
+        bj.Waviness(
+            15,
+            inner_radial=bj.RaceWaviness.single(16, inner),
+            outer_radial=bj.RaceWaviness.single(14, outer),
+        ),
+        None,
+    )
+
+
+@pytest.fixture(scope="module")
+def pair_record():
+    """The 15-ball pair at 20000 rpm (2 % modal damping): the time solve's clean signals."""
+    b = bj.BallBearing.from_mm(15, 11.112, 62.0, 0.52 * 11.112, 0.53 * 11.112, 0.12)
+    rotor = bj.Rotor(mass=2.0, transverse_inertia=2e-2, polar_inertia=1e-3)
+    sp = bj.Spindle.two_bearing(rotor, b, span=0.12, preload=500.0, speed_rpm=20000.0)
+    model = bj.prepare(sp, damping=bj.modal_damping(sp, 0.02))
+    res = bj.simulate(model, waviness(*TRUTH), duration=DUR, transient=0.05, sample_rate=RATE,
+                      rtol=1e-9, atol=1e-11)  # fmt: skip
+    ch = res.channels()
+    return model, {k: np.asarray(ch[k], float) for k in NOISE}
+
+
+def sensor(clean, seed, scale=1.0, lines=False, f_shaft=20000.0 / 60):
+    rng, phases = np.random.default_rng(seed), np.random.default_rng(seed + 1)
+    t = np.arange(int(round(DUR * RATE))) / RATE
+    sig = {}
+    for k, x in clean.items():
+        y = x + scale * NOISE[k] * rng.normal(size=x.size)
+        if lines:  # 1x, 2x, mains and harmonics, as strong as the strongest waviness line
+            top = np.max(np.abs(np.asarray(bj.internal.spectrum_core(x)))[4:])
+            for f0, a in ((f_shaft, 1.0), (2 * f_shaft, 0.5), (50.0, 0.5), (150.0, 0.3)):
+                y = y + a * top * np.sin(2 * np.pi * f0 * t + phases.uniform(0, 2 * np.pi))
+        sig[k] = y
+    return bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
+
+
+@pytest.mark.slow
+def test_a_channel_of_noise_does_not_move_the_fit_and_lines_the_model_lacks_are_left_out(
+    pair_record,
+):
+    model, clean = pair_record
+    meas = sensor(clean, 0)
+    out = bj.identify(model, meas, UNKNOWNS, waviness(*START), **FIT)
+    assert out.misfit == "likelihood" and out.converged
+    err = np.abs(out.values - TRUTH)
+    assert np.all(err < 0.05 * TRUTH) and np.all(err < 3 * out.standard_errors), out.table()
+    # the axial load cell carried none of the information, and the report says so
+    assert out.information["silent"] == ["Fz[0]"]
+    for share in out.information["share"].values():
+        assert share["Fz[0]"] < 1e-6 and share["Fx[0]"] > 0.5
+    assert any("Fz[0]" in n and "none of the information" in n for n in out.notes)
+
+    # 1x, 2x and mains lines as strong as the waviness lines, declared: the same estimate
+    lined = sensor(clean, 0, lines=True)
+    ex = bj.Exclusions(shaft_orders=(1, 2), mains=50.0, mains_harmonics=4)
+    out2 = bj.identify(model, lined, UNKNOWNS, waviness(*START), exclude=ex, **FIT)
+    assert np.all(np.abs(out2.values - out.values) < 0.5 * out.standard_errors), out2.table()
+    # the floor did not rise under them (they are left out of it)
+    for k in NOISE:
+        assert np.median(out2.noise.sigma[k] / out.noise.sigma[k]) == pytest.approx(1, abs=0.05)
+
+
+@pytest.mark.slow
+def test_error_bars_cover_over_a_hundred_noisy_records(pair_record):
+    """100 records, new noise each (the axial channel noise only), scaled so that the unknowns'
+    strongest lines stand 10 to 40 dB over it: the 95 % intervals hold the truth in 90-99 % of
+    the cases (measured 94 % over the first 50), in the fainter and the stronger half alike,
+    from 40-60 % off; where the lines stand under 4x the floor's median (about 11 dB) both
+    unknowns are held and flagged instead. A fit costs about 0.2 s warm (the model's
+    linearisation is reused)."""
+    model, clean = pair_record
+    rng = np.random.default_rng(123)
+    z, snr, held = [], [], []
+    for i in range(100):
+        db = rng.uniform(10, 40)
+        scale = 10 ** ((37 - db) / 20)  # the base noise: 35-40 dB
+        out = bj.identify(model, sensor(clean, 1000 + i, scale), UNKNOWNS, waviness(*START),
+                          **FIT)  # fmt: skip
+        assert out.converged
+        for u, ok, v, se, tv in zip(UNKNOWNS, out.identifiable, out.values,
+                                    out.standard_errors, TRUTH):  # fmt: skip
+            if not ok:  # lines under the floor: flagged, never a small error
+                assert np.isnan(se)
+                assert any(u.name in n and "noise floor" in n for n in out.notes), out.notes
+                held.append(db)
+                continue
+            z.append((v - tv) / se)
+            best = max(out.information["snr"][u.name].values())
+            snr.append(20 * np.log10(best / np.sqrt(2)))  # over the noise's RMS magnitude
+    z, snr = np.abs(np.array(z)), np.array(snr)
+    assert len(held) <= 20 and all(db < 14 for db in held), held  # only the faintest
+    assert snr.min() < 16 and snr.max() > 38  # the range the issue names, as measured
+    cover = np.mean(z < 1.96)
+    assert 0.90 <= cover <= 0.99, cover
+    low = snr < np.median(snr)
+    assert np.mean(z[low] < 1.96) >= 0.85 and np.mean(z[~low] < 1.96) >= 0.85  # both halves
+    assert np.all(z < 4.5)  # never confidently wrong
