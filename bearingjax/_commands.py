@@ -405,6 +405,14 @@ def cmd_identify(ctx):
                 "wall_s": float(fit.wall_seconds),
                 "loss_history": np.asarray(fit.loss_history),
                 "method": fit.method,
+                "misfit": fit.misfit,
+                "information": fit.information,
+                "unmodelled_lines": []
+                if fit.noise is None
+                else [
+                    {"frequency_hz": fl, "channel": ch, "level_over_noise": snr}
+                    for fl, ch, snr in fit.noise.lines
+                ],
                 "time_check": None
                 if fit.check is None
                 else {k: v for k, v in fit.check.items() if k != "spectra"},

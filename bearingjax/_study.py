@@ -40,7 +40,11 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
 
     [identification]
     measured = "file.csv"        # path relative to this file; or a [measured] table (below)
-    transient_s, optimiser, steps, starts, seed, band_bins, amplitude, method
+    transient_s, optimiser, steps, starts, seed, band_bins, method,
+    misfit ("likelihood", default where a noise floor can be estimated; "log", "linear")
+    [identification.exclude]     # lines the model lacks, left out of the fit
+    shaft_orders = [1, 2], mains_hz = 50, mains_harmonics = 10, frequencies_hz = [...],
+    width_bins = 2, detect = true
     [[identification.unknowns]]
     bearing, component, order, kind ("amplitude"/"phase"), ball, initial_um / initial_deg
 
@@ -131,9 +135,13 @@ IDENTIFICATION_KEYS = {
     "seed": "seed",
     "band_bins": "band_bins",
     "amplitude": "amplitude",
+    "misfit": "misfit",
     "method": "method",
+    "exclude": "exclude",
     "unknowns": "unknowns",
 }
+EXCLUDE_KEYS = ("shaft_orders", "mains_hz", "mains_harmonics", "frequencies_hz", "width_bins",
+                "detect")  # fmt: skip
 _UNKNOWN_KEYS = ("bearing", "component", "order", "kind", "ball", "initial_um", "initial_deg")
 MEASURED_KEYS = (
     "file",
@@ -520,7 +528,9 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
     ident = None
     if "identification" in data:
         d = _section(src, data, "identification", list(IDENTIFICATION_KEYS))
-        ident = _si(src, "identification", d, IDENTIFICATION_KEYS, skip=("unknowns",))
+        ident = _si(src, "identification", d, IDENTIFICATION_KEYS, skip=("unknowns", "exclude"))
+        if "exclude" in d:
+            ident["exclude"] = _exclusions_from(src, d["exclude"])
         if "measured" in ident:
             ident["measured"] = str((base / ident["measured"]).resolve())
         ident["unknowns"] = _unknowns_from(src, d.get("unknowns", []), spindle)
@@ -543,6 +553,25 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
         str(data.get("title", "")),
         mc,
     )
+
+
+def _exclusions_from(src, e):
+    """`[identification.exclude]` -> `bearingjax.Exclusions` (refused by name)."""
+    from ._identify.noise import Exclusions
+
+    table = "identification.exclude"
+    _check_keys(src, table, e, list(EXCLUDE_KEYS))
+    try:
+        return Exclusions(
+            shaft_orders=tuple(e.get("shaft_orders", ())),
+            mains=e.get("mains_hz"),
+            mains_harmonics=int(e.get("mains_harmonics", 10)),
+            frequencies=tuple(e.get("frequencies_hz", ())),
+            width_bins=float(e.get("width_bins", 2.0)),
+            detect=bool(e.get("detect", True)),
+        )
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{_where(src, table)}: {err}") from None
 
 
 def _unknowns_from(src, entries, spindle):

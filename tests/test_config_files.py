@@ -180,3 +180,20 @@ def test_units_are_converted_at_the_edge():
     assert u0 == bj.Unknown(0, "balls", 2) and v0 == 1.5e-6
     assert u1.kind == "phase" and math.isclose(v1, math.pi / 4)
     assert ident["transient"] == 0.01
+
+
+def test_identification_misfit_and_exclusions():
+    head = BASE + '\n[identification]\nmeasured = "m.csv"\nmisfit = "likelihood"\n'
+    unk = '[[identification.unknowns]]\nbearing = 0\ncomponent = "balls"\norder = 2\n'
+    ident = _parse(
+        head + "[identification.exclude]\nshaft_orders = [1, 2]\nmains_hz = 60.0\n"
+        "mains_harmonics = 3\nfrequencies_hz = [1234.5]\n" + unk
+    ).identification
+    assert ident["misfit"] == "likelihood"
+    assert ident["exclude"] == bj.Exclusions(
+        shaft_orders=(1, 2), mains=60.0, mains_harmonics=3, frequencies=(1234.5,)
+    )
+    with pytest.raises(ConfigError, match=r"identification.exclude.*mains must be a frequency"):
+        _parse(head + "[identification.exclude]\nmains_hz = -50.0\n" + unk)
+    with pytest.raises(ConfigError, match="mains_herz"):
+        _parse(head + "[identification.exclude]\nmains_herz = 50.0\n" + unk)
