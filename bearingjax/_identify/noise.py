@@ -241,14 +241,12 @@ def estimate_noise(measured, model, waviness, exclusions=None, noise_floor=None,
 
 
 # --- Rice statistics of a magnitude bin ---------------------------------------------------
-def _log_i0(x):
-    return jnp.log(jax.scipy.special.i0e(x)) + jnp.abs(x)
-
-
 def rice_nll(a, m, sigma):
     """`g(a) = a^2 / (2 sigma^2) - log I0(m a / sigma^2)`: the negative log Rice density of a
-    measured magnitude `m` over a line of amplitude `a`, up to terms free of `a`."""
-    return 0.5 * (a / sigma) ** 2 - _log_i0(m * a / sigma**2)
+    measured magnitude `m` over a line of amplitude `a`, up to terms free of `a`; written as
+    `(a - m)^2 / (2 sigma^2) - log i0e(m a / sigma^2)` (the same up to `m^2 / 2 sigma^2`), which
+    does not cancel at high SNR, where both terms of the first form grow as `(m / sigma)^2`."""
+    return 0.5 * ((a - m) / sigma) ** 2 - jnp.log(jax.scipy.special.i0e(m * a / sigma**2))
 
 
 def _ratio_i1_i0(x):
@@ -295,7 +293,8 @@ def rice_residual(a, m, sigma, a_ref, g_ref, c_ref):
     small = jnp.abs(d) < 1e-6 * sigma
     ds = jnp.where(small, 1.0, d)
     q = jnp.where(small, c_ref, 2.0 * (rice_nll(a, m, sigma) - g_ref) / ds**2)
-    return d * jnp.sqrt(jnp.maximum(q, 0.0))
+    # (q >= 0 up to round-off; the floor keeps the derivative of the root finite)
+    return d * jnp.sqrt(jnp.maximum(q, 1e-12 * c_ref))
 
 
 # --- the noise a spectrum definition makes, for the standard errors -----------------------
