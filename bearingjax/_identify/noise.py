@@ -298,19 +298,24 @@ def rice_residual(a, m, sigma, a_ref, g_ref, c_ref):
 
 
 # --- the noise a spectrum definition makes, for the standard errors -----------------------
-def unit_noise(n_samples, draws, seed=0) -> np.ndarray:
+def unit_noise(n_samples, draws, seed=0, bins=None) -> np.ndarray:
     """`draws` spectra of white Gaussian noise through the library's spectrum definition
     (Hann, mean removed), scaled to `sigma = 1` per real component: shape `(draws, bins)`,
-    complex, with the window's bin-to-bin correlation."""
+    complex, with the window's bin-to-bin correlation; only the bins `bins` (indices, default
+    all). Drawn in chunks of about 32 MB, so that long records do not fill the memory."""
     from .measured import _spectrum_jnp
 
     rng = np.random.default_rng(seed)
-    x = rng.normal(size=(draws, n_samples))
-    z = np.asarray(_spectrum_jnp(x))
     w = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n_samples) / n_samples)
     # E|z_k|^2 of unit white noise: (2 / sum w)^2 sum w^2, i.e. 2 sigma_z^2
     sigma_z = np.sqrt(0.5 * (2.0 / w.sum()) ** 2 * np.sum(w**2))
-    return z / sigma_z
+    idx = slice(None) if bins is None else np.asarray(bins)
+    chunk = max(1, 4_000_000 // n_samples)
+    out = []
+    for start in range(0, draws, chunk):
+        x = rng.normal(size=(min(chunk, draws - start), n_samples))
+        out.append(np.asarray(_spectrum_jnp(x))[:, idx] / sigma_z)
+    return np.concatenate(out)
 
 
 def band_sandwich(s, ds, sigma, band, is_complex, n_samples, draws=1000, seed=0):
@@ -321,7 +326,7 @@ def band_sandwich(s, ds, sigma, band, is_complex, n_samples, draws=1000, seed=0)
     definition makes around `s` (independent per channel, the window's correlation between
     bins): `H^-1 V H^-1` is the covariance of the estimate (`V = H` for independent bins)."""
     C, B, p = ds.shape
-    z = unit_noise(n_samples, draws * C, seed)[:, np.asarray(band)].reshape(C, draws, B)
+    z = unit_noise(n_samples, draws * C, seed, band).reshape(C, draws, B)
     scores = np.zeros((draws, p))
     h_c = np.zeros((C, p, p))
     for c in range(C):
