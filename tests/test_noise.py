@@ -78,7 +78,7 @@ def test_exclusions_name_the_shaft_orders(model):
 
     got = bj.Exclusions(shaft_orders=(1, 2), mains=60.0, mains_harmonics=3).declared(model)
     f_s = float(line_contexts(model)[0].shaft_frequency)
-    assert f_s == pytest.approx(model.spindle.speed / (2 * np.pi), rel=1e-12)
+    assert f_s == pytest.approx(float(model.spindle.speed) / (2 * np.pi), rel=1e-12)
     np.testing.assert_allclose(got, [f_s, 2 * f_s, 60, 120, 180])
 
 
