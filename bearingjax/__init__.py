@@ -32,6 +32,9 @@ from ._rotor import bearing_stiffness as bearing_stiffness
 from ._rotor import campbell as campbell
 from ._rotor import natural_frequencies as natural_frequencies
 from ._rotor import rotor_stiffness as rotor_stiffness
+from ._loads import PointLoad as PointLoad
+from ._loads import Unbalance as Unbalance
+from ._loads import gravity as gravity
 from ._operating_point import OperatingPoint as OperatingPoint
 from ._operating_point import operating_point as operating_point
 from ._operating_point import spindle_operating_point as spindle_operating_point

@@ -25,12 +25,14 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optimistix as optx
 
 from ._ball import solve_balls
 from ._bearing import ContactPerturbation, ball_inputs, rotor_load
 from ._checks import concrete_array, static_real
 from ._config import check_float64
 from ._custom_types import Array
+from ._loads import constant_load, external_load
 
 # The prepared model lives in _model.py; re-exported here for the time solve's readers.
 from ._model import (  # noqa: E402
@@ -214,6 +216,57 @@ def _contact_lost_near(model: RotorModel, t, q, wavinesses):
     return jnp.any(jax.vmap(lost_at)(t + jnp.linspace(0.0, 1e-4, 9)))
 
 
+@eqx.filter_jit
+def static_equilibrium(model: RotorModel) -> RotorModel:
+    """`model` with `static_q`, the rotor's static displacement under its spindle's point loads
+    (`RotorModel.static_q`), and the code of that solve in `result`.
+
+    Newton's method (optimistix, implicit adjoint: derivatives with respect to the loads, the
+    preload, the bearings by the implicit function theorem) on the rotor's five force and
+    moment balances, with the time solve's own ball solve and ball azimuths at `t = 0` (ball 1
+    of every bearing at azimuth 0). A radial load makes the stiffness vary with the cage angle,
+    so the equilibrium does too (by the varying compliance, at `Z f_c`); this is the one at
+    `t = 0`, where `simulate` starts. The preload offsets stay as solved without the loads (a
+    rigid preload: an axial load moves the rotor between the bearings). Codes: `contact_lost`
+    where a ball unloads at the equilibrium (the load is too large for the preload),
+    `ball_equilibrium_not_converged`, or optimistix's code where Newton did not converge.
+    """
+    sp = model.spindle
+    sq, _ = _scales()
+    f0 = constant_load(sp.loads)
+    fscale = jnp.maximum(jnp.max(jnp.abs(f0)), jnp.asarray(sp.preload, float))
+
+    def residual(y, m):
+        ld, ok = bearing_loads_at(m, 0.0, y * sq, None)
+        return jnp.where(ok, (ld.sum(axis=0) + f0) / fscale, jnp.nan)
+
+    guess = jnp.linalg.solve(model.stiffness, f0) / sq  # q = K^-1 f, first order
+    sol = optx.root_find(
+        residual,
+        optx.Newton(rtol=1e-11, atol=1e-11),
+        guess,
+        args=model,
+        max_steps=64,
+        throw=False,
+    )
+    q = sol.value * sq
+    _, ok, contact = _loads_and_contacts(model, 0.0, q, None)
+    # Where Newton fails, a ball unloaded at the first-order displacement tells why.
+    _, _, contact_lin = _loads_and_contacts(model, 0.0, guess * sq, None)
+    failed = sol.result != optx.RESULTS.successful
+    result = first_failure(
+        (model.result != RESULTS.successful, model.result),
+        (failed & ~(jnp.min(contact_lin) > 0.0), RESULTS.contact_lost),
+        (failed, RESULTS.promote(sol.result)),
+        (~ok, RESULTS.ball_equilibrium_not_converged),
+        (~(jnp.min(contact) > 0.0), RESULTS.contact_lost),
+        (~jnp.all(jnp.isfinite(q)), RESULTS.nonfinite_value),
+    )
+    return eqx.tree_at(
+        lambda m: (m.static_q, m.result), model, (q, result), is_leaf=lambda x: x is None
+    )
+
+
 def _scales():
     s = jnp.asarray(_Q_SCALE)
     return s, s * _W0
@@ -227,6 +280,8 @@ def vector_field(t, y, args):
     loads, ok = bearing_loads_at(model, t, q, wavinesses)
     # Multiply-and-reduce rather than dots (5x5: a library call each on XLA:CPU).
     force = loads.sum(axis=0) - ((model.gyro + model.damping) * v).sum(axis=1)
+    if model.spindle.loads:  # static: a spindle without loads keeps its program
+        force = force + external_load(model.spindle.loads, model.spindle.speed, t)
     acc = (model.mass_inv * force).sum(axis=1)
     dy = jnp.concatenate([v / sq, acc / sv])
     # A ball solve that did not converge makes the step fail (NaN -> rejected step).
@@ -549,7 +604,9 @@ _DT_MIN = 1e-12  # s; the paper's initial step. Below it a failed ball solve end
 def _simulate_impl(model, waviness, ts, solver, controller, y0, max_steps, adjoint, dt0, meter):
     TRACE_COUNTS["simulate"] += 1
     sq, sv = _scales()
-    if y0 is None:
+    if y0 is None and model.static_q is not None:  # the static equilibrium under the loads
+        y0s = jnp.concatenate([model.static_q / sq, jnp.zeros(5)])
+    elif y0 is None:
         y0s = jnp.zeros(10)
     else:
         y0s = jnp.concatenate([y0[:5] / sq, y0[5:] / sv])

@@ -153,6 +153,13 @@ def linearise(
     check_float64()
     if not isinstance(model, RotorModel):
         model = prepare(model)
+    if model.spindle.loads:
+        raise ValueError(
+            "spindle.loads: the frequency-domain paths (linearise, spectral_model, "
+            "linear_response, monte_carlo and identify with method 'linear' or 'spectral') do "
+            "not take external loads yet (a radial load makes the linearisation vary with the "
+            "cage angle; an unbalance adds a 1x line they lack); use simulate or method='time'"
+        )
     q0 = jnp.zeros(5) if q0 is None else jnp.asarray(q0, float)
     if q0.shape != (5,):
         raise ValueError(f"q0 must have shape (5,) (x, y, z, theta_x, theta_y), got {q0.shape}")

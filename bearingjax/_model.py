@@ -21,6 +21,7 @@ from ._bearing import ball_inputs, centred_balls
 from ._checks import concrete_array, real
 from ._config import check_float64
 from ._custom_types import Array
+from ._loads import has_point_loads
 from ._results import RESULTS, is_successful, raise_if_failed
 from ._rotor import Spindle, check_spindle, rotor_stiffness
 
@@ -78,6 +79,9 @@ class RotorModel(eqx.Module):
     # the PROTO row). None: concatenated at every call (a model built without prepare).
     ball_ctx: object = None
     ball_corr: object = None
+    # Static rotor displacement (x, y, z, theta_x, theta_y) (m, rad) under the spindle's point
+    # loads, where simulate starts; None without point loads (the centred rotor, q = 0).
+    static_q: object = None
 
     @property
     def speed(self):
@@ -153,6 +157,10 @@ def prepare(
     if layout not in LAYOUTS:
         raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     model = _with_ball_batch(_prepare(spindle, c, dmat, int(newton_steps), layout))
+    if has_point_loads(spindle.loads):
+        from ._dynamics import static_equilibrium  # the time solve's load function
+
+        model = static_equilibrium(model)
     if throw:
         token = raise_if_failed(model.result, "prepare", token=model.stiffness)
         if model.result.is_traced():

@@ -37,6 +37,7 @@ from ._bearing import (
 from ._checks import concrete, require, require_flag
 from ._custom_types import Array
 from ._geometry import BallBearing, as_float, real_field
+from ._loads import check_loads
 from ._results import RESULTS, _item, first_failure, is_successful, raise_if_failed
 
 ARRANGEMENTS = {
@@ -102,6 +103,11 @@ class Spindle(eqx.Module):
     - `preload_mode`: `"force"` (the offset is re-solved at the operating speed, a spring
       preload) or `"position"` (the offset that gives `preload` at rest is kept fixed).
     - `centrifugal`, `gyroscopic`: include F_c and M_G of the balls (static).
+    - `loads`: external loads on the rotor, a tuple of [`bearingjax.PointLoad`][] (constant:
+      gravity via [`bearingjax.gravity`][], a radial load) and [`bearingjax.Unbalance`][]
+      (1x); default none (the paper). [`bearingjax.prepare`][] solves the static equilibrium
+      under the point loads (`RotorModel.static_q`, where `simulate` starts); the
+      frequency-domain paths (`linearise`, `spectral_model`) refuse a spindle with loads.
     """
 
     rotor: Rotor
@@ -114,6 +120,7 @@ class Spindle(eqx.Module):
     preload_mode: str = eqx.field(static=True, default="force")
     centrifugal: bool = eqx.field(static=True, default=True)
     gyroscopic: bool = eqx.field(static=True, default=True)
+    loads: tuple = eqx.field(default=(), converter=check_loads)
 
     def __check_init__(self):
         if not isinstance(self.rotor, Rotor):
