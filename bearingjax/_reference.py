@@ -411,6 +411,20 @@ class ReferenceRotor:
             self.damping = self.damping + np.asarray(damping, float)
         self._mass_inv = np.linalg.inv(self.mass)
         self._gc = self.gyro + self.damping
+        # External loads, recomputed from their fields: constant point loads (force F at
+        # station z_s has the moment r x F, r = (0, 0, z_s)) and unbalances (m e, z_s, phase).
+        self._constant = np.zeros(5)
+        self._unbalance = []
+        for ld in getattr(spindle, "loads", ()):
+            if hasattr(ld, "mass_eccentricity"):
+                self._unbalance.append((_f(ld.mass_eccentricity), _f(ld.station), _f(ld.phase)))
+            else:
+                f = np.asarray(ld.force, float)
+                zs = _f(ld.station)
+                mom = np.asarray(ld.moment, float)
+                r = np.array([0.0, 0.0, zs])
+                m_xyz = np.cross(r, f)
+                self._constant += np.array([f[0], f[1], f[2], m_xyz[0] + mom[0], m_xyz[1] + mom[1]])
 
     @classmethod
     def from_model(cls, model, wavinesses=None, **kw):
@@ -511,6 +525,35 @@ class ReferenceRotor:
             k[:, j] = -lo.sum(axis=0).imag / _H
         return k
 
+    def external_load(self, t):
+        """External loads `(F_x, F_y, F_z, M_x, M_y)` on the rotor at time `t`."""
+        out = self._constant.copy()
+        for me, zs, phase in self._unbalance:
+            a = me * self.speed**2
+            f = a * np.array([np.cos(self.speed * t + phase), np.sin(self.speed * t + phase), 0.0])
+            m_xyz = np.cross([0.0, 0.0, zs], f)
+            out += np.array([f[0], f[1], 0.0, m_xyz[0], m_xyz[1]])
+        return out
+
+    def static_equilibrium(self, tol=1e-13, max_steps=50):
+        """Rotor displacement `q` (m, rad) where the bearing loads at `t = 0` (balls solved to
+        convergence) balance the constant external loads: Newton with a complex-step Jacobian."""
+        q = np.linalg.solve(self.stiffness, self._constant)
+        scale = max(np.max(np.abs(self._constant)), 1.0)
+        for _ in range(max_steps):
+            r = self.loads(0.0, q, waviness=False, steps=None)[0].sum(axis=0) + self._constant
+            jac = np.zeros((5, 5))
+            for j in range(5):
+                dq = q.astype(complex)
+                dq[j] += 1j * _H
+                lo, _ = self.loads(0.0, dq, waviness=False, steps=None)
+                jac[:, j] = lo.sum(axis=0).imag / _H
+            step = np.linalg.solve(jac, -r)
+            q = q + step
+            if np.max(np.abs(r)) < tol * scale:
+                return q
+        raise RuntimeError("numpy reference: the static equilibrium did not converge")
+
     # -- Eq 23 -----------------------------------------------------------------------------------
     def rhs(self, t, y):
         """Right-hand side of the scaled state `y = (q / s, q' / (s w0))` (as
@@ -519,7 +562,7 @@ class ReferenceRotor:
         y = np.asarray(y, float)
         q, v = y[:5] * sq, y[5:] * sv
         loads, _ = self.loads(t, q)
-        force = loads.sum(axis=0) - self._gc @ v
+        force = loads.sum(axis=0) - self._gc @ v + self.external_load(t)
         acc = self._mass_inv @ force
         return np.concatenate([v / sq, acc / sv])
 

@@ -18,6 +18,10 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
     arrangement = "face_to_face" # or contact_signs = [-1, 1]
     speed_rpm, preload_n, rotating ("inner"/"outer"), preload_mode ("force"/"position"),
     centrifugal, gyroscopic (booleans)
+    [[spindle.load]]             # external loads on the rotor, any number
+    kind = "point"               # force_n = [Fx, Fy, Fz], station_mm = 0, moment_nm = [Mx, My]
+    kind = "unbalance"           # mass_eccentricity_g_mm, station_mm, phase_deg (1x)
+    kind = "gravity"             # the rotor's weight: direction = [0, -1, 0], g_m_s2 = 9.80665
 
     [[waviness]]                 # one table per bearing and component
     bearing = 0                  # index into spindle.bearings
@@ -113,7 +117,13 @@ _SPINDLE_KEYS = (
     "preload_mode",
     "centrifugal",
     "gyroscopic",
+    "load",
 )
+_LOAD_KEYS = {
+    "point": ("kind", "force_n", "station_mm", "moment_nm"),
+    "unbalance": ("kind", "mass_eccentricity_g_mm", "station_mm", "phase_deg"),
+    "gravity": ("kind", "direction", "g_m_s2"),
+}
 _WAVINESS_KEYS = ("bearing", "component", "orders", "amplitude_um", "phase_deg", "seed", "balls")
 _OVERSIZE_KEYS = ("bearing", "oversize_um")
 SIMULATION_KEYS = {
@@ -342,6 +352,8 @@ def _spindle_from(src, data):
     for k, ch in (("rotating", ("inner", "outer")), ("preload_mode", ("force", "position"))):
         if k in s:
             kw[k] = _choice(src, "spindle", k, s[k], ch)
+    if "load" in s:
+        kw["loads"] = _loads_from(src, s["load"], rotor)
     speed = float(_num(src, "spindle", "speed_rpm", s["speed_rpm"])) * 2.0 * math.pi / 60.0
     preload = float(_num(src, "spindle", "preload_n", s["preload_n"]))
     keymap = {
@@ -366,6 +378,45 @@ def _spindle_from(src, data):
         ),
         s,
     )
+
+
+def _loads_from(src, entries, rotor) -> tuple:
+    """`[[spindle.load]]` tables -> PointLoad / Unbalance (SI)."""
+    from ._loads import PointLoad, Unbalance, gravity
+
+    if not isinstance(entries, list):
+        raise ConfigError(f"{src}: spindle.load must be an array of tables [[spindle.load]]")
+    out = []
+    for i, d in enumerate(entries):
+        table = f"spindle.load #{i + 1}"
+        if not isinstance(d, dict):
+            raise ConfigError(f"{_where(src, table)} must be a table")
+        kind = _choice(src, table, "kind", d.get("kind", "point"), list(_LOAD_KEYS))
+        _check_keys(src, table, d, _LOAD_KEYS[kind])
+        station = float(_num(src, table, "station_mm", d.get("station_mm", 0.0))) * 1e-3
+        if kind == "point":
+            _require_keys(src, table, d, ["force_n"])
+            force = _num_list(src, table, "force_n", d["force_n"])
+            moment = _num_list(src, table, "moment_nm", d.get("moment_nm", [0.0, 0.0]))
+            ctor = lambda: PointLoad(force, station, moment)  # noqa: E731
+            keymap = {
+                "force_n": ("PointLoad.force", 1),
+                "station_mm": ("PointLoad.station", 1),
+                "moment_nm": ("PointLoad.moment", 1),
+            }
+        elif kind == "unbalance":
+            _require_keys(src, table, d, ["mass_eccentricity_g_mm"])
+            me = float(_num(src, table, "mass_eccentricity_g_mm", d["mass_eccentricity_g_mm"]))
+            phase = math.radians(float(_num(src, table, "phase_deg", d.get("phase_deg", 0.0))))
+            ctor = lambda: Unbalance(me / 1e6, station, phase)  # noqa: E731
+            keymap = {"mass_eccentricity_g_mm": ("Unbalance.mass_eccentricity", 1)}
+        else:
+            direction = _num_list(src, table, "direction", d.get("direction", [0.0, -1.0, 0.0]))
+            g = float(_num(src, table, "g_m_s2", d.get("g_m_s2", 9.80665)))
+            ctor = lambda: gravity(rotor, direction, g)  # noqa: E731
+            keymap = {"direction": ("direction", 1), "g_m_s2": ("g", 1)}
+        out.append(_build(src, table, keymap, ctor, d))
+    return tuple(out)
 
 
 def _waviness_from(src, data, spindle):

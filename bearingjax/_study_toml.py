@@ -106,6 +106,22 @@ def to_toml(spindle: Spindle, waviness=None, simulation=None, output=None, title
             "gyroscopic": spindle.gyroscopic,
         },
     )
+    for ld in spindle.loads:  # gravity is written as the point load it is
+        if hasattr(ld, "mass_eccentricity"):
+            values = {
+                "kind": "unbalance",
+                "mass_eccentricity_g_mm": _f(ld.mass_eccentricity) * 1e6,
+                "station_mm": _f(ld.station) * 1e3,
+                "phase_deg": math.degrees(_f(ld.phase)),
+            }
+        else:
+            values = {
+                "kind": "point",
+                "force_n": [float(x) for x in np.asarray(ld.force)],
+                "station_mm": _f(ld.station) * 1e3,
+                "moment_nm": [float(x) for x in np.asarray(ld.moment)],
+            }
+        _table(lines, "[[spindle.load]]", values)
     for k, w in enumerate(waviness or ()):
         if w is None:
             continue

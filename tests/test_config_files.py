@@ -46,6 +46,10 @@ def test_round_trip_objects_toml_objects(tmp_path):
         preload=sp.preload,
         preload_mode="position",
         gyroscopic=False,
+        loads=(
+            bj.PointLoad((10.0, -200.0, 5.0), station=0.01, moment=(1.0, -2.0)),
+            bj.Unbalance(1e-5, station=-0.02, phase=0.5),
+        ),
     )
     rng = np.random.default_rng(3)
     w = (
@@ -103,6 +107,29 @@ def test_unknown_key_names_the_closest_valid_one():
         r"mean 'inner_radial'",
     ):
         _parse(BASE.replace('"inner_radial"', '"inner_radail"'))
+
+
+def test_spindle_loads_from_the_file():
+    """[[spindle.load]] tables: a point load, an unbalance in g mm, gravity; bad ones named."""
+    loads = (
+        '\n[[spindle.load]]\nkind = "point"\nforce_n = [0.0, -500.0, 0.0]\nstation_mm = 10.0\n'
+        '\n[[spindle.load]]\nkind = "unbalance"\nmass_eccentricity_g_mm = 20.0\n'
+        "phase_deg = 90.0\n"
+        '\n[[spindle.load]]\nkind = "gravity"\n'
+    )
+    text = BASE.replace("\n[[waviness]]", loads + "\n[[waviness]]", 1)
+    sp = _parse(text).spindle
+    point, unb, grav = sp.loads
+    assert np.allclose(np.asarray(point.force), [0.0, -500.0, 0.0]) and float(point.station) == 0.01
+    assert float(unb.mass_eccentricity) == pytest.approx(2e-5)
+    assert float(unb.phase) == pytest.approx(np.pi / 2)
+    assert float(grav.force[1]) == pytest.approx(-float(sp.rotor.mass) * 9.80665)
+    with pytest.raises(ConfigError, match=r"\[spindle.load #1\].*'force'; did you mean 'force_n'"):
+        _parse(text.replace("force_n =", "force =", 1))
+    with pytest.raises(ConfigError, match=r"\[spindle.load #2\] mass_eccentricity_g_mm: Unbalance"):
+        _parse(text.replace("mass_eccentricity_g_mm = 20.0", "mass_eccentricity_g_mm = -1.0"))
+    with pytest.raises(ConfigError, match=r"\[spindle.load #1\] kind: 'pont' is not one"):
+        _parse(text.replace('kind = "point"', 'kind = "pont"'))
 
 
 def test_bad_value_gets_the_constructor_message_with_table_and_key():

@@ -126,3 +126,20 @@ def test_rhs_matches_numpy_reference_twelve_balls_all_waviness():
     f_bj = np.asarray(_vf(jnp.asarray(t), jnp.asarray(y), (model, wav)))
     rel = np.max(np.abs(ref_old.rhs(t, y)[5:] - f_bj[5:])) / np.max(np.abs(f_bj[5:]))
     assert rel > 1e3 * TOL_RHS
+
+
+def test_external_loads_match_numpy_reference(paper_spindle):
+    """A point load off the mass centre with all components and a moment, and an unbalance:
+    the static equilibrium (Newton on both sides) and the right-hand side with the loads."""
+    load = bj.PointLoad((300.0, -1500.0, 800.0), station=0.015, moment=(5.0, -3.0))
+    model = bj.prepare(eqx.tree_at(lambda s: s.loads, paper_spindle, (load,)))
+    ref = _reference.ReferenceRotor.from_model(model)
+    q_bj = np.asarray(model.static_q)
+    q_np = ref.static_equilibrium()
+    assert np.max(np.abs(q_np - q_bj)) < 1e-9 * np.max(np.abs(q_bj)), (q_np, q_bj)
+    worst = _compare(model, None, ref, seed=7)
+    assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
+    unb = bj.Unbalance(3e-5, station=-0.01, phase=0.7)
+    model_u = bj.prepare(eqx.tree_at(lambda s: s.loads, paper_spindle, (unb,)))
+    worst = _compare(model_u, None, _reference.ReferenceRotor.from_model(model_u), seed=8)
+    assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
