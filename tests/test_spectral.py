@@ -254,3 +254,49 @@ def test_monte_carlo_spectral_matches_time_solve_in_every_band():
     assert fb.table["fallback"][0] == 1
     for c in cols:
         assert fb.table[c][0] == tb.table[c][0], c
+
+
+@pytest.mark.slow
+def test_monte_carlo_sensitivity_through_the_engine_matches_central_differences(sm):
+    """d mean(band level) / d(tolerance) by `sensitivity(method="spectral")`: the pathwise
+    derivative through the sampled waviness, the second-order series and the band levels of
+    the record, against central differences of `monte_carlo(method="spectral")` at the same
+    keys. The radial low band of the paper's spindle holds no first-order line of these
+    orders: its level, and its derivative, are second order."""
+    dist = bj.WavinessDistribution(
+        16,
+        inner_radial=bj.OrderLaw((15, 16, 17), "rayleigh", AMP),
+        balls=bj.OrderLaw((2, 4), "rayleigh", AMP),
+    )
+    kw = dict(duration=0.02, transient=0.0, sample_rate=20_000.0)
+    column = "b0.velocity_radial.low"
+    n = 4
+    value, grad, rows = bj.sensitivity(sm, (dist, None), column, n, 1, method="spectral", **kw)
+
+    def mean(d):
+        mc = bj.monte_carlo(sm, (d, None), n, 1, method="spectral", progress=False, **kw)
+        assert np.all(mc.table["result"] == 0)
+        return float(np.mean(mc.table[column]))
+
+    assert value == pytest.approx(mean(dist), rel=1e-10)
+    g_balls = np.asarray(grad[0].balls.scale)
+    g_inner = np.asarray(grad[0].inner_radial.scale)
+    assert np.max(np.abs(g_balls)) > 0 and np.max(np.abs(g_inner)) > 0
+    h = 1e-4 * AMP
+    for part, i, g in (
+        ("balls", 0, g_balls[0]),
+        ("balls", 1, g_balls[1]),
+        ("inner", 1, g_inner[1]),
+    ):
+        law = dist.balls if part == "balls" else dist.inner_radial
+        sc = np.asarray(law.scale, float) * np.ones(len(law.orders))
+
+        def moved(dx, law=law, sc=sc, i=i, part=part):
+            s2 = sc.copy()
+            s2[i] += dx
+            new = eqx.tree_at(lambda x: x.scale, law, jnp.asarray(s2))
+            where = (lambda d: d.balls) if part == "balls" else (lambda d: d.inner_radial)
+            return eqx.tree_at(where, dist, new)
+
+        fd = (mean(moved(h)) - mean(moved(-h))) / (2 * h)
+        assert g == pytest.approx(fd, rel=1e-5, abs=1e-7 * abs(value) / AMP), (part, i, g, fd)
