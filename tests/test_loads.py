@@ -96,7 +96,7 @@ def test_unbalance_gives_the_rotor_frequency_response(paper_spindle):
     f = me * w**2 * np.exp(1j * phase) * np.array([1, -1j, 0, 1j * zs, zs])
     want = np.linalg.solve(k - w**2 * mm + 1j * w * (c + g), f)
     big = np.max(np.abs(want))
-    assert np.max(np.abs(amp - want)) < 2e-3 * big, (amp, want)
+    assert np.max(np.abs(amp - want)) < 1e-4 * big, (amp, want)  # measured 2.8e-6
     # Phase convention: at t = 0 the force points along +x rotated by `phase`.
     f0 = np.asarray(bj.Unbalance(me, zs, phase).generalised(w, 0.0))
     assert np.allclose(f0[:2], me * w**2 * np.array([np.cos(phase), np.sin(phase)]))
