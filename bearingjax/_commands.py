@@ -522,8 +522,8 @@ def cmd_monte_carlo(ctx):
     if mc is None:
         raise ValueError(f"{study.path}: no [monte_carlo] table (see `bearingjax monte-carlo -h`)")
     s = dict(study.simulation)
-    duration = s.pop("duration", 0.1)
-    transient = s.pop("transient", 0.05)
+    duration = s.pop("duration", None)  # None: the library's defaults for the levels
+    transient = s.pop("transient", None)
     sample_rate = s.pop("sample_rate", 20_000.0)
     for k in ("channels", "numerical_damping"):
         s.pop(k, None)
@@ -546,6 +546,7 @@ def cmd_monte_carlo(ctx):
         workers=None if mc["workers"] == 1 else mc["workers"],
         simulate_options=(s or None) if method == "time" else None,
         method=method,
+        levels=mc.get("levels", "steady"),
     )
     out = study.output
     files = [_write_npz(out / "monte_carlo_table.npz", **res.table)]

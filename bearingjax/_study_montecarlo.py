@@ -15,6 +15,7 @@ from ._waviness import COMPONENTS
 
 MONTE_CARLO_KEYS = (
     "method",
+    "levels",
     "samples",
     "seed",
     "chunk_size",
@@ -126,9 +127,16 @@ def monte_carlo_from(src, d, spindle, base, folder):
             f"{_where(src, 'monte_carlo')} method: {method!r} must be 'time', 'spectral' or "
             "'linear'"
         )
+    levels = d.get("levels", "steady")
+    if levels not in ("steady", "record"):
+        raise ConfigError(
+            f"{_where(src, 'monte_carlo')} levels: {levels!r} must be 'steady' (the steady "
+            "state's band levels) or 'record' (each record's own)"
+        )
     out = {
         "distribution": dist,
         "method": method,
+        "levels": levels,
         "samples": _num(src, "monte_carlo", "samples", d.get("samples", 64), integer=True),
         "seed": _num(src, "monte_carlo", "seed", d.get("seed", 0), integer=True),
         "chunk_size": _num(src, "monte_carlo", "chunk_size", d.get("chunk_size", 8), integer=True),

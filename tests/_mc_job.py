@@ -17,6 +17,7 @@ OPTIONS = dict(
     lanes=2,
     bands=[(50.0, 1000.0), (1000.0, 5000.0)],
     progress=False,
+    levels="record",  # the runner's mechanics, on the cheapest program (no spectral engine)
 )
 
 

@@ -189,6 +189,12 @@ def test_monte_carlo_table():
     assert spec.monte_carlo["method"] == "spectral"
     with pytest.raises(ConfigError, match=r"\[monte_carlo\].*method: 'fft' must be 'time'"):
         _parse(mc.replace("samples = 10", 'samples = 10\nmethod = "fft"'))
+    # The steady state's band levels by default; each record's own on request.
+    assert s.monte_carlo["levels"] == "steady"
+    rec = _parse(mc.replace("samples = 10", 'samples = 10\nlevels = "record"'))
+    assert rec.monte_carlo["levels"] == "record"
+    with pytest.raises(ConfigError, match=r"\[monte_carlo\].*levels: 'bins' must be 'steady'"):
+        _parse(mc.replace("samples = 10", 'samples = 10\nlevels = "bins"'))
 
 
 def test_units_are_converted_at_the_edge():

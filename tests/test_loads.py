@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import bearingjax as bj
+from bearingjax._montecarlo.summary import settle_time, study_setup
 from bearingjax.internal import bearing_loads_at
 
 
@@ -65,8 +66,18 @@ def test_loads_are_checked_and_refused_where_they_do_not_apply(paper_spindle):
     g = bj.gravity(paper_spindle.rotor)
     assert np.allclose(np.asarray(g.force), [0.0, -float(paper_spindle.rotor.mass) * 9.80665, 0])
     loaded = _loaded(paper_spindle, g)
+    lm = bj.prepare(loaded, damping=bj.modal_damping(loaded, 0.02))
     with pytest.raises(ValueError, match="spindle.loads"):
-        bj.linearise(bj.prepare(loaded))
+        bj.linearise(lm)
+    # The Monte Carlo's steady-state levels need the engine: it says so and reads each record
+    # after the settle time (started from the static equilibrium under the loads).
+    d = (bj.WavinessDistribution(16, oversize_std=1e-7), None)
+    with pytest.warns(UserWarning, match="spectral engine, which does not apply"):
+        chunk_model, spec = study_setup(
+            lm, None, d, "time", "steady", None, None, 20_000.0, None, "hann", None
+        )
+    assert chunk_model is lm and spec.levels == "record"
+    assert spec.transient == spec.settle == pytest.approx(settle_time(lm)) and spec.settle > 0
     # A load the preload cannot carry unloads balls: a code, or an error that names it.
     heavy = _loaded(paper_spindle, bj.PointLoad((0.0, -2e5, 0.0)))
     assert bj.code_names(bj.prepare(heavy, throw=False).result).item() == "contact_lost"

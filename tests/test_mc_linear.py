@@ -34,6 +34,7 @@ KW = dict(
     sample_rate=10_000.0,
     bands=[(50.0, 1000.0), (1000.0, 5000.0)],
     progress=False,
+    levels="record",  # the record's levels: what the window treatment reproduces
 )
 
 

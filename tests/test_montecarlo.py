@@ -202,6 +202,40 @@ def test_bad_arguments_refused(setup):
         bj.sample_key(-1, 0)
 
 
+def test_settle_time_and_the_record_warnings(setup):
+    """The settle time is the slowest free mode's decay to 1e-3: `ln(1000) / (zeta omega)`
+    for modal damping without gyroscopic coupling (two uncoupled oscillators here). A record
+    too short for the bands, or read before the start-up transient has died, is warned about
+    (levels="record"); levels="steady" chooses the start itself and refuses another."""
+    from types import SimpleNamespace
+
+    from bearingjax._montecarlo.summary import settle_time, study_setup
+
+    w = np.array([2 * np.pi * 300.0, 2 * np.pi * 800.0, 1e4, 2e4, 3e4])
+    zeta = np.array([0.05, 0.01, 0.5, 0.5, 0.5])  # decay rates 94, 50, ... 1/s
+    m = np.diag([2.0, 2.0, 2.0, 0.1, 0.1])
+    toy = SimpleNamespace(
+        stiffness=m @ np.diag(w**2), damping=m @ np.diag(2 * zeta * w), gyro=np.zeros((5, 5)),
+        mass_inv=np.linalg.inv(m),
+    )  # fmt: skip
+    assert settle_time(toy) == pytest.approx(np.log(1e3) / (0.01 * w[1]), rel=1e-12)
+    model, dist = setup
+    settle = settle_time(model)
+    assert 0.01 < settle < 1.0
+    args = (20_000.0, None, "hann", None)
+    with pytest.warns(UserWarning) as rec:
+        _, spec = study_setup(model, None, dist, "time", "record", 0.01, 0.005, *args)
+    text = " ".join(str(r.message) for r in rec)
+    assert "holds 2.5 bins" in text and "the start-up transient" in text
+    _, spec = study_setup(model, None, dist, "time", "record", None, None, *args)
+    assert spec.duration == 0.1 and spec.transient == pytest.approx(settle)
+    with pytest.raises(ValueError, match="levels='record' to choose the start"):
+        study_setup(model, None, dist, "time", "steady", None, None, 20_000.0, None, "hann",
+                    {"y0": "steady"})  # fmt: skip
+    with pytest.raises(ValueError, match="levels = 'bins'"):
+        monte_carlo(model, dist, 2, 0, levels="bins")
+
+
 def _job(store, n, mode, out, env=None, wait=True):
     cmd = [sys.executable, str(ROOT / "tests" / "_mc_job.py"), str(store), str(n), mode, str(out)]
     e = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
@@ -325,7 +359,7 @@ def test_sensitivity_matches_central_differences(setup):
         sample_rate=10_000.0,
         bands=[(50.0, 1000.0), (1000.0, 5000.0)],
     )
-    value, grad, rows = sensitivity(model, (d, None), column, 2, 3, **kw)
+    value, grad, rows = sensitivity(model, (d, None), column, 2, 3, levels="record", **kw)
     names = [r[0] for r in rows]
     assert set(names) == {
         "b0.inner_radial.scale[l=16]",

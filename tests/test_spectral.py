@@ -229,7 +229,7 @@ def test_monte_carlo_spectral_matches_time_solve_in_every_band():
     dist = bj.WavinessDistribution(
         15, inner_radial=law, balls=bj.OrderLaw((2, 3, 4), "rayleigh", 0.1e-6), oversize_std=0.1e-6
     )
-    kw = dict(duration=0.1, transient=0.0, sample_rate=20000.0, progress=False)
+    kw = dict(duration=0.1, transient=0.0, sample_rate=20000.0, progress=False, levels="record")
     spec = bj.monte_carlo(model, (dist, None), 1, method="spectral", **kw)
     lin = bj.monte_carlo(model, (dist, None), 1, method="linear", **kw)
     steady = {"y0": "steady"}
@@ -252,6 +252,32 @@ def test_monte_carlo_spectral_matches_time_solve_in_every_band():
     fb = bj.monte_carlo(model, (big, None), 1, method="spectral", **kw)
     tb = bj.monte_carlo(model, (big, None), 1, method="time", **kw)
     assert fb.table["fallback"][0] == 1
+    for c in cols:
+        assert fb.table[c][0] == tb.table[c][0], c
+    # The defaults (levels="steady": a 20 ms record started on the engine's state, its leakage
+    # corrected by the engine's lines) against a 0.4 s record started on the steady state:
+    # every band at or above 1e-3 of its channel's strongest within 3 % (issue 20). The old
+    # defaults (10 ms after 5 ms from rest) were up to 49x off here
+    # (experiments/mc_record_convergence.py).
+    st = bj.monte_carlo(model, (dist, None), 2, 5, progress=False)
+    assert st.spec.duration == 0.02 and st.spec.transient == 0.0
+    long = bj.monte_carlo(
+        model, (dist, None), 2, 5, duration=0.4, transient=0.0, levels="record",
+        simulate_options=steady, progress=False,
+    )  # fmt: skip
+    assert np.all(st.table["fallback"] == 0) and np.all(st.success) and np.all(long.success)
+    for ch in {c.rsplit(".", 1)[0] for c in cols}:
+        bands = [c for c in cols if c.rsplit(".", 1)[0] == ch]
+        r = np.stack([long.table[c] for c in bands], 1)
+        x = np.stack([st.table[c] for c in bands], 1)
+        strong = r >= 1e-3 * r.max(1, keepdims=True)
+        assert np.all(np.abs(x / r - 1)[strong] < 0.03), (ch, x / r)
+    # The engine's refusal (6x the waviness) under the defaults: the sample starts at rest and
+    # is read after the settle time, the same program for both methods.
+    fb = bj.monte_carlo(model, (big, None), 1, method="spectral", progress=False)
+    tb = bj.monte_carlo(model, (big, None), 1, progress=False)
+    assert fb.table["fallback"][0] == 1 == tb.table["fallback"][0]
+    assert fb.spec.settle == tb.spec.settle > 0.05
     for c in cols:
         assert fb.table[c][0] == tb.table[c][0], c
 

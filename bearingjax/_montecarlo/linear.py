@@ -474,6 +474,7 @@ def linear_model_for(model, lin=None, leakage: str | None = None, method: str = 
     [`bearingjax.LinearModel`][], [`bearingjax.SpectralModel`][] or a `LinearMCModel`) or
     `linearise(model)`; raises [`bearingjax.SolverError`][] where the linearisation or
     the balls' contact linearisation does not apply (e.g. `linearisation_not_time_invariant`)."""
+    given = leakage
     if leakage is None:
         leakage = "record" if method == "spectral" else "window"
     if leakage not in LEAKAGE:
@@ -486,7 +487,7 @@ def linear_model_for(model, lin=None, leakage: str | None = None, method: str = 
     if isinstance(lin, SpectralMCModel):
         sm = lin.spectral if sm is None else sm
     if isinstance(lin, (LinearMCModel, SpectralMCModel)):
-        lin, bl, leakage = lin.lin, lin.balls, lin.leakage
+        lin, bl, leakage = lin.lin, lin.balls, given or lin.leakage
     else:
         if lin is None:
             lin = linearise(model, throw=False)

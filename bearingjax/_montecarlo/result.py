@@ -54,7 +54,7 @@ class MonteCarloResult:
 
     def levels(self) -> list:
         """Names of the summary columns (band levels, lines, contact loads)."""
-        return [k for k in self.table if k not in ("index", "result", "steps")]
+        return [k for k in self.table if k not in ("index", "result", "steps", "fallback")]
 
     def metadata(self) -> dict:
         """``{"seed", "chunk_size", "spec", "bearingjax"}``: what the table was computed from

@@ -13,10 +13,14 @@ computed as blocks of exactly `lanes` samples by one compiled vmapped program pe
 lanes): bit-identical whatever the chunk size, process, Dask worker, device count or resume
 (see `run_chunk`).
 
-Damping. With the paper's numerical damping alone the rocking modes never decay and the
-start-up transient dominates short records: pass a physical damping, e.g.
-`prepare(spindle, damping=modal_damping(spindle, 0.02))` (2 % modal damping, the default
-suggested here), and discard a `transient` of a few time constants `1 / (zeta omega_n)`.
+Levels. By default (`levels="steady"`) the band levels and lines are the steady state's: each
+sample starts on the spectral engine's steady state and its record's leakage is corrected by
+the engine's lines (`sample_summary`). `levels="record"` keeps each record's own levels.
+
+Damping. With the paper's numerical damping alone the rocking modes barely decay: pass a
+physical damping, e.g. `prepare(spindle, damping=modal_damping(spindle, 0.02))` (2 % modal
+damping, what a `Spindle` gets here). A sample started at rest is read after the settle time
+`settle_time(model)`, about `7 / (zeta omega_n)` of the slowest mode.
 """
 
 import concurrent.futures as cf
@@ -36,10 +40,10 @@ from .._progress import progress as progress_bar
 from .._results import RESULTS
 from .._rotor import Spindle
 from .distributions import WavinessDistribution, sample_key
-from .linear import linear_model_for, split_linear
+from .linear import split_linear
 from .result import MonteCarloResult
 from .store import fingerprint, open_store, read_chunk, update_manifest, write_chunk
-from .summary import sample_summary, summary_spec
+from .summary import TimeMCModel, sample_summary, study_setup
 
 
 @dataclasses.dataclass(frozen=True)
@@ -211,17 +215,35 @@ def run_chunk(model, distribution, spec, record: RunRecord, chunk: int):
     if record.method == "spectral":
         out["fallback"] = np.zeros(n, np.int8)
         if record.fallback:
-            _fall_back(model, distribution, spec, seed, out)
+            bad = out["result"] != int(RESULTS.successful._value)
+            _fall_back(model.lin.model, distribution, spec, seed, out, bad)
+    elif isinstance(model, TimeMCModel):
+        out["fallback"] = np.zeros(n, np.int8)
+        _fall_back(model, distribution, spec, seed, out, ~out.pop("steady"))
     return out
 
 
-def _fall_back(model, distribution, spec, seed, out):
-    """Samples the spectral engine refused (any result code) are computed again by the time
-    solve, one lane each (the time solve's own program: bit-identical to `method="time"` with
-    `lanes=1`); their `fallback` column is 1."""
-    bad = np.nonzero(out["result"] != int(RESULTS.successful._value))[0]
-    time_model = model.lin.model
-    for i in bad:
+def spec_arguments(spec) -> dict:
+    """The `SummarySpec` as the store records it; a record's levels (`levels="record"`) leave
+    the arguments of earlier stores as they were."""
+    out = dataclasses.asdict(spec)
+    if out["levels"] == "record":
+        del out["levels"], out["settle"]
+    return out
+
+
+def _fall_back(time_model, distribution, spec, seed, out, bad):
+    """Samples the spectral engine refused (`bad`: any result code, or no steady state to
+    start on) are computed again by the time solve, one lane each (the time solve's own
+    program). With `levels="steady"`, or a time solve started on the engine's state, they start
+    at rest and keep the record's levels after the settle time `spec.settle`: the same program
+    for `method="spectral"` and `"time"`, so the two agree bit for bit. Their `fallback`
+    column is 1."""
+    if spec.levels == "steady" or isinstance(time_model, TimeMCModel):
+        transient = max(spec.transient, spec.settle)
+        spec = dataclasses.replace(spec, transient=transient, levels="record")
+        time_model = getattr(time_model, "model", time_model)
+    for i in np.nonzero(bad)[0]:
         idx = jnp.asarray([out["index"][i]], dtype=jnp.uint32)
         row = _chunk(time_model, distribution, spec, seed, idx)
         for k, v in row.items():
@@ -252,8 +274,8 @@ def monte_carlo(
     *,
     chunk_size: int = 8,
     lanes: int | None = None,
-    duration: float = 0.01,
-    transient: float = 0.005,
+    duration: float | None = None,
+    transient: float | None = None,
     sample_rate: float = 20_000.0,
     bands=None,
     window: str = "hann",
@@ -266,6 +288,7 @@ def monte_carlo(
     simulate_options: dict | None = None,
     fallback: bool | None = None,
     method: str = "time",
+    levels: str = "steady",
 ) -> MonteCarloResult:
     """Run `n_samples` simulations with waviness drawn from `distribution`; keep summaries.
 
@@ -286,8 +309,26 @@ def monte_carlo(
       run, so resuming on another backend refuses rather than mixes. Results are
       bit-identical for any `chunk_size`, worker or device count at one `lanes`; another
       `lanes` agrees to the solver tolerance.
+    - `levels`: what the band levels and line amplitudes are. `"steady"` (default): the steady
+      state's, as an infinitely long record would read them (every line's `A^2 / 2` in the
+      band `[low, high)` holding its frequency). The time solve starts each sample on the
+      spectral engine's steady state (no start-up transient) and its record's leakage is
+      corrected by the engine's lines (`_montecarlo.summary.sample_summary`), so a short
+      record is enough: on a 15-ball pair at 20000 rpm and on the paper's spindle the 20 ms
+      default is within 3 % of a 0.4 s steady record in every band
+      (`experiments/mc_record_convergence.py`). A sample the engine refuses starts at rest
+      and is read after the settle time (`fallback` column 1); where the engine does not
+      apply at all (e.g. external loads) a warning says so and `"record"` is used.
+      `method="linear"` / `"spectral"` count each line in its band (`leakage="none"`).
+      `"record"`: the levels of each record as a spectrum analyser would read them (the
+      record's leakage and beating of close lines; the time solve from rest, or from
+      `simulate_options["y0"]`; the frequency-domain paths reproduce that record's leakage).
     - `duration`, `transient`, `sample_rate`: of each record (s, s, Hz); the transient is
-      discarded.
+      discarded. Defaults: 0.02 s and 0 with `levels="steady"`; 0.1 s and the settle time
+      (the slowest mode of the linearised rotor decays by 1e-3,
+      `_montecarlo.summary.settle_time`) with `"record"`. A record with fewer than 8 bins in
+      its narrowest band, or a transient shorter than the settle time, is warned about
+      (`levels="record"`).
     - `bands`: [`bearingjax.Band`][] sequence or `[(low, high), ...]` Hz; default ISO 15242 (needs
       `sample_rate >= 20 kHz`).
     - `window`: spectral window of the band levels and line projections.
@@ -315,7 +356,8 @@ def monte_carlo(
       linearisation does not apply.
     - `fallback`: with `method="spectral"` (default True there), a sample the engine refuses
       (any result code: `series_not_converged`, `contact_lost`, ...) is computed again by the
-      time solve; the table's `fallback` column is 1 for those samples.
+      time solve; the table's `fallback` column is 1 for those samples (with
+      `levels="steady"`: started at rest, read after the settle time).
 
     **Returns:** [`bearingjax.MonteCarloResult`][].
     """
@@ -356,17 +398,27 @@ def monte_carlo(
         method=method,
         fallback=(method == "spectral") if fallback is None else bool(fallback),
     )
-    spec = summary_spec(
-        model, distribution, duration, transient, sample_rate, bands, window, simulate_options
+    # The chunks run a TimeMCModel, LinearMCModel or SpectralMCModel (sample_summary
+    # dispatches on it); the record's defaults follow `levels`.
+    model, spec = study_setup(
+        model,
+        lin,
+        distribution,
+        method,
+        levels,
+        duration,
+        transient,
+        sample_rate,
+        bands,
+        window,
+        simulate_options,
     )
-    if method != "time":  # the chunks run a LinearMCModel (sample_summary dispatches on it)
-        model = linear_model_for(model, lin, method=method)
     n_chunks = record.n_chunks
     chunks = {}
     if store is not None:
         arguments = {
             **record.stored_arguments(),
-            "spec": json.loads(json.dumps(dataclasses.asdict(spec), default=str)),
+            "spec": json.loads(json.dumps(spec_arguments(spec), default=str)),
             "model": fingerprint(model),
             "distribution": fingerprint(distribution),
         }

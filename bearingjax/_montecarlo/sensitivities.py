@@ -6,8 +6,8 @@ import jax
 import jax.numpy as jnp
 
 from .distributions import WavinessDistribution, flat_parameters, parameter_names, sample_key
-from .linear import linear_model_for, split_linear
-from .summary import SummarySpec, sample_summary, summary_spec
+from .linear import split_linear
+from .summary import SummarySpec, sample_summary, study_setup
 
 
 def mean_level(model, distribution, spec: SummarySpec, column: str, keys, limit=None, width=None):
@@ -33,8 +33,8 @@ def sensitivity(
     n_samples: int,
     seed: int = 0,
     *,
-    duration=0.01,
-    transient=0.005,
+    duration=None,
+    transient=None,
     sample_rate=20_000.0,
     bands=None,
     window="hann",
@@ -42,6 +42,7 @@ def sensitivity(
     width=None,
     simulate_options=None,
     method: str = "time",
+    levels: str = "steady",
 ):
     """Pathwise derivative of the mean of `column` (or of the smoothed exceedance probability
     of `limit`, with sigmoid `width`) with respect to every parameter of `distribution`, at
@@ -53,21 +54,30 @@ def sensitivity(
     by `|derivative x parameter|` (the effect of a 100 % change of a tolerance, to first
     order): the order whose tolerance to tighten comes first.
 
-    `method`: `"time"`, `"spectral"` or `"linear"`, as [`bearingjax.monte_carlo`][].
+    `method`, `levels`, `duration`, `transient`: as [`bearingjax.monte_carlo`][] (the
+    derivative of the steady-state levels by default).
     """
     model, lin = split_linear(model, method)
 
     if isinstance(distribution, WavinessDistribution):
         distribution = (distribution,) + (None,) * (len(model.spindle.bearings) - 1)
     distribution = tuple(distribution)
-    spec = summary_spec(
-        model, distribution, duration, transient, sample_rate, bands, window, simulate_options
+    model, spec = study_setup(
+        model,
+        lin,
+        distribution,
+        method,
+        levels,
+        duration,
+        transient,
+        sample_rate,
+        bands,
+        window,
+        simulate_options,
     )
     keys = jax.vmap(lambda i: sample_key(seed, i))(jnp.arange(n_samples, dtype=jnp.uint32))
     lim = None if limit is None else jnp.asarray(limit, float)
     wid = None if width is None else jnp.asarray(width, float)
-    if method != "time":
-        model = linear_model_for(model, lin, method=method)
     value, grad = _value_and_grad(model, distribution, spec, column, keys, lim, wid)
     g, p = flat_parameters(grad), flat_parameters(distribution)
     rows = sorted(zip(parameter_names(distribution), g, g * p), key=lambda r: -abs(r[2]))

@@ -2,27 +2,46 @@
 the amplitudes of the Table 3 lines of the sampled components, the smallest contact load, the
 result code (never the time series).
 
-Damping. With the paper's numerical damping alone the rocking modes never decay and the
-start-up transient dominates short records: pass a physical damping, e.g.
-`prepare(spindle, damping=modal_damping(spindle, 0.02))` (2 % modal damping, the default
-suggested here), and discard a `transient` of a few time constants `1 / (zeta omega_n)`.
+Levels. By default (`levels="steady"`) the band levels and lines are the steady state's: each
+sample starts on the spectral engine's steady state and its record's leakage is corrected by
+the engine's lines (`sample_summary`). `levels="record"` keeps each record's own levels.
+
+Damping. With the paper's numerical damping alone the rocking modes barely decay: pass a
+physical damping, e.g. `prepare(spindle, damping=modal_damping(spindle, 0.02))` (2 % modal
+damping, what a `Spindle` gets here). A sample started at rest is read after the settle time
+`settle_time(model)`, about `7 / (zeta omega_n)` of the slowest mode.
 """
 
 import dataclasses
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
 from .._checks import safe_sqrt
 from .._dynamics import simulate
 from .._frequencies import line_contexts, principal_lines
-from .._linear import LinearModel
+from .._linear import LinearModel, _cis
 from .._model import RotorModel
-from .._results import is_successful
+from .._results import code_names, is_successful
+from .._spectral import SERIES_RTOL, SpectralModel, _spectral
 from .._spectrum import Band, band_rms, iso15242_bands, window_function
 from .._waviness import Waviness
 from .distributions import sample_waviness
-from .linear import LinearMCModel, SpectralMCModel, linear_sample_summary
+from .linear import (
+    LinearMCModel,
+    SpectralMCModel,
+    _abs2,
+    _group_sum,
+    _groups,
+    _tol,
+    band_weights,
+    linear_sample_summary,
+)
+
+LEVELS = ("steady", "record")
+SETTLE_REDUCTION = 1e-3  # the start-up transient's decay before a record started at rest
 
 
 @dataclasses.dataclass(frozen=True)
@@ -37,6 +56,35 @@ class SummarySpec:
     lines: tuple  # per bearing: ((name, frequency_hz, direction), ...)
     window: str = "hann"
     simulate_options: tuple = ()  # sorted (name, value) pairs passed to simulate
+    # "steady": the steady state's levels (see `sample_summary`); "record": the record's own.
+    levels: str = "record"
+    # s of transient before a record started at rest: the samples the engine refuses
+    # (levels="steady"); see `settle_time`.
+    settle: float = 0.0
+
+
+class TimeMCModel(eqx.Module):
+    """What the chunks of `monte_carlo(method="time", levels="steady")` run: the rotor model
+    `model` and the spectral engine's [`bearingjax.SpectralModel`][] `spectral` (computed once
+    per study), which gives every sample its steady state to start on and to correct the
+    record's leakage with (`sample_summary`)."""
+
+    model: RotorModel
+    spectral: SpectralModel
+    # False: only the start (levels="record" with simulate_options={"y0": "steady"}).
+    correct: bool = eqx.field(static=True, default=True)
+
+
+def settle_time(model: RotorModel, reduction: float = SETTLE_REDUCTION) -> float:
+    """Time (s) for the slowest free mode of the linearised rotor (`M q'' + (G + C) q' + K q =
+    0` about the operating point, gyroscopic coupling included) to decay by `reduction`:
+    `ln(1 / reduction) / min(-Re lambda)`; inf where a mode does not decay."""
+    k = np.asarray(model.stiffness, float)
+    c = np.asarray(model.gyro + model.damping, float)
+    mi = np.asarray(model.mass_inv, float)
+    a = np.block([[np.zeros((5, 5)), np.eye(5)], [-mi @ k, -mi @ c]])
+    rate = float(np.min(-np.linalg.eigvals(a).real))
+    return float(np.log(1.0 / reduction) / rate) if rate > 0 else float("inf")
 
 
 def _bands(bands, sample_rate):
@@ -112,15 +160,46 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
     (the reading of one radial transducer for a circular whirl); the rotor velocity at bearing
     `k` (axial position `a`) is `(xdot + a thetadot_y, ydot - a thetadot_x, zdot)`.
 
+    Steady-state levels (`spec.levels == "steady"`, `model` a `TimeMCModel`). The sample's
+    spectral-engine response `e(t)` (its lines, [`bearingjax.spectral_response`][]) gives the
+    time solve its start, `y0 = e(0)`, so that no start-up transient is integrated, and
+    corrects the record: with `x(t)` the record, a band's mean square is
+    `MS_record(x) - MS_record(e) + MS_steady(e)`, where `MS_record` is what `band_rms` reads
+    from the record (window, mean removal, the beating of lines closer than the resolution)
+    and `MS_steady(e)` the sum of `A^2 / 2` of the engine's lines in `[low, high)` (no
+    leakage). The record's leakage and beating then enter only through the difference
+    `x - e` (third-order lines, the engine's error), so short records give the steady state's
+    levels. A line column is the engine's exact line plus the windowed projection of `x - e`.
+    The output key `steady` (bool) is False where the engine refused the sample (its code): that
+    sample started at rest and kept its record's levels (`run_chunk` recomputes it).
+
     A [`bearingjax.LinearModel`][] (or `_montecarlo.linear.LinearMCModel`) as `model` gives the
     first-order summaries instead (`method="linear"`: `_montecarlo.linear.linear_sample_summary`),
     a `_montecarlo.linear.SpectralMCModel` the spectral engine's (`method="spectral"`).
     """
     if isinstance(model, (LinearModel, LinearMCModel, SpectralMCModel)):
         return linear_sample_summary(model, distribution, spec, key)
+    sm, correct = None, False
+    if isinstance(model, TimeMCModel):
+        model, sm, correct = model.model, model.spectral, model.correct
     w = sample_waviness(distribution, key)
     if isinstance(w, Waviness):
         w = (w,)
+    options = dict(spec.simulate_options)
+    n = int(round(spec.duration * spec.sample_rate))
+    dt = 1.0 / spec.sample_rate
+    if sm is not None:  # the engine's steady state: the start, and the record's control variate
+        nb = len(model.spindle.bearings)
+        eng = _spectral(sm, tuple(w) + (None,) * (nb - len(w)), True, jnp.asarray(SERIES_RTOL))
+        steady = is_successful(eng.result)
+        options["y0"] = jnp.where(steady, eng.state_at(0.0), jnp.zeros(10))
+    if correct:
+        fe = eng.frequencies
+        ids, fg, used = _groups(fe)
+        wts = band_weights(fg, spec, "none") * jnp.where(used, 1.0, 0.0)[:, None]  # (L, B)
+        ts = spec.transient + jnp.arange(n, dtype=float) * dt
+        rot = _cis((2 * jnp.pi) * fe[None, :] * ts[:, None])  # (n, L)
+        vq = jax.lax.complex(jnp.zeros_like(fe), 2 * jnp.pi * fe)[:, None] * eng.q
     res = simulate(
         model,
         w,
@@ -128,42 +207,77 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
         transient=spec.transient,
         sample_rate=spec.sample_rate,
         throw=False,
-        **dict(spec.simulate_options),
+        **options,
     )
     ok = is_successful(res.result)
     qd = jnp.where(ok, res.qdot, 0.0)
     loads = jnp.where(ok, res.loads, 0.0)
-    dt = 1.0 / spec.sample_rate
     edges = jnp.asarray(spec.band_edges, float)
     out = {}
     for k, pos in enumerate(model.spindle.positions):
         v = jnp.stack([qd[:, 0] + pos * qd[:, 4], qd[:, 1] - pos * qd[:, 3], qd[:, 2]])
         f = jnp.stack([loads[:, k, 0], loads[:, k, 1], loads[:, k, 2]])
+        if correct:
+            ve = jnp.stack([vq[:, 0] + pos * vq[:, 4], vq[:, 1] - pos * vq[:, 3], vq[:, 2]], 1)
+            lines_e = {"velocity": ve, "force": eng.loads[:, k, :3]}  # (L, 3) complex
         for what, sig in (("velocity", v), ("force", f)):
             lv = band_rms(sig, edges, dt, window=spec.window)  # (3, B)
+            if correct:
+                # Steady-state levels: the record's mean squares, less the engine's record's
+                # (the same leakage, beating and mean removal), plus the engine's own
+                # leakage-free levels. What is left of the record's leakage is that of the
+                # difference from the engine, small where the engine holds (see the docstring).
+                xe = jnp.real(rot @ lines_e[what]).T  # (3, n)
+                ms_e = (0.5 * _abs2(_group_sum(lines_e[what], ids))).T @ wts  # (3, B)
+                ms = lv**2 - band_rms(xe, edges, dt, window=spec.window) ** 2 + ms_e
+                lv = jnp.where(steady, safe_sqrt(jnp.maximum(ms, 0.0)), lv)
             rad = safe_sqrt(0.5 * (lv[0] ** 2 + lv[1] ** 2))
             for i, name in enumerate(spec.band_names):
                 out[f"b{k}.{what}_radial.{name}"] = rad[i]
                 out[f"b{k}.{what}_axial.{name}"] = lv[2, i]
+        if correct:
+            de = v - jnp.real(rot @ lines_e["velocity"]).T  # the record less the engine's
         for name, freq, direction in spec.lines[k] if k < len(spec.lines) else ():
+            parts = []
+            for c in (2,) if direction == "axial" else (0, 1):
+                re, im = _project(v[c], freq, dt, spec.window)
+                if correct:  # the engine's exact line plus the difference's projection
+                    near = jnp.abs(fe - freq) <= _tol(jnp.asarray(freq)) + 1e-6 * freq
+                    a = jnp.sum(jnp.where(near, lines_e["velocity"][:, c], 0.0 + 0.0j))
+                    a = a * _cis(jnp.asarray(2 * jnp.pi * freq * spec.transient))
+                    dre, dim = _project(de[c], freq, dt, spec.window)
+                    re = jnp.where(steady, dre + jnp.real(a), re)
+                    im = jnp.where(steady, dim + jnp.imag(a), im)
+                parts += [re, im]
             if direction == "axial":
-                re, im = _project(v[2], freq, dt, spec.window)
-                out[name] = safe_sqrt(re**2 + im**2)
+                out[name] = safe_sqrt(parts[0] ** 2 + parts[1] ** 2)
             else:
-                rx, ix = _project(v[0], freq, dt, spec.window)
-                ry, iy = _project(v[1], freq, dt, spec.window)
+                rx, ix, ry, iy = parts
                 out[name] = safe_sqrt(0.5 * (rx**2 + ix**2 + ry**2 + iy**2))
         out[f"b{k}.min_contact_load"] = res.min_contact_load[k]
     out = {k_: jnp.where(ok, v_, jnp.nan) for k_, v_ in out.items()}
     out["steps"] = res.steps
     out["result"] = res.result._value
+    if sm is not None:
+        out["steady"] = steady
     return out
 
 
 def summary_spec(
-    model, distribution, duration, transient, sample_rate, bands, window, simulate_options
+    model,
+    distribution,
+    duration,
+    transient,
+    sample_rate,
+    bands,
+    window,
+    simulate_options,
+    levels: str = "record",
+    settle: float = 0.0,
 ) -> "SummarySpec":
     """What each sample keeps: record settings, band edges, the Table 3 lines to project on."""
+    if levels not in LEVELS:
+        raise ValueError(f"levels = {levels!r} must be one of {LEVELS}")
     names, edges = _bands(bands, float(sample_rate))
     return SummarySpec(
         float(duration),
@@ -174,4 +288,119 @@ def summary_spec(
         _lines(model, distribution, float(duration), float(sample_rate)),
         window,
         tuple(sorted((simulate_options or {}).items())),
+        levels,
+        float(settle),
     )
+
+
+# The record a study keeps by default. With steady-state levels a short record suffices (the
+# engine's control variate takes the leakage; experiments/mc_record_convergence.py); the
+# record's own levels need a resolution fine against the bands' widths.
+DEFAULT_DURATION = {"steady": 0.02, "record": 0.1}
+MIN_BINS = 8  # a record's band level reads at least this many bins of the narrowest band
+
+
+def study_setup(
+    model,
+    lin,
+    distribution,
+    method,
+    levels,
+    duration,
+    transient,
+    sample_rate,
+    bands,
+    window,
+    simulate_options,
+):
+    """`(chunk model, SummarySpec)` of a study (`monte_carlo`, `sensitivity`): the defaults of
+    `duration` and `transient` for `levels`, the model the chunks run (a `TimeMCModel`,
+    `LinearMCModel` or `SpectralMCModel`), and a warning where the record cannot give the
+    levels asked for. `model` is a prepared [`bearingjax.RotorModel`][], `lin` what
+    `split_linear` returned."""
+    import warnings
+
+    from .._spectral import spectral_model
+    from .linear import linear_model_for
+
+    if levels not in LEVELS:
+        raise ValueError(f"levels = {levels!r} must be one of {LEVELS}")
+    _bands(bands, float(sample_rate))  # refused before any compilation
+    options = dict(simulate_options or {})
+    settle = settle_time(model)
+    chunk_model = model
+    if method == "time" and levels == "steady":
+        if "y0" in options:
+            raise ValueError(
+                "simulate_options['y0']: levels='steady' starts every sample on the spectral "
+                "engine's steady state; pass levels='record' to choose the start"
+            )
+        why = None
+        try:
+            sm = spectral_model(model, throw=False)
+            if not bool(is_successful(sm.result)):
+                why = f"its code {code_names(sm.result).item()}"
+        except ValueError as e:  # e.g. external loads, fewer than 5 balls
+            why = str(e)
+        if why is None:
+            chunk_model = TimeMCModel(model, sm)
+        else:
+            warnings.warn(
+                f"levels='steady' needs the spectral engine, which does not apply here ({why}): "
+                "the band levels are those of each record, started at rest after the settle "
+                f"time {settle:.3g} s (levels='record')",
+                stacklevel=3,
+            )
+            levels = "record"
+    if method == "time" and levels == "record" and options.get("y0") == "steady":
+        # Each sample's start from the engine computed once per study, not per sample.
+        sm = spectral_model(model, throw=False)
+        if bool(is_successful(sm.result)):
+            del options["y0"]
+            chunk_model = TimeMCModel(model, sm, correct=False)
+            simulate_options = options
+    if duration is None:
+        duration = DEFAULT_DURATION[levels]
+    rest = method == "time" and levels == "record" and not isinstance(chunk_model, TimeMCModel)
+    rest = rest and "y0" not in options
+    if transient is None:
+        transient = 0.0 if levels == "steady" or not rest else settle
+        if not np.isfinite(transient):
+            raise ValueError(
+                "transient: the rotor has an undamped mode (no start-up transient decays); "
+                "prepare it with damping, e.g. damping=modal_damping(spindle, 0.02), or pass "
+                "transient="
+            )
+    spec = summary_spec(
+        model,
+        distribution,
+        duration,
+        transient,
+        sample_rate,
+        bands,
+        window,
+        simulate_options,
+        levels,
+        settle if np.isfinite(settle) else 0.0,
+    )
+    if levels == "record":
+        width = min(hi - lo for lo, hi in spec.band_edges)
+        if width * spec.duration < MIN_BINS:
+            warnings.warn(
+                f"duration = {spec.duration:g} s: the narrowest band ({width:g} Hz) holds "
+                f"{width * spec.duration:.3g} bins of the record, fewer than {MIN_BINS}; its "
+                "level depends on leakage and on the beating of close lines. Use a record of "
+                f"at least {MIN_BINS / width:.3g} s, or levels='steady'",
+                stacklevel=3,
+            )
+        if rest and spec.transient < settle:
+            warnings.warn(
+                f"transient = {spec.transient:g} s: the slowest mode of the rotor decays to "
+                f"{SETTLE_REDUCTION:g} of its start in {settle:.3g} s; the record's levels "
+                "include the start-up transient. Use transient >= that, or levels='steady'",
+                stacklevel=3,
+            )
+    if method != "time":
+        leakage = "none" if levels == "steady" else None
+        chunk_model = linear_model_for(model, lin, leakage=leakage, method=method)
+    return chunk_model, spec
