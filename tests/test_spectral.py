@@ -282,6 +282,42 @@ def test_monte_carlo_spectral_matches_time_solve_in_every_band():
         assert fb.table[c][0] == tb.table[c][0], c
 
 
+def test_time_monte_carlo_reads_the_steady_state_through_the_engine(sm):
+    """The time solve's default levels (`levels="steady"`) on the paper's spindle: every
+    sample starts on the engine's state, and the record's leakage (a 10 ms record: 10
+    bins in the lower band) is corrected by the engine's lines, so the band levels and lines
+    land on the steady state's, which the engine computes without a record, to 1e-4 where
+    the engine holds (bands at or above 1e-2 of their channel's strongest). An independent
+    check against long records: the slow test above."""
+    dist = bj.WavinessDistribution(
+        16,
+        inner_radial=bj.OrderLaw((15, 16, 17), "rayleigh", AMP),
+        balls=bj.OrderLaw((2, 4), "rayleigh", AMP),
+    )
+    kw = dict(duration=0.01, sample_rate=10_000.0, bands=[(50.0, 1000.0), (1000.0, 5000.0)])
+    t = bj.monte_carlo(sm.model, (dist, None), 2, 3, progress=False, **kw)
+    e = bj.monte_carlo(sm, (dist, None), 2, 3, method="spectral", progress=False, **kw)
+    assert t.spec.levels == "steady" and t.spec.transient == 0.0
+    assert np.all(t.success) and np.all(t.table["fallback"] == 0)
+    raw = bj.monte_carlo(sm.model, (dist, None), 2, 3, levels="record", transient=0.0,
+                         progress=False, **kw)  # fmt: skip
+    worst_raw = 0.0
+    for c in t.levels():
+        if c.endswith("min_contact_load"):
+            continue
+        x, r = t.table[c], e.table[c]
+        if ".line." in c:  # measured <= 1.6e-4
+            np.testing.assert_allclose(x, r, rtol=1e-3, err_msg=c)
+        elif np.all(r > 1e-2 * e.table[c.rsplit(".", 1)[0] + ".band1"].max()):
+            np.testing.assert_allclose(x, r, rtol=1e-3, err_msg=c)  # measured <= 1e-4
+            worst_raw = max(worst_raw, float(np.max(np.abs(raw.table[c] / r - 1))))
+    # The same record from rest, read as it is, is 30 % low in the lower radial bands (the
+    # transient, the leakage). Weaker bands (the axial lower bands, 3e-4-4e-3 of the upper)
+    # hold what the engine lacks: there the time solve's steady levels are its own (measured:
+    # a 40 ms record reads them within 0.5 % of this 10 ms one, 8-50 % off the engine).
+    assert worst_raw > 0.2, worst_raw
+
+
 @pytest.mark.slow
 def test_monte_carlo_sensitivity_through_the_engine_matches_central_differences(sm):
     """d mean(band level) / d(tolerance) by `sensitivity(method="spectral")`: the pathwise
@@ -294,7 +330,7 @@ def test_monte_carlo_sensitivity_through_the_engine_matches_central_differences(
         inner_radial=bj.OrderLaw((15, 16, 17), "rayleigh", AMP),
         balls=bj.OrderLaw((2, 4), "rayleigh", AMP),
     )
-    kw = dict(duration=0.02, transient=0.0, sample_rate=20_000.0)
+    kw = dict(duration=0.02, transient=0.0, sample_rate=20_000.0, levels="record")
     column = "b0.velocity_radial.low"
     n = 4
     value, grad, rows = bj.sensitivity(sm, (dist, None), column, n, 1, method="spectral", **kw)

@@ -218,7 +218,8 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
         v = jnp.stack([qd[:, 0] + pos * qd[:, 4], qd[:, 1] - pos * qd[:, 3], qd[:, 2]])
         f = jnp.stack([loads[:, k, 0], loads[:, k, 1], loads[:, k, 2]])
         if correct:
-            ve = jnp.stack([vq[:, 0] + pos * vq[:, 4], vq[:, 1] - pos * vq[:, 3], vq[:, 2]], 1)
+            pc = jnp.asarray(pos).astype(complex)
+            ve = jnp.stack([vq[:, 0] + pc * vq[:, 4], vq[:, 1] - pc * vq[:, 3], vq[:, 2]], 1)
             lines_e = {"velocity": ve, "force": eng.loads[:, k, :3]}  # (L, 3) complex
         for what, sig in (("velocity", v), ("force", f)):
             lv = band_rms(sig, edges, dt, window=spec.window)  # (3, B)
