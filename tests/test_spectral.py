@@ -17,6 +17,7 @@ from helpers import assert_rel
 from test_linear import fit_lines
 
 import bearingjax as bj
+from bearingjax._montecarlo.summary import study_setup
 from bearingjax._results import RESULTS, SolverError
 
 AMP = 0.1e-6
@@ -295,12 +296,16 @@ def test_time_monte_carlo_reads_the_steady_state_through_the_engine(sm):
         balls=bj.OrderLaw((2, 4), "rayleigh", AMP),
     )
     kw = dict(duration=0.01, sample_rate=10_000.0, bands=[(50.0, 1000.0), (1000.0, 5000.0)])
-    t = bj.monte_carlo(sm.model, (dist, None), 2, 3, progress=False, **kw)
+    t = bj.monte_carlo(sm, (dist, None), 2, 3, progress=False, **kw)  # sm reused
     e = bj.monte_carlo(sm, (dist, None), 2, 3, method="spectral", progress=False, **kw)
     assert t.spec.levels == "steady" and t.spec.transient == 0.0
     assert np.all(t.success) and np.all(t.table["fallback"] == 0)
     raw = bj.monte_carlo(sm.model, (dist, None), 2, 3, levels="record", transient=0.0,
                          progress=False, **kw)  # fmt: skip
+    # A record too short even for the steady levels' correction is warned about (2 bins).
+    with pytest.warns(UserWarning, match="fewer than 4"):
+        study_setup(sm.model, sm, (dist, None), "time", "steady", 0.002, None, 10_000.0,
+                    kw["bands"], "hann", None)  # fmt: skip
     worst_raw = 0.0
     for c in t.levels():
         if c.endswith("min_contact_load"):

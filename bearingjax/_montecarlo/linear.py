@@ -452,9 +452,11 @@ def split_linear(model, method):
     if method not in METHODS:
         raise ValueError(f"method = {method!r} must be one of {METHODS}")
     if isinstance(model, SpectralModel):
-        if method != "spectral":
-            raise ValueError("a SpectralModel runs with method='spectral' only (pass its .model)")
-        return model.model, model
+        if method == "linear":
+            raise ValueError(
+                "a SpectralModel runs with method='spectral' or 'time' only (pass its .model)"
+            )
+        return model.model, model  # the time solve reuses it for its start and its levels
     if isinstance(model, SpectralMCModel):
         if method != "spectral":
             raise ValueError("a SpectralMCModel runs with method='spectral' only")

@@ -296,7 +296,8 @@ def monte_carlo(
 
     - `model`: a [`bearingjax.RotorModel`][] (e.g. `prepare(spindle,
       damping=modal_damping(spindle))`) or a [`bearingjax.Spindle`][] (prepared with 2 % modal
-      damping).
+      damping); a [`bearingjax.SpectralModel`][] of it is reused (for `method="spectral"`, and
+      for the time solve's steady levels) instead of computed again (seconds per study).
     - `distribution`: a [`bearingjax.WavinessDistribution`][] per bearing (tuple, None for a perfect
       bearing) or one for the first bearing.
     - `n_samples`, `seed`: sample `i` uses `fold_in(key(seed), i)`.

@@ -298,7 +298,9 @@ def summary_spec(
 # engine's control variate takes the leakage; experiments/mc_record_convergence.py); the
 # record's own levels need a resolution fine against the bands' widths.
 DEFAULT_DURATION = {"steady": 0.02, "record": 0.1}
-MIN_BINS = 8  # a record's band level reads at least this many bins of the narrowest band
+MIN_BINS = {"record": 8, "steady": 4}  # bins of the narrowest band below which a record is
+# warned about: a record's own levels need a fine resolution; the steady levels' correction
+# needs little (measured on the paper's spindle, ISO bands: 5 bins 1.2 %, 2.5 bins 4.3 %)
 
 
 def study_setup(
@@ -318,7 +320,8 @@ def study_setup(
     `duration` and `transient` for `levels`, the model the chunks run (a `TimeMCModel`,
     `LinearMCModel` or `SpectralMCModel`), and a warning where the record cannot give the
     levels asked for. `model` is a prepared [`bearingjax.RotorModel`][], `lin` what
-    `split_linear` returned."""
+    `split_linear` returned (a [`bearingjax.SpectralModel`][] given for the time solve is
+    reused, not recomputed)."""
     import warnings
 
     from .._spectral import spectral_model
@@ -338,7 +341,7 @@ def study_setup(
             )
         why = None
         try:
-            sm = spectral_model(model, throw=False)
+            sm = lin if isinstance(lin, SpectralModel) else spectral_model(model, throw=False)
             if not bool(is_successful(sm.result)):
                 why = f"its code {code_names(sm.result).item()}"
         except ValueError as e:  # e.g. external loads, fewer than 5 balls
@@ -355,7 +358,7 @@ def study_setup(
             levels = "record"
     if method == "time" and levels == "record" and options.get("y0") == "steady":
         # Each sample's start from the engine computed once per study, not per sample.
-        sm = spectral_model(model, throw=False)
+        sm = lin if isinstance(lin, SpectralModel) else spectral_model(model, throw=False)
         if bool(is_successful(sm.result)):
             del options["y0"]
             chunk_model = TimeMCModel(model, sm, correct=False)
@@ -384,16 +387,17 @@ def study_setup(
         levels,
         settle if np.isfinite(settle) else 0.0,
     )
+    width = min(hi - lo for lo, hi in spec.band_edges)
+    if (method == "time" or levels == "record") and width * spec.duration < MIN_BINS[levels]:
+        warnings.warn(
+            f"duration = {spec.duration:g} s: the narrowest band ({width:g} Hz) holds "
+            f"{width * spec.duration:.3g} bins of the record, fewer than {MIN_BINS[levels]} "
+            f"(levels={levels!r}); its level depends on leakage and on the beating of close "
+            f"lines. Use a record of at least {MIN_BINS[levels] / width:.3g} s"
+            + (", or levels='steady'" if levels == "record" else ""),
+            stacklevel=3,
+        )
     if levels == "record":
-        width = min(hi - lo for lo, hi in spec.band_edges)
-        if width * spec.duration < MIN_BINS:
-            warnings.warn(
-                f"duration = {spec.duration:g} s: the narrowest band ({width:g} Hz) holds "
-                f"{width * spec.duration:.3g} bins of the record, fewer than {MIN_BINS}; its "
-                "level depends on leakage and on the beating of close lines. Use a record of "
-                f"at least {MIN_BINS / width:.3g} s, or levels='steady'",
-                stacklevel=3,
-            )
         if rest and spec.transient < settle:
             warnings.warn(
                 f"transient = {spec.transient:g} s: the slowest mode of the rotor decays to "
