@@ -187,6 +187,7 @@ def main():
         print(f"{'case':28s} {'old default s':>14s} {'new default s':>14s} {'ratio':>6s}")
         for name, make in cases.items():
             model, dist = make()
+            bj.spectral_model(model)  # compiles
             t0 = time.perf_counter()
             bj.spectral_model(model)
             setup = time.perf_counter() - t0
