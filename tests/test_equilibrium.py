@@ -227,4 +227,7 @@ def test_grad_stiffness_wrt_ball_diameter(paper_spindle):
         return bj.rotor_stiffness(eqx.tree_at(lambda s: s.bearings, paper_spindle, bs))[0, 0]
 
     d0 = 22.23e-3
-    assert_rel(jax.grad(kxx)(d0), central_difference(kxx, d0, 1e-7), 1e-5, "d k_xx / d D")
+    # Compiled: eager dispatch of the nested implicit solves took 190 s in CI, compiled about
+    # 100 s (most of it the gradient's compilation).
+    g = jax.jit(jax.grad(kxx))(d0)
+    assert_rel(g, central_difference(jax.jit(kxx), d0, 1e-7), 1e-5, "d k_xx / d D")

@@ -219,9 +219,14 @@ def test_refuses_too_few_balls():
 @pytest.mark.slow
 def test_monte_carlo_spectral_matches_time_solve_in_every_band():
     """The issue's case: a 15-ball pair at 20000 rpm, 2 % modal damping, random inner-race
-    (orders 2-20, 0.1 um) and ball waviness with 0.1 um oversize, 0.1 s records: every band
-    within 1 % of the time solve started on the steady state (`simulate_options={"y0":
-    "steady"}`), where the first-order path is 99 % low in the medium bands."""
+    (orders 2-20, 0.1 um) and ball waviness with 0.1 um oversize. One reference: 0.4 s records
+    of the time solve started on the steady state (`simulate_options={"y0": "steady"}`), read
+    as they are. Against it, in every band of every channel: the time solve's defaults
+    (`levels="steady"`: a 20 ms record started on the engine's state, its leakage corrected
+    by the engine's lines) within 1 %; the engine's levels, read as the same record
+    (`levels="record"`) or as the steady state (the default), within 3 %, where the
+    first-order path is 99 % low in the medium bands. Then the engine's refusal, answered by
+    the time solve bit for bit."""
     b = bj.BallBearing.from_mm(15, 11.112, 62.0, 0.52 * 11.112, 0.53 * 11.112, 0.12)
     rotor = bj.Rotor(mass=2.0, transverse_inertia=2e-2, polar_inertia=1e-3)
     sp = bj.Spindle.two_bearing(rotor, b, span=0.12, preload=500.0, speed_rpm=20000.0)
@@ -230,51 +235,37 @@ def test_monte_carlo_spectral_matches_time_solve_in_every_band():
     dist = bj.WavinessDistribution(
         15, inner_radial=law, balls=bj.OrderLaw((2, 3, 4), "rayleigh", 0.1e-6), oversize_std=0.1e-6
     )
-    kw = dict(duration=0.1, transient=0.0, sample_rate=20000.0, progress=False, levels="record")
-    spec = bj.monte_carlo(model, (dist, None), 1, method="spectral", **kw)
-    lin = bj.monte_carlo(model, (dist, None), 1, method="linear", **kw)
-    steady = {"y0": "steady"}
-    ref = bj.monte_carlo(model, (dist, None), 1, method="time", simulate_options=steady, **kw)
-    assert np.all(spec.table["result"] == 0) and np.all(ref.table["result"] == 0)
+    kw = dict(duration=0.4, transient=0.0, levels="record", progress=False)
+    ref = bj.monte_carlo(model, (dist, None), 2, 5, simulate_options={"y0": "steady"}, **kw)
+    spec = bj.monte_carlo(model, (dist, None), 2, 5, method="spectral", **kw)
+    st = bj.monte_carlo(model, (dist, None), 2, 5, progress=False)
+    es = bj.monte_carlo(model, (dist, None), 2, 5, method="spectral", progress=False)
+    lin = bj.monte_carlo(model, (dist, None), 2, 5, method="linear", progress=False)
+    assert st.spec.duration == 0.02 and st.spec.transient == 0.0
+    assert np.all(ref.success) and np.all(st.success) and np.all(spec.table["result"] == 0)
+    assert np.all(st.table["fallback"] == 0) and np.all(spec.table["fallback"] == 0)
     cols = [c for c in ref.table if ".velocity_" in c or ".force_" in c]
-    worst = max(np.max(np.abs(spec.table[c] / ref.table[c] - 1)) for c in cols)
-    assert worst < 1e-2, worst
+
+    def worst(res):
+        return max(np.max(np.abs(res.table[c] / ref.table[c] - 1)) for c in cols)
+
+    # Measured: 0.93 % (time, steady levels; the old defaults, 10 ms after 5 ms from rest,
+    # were up to 49x off here: experiments/mc_record_convergence.py); the engine 2.3 % in the
+    # medium bands, which hold only second-order lines (it lacks the third order), and
+    # <= 0.05 % in the bands its first-order lines fill.
+    assert worst(st) < 1e-2, worst(st)
+    assert worst(spec) < 3e-2 and worst(es) < 3e-2, (worst(spec), worst(es))
     med = "b0.velocity_radial.medium"
     assert np.all(lin.table[med] < 0.1 * ref.table[med])
-    assert np.all(spec.table["fallback"] == 0)
     # 6x the waviness: the series residual is 0.15 (series_not_converged), the engine refuses
-    # the sample and the time solve answers it, bit for bit what method="time" gives.
+    # the sample, which starts at rest and is read after the settle time: the same program
+    # for both methods, so the same bits.
     big = bj.WavinessDistribution(
         15,
         inner_radial=bj.OrderLaw(tuple(range(2, 21)), "rayleigh", 0.6e-6),
         balls=bj.OrderLaw((2, 3, 4), "rayleigh", 0.6e-6),
         oversize_std=0.6e-6,
     )
-    fb = bj.monte_carlo(model, (big, None), 1, method="spectral", **kw)
-    tb = bj.monte_carlo(model, (big, None), 1, method="time", **kw)
-    assert fb.table["fallback"][0] == 1
-    for c in cols:
-        assert fb.table[c][0] == tb.table[c][0], c
-    # The defaults (levels="steady": a 20 ms record started on the engine's state, its leakage
-    # corrected by the engine's lines) against a 0.4 s record started on the steady state:
-    # every band at or above 1e-3 of its channel's strongest within 3 % (issue 20). The old
-    # defaults (10 ms after 5 ms from rest) were up to 49x off here
-    # (experiments/mc_record_convergence.py).
-    st = bj.monte_carlo(model, (dist, None), 2, 5, progress=False)
-    assert st.spec.duration == 0.02 and st.spec.transient == 0.0
-    long = bj.monte_carlo(
-        model, (dist, None), 2, 5, duration=0.4, transient=0.0, levels="record",
-        simulate_options=steady, progress=False,
-    )  # fmt: skip
-    assert np.all(st.table["fallback"] == 0) and np.all(st.success) and np.all(long.success)
-    for ch in {c.rsplit(".", 1)[0] for c in cols}:
-        bands = [c for c in cols if c.rsplit(".", 1)[0] == ch]
-        r = np.stack([long.table[c] for c in bands], 1)
-        x = np.stack([st.table[c] for c in bands], 1)
-        strong = r >= 1e-3 * r.max(1, keepdims=True)
-        assert np.all(np.abs(x / r - 1)[strong] < 0.03), (ch, x / r)
-    # The engine's refusal (6x the waviness) under the defaults: the sample starts at rest and
-    # is read after the settle time, the same program for both methods.
     fb = bj.monte_carlo(model, (big, None), 1, method="spectral", progress=False)
     tb = bj.monte_carlo(model, (big, None), 1, progress=False)
     assert fb.table["fallback"][0] == 1 == tb.table["fallback"][0]
