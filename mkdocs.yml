@@ -99,7 +99,7 @@ nav:
       - Command line and study files: cli.md
       - ROSS export: ross.md
       - Result codes and errors: results.md
-      - Units and precision: units.md
+      - Units, precision and compilation: units.md
   - Notebooks:
       - Operating point: notebooks/01_operating_point.ipynb
       - Two-bearing interaction: notebooks/02_two_bearing_interaction.ipynb

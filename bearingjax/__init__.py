@@ -13,6 +13,7 @@ import importlib.metadata as _metadata
 # Precision policy (enables float64 before anything computes) and result codes.
 from . import _config as _config
 from ._config import PrecisionError as PrecisionError
+from ._cache import enable_compilation_cache as enable_compilation_cache
 from ._results import RESULTS as RESULTS
 from ._results import SolverError as SolverError
 from ._results import code_counts as code_counts

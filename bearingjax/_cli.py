@@ -13,30 +13,11 @@ skips XLA compilation (tracing still runs).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-from pathlib import Path
+
+from ._cache import enable_compilation_cache
 
 _EXAMPLE = "examples/jang_jeong_2004_case1.toml"
-
-
-def cache_dir() -> Path:
-    """The persistent compilation cache folder of the command line."""
-    env = os.environ.get("BEARINGJAX_CACHE_DIR")
-    return Path(env) if env else Path.home() / ".cache" / "bearingjax" / "jax"
-
-
-def enable_compilation_cache(path=None) -> Path:
-    """Turn on JAX's persistent compilation cache in `path` (default `cache_dir`) for
-    every compile (no minimum compile time or size). Call before the first jitted call."""
-    import jax
-
-    path = Path(path) if path is not None else cache_dir()
-    path.mkdir(parents=True, exist_ok=True)
-    jax.config.update("jax_compilation_cache_dir", str(path))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    return path
 
 
 class _Ctx:

@@ -19,13 +19,14 @@ import _mc_job as job  # noqa: E402
 
 import bearingjax as bj  # noqa: E402
 from bearingjax import modal_damping, monte_carlo  # noqa: E402
+from bearingjax._cache import active_cache  # noqa: E402
 from bearingjax._montecarlo.distributions import (  # noqa: E402
     OrderLaw,
     WavinessDistribution,
     sample_key,
     sample_waviness,
 )
-from bearingjax._montecarlo.runner import RunRecord  # noqa: E402
+from bearingjax._montecarlo.runner import RunRecord, _start_worker  # noqa: E402
 
 ROOT = Path(__file__).parent.parent
 N = 3  # seed 354: inner l=2 amplitudes 51 um, 0.05 and 0.03 um; l=16 0.18, 0.15, 0.07 um
@@ -281,6 +282,32 @@ def test_two_processes_match_in_process(tmp_path, mc):
     res, _ = mc
     _job(tmp_path / "s", N, "workers", tmp_path / "w.npz")
     assert_same_tables(dict(np.load(tmp_path / "w.npz")), res.table)
+
+
+def test_worker_processes_are_pinned_and_share_the_cache(tmp_path):
+    """What `monte_carlo(workers=...)` starts each spawned worker with: one CPU of the
+    parent's (so XLA sizes its thread pools to one core), and the persistent compilation
+    cache folder it is given (read by the workers, written by whichever compiles first)."""
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    cpus = sorted(os.sched_getaffinity(0))
+    ctx = mp.get_context("spawn")
+    with cf.ProcessPoolExecutor(
+        2, mp_context=ctx, initializer=_start_worker, initargs=(str(tmp_path), True)
+    ) as ex:
+        got = [ex.submit(os.sched_getaffinity, 0).result() for _ in range(4)]
+        caches = {ex.submit(active_cache).result() for _ in range(4)}
+    assert caches == {str(tmp_path)}
+    for a in got:
+        assert a <= set(cpus) and len(a) == (1 if len(cpus) > 1 else len(cpus)), (a, cpus)
+    with cf.ProcessPoolExecutor(1, mp_context=ctx, initializer=_start_worker,
+                                initargs=(None, False)) as ex:  # fmt: skip
+        assert ex.submit(os.sched_getaffinity, 0).result() == set(cpus)
+    with pytest.raises(ValueError, match="pin_workers"):
+        monte_carlo(None, None, 1, pin_workers=1)
+    with pytest.raises(ValueError, match="worker_cache"):
+        monte_carlo(None, None, 1, worker_cache=3)
 
 
 @pytest.mark.slow

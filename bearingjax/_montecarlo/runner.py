@@ -27,6 +27,7 @@ import concurrent.futures as cf
 import dataclasses
 import json
 import multiprocessing as mp
+import os
 import time
 
 import equinox as eqx
@@ -34,6 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._cache import active_cache, cache_dir
 from .._model import RotorModel, modal_damping, prepare
 from .._optional import optional_import
 from .._progress import progress as progress_bar
@@ -252,6 +254,27 @@ def _fall_back(time_model, distribution, spec, seed, out, bad):
         out["fallback"][i] = 1
 
 
+def _start_worker(cache: str | None, pin: bool) -> None:
+    """Initializer of each spawned worker process, before its first computation.
+
+    - `pin`: bind the process to one of the parent's CPUs (the k-th worker to the k-th,
+      cyclically). XLA sizes its CPU thread pools from the CPUs a process may run on when
+      its backend starts, so each worker's intra-op threads then stay on its own core
+      instead of competing with the other workers' for all of them.
+    - `cache`: the persistent compilation cache folder (`enable_compilation_cache`): the
+      workers read the programs compiled before (by an earlier study or another worker)
+      instead of compiling them again."""
+    from .._cache import enable_compilation_cache
+
+    if pin and hasattr(os, "sched_setaffinity"):
+        cpus = sorted(os.sched_getaffinity(0))
+        ident = mp.current_process()._identity
+        if len(cpus) > 1 and ident:
+            os.sched_setaffinity(0, {cpus[(ident[-1] - 1) % len(cpus)]})
+    if cache is not None:
+        enable_compilation_cache(cache)
+
+
 def _worker_task(model, distribution, spec, record: RunRecord, chunk: int, store):
     """Module-level task for processes and Dask: compute one chunk, write it, return it."""
     import bearingjax  # noqa: F401  (float64)
@@ -282,6 +305,8 @@ def monte_carlo(
     store=None,
     progress: bool = True,
     workers: int | None = None,
+    pin_workers: bool = True,
+    worker_cache: bool | str = True,
     client=None,
     devices: int | None = None,
     device_strategy: str = "dispatch",
@@ -339,6 +364,13 @@ def monte_carlo(
     - `progress`: progress over samples: a tqdm bar on a terminal, else plain lines (start,
       every 10 %, end); `BEARINGJAX_NO_PROGRESS=1` turns it off.
     - `workers`: run chunks in that many spawned processes on this machine.
+      `pin_workers` (default True) binds each to one CPU of this process's, so that their
+      XLA thread pools do not compete for the same cores. `worker_cache`: the persistent
+      compilation cache the workers read and write (`True`, the default: this process's,
+      see [`bearingjax.enable_compilation_cache`][], else `cache_dir()`,
+      `$BEARINGJAX_CACHE_DIR` or `~/.cache/bearingjax/jax`; a folder; or `False`, none): a
+      worker then reads the programs compiled before instead of compiling them (a cold
+      cache: the workers compile at the same time, once each).
     - `client`: a `dask.distributed.Client`: chunks become Dask tasks (each writes its chunk
       file into `store` if given, so the store must be on a shared file system).
     - `devices`: run the blocks of each chunk on that many JAX devices at once.
@@ -362,6 +394,10 @@ def monte_carlo(
 
     **Returns:** [`bearingjax.MonteCarloResult`][].
     """
+    if not isinstance(pin_workers, bool):
+        raise ValueError(f"pin_workers = {pin_workers!r} must be True or False")
+    if not isinstance(worker_cache, (bool, str, os.PathLike)):
+        raise ValueError(f"worker_cache = {worker_cache!r} must be True, False or a folder")
     t0 = time.perf_counter()
     model, lin = split_linear(model, method)
     if isinstance(model, Spindle):
@@ -449,7 +485,15 @@ def monte_carlo(
             for fut in as_completed(futs):
                 done(*fut.result())
         elif workers is not None and workers > 1 and todo:
-            with cf.ProcessPoolExecutor(workers, mp_context=mp.get_context("spawn")) as ex:
+            if worker_cache is True:
+                cache = active_cache() or str(cache_dir())
+            else:
+                cache = str(worker_cache) if worker_cache is not False else None
+            start = (cache, pin_workers)
+            with cf.ProcessPoolExecutor(
+                workers, mp_context=mp.get_context("spawn"), initializer=_start_worker,
+                initargs=start,
+            ) as ex:  # fmt: skip
                 futs = [ex.submit(_worker_task, *task, c, store_arg) for c in todo]
                 for fut in cf.as_completed(futs):
                     done(*fut.result())

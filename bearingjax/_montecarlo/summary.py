@@ -75,6 +75,14 @@ class TimeMCModel(eqx.Module):
     correct: bool = eqx.field(static=True, default=True)
 
 
+def _product_sum(a, b):
+    """`a @ b` as an elementwise product summed over the inner axis. XLA:CPU runs a matrix
+    product on a thread pool whose size (the CPUs the process may use) changes its summation
+    order; a fused reduction sums in one order. So the steady levels are bit-identical in a
+    worker process pinned to one CPU and in a process with all of them."""
+    return jnp.sum(a[:, :, None] * b[None, :, :], axis=1)
+
+
 def settle_time(model: RotorModel, reduction: float = SETTLE_REDUCTION) -> float:
     """Time (s) for the slowest free mode of the linearised rotor (`M q'' + (G + C) q' + K q =
     0` about the operating point, gyroscopic coupling included) to decay by `reduction`:
@@ -228,8 +236,8 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
                 # (the same leakage, beating and mean removal), plus the engine's own
                 # leakage-free levels. What is left of the record's leakage is that of the
                 # difference from the engine, small where the engine holds (see the docstring).
-                xe = jnp.real(rot @ lines_e[what]).T  # (3, n)
-                ms_e = (0.5 * _abs2(_group_sum(lines_e[what], ids))).T @ wts  # (3, B)
+                xe = jnp.real(_product_sum(rot, lines_e[what])).T  # (3, n)
+                ms_e = _product_sum(0.5 * _abs2(_group_sum(lines_e[what], ids)).T, wts)  # (3, B)
                 ms = lv**2 - band_rms(xe, edges, dt, window=spec.window) ** 2 + ms_e
                 lv = jnp.where(steady, safe_sqrt(jnp.maximum(ms, 0.0)), lv)
             rad = safe_sqrt(0.5 * (lv[0] ** 2 + lv[1] ** 2))
@@ -237,7 +245,7 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
                 out[f"b{k}.{what}_radial.{name}"] = rad[i]
                 out[f"b{k}.{what}_axial.{name}"] = lv[2, i]
         if correct:
-            de = v - jnp.real(rot @ lines_e["velocity"]).T  # the record less the engine's
+            de = v - jnp.real(_product_sum(rot, lines_e["velocity"])).T  # record less engine
         for name, freq, direction in spec.lines[k] if k < len(spec.lines) else ():
             parts = []
             for c in (2,) if direction == "axial" else (0, 1):
