@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .._cache import active_cache, cache_dir
+from .._cache import active_cache, cache_dir, enable_compilation_cache
 from .._model import RotorModel, modal_damping, prepare
 from .._optional import optional_import
 from .._progress import progress as progress_bar
@@ -264,8 +264,6 @@ def _start_worker(cache: str | None, pin: bool) -> None:
     - `cache`: the persistent compilation cache folder (`enable_compilation_cache`): the
       workers read the programs compiled before (by an earlier study or another worker)
       instead of compiling them again."""
-    from .._cache import enable_compilation_cache
-
     if pin and hasattr(os, "sched_setaffinity"):
         cpus = sorted(os.sched_getaffinity(0))
         ident = mp.current_process()._identity
@@ -487,12 +485,13 @@ def monte_carlo(
         elif workers is not None and workers > 1 and todo:
             if worker_cache is True:
                 cache = active_cache() or str(cache_dir())
+            elif worker_cache is False:
+                cache = None
             else:
-                cache = str(worker_cache) if worker_cache is not False else None
-            start = (cache, pin_workers)
+                cache = str(worker_cache)
             with cf.ProcessPoolExecutor(
                 workers, mp_context=mp.get_context("spawn"), initializer=_start_worker,
-                initargs=start,
+                initargs=(cache, pin_workers),
             ) as ex:  # fmt: skip
                 futs = [ex.submit(_worker_task, *task, c, store_arg) for c in todo]
                 for fut in cf.as_completed(futs):

@@ -229,6 +229,7 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
             pc = jnp.asarray(pos).astype(complex)
             ve = jnp.stack([vq[:, 0] + pc * vq[:, 4], vq[:, 1] - pc * vq[:, 3], vq[:, 2]], 1)
             lines_e = {"velocity": ve, "force": eng.loads[:, k, :3]}  # (L, 3) complex
+            engine_record = {}  # the engine's lines at the record's instants, (3, n)
         for what, sig in (("velocity", v), ("force", f)):
             lv = band_rms(sig, edges, dt, window=spec.window)  # (3, B)
             if correct:
@@ -237,6 +238,7 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
                 # leakage-free levels. What is left of the record's leakage is that of the
                 # difference from the engine, small where the engine holds (see the docstring).
                 xe = jnp.real(_product_sum(rot, lines_e[what])).T  # (3, n)
+                engine_record[what] = xe
                 ms_e = _product_sum(0.5 * _abs2(_group_sum(lines_e[what], ids)).T, wts)  # (3, B)
                 ms = lv**2 - band_rms(xe, edges, dt, window=spec.window) ** 2 + ms_e
                 lv = jnp.where(steady, safe_sqrt(jnp.maximum(ms, 0.0)), lv)
@@ -245,7 +247,7 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
                 out[f"b{k}.{what}_radial.{name}"] = rad[i]
                 out[f"b{k}.{what}_axial.{name}"] = lv[2, i]
         if correct:
-            de = v - jnp.real(_product_sum(rot, lines_e["velocity"])).T  # record less engine
+            de = v - engine_record["velocity"]  # the record less the engine's
         for name, freq, direction in spec.lines[k] if k < len(spec.lines) else ():
             parts = []
             for c in (2,) if direction == "axial" else (0, 1):
