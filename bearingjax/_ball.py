@@ -9,7 +9,14 @@ so the Newton iteration solves the two force-balance equations (Eq 12) in two un
 which is the paper's four-unknown system with Eq 11 eliminated exactly.
 
 Race control (Eq 20): outer-race control, `lambda_i = 0`, `lambda_o = 2`, and
-`zeta = atan(d_m sin(alpha_o) / (d_m cos(alpha_o) + D))`.
+`zeta = atan(d_m sin(alpha_o) / (d_m cos(alpha_o) + D))`, the paper's hypothesis and the
+default. Inner-race control (`BallBearing(race_control="inner")`, not in the paper) is the
+same rule at the other contact (Harris & Kotzalas, *Advanced Concepts of Bearing
+Technology*, ch. 2; Jones 1960): `lambda_i = 2`, `lambda_o = 0` and
+`zeta = atan(d_m sin(alpha_i) / (d_m cos(alpha_i) - D))`, the spin axis for which the ball
+does not spin about the inner contact normal relative to the inner race; Eq 12 already holds
+the `lambda_i` terms. `tests/test_race_control.py` checks both rules from the kinematics
+(rolling without slip at both contacts, no spin at the controlling one).
 
 Sign of the gyroscopic moment: `M_G = I_p omega_b omega_c sin(zeta)` (Eq 15) with the
 *signed* ball speed of Eq 17 (negative for a rotating inner race), as in Harris & Kotzalas.
@@ -69,11 +76,13 @@ class BallContext(eqx.Module):
     outer_speed: Array
     centrifugal: bool = eqx.field(static=True, default=True)
     gyroscopic: bool = eqx.field(static=True, default=True)
+    race_control: str = eqx.field(static=True, default="outer")
 
     def __check_init__(self):
         for name in ("centrifugal", "gyroscopic"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        check_race_control(self.race_control)
 
     @property
     def force_scale(self):
@@ -97,14 +106,17 @@ class BallInputs(eqx.Module):
 
 
 class PressedInputs(eqx.Module):
-    """A ball pressed by a *given* inner contact force (used by the preload solve, where the
-    load per ball is known): inner contact angle as `cos`/`sin`, the inner force (N) and
-    `l_o` (m). The unknowns are the same ball-centre coordinates; the inner race is wherever
-    this force puts it."""
+    """A ball pressed by a *given* axial load through the inner race (used by the preload
+    solve, where the load per ball is known): inner contact angle as `cos`/`sin`, the axial
+    load `P / Z` (N) that the ball takes from the inner ring, and `l_o` (m). The inner contact
+    force follows from the inner ring's axial balance, `f_i sin(alpha_i) - lambda_i (M_G / D)
+    cos(alpha_i) = P / Z` (Eq 21's `F_z` per ball; `f_i = P / (Z sin(alpha_i))` under
+    outer-race control). The unknowns are the same ball-centre coordinates; the inner race is
+    wherever this force puts it."""
 
     cos_inner: Array
     sin_inner: Array
-    inner_force: Array
+    axial_load: Array
     outer_offset: Array
 
 
@@ -167,10 +179,10 @@ def _ball_physics(x_r, x_z, inp: BallInputs, ctx: BallContext):
     inv_lo = 1.0 / lo_len
     cos_o, sin_o = x_r * inv_lo, x_z * inv_lo
     delta_o = lo_len - inp.outer_offset
-    if isinstance(inp, PressedInputs):
-        # The inner contact force is given (its deflection follows from Eq 13).
-        cos_i, sin_i, f_i = inp.cos_inner, inp.sin_inner, inp.inner_force
-        delta_i = (f_i / ctx.inner_hertz_constant) ** (2.0 / 3.0)
+    pressed = isinstance(inp, PressedInputs)
+    if pressed:
+        # The inner contact angle is given; its force follows from the axial load below.
+        cos_i, sin_i = inp.cos_inner, inp.sin_inner
         li_len = jnp.ones_like(x_r)
     else:
         # Inner contact from the ball centre to the inner groove centre.
@@ -183,9 +195,13 @@ def _ball_physics(x_r, x_z, inp: BallInputs, ctx: BallContext):
     f_o = ctx.outer_hertz_constant * _pos15(delta_o)
     # Eq 18: d_m = d_m' + 2 X_r - 2 l_o cos(alpha_0) = 2 (R_o + X_r).
     dm = 2.0 * (ctx.outer_groove_centre_radius + x_r)
-    # Eq 20 (outer-race control): tan(zeta) = d_m sin(alpha_o) / (d_m cos(alpha_o) + D); its
-    # cosine and sine are algebraic, so the Newton loop has no transcendental calls.
-    zn, zd = dm * sin_o, dm * cos_o + d
+    # Eq 20 (outer-race control): tan(zeta) = d_m sin(alpha_o) / (d_m cos(alpha_o) + D);
+    # inner-race control: tan(zeta) = d_m sin(alpha_i) / (d_m cos(alpha_i) - D). The cosine
+    # and sine are algebraic, so the Newton loop has no transcendental calls.
+    if ctx.race_control == "outer":
+        zn, zd = dm * sin_o, dm * cos_o + d
+    else:
+        zn, zd = dm * sin_i, dm * cos_i - d
     inv_zr = 1.0 / jnp.sqrt(zn * zn + zd * zd)
     cz, sz = zd * inv_zr, zn * inv_zr
     cos_iz = cos_i * cz + sin_i * sz  # cos(alpha_i - zeta)
@@ -199,11 +215,22 @@ def _ball_physics(x_r, x_z, inp: BallInputs, ctx: BallContext):
     )  # Eq 17
     fc = 0.5 * ctx.ball_mass * dm * wc**2 if ctx.centrifugal else jnp.zeros_like(x_r)  # Eq 14
     mg = ctx.ball_polar_inertia * wb * wc * sz if ctx.gyroscopic else jnp.zeros_like(x_r)  # Eq 15
-    lam_o = 2.0  # Eq 20; lambda_i = 0
-    friction = lam_o * mg / d
+    # Eq 20: lambda = 2 at the controlling contact, 0 at the other.
+    friction = 2.0 * mg / d
+    if pressed:
+        # f_i sin(alpha_i) - lambda_i (M_G / D) cos(alpha_i) = P / Z (the inner ring's balance).
+        if ctx.race_control == "inner":
+            f_i = (inp.axial_load + friction * cos_i) / sin_i
+        else:
+            f_i = inp.axial_load / sin_i
+        delta_i = (f_i / ctx.inner_hertz_constant) ** (2.0 / 3.0)
     # Eq 12.
-    r_z = f_i * sin_i - f_o * sin_o + friction * cos_o
-    r_r = f_i * cos_i - f_o * cos_o - friction * sin_o + fc
+    if ctx.race_control == "outer":
+        r_z = f_i * sin_i - f_o * sin_o + friction * cos_o
+        r_r = f_i * cos_i - f_o * cos_o - friction * sin_o + fc
+    else:
+        r_z = f_i * sin_i - f_o * sin_o - friction * cos_i
+        r_r = f_i * cos_i - f_o * cos_o + friction * sin_i + fc
     extras = dict(
         inner_length=li_len,
         outer_length=lo_len,
@@ -302,12 +329,13 @@ def initial_guess(inp: BallInputs, ctx: BallContext):
     so that Newton starts on the loaded side of a lost inner contact.
     """
     if isinstance(inp, PressedInputs):
-        # Outer contact along the resultant of the inner force and F_c (at the rigid cage
-        # speed), deflected by its magnitude.
+        # Outer contact along the resultant of the inner force (without friction) and F_c
+        # (at the rigid cage speed), deflected by its magnitude.
         wc0 = 0.5 * (ctx.inner_speed + ctx.outer_speed)
         fc0 = 0.5 * ctx.ball_mass * 2.0 * ctx.outer_groove_centre_radius * wc0**2
         fc0 = fc0 if ctx.centrifugal else 0.0 * fc0
-        f_r, f_z = inp.inner_force * inp.cos_inner + fc0, inp.inner_force * inp.sin_inner
+        f_in = inp.axial_load / inp.sin_inner
+        f_r, f_z = f_in * inp.cos_inner + fc0, f_in * inp.sin_inner
         f = jnp.sqrt(f_r**2 + f_z**2)
         length = inp.outer_offset + (f / ctx.outer_hertz_constant) ** (2.0 / 3.0)
         return length * f_r / f, length * f_z / f
@@ -586,9 +614,22 @@ def solve_balls_optimistix(inp: BallInputs, ctx: BallContext) -> BallState:
     return ball_state(x_r, x_z, inp, ctx)
 
 
+RACE_CONTROLS = ("outer", "inner")
+
+
+def check_race_control(race_control) -> str:
+    """Refuse a `race_control` other than `"outer"` (the paper's) or `"inner"`, by name."""
+    if not isinstance(race_control, str) or race_control not in RACE_CONTROLS:
+        raise ValueError(
+            f"race_control must be 'outer' (the paper's outer-race control) or 'inner', "
+            f"got {race_control!r}"
+        )
+    return race_control
+
+
 def context_from_bearing(bearing, inner_speed, outer_speed, centrifugal=True, gyroscopic=True):
     """[`bearingjax.internal.BallContext`][] of a [`bearingjax.BallBearing`][] at given race speeds
-    (rad/s)."""
+    (rad/s); the race control is the bearing's."""
     f = lambda x: jnp.asarray(x, dtype=float)  # noqa: E731
     return BallContext(
         ball_diameter=f(bearing.ball_diameter),
@@ -602,6 +643,7 @@ def context_from_bearing(bearing, inner_speed, outer_speed, centrifugal=True, gy
         outer_speed=f(outer_speed),
         centrifugal=centrifugal,
         gyroscopic=gyroscopic,
+        race_control=bearing.race_control,
     )
 
 

@@ -127,24 +127,30 @@ def rotor_load(
     `m x'' = F_x`. The normal contact force acts through the groove-curvature centre; the
     race-control friction `lambda M_G / D` acts at the contact point (the `e_ij` terms of
     Eq 22). With inner-race rotation and outer-race control (`lambda_i = 0`) the friction
-    term vanishes, as in the paper.
+    term vanishes, as in the paper; it acts on the rotor where the rotor's ring is the
+    controlling one (`bearing.race_control == rotating`).
     """
     big_a = bearing.curvature_centre_distance
     dz0 = big_a * jnp.sin(bearing.free_contact_angle) + axial_offset
     d = bearing.ball_diameter
     ci, si = balls.cos_inner, balls.sin_inner
     co, so = balls.cos_outer, balls.sin_outer
+    friction = 2.0 * balls.gyroscopic_moment / d  # lambda M_G / D at the controlling contact
     if rotating == "inner":
-        # Force of the balls on the inner ring, local (r, z): -f_i (cos, sin); lambda_i = 0.
+        # Force of the balls on the inner ring, local (r, z): -f_i (cos, sin), and under
+        # inner-race control the friction -(2 M_G / D)(sin, -cos).
         fr, fz = -balls.inner_force * ci, -balls.inner_force * si
         rad = bearing.inner_groove_centre_radius
         ax = position + sign * 0.5 * dz0
-        fr_f = fz_f = jnp.zeros_like(fr)
-        rad_c, ax_c = rad, ax
+        fr_f, fz_f = -friction * si, friction * ci
+        # Inner contact point: ball centre - D/2 (cos, sin) (the inner groove centre lies
+        # beyond the ball centre, on the far side from the inner raceway).
+        rad_c = bearing.outer_groove_centre_radius + balls.x_r - 0.5 * d * ci
+        ax_c = position - sign * 0.5 * dz0 + sign * (balls.x_z - 0.5 * d * si)
     else:
-        # Force of the balls on the outer ring: f_o (cos, sin) + (2 M_G / D)(sin, -cos).
+        # Force of the balls on the outer ring: f_o (cos, sin), and under outer-race control
+        # the friction (2 M_G / D)(sin, -cos).
         fr, fz = balls.outer_force * co, balls.outer_force * so
-        friction = 2.0 * balls.gyroscopic_moment / d
         fr_f, fz_f = friction * so, -friction * co
         rad = bearing.outer_groove_centre_radius
         ax = position - sign * 0.5 * dz0
@@ -161,7 +167,7 @@ def rotor_load(
 
     # One (balls, 5) array and one reduction instead of five: XLA:CPU pays per kernel.
     per_ball = load(fr, fz, rad, ax)
-    if rotating != "inner":  # lambda_i = 0: no friction term on the inner ring
+    if bearing.race_control == rotating:  # lambda = 0 on the rotor's ring otherwise
         per_ball = per_ball + load(fr_f, fz_f, rad_c, ax_c)
     return jnp.reshape(per_ball, (-1, 5)).sum(axis=0)
 
@@ -215,10 +221,11 @@ def continued_guess(
 
 def _pressed_ball(alpha, load, ctx, bearing):
     """The centred ball carrying its share `P / Z` of the axial load through an inner contact
-    at angle `alpha`: inner force `P / (Z sin(alpha))`, ball position from its equilibrium
-    against the outer race (F_c, M_G included)."""
+    at angle `alpha` (inner force `P / (Z sin(alpha))` under outer-race control, see
+    `PressedInputs`), ball position from its equilibrium against the outer race (F_c, M_G
+    included)."""
     c, s = jnp.cos(alpha), jnp.sin(alpha)
-    inp = PressedInputs(c, s, load / (bearing.n_balls * s), bearing.outer_ball_offset)
+    inp = PressedInputs(c, s, load / bearing.n_balls, bearing.outer_ball_offset)
     return solve_balls(inp, ctx)
 
 
@@ -293,6 +300,11 @@ def _preload(bearing, axial_load, speed, rotating, centrifugal, gyroscopic):
     result = first_failure(
         (~(load > 0), RESULTS.preload_not_carried),  # a pull (or NaN) is not a preload
         (found, RESULTS.successful),
+        # Inner-race control at speed: the friction 2 M_G / D carries the preload, f_i <= 0.
+        (
+            (ctx.race_control == "inner") & ~(b.inner_force > 0),
+            RESULTS.race_control_not_carried,
+        ),
         (~(ends_ok[0] & ends_ok[1]), RESULTS.ball_equilibrium_not_converged),
         # No inner contact angle in (0, 90) deg carries P / Z: at light preload and high speed
         # F_c pushes the ball radially beyond the inner groove centre.

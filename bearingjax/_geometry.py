@@ -7,6 +7,7 @@ import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 
+from ._ball import check_race_control
 from ._checks import concrete, require
 from ._custom_types import Scalar
 from ._hertz import hertz_constant, race_curvatures
@@ -65,6 +66,12 @@ class BallBearing(eqx.Module):
     - `inner_groove_radius`, `outer_groove_radius`: `r_i`, `r_o` (m), each `> D/2`.
     - `diametral_clearance`: `P_d` (m), `0 <= P_d < 2 (r_i + r_o - D)`.
     - `material`: [`bearingjax.Material`][] (bearing steel by default).
+    - `race_control`: `"outer"` (default, the paper's Eq 20: the ball does not spin about the
+      outer contact normal) or `"inner"` (no spin at the inner contact; Harris's other
+      hypothesis, closer to some high-speed and lubrication regimes). Static. It sets the
+      ball's spin axis `zeta` and the contact at which the friction `2 M_G / D` that balances
+      the gyroscopic moment acts, and so the contact angles, `f_c` and `f_b` at speed
+      (`bearingjax.internal.BallContext`).
 
     Invalid geometry raises `ValueError` naming the field and its valid range. Use
     [`bearingjax.BallBearing.from_mm`][] to build from millimetres.
@@ -77,8 +84,10 @@ class BallBearing(eqx.Module):
     outer_groove_radius: float | Scalar = real_field()
     diametral_clearance: float | Scalar = real_field()
     material: Material = eqx.field(default_factory=Material)
+    race_control: str = eqx.field(static=True, default="outer")
 
     def __check_init__(self):
+        check_race_control(self.race_control)
         if not isinstance(self.n_balls, int) or isinstance(self.n_balls, bool) or self.n_balls < 3:
             raise ValueError(f"n_balls = {self.n_balls!r} must be an integer >= 3")
         require("ball_diameter (m)", self.ball_diameter, 0.0)
@@ -124,6 +133,7 @@ class BallBearing(eqx.Module):
         outer_groove_radius: float,
         diametral_clearance: float,
         material: Material | None = None,
+        race_control: str = "outer",
     ) -> "BallBearing":
         """Build a bearing from dimensions in millimetres (see the class for the fields)."""
         return cls(
@@ -134,6 +144,7 @@ class BallBearing(eqx.Module):
             outer_groove_radius=outer_groove_radius * 1e-3,
             diametral_clearance=diametral_clearance * 1e-3,
             material=Material() if material is None else material,
+            race_control=race_control,
         )
 
     # ---- derived geometry -------------------------------------------------------------

@@ -104,6 +104,20 @@ def hertz_constant(
     return (e_prime / 3.0) * (2.0 / delta_star) ** 1.5 / jnp.sqrt(sum_rho)
 
 
+def contact_ellipse_factor(
+    rho_1: ScalarLike, rho_2: ScalarLike, rho_3: ScalarLike, rho_4: ScalarLike
+) -> tuple[Scalar, Scalar]:
+    """`(a*, E(e))` of a Hertz point contact: the dimensionless semi-major axis
+    `a* = (2 kappa^2 E(e) / pi)^(1/3)`, so that `a = a* (3 Q / (sum_rho E'))^(1/3)` for two
+    bodies of one material (Harris & Kotzalas, Eq 6.38), and the complete elliptic integral
+    of the second kind of the contact ellipse. Curvatures as in `hertz_constant`."""
+    sum_rho = rho_1 + rho_2 + rho_3 + rho_4
+    f_rho = jnp.abs(((rho_1 - rho_2) + (rho_3 - rho_4)) / sum_rho)
+    kappa = ellipticity(f_rho)
+    _, e = ellipk_ellipe(1.0 - 1.0 / kappa**2)
+    return (2.0 * kappa**2 * e / jnp.pi) ** (1.0 / 3.0), e
+
+
 def race_curvatures(
     ball_diameter: ScalarLike,
     groove_radius: ScalarLike,

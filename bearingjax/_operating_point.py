@@ -12,6 +12,7 @@ from ._bearing import centred_balls, check_preload_mode, preload
 from ._checks import require, require_flag, require_number
 from ._config import check_float64
 from ._geometry import BallBearing
+from ._hertz import contact_ellipse_factor, race_curvatures
 from ._results import RESULTS, SolverError, raise_if_failed
 from ._rotor import Spindle, SpindleEquilibrium, ball_result, check_spindle, combine_results
 
@@ -85,9 +86,52 @@ class OperatingPoint(eqx.Module):
 
     @property
     def axial_load(self):
-        """Axial load carried by the inner ring (N)."""
+        """Axial load carried by the inner ring (N): `sum f_i sin(alpha_i)`, less the axial
+        part of the friction `2 M_G / D` at the inner contact under inner-race control."""
         b = self.balls
-        return jnp.sum(b.inner_force * b.sin_inner, axis=-1)
+        per_ball = b.inner_force * b.sin_inner
+        if self.bearing.race_control == "inner":
+            d = self.bearing.ball_diameter
+            per_ball = per_ball - 2.0 * b.gyroscopic_moment / d * b.cos_inner
+        return jnp.sum(per_ball, axis=-1)
+
+    @property
+    def traction(self):
+        """Largest traction coefficient the race-control hypothesis asks of the controlling
+        contact: `|2 M_G / D| / Q` over the balls (`Q` the normal force there). The
+        hypothesis holds only where the lubricated contact can carry it (elastohydrodynamic
+        traction coefficients are about 0.03-0.1); a value near or above that says the ball
+        slips (gyroscopic spinning), which this quasi-static model does not describe."""
+        b = self.balls
+        q = b.outer_force if self.bearing.race_control == "outer" else b.inner_force
+        need = jnp.abs(2.0 * b.gyroscopic_moment / self.bearing.ball_diameter)
+        return jnp.max(need / jnp.maximum(q, 1e-300), axis=-1)
+
+    @property
+    def jones_ratio(self):
+        """Jones's race-control criterion (Harris & Kotzalas, *Advanced Concepts*, ch. 2),
+        `Q_o a_o E(e_o) cos(alpha_i - alpha_o) / (Q_i a_i E(e_i))` at each ball's contacts
+        (`a` the contact ellipse's semi-major axis, `E` its elliptic integral): above 1 the
+        outer contact can hold the ball against spin (outer-race control, the paper's
+        hypothesis), below 1 the inner one. The smallest over the balls. A guide, not a
+        switch: `race_control` stays the user's choice."""
+        bg, b = self.bearing, self.balls
+        d, dm = bg.ball_diameter, bg.pitch_diameter
+
+        def axis_and_e(groove, alpha, race):
+            rho = race_curvatures(d, groove, dm, alpha, race)
+            a_star, e = contact_ellipse_factor(*rho)
+            return a_star * (1.0 / sum(rho)) ** (1.0 / 3.0), e
+
+        ai, ao = b.inner_contact_angle, b.outer_contact_angle
+        flat = lambda x: jnp.reshape(x, (-1,))  # noqa: E731
+        ri, ei = jax.vmap(lambda a: axis_and_e(bg.inner_groove_radius, a, "inner"))(flat(ai))
+        ro, eo = jax.vmap(lambda a: axis_and_e(bg.outer_groove_radius, a, "outer"))(flat(ao))
+        q_i, q_o = flat(b.inner_force), flat(b.outer_force)
+        # a = a* (3 Q / (sum_rho E'))^(1/3): the common factor (3 / E')^(1/3) cancels.
+        num = q_o * ro * jnp.cbrt(q_o) * eo * jnp.cos(flat(ai) - flat(ao))
+        ratio = num / (q_i * ri * jnp.cbrt(q_i) * ei)
+        return jnp.min(jnp.reshape(ratio, ai.shape), axis=-1)
 
     def summary(self) -> dict:
         """Plain-float summary (Hz, degrees, N, micrometres) for printing or JSON."""
@@ -106,6 +150,9 @@ class OperatingPoint(eqx.Module):
             "centrifugal_force_n": float(jnp.mean(b.centrifugal_force)),
             "gyroscopic_moment_nm": float(jnp.mean(b.gyroscopic_moment)),
             "axial_offset_um": float(self.axial_offset * 1e6),
+            "race_control": self.bearing.race_control,
+            "traction": float(self.traction),
+            "jones_ratio": float(self.jones_ratio),
         }
 
 

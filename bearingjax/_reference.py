@@ -15,7 +15,11 @@ with the library: it reads only the *inputs* (the fields of `BallBearing`, `Roto
   along the local `+r`, `+z` axes by `(p_o, q_o)`);
 - every ball's equilibrium (Eqs 11-20) by Newton's method vectorised over all balls of all
   bearings, with the exact 2x2 Jacobian by complex step, iterated to convergence;
-- the loads on the rotor (Eqs 21-22, inner ring on the rotor, lambda_i = 0) and the scaled
+- race control per bearing (Eq 20's outer-race control, or inner-race control, where
+  `lambda_i = 2`, `lambda_o = 0` and `tan(zeta) = d_m sin(alpha_i) / (d_m cos(alpha_i) - D)`),
+  Eq 12 written with both `lambda` terms;
+- the loads on the rotor (Eqs 21-22, inner ring on the rotor; the friction `2 M_G / D` at the
+  inner contact point under inner-race control) and the scaled
   state `y = (q / s, q' / (s w0))` of `bearingjax.vector_field` (Eq 23 with the corrected
   gyroscopic term `I_p Omega`).
 
@@ -97,6 +101,7 @@ class Geometry:
         self.K_i = hertz_constant(d, self.r_i, dm, self.alpha0, "inner", ep)
         self.K_o = hertz_constant(d, self.r_o, dm, self.alpha0, "outer", ep)
         self.force_scale = self.K_i * (0.01 * self.A) ** 1.5
+        self.inner_control = 1.0 if bearing.race_control == "inner" else 0.0
 
 
 class BallConstants:
@@ -106,7 +111,8 @@ class BallConstants:
         def col(name):
             return np.concatenate([np.full(n, getattr(g, name)) for g, n in zip(geoms, sizes)])
 
-        for name in ("D", "R_o", "K_i", "K_o", "mass", "inertia", "A", "force_scale"):
+        names = ("D", "R_o", "K_i", "K_o", "mass", "inertia", "A", "force_scale", "inner_control")
+        for name in names:
             setattr(self, name, col(name))
         self.wi, self.wo = float(wi), float(wo)
         self.centrifugal, self.gyroscopic = bool(centrifugal), bool(gyroscopic)
@@ -122,7 +128,8 @@ def _pos15(d):
 
 def ball_residual(x_r, x_z, dr, dz, l_i, l_o, c: BallConstants):
     """Force balance of Eq 12 at ball centre `(X_r, X_z)` (from the outer groove centre), with
-    Eqs 11, 13-20 (outer-race control). Real or complex arrays. Returns `(r_r, r_z, parts)`."""
+    Eqs 11, 13-20 (race control per ball: `c.inner_control` 0 or 1). Real or complex arrays.
+    Returns `(r_r, r_z, parts)`."""
     d = c.D
     len_o = np.sqrt(x_r * x_r + x_z * x_z)
     cos_o, sin_o = x_r / len_o, x_z / len_o  # Eq 19
@@ -132,8 +139,11 @@ def ball_residual(x_r, x_z, dr, dz, l_i, l_o, c: BallConstants):
     delta_i, delta_o = len_i - l_i, len_o - l_o  # Eq 11
     f_i, f_o = c.K_i * _pos15(delta_i), c.K_o * _pos15(delta_o)  # Eq 13
     dm = 2.0 * (c.R_o + x_r)  # Eq 18
-    # Eq 20: tan(zeta) = d_m sin(alpha_o) / (d_m cos(alpha_o) + D).
-    zn, zd = dm * sin_o, dm * cos_o + d
+    # Eq 20: tan(zeta) = d_m sin(alpha_o) / (d_m cos(alpha_o) + D) (outer-race control), or
+    # d_m sin(alpha_i) / (d_m cos(alpha_i) - D) (inner-race control).
+    ic = c.inner_control
+    zn = np.where(ic > 0, dm * sin_i, dm * sin_o)
+    zd = np.where(ic > 0, dm * cos_i - d, dm * cos_o + d)
     hyp = np.sqrt(zn * zn + zd * zd)
     cz, sz = zd / hyp, zn / hyp
     c_iz = cos_i * cz + sin_i * sz  # cos(alpha_i - zeta)
@@ -144,9 +154,9 @@ def ball_residual(x_r, x_z, dr, dz, l_i, l_o, c: BallConstants):
     wb = (c.wo - c.wi) / (d * (c_iz / lever_i + c_oz / lever_o))  # Eq 17 (signed)
     fc = 0.5 * c.mass * dm * wc * wc if c.centrifugal else 0.0 * x_r  # Eq 14
     mg = c.inertia * wb * wc * sz if c.gyroscopic else 0.0 * x_r  # Eq 15
-    lam_o = 2.0  # Eq 20, lambda_i = 0
-    r_z = f_i * sin_i - f_o * sin_o + lam_o * mg / d * cos_o
-    r_r = f_i * cos_i - f_o * cos_o - lam_o * mg / d * sin_o + fc
+    lam_i, lam_o = 2.0 * ic, 2.0 * (1.0 - ic)  # Eq 20 and its inner-race counterpart
+    r_z = f_i * sin_i - f_o * sin_o - lam_i * mg / d * cos_i + lam_o * mg / d * cos_o  # Eq 12
+    r_r = f_i * cos_i - f_o * cos_o + lam_i * mg / d * sin_i - lam_o * mg / d * sin_o + fc
     parts = dict(
         r_r=r_r,
         r_z=r_z,
@@ -492,6 +502,7 @@ class ReferenceRotor:
         steps = self.newton_steps if steps == "default" else steps
         corr = self._corr if jacobian == "corrected" else None
         x_r, x_z, parts, ok = solve_balls(inp, self.c, guess, steps, jacobian, corr)
+        parts = dict(parts, x_r=x_r, x_z=x_z)
         self.last_residual = float(
             np.max(np.abs(np.real(parts["r_r"])) + np.abs(np.real(parts["r_z"])))
             / np.min(self.c.force_scale)
@@ -504,15 +515,25 @@ class ReferenceRotor:
         _, _, p, ok, _, (c, s) = self.balls(t, q, waviness, **kw)
         if not ok:
             self.unconverged_calls += 1
-        # The balls push the inner ring with -f_i (cos alpha_i, sin alpha_i) (local r, z);
-        # lambda_i = 0, so no friction term. Moments r x F about the mass centre, r at the
-        # nominal inner groove centre (R_i, z_k + s dz0/2) (Eq 22).
+
+        # The balls push the inner ring with -f_i (cos alpha_i, sin alpha_i) (local r, z).
+        # Moments r x F about the mass centre, r at the nominal inner groove centre
+        # (R_i, z_k + s dz0/2) (Eq 22).
+        def on_rotor(fr, fz, rad, ax):
+            fx, fy, fzg = fr * c, fr * s, self._sign * fz
+            return np.stack([fx, fy, fzg, rad * s * fzg - ax * fy, ax * fx - rad * c * fzg])
+
         fr, fz = -p["f_i"] * p["cos_i"], -p["f_i"] * p["sin_i"]
-        fx, fy, fzg = fr * c, fr * s, self._sign * fz
-        rad, ax = self._R_i, self._position + self._sign * 0.5 * self._dz0
-        mx = rad * s * fzg - ax * fy
-        my = ax * fx - rad * c * fzg
-        per_ball = np.stack([fx, fy, fzg, mx, my])
+        per_ball = on_rotor(fr, fz, self._R_i, self._position + self._sign * 0.5 * self._dz0)
+        # Inner-race control: the friction lambda_i M_G / D on the ball, along
+        # (sin alpha_i, -cos alpha_i), is returned to the inner ring at the inner contact
+        # point, the ball centre less D/2 along the inner contact normal.
+        lam_i = 2.0 * self.c.inner_control
+        t = lam_i * p["mg"] / self._D
+        rad_c = self._R_o + p["x_r"] - 0.5 * self._D * p["cos_i"]
+        dz_c = -0.5 * self._dz0 + p["x_z"] - 0.5 * self._D * p["sin_i"]
+        ax_c = self._position + self._sign * dz_c
+        per_ball = per_ball + on_rotor(-t * p["sin_i"], t * p["cos_i"], rad_c, ax_c)
         return np.add.reduceat(per_ball, self._starts, axis=1).T, ok
 
     def _stiffness(self):
@@ -585,7 +606,8 @@ def _ball_sensitivity(inp, c, x):
 
 def preload_offset(g: Geometry, load, speed, centrifugal=True, gyroscopic=True):
     """Axial compression `e` (m) that makes the centred bearing carry `load` (N):
-    `Z f_i sin(alpha_i) = P` by Brent's method over the converged ball equilibrium."""
+    `Z (f_i sin(alpha_i) - lambda_i M_G cos(alpha_i) / D) = P` by Brent's method over the
+    converged ball equilibrium."""
     from scipy.optimize import brentq
 
     c1 = BallConstants([g], [1], speed, 0.0, centrifugal, gyroscopic)
@@ -594,7 +616,10 @@ def preload_offset(g: Geometry, load, speed, centrifugal=True, gyroscopic=True):
         _, _, p, ok = solve_balls(_centred_inputs(g, e), c1)
         if not ok:
             raise RuntimeError(f"numpy reference: ball solve failed at offset {e:.3g} m")
-        return g.n * float(p["f_i"][0] * p["sin_i"][0]) / load - 1.0
+        # The inner ring's axial balance, Eq 21's F_z: f_i sin(alpha_i) - lambda_i M_G / D cos.
+        lam_i = 2.0 * g.inner_control
+        axial = p["f_i"][0] * p["sin_i"][0] - lam_i * p["mg"][0] / g.D * p["cos_i"][0]
+        return g.n * float(axial) / load - 1.0
 
     q_ball = load / (g.n * np.sin(g.alpha0))
     e0 = 2.0 * (q_ball / g.K_i) ** (2.0 / 3.0) / np.sin(g.alpha0)

@@ -35,6 +35,12 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
         "balances it with both contacts of every ball loaded)."
     )
     preload_not_converged = "The scalar preload solve did not converge to tolerance."
+    race_control_not_carried = (
+        "Under inner-race control the friction that balances the balls' gyroscopic moment "
+        "(2 M_G / D at the inner contact) would carry more than the axial preload, so the inner "
+        "contact unloads: the hypothesis does not hold at this speed and preload (see "
+        "OperatingPoint.traction and .jones_ratio); use race_control='outer' or more preload."
+    )
     nonfinite_value = "A non-finite value (NaN or inf) appeared in the result."
     identification_not_converged = (
         "The identification's optimiser stopped before meeting its convergence criterion."

@@ -5,7 +5,8 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
 
     [bearings.<name>]            # one or more bearing types (required)
     n_balls, ball_diameter_mm, pitch_diameter_mm, inner_groove_radius_mm,
-    outer_groove_radius_mm, diametral_clearance_mm
+    outer_groove_radius_mm, diametral_clearance_mm,
+    race_control ("outer", the paper's and the default, or "inner")
     [bearings.<name>.material]   # default bearing steel
     youngs_modulus_gpa, poisson_ratio, density_kg_m3
 
@@ -84,6 +85,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._ball import RACE_CONTROLS
 from ._geometry import BallBearing, Material
 from ._rotor import ARRANGEMENTS, Rotor, Spindle
 from ._waviness import COMPONENTS, BallWaviness, RaceWaviness, Waviness
@@ -278,12 +280,14 @@ def _build(src, table, keymap, ctor, values):
 
 def _bearing_from(src, name, d):
     table = f"bearings.{name}"
-    _check_keys(src, table, d, list(_BEARING_KEYS) + ["material"])
+    _check_keys(src, table, d, list(_BEARING_KEYS) + ["material", "race_control"])
     _require_keys(src, table, d, list(_BEARING_KEYS))
     kw = {}
     for k, (f, s) in _BEARING_KEYS.items():
         v = _num(src, table, k, d[k], integer=(k == "n_balls"))
         kw[f] = v if k == "n_balls" else float(v) * s
+    if "race_control" in d:
+        kw["race_control"] = _choice(src, table, "race_control", d["race_control"], RACE_CONTROLS)
     mat = d.get("material", {})
     _check_keys(src, f"{table}.material", mat, list(_MATERIAL_KEYS))
     mkw = {

@@ -80,6 +80,7 @@ def to_toml(spindle: Spindle, waviness=None, simulation=None, output=None, title
         d.update(
             {k: _f(getattr(b, f)) / s for k, (f, s) in _BEARING_KEYS.items() if k != "n_balls"}
         )
+        d["race_control"] = b.race_control
         _table(lines, f"[bearings.b{i}]", d)
         _table(
             lines,

@@ -26,9 +26,12 @@ JANG_JEONG_2004_MODES = {
 }
 
 
-def jang_jeong_2004_bearing(material: Material | None = None) -> BallBearing:
+def jang_jeong_2004_bearing(
+    material: Material | None = None, race_control: str = "outer"
+) -> BallBearing:
     """The ball bearing of the paper's Table 2 (Z = 16, D = 22.23 mm, d_m = 125.26 mm,
-    r_i = r_o = 11.63 mm, P_d = 0.43 mm); bearing steel assumed (the paper gives no material)."""
+    r_i = r_o = 11.63 mm, P_d = 0.43 mm); bearing steel assumed (the paper gives no material);
+    outer-race control as in the paper unless `race_control="inner"`."""
     return BallBearing.from_mm(
         n_balls=16,
         ball_diameter=22.23,
@@ -37,6 +40,7 @@ def jang_jeong_2004_bearing(material: Material | None = None) -> BallBearing:
         outer_groove_radius=11.63,
         diametral_clearance=0.43,
         material=material,
+        race_control=race_control,
     )
 
 
@@ -52,6 +56,7 @@ def jang_jeong_2004(
     centrifugal: bool = True,
     gyroscopic: bool = True,
     preload: float = 10e3,
+    race_control: str = "outer",
 ) -> Spindle:
     """The paper's spindle (Tables 1-2): two bearings 80 mm apart about the mass centre,
     10 kN axial preload, 10000 rpm, inner rings rotating.
@@ -59,10 +64,11 @@ def jang_jeong_2004(
     **Arrangement.** Not stated in the paper. With the Table 1-2 data, face-to-face gives
     rocking modes at 626/714 Hz against the paper's 657/745 Hz, back-to-back 1928/2016 Hz;
     only face-to-face is consistent with the paper, so it is the default (a parameter).
+    `race_control`: the paper's `"outer"`, or `"inner"` (see [`bearingjax.BallBearing`][]).
     """
     return Spindle.two_bearing(
         jang_jeong_2004_rotor(),
-        jang_jeong_2004_bearing(),
+        jang_jeong_2004_bearing(race_control=race_control),
         span=0.08,
         preload=preload,
         speed_rpm=speed_rpm,

@@ -143,3 +143,24 @@ def test_external_loads_match_numpy_reference(paper_spindle):
     model_u = bj.prepare(eqx.tree_at(lambda s: s.loads, paper_spindle, (unb,)))
     worst = _compare(model_u, None, _reference.ReferenceRotor.from_model(model_u), seed=8)
     assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
+
+
+def test_inner_race_control_matches_numpy_reference():
+    """Inner-race control (friction 2 M_G / D at the inner contact, on the rotor's ring):
+    the preload offset, the operating point, the stiffness and the right-hand side with
+    waviness, as for the paper's hypothesis. The paper's spindle at 10000 rpm, where the
+    hypothesis changes the cage speed by 10 % (tests/test_race_control.py)."""
+    model = bj.prepare(bj.presets.jang_jeong_2004(race_control="inner"))
+    wav = bj.presets.jang_jeong_2004_case(1)
+    ref = _reference.ReferenceRotor.from_model(model, wav)
+    for k, bm in enumerate(model.bearings):
+        assert ref.offsets[k] == pytest.approx(float(bm.offset), rel=1e-12)
+        assert ref.cage_speeds[k] == pytest.approx(float(bm.cage_speed), rel=1e-12)
+    k_bj = np.asarray(model.stiffness)
+    assert np.max(np.abs(ref.stiffness - k_bj)) < 1e-10 * np.max(np.abs(k_bj))
+    worst = _compare(model, wav, ref, seed=3)
+    assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
+    assert worst["loads"] < TOL_LOADS, worst
+    # The friction term has teeth: the paper's hypothesis differs far above the tolerance.
+    outer = _reference.ReferenceRotor.from_model(bj.prepare(bj.presets.jang_jeong_2004()), wav)
+    assert abs(outer.cage_speeds[0] / ref.cage_speeds[0] - 1) > 0.05
