@@ -37,7 +37,7 @@ from ._bearing import (
 from ._checks import concrete, require, require_flag
 from ._custom_types import Array
 from ._geometry import BallBearing, as_float, real_field
-from ._loads import check_loads
+from ._loads import check_loads, has_point_loads
 from ._results import RESULTS, _item, first_failure, is_successful, raise_if_failed
 
 ARRANGEMENTS = {
@@ -407,9 +407,35 @@ def _given_or_preload_offsets(spindle, offsets, guesses):
 
 
 @eqx.filter_jit
-def _stiffness_jit(spindle, q, offsets, guesses=None):
-    jac = jax.jacfwd(lambda q_: _bearing_loads(spindle, q_, offsets, guesses=guesses)[0])(q)
-    return -jac
+def _stiffness_jit(spindle, q, offsets, guesses=None, cage_angles=None):
+    def loads(q_):
+        return _bearing_loads(spindle, q_, offsets, cage_angles=cage_angles, guesses=guesses)[0]
+
+    return -jax.jacfwd(loads)(q)
+
+
+# Cage angles over one ball pitch at which a loaded spindle's stiffness is averaged.
+_PITCH_SAMPLES = 8
+
+
+def _loaded_stiffness(spindle, offsets, guesses):
+    """`(K, q, variation, result)`: the rotor stiffness about the static equilibrium under the
+    spindle's point loads, averaged over the cage angle (8 angles over one ball pitch: a radial
+    load makes it vary at `Z f_c`), with `variation = max_theta |K(theta) - K| / max |K|`."""
+    from ._model import prepare  # deferred: the static solve is the time solve's
+
+    model = prepare(spindle, throw=False)
+    q = model.static_q
+    ks = []
+    for m in range(_PITCH_SAMPLES):
+        angles = tuple(
+            jnp.asarray(2.0 * jnp.pi * m / (_PITCH_SAMPLES * b.n_balls)) for b in spindle.bearings
+        )
+        ks.append(np.asarray(_stiffness_jit(spindle, q, offsets, guesses, angles).sum(axis=0)))
+    ks = np.stack(ks)
+    k = ks.mean(axis=0)
+    variation = float(np.max(np.abs(ks - k)) / np.max(np.abs(k)))
+    return k, np.asarray(q), variation, model.result
 
 
 def bearing_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> Array:
@@ -447,6 +473,11 @@ class NaturalMode:
         return f"{self.whirl} {self.kind}".strip()
 
 
+# |signed circularity| of a mode's orbit, 2 Im(conj(x) y) / (|x|^2 + |y|^2), below which it
+# is a straight line (no forward or backward whirl).
+_LINEAR_ORBIT = 0.05
+
+
 def _modes_from_matrices(m, g, k, speed, length):
     m, g, k = (np.asarray(a, float) for a in (m, g, k))
     n = m.shape[0]
@@ -481,18 +512,24 @@ def _modes_from_matrices(m, g, k, speed, length):
             else:  # shaft direction n = (theta_y, -theta_x)
                 cx, cy = v[4], -v[3]
             # x = Re(cx e^{i w t}), y = Re(cy e^{i w t}); counter-clockwise (with +Omega) if
-            # Im(conj(cx) cy) < 0.
-            ccw = np.imag(np.conj(cx) * cy) < 0
-            whirl = "forward" if ccw == (speed > 0) else "backward"
+            # Im(conj(cx) cy) < 0. A (nearly) straight orbit has no whirl direction: the
+            # radial modes of a radially loaded spindle move along and across the load.
+            circ = -2.0 * np.imag(np.conj(cx) * cy) / max(abs(cx) ** 2 + abs(cy) ** 2, 1e-300)
+            if abs(circ) >= _LINEAR_ORBIT:
+                whirl = "forward" if (circ > 0) == (speed > 0) else "backward"
         modes.append(NaturalMode(float(f), kind, whirl, mult, v))
     return modes
 
 
 class NaturalModes(list):
     """List of [`bearingjax.NaturalMode`][] with the equilibrium's `result` code (empty on
-    failure)."""
+    failure). For a spindle with point loads, `static_q` is the static displacement the modes
+    are about and `stiffness_variation` the largest change of the stiffness with the cage angle
+    relative to its mean (None without loads)."""
 
     result: RESULTS = RESULTS.successful
+    static_q: np.ndarray | None = None
+    stiffness_variation: float | None = None
 
     @property
     def success(self) -> bool:
@@ -509,24 +546,40 @@ def natural_frequencies(spindle: Spindle, offsets=None, *, throw: bool = True) -
     2361 (radial) and 3073 Hz (axial) at 10000 rpm. Its `result` is the code of
     `check_spindle`.
 
+    **Point loads** (`spindle.loads`): the modes are about the static equilibrium under them
+    (`static_q`, as [`bearingjax.prepare`][] solves it), with the stiffness there averaged over
+    the cage angle; Hertz stiffening raises the frequencies and a radial load splits the
+    radial and rocking pairs. `stiffness_variation` says how much the stiffness varies with
+    the cage angle (the varying compliance), about which the modes are an average.
+    Unbalances do not change them. `offsets` cannot be given with point loads.
+
     **Raises:** with `throw=True`, [`bearingjax.SolverError`][] naming the reason when the
-    spindle has no operating point (e.g. `contact_lost`); with `throw=False` the list is
-    empty there and `result` holds the code.
+    spindle has no operating point (e.g. `contact_lost`, also where a point load unloads a
+    ball); with `throw=False` the list is empty there and `result` holds the code.
     """
     require_flag("throw", throw)
     if not isinstance(spindle, Spindle):
         raise ValueError(f"spindle must be a Spindle, got {type(spindle).__name__}")
+    loaded = has_point_loads(spindle.loads)
+    if loaded and offsets is not None:
+        raise ValueError(
+            "offsets cannot be given for a spindle with point loads (spindle.loads): its "
+            "modes are about the static equilibrium that prepare solves with the preload offsets"
+        )
     eq = _check_jit(spindle, None if offsets is None else tuple(offsets))
     result = eq.result
-    k = None
-    if bool(is_successful(result)):
+    k = static_q = variation = None
+    if bool(is_successful(result)) and loaded:
+        k, static_q, variation, result = _loaded_stiffness(spindle, eq.offsets, eq.guesses)
+    elif bool(is_successful(result)):
         k = np.asarray(_stiffness_jit(spindle, jnp.zeros(5), eq.offsets, eq.guesses).sum(axis=0))
-        if not np.all(np.isfinite(k)):
-            result = RESULTS.nonfinite_value
+    if k is not None and bool(is_successful(result)) and not np.all(np.isfinite(k)):
+        result = RESULTS.nonfinite_value
     if throw:
         raise_if_failed(result, "natural_frequencies")
     out = NaturalModes()
     out.result = result
+    out.static_q, out.stiffness_variation = static_q, variation
     if k is None or not bool(is_successful(result)):
         return out
     m = spindle.rotor.mass_matrix

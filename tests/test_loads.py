@@ -137,3 +137,49 @@ def test_radial_load_makes_the_varying_compliance_lines(paper_spindle):
     assert line[15000.0] > 3.0**4 * line[5000.0], line
     assert line[15000.0] > 1e-7 * 15000.0, line
     assert off[15000.0] < 1e-2 * line[15000.0], (off, line)
+
+
+def test_natural_frequencies_about_the_loaded_equilibrium(paper_spindle):
+    """The modes of a radially loaded spindle are about its static equilibrium: Hertz
+    stiffening raises every frequency, the radial pair splits along and across the load,
+    and the frequencies equal those of the numpy reference's stiffness (complex step about
+    its own static equilibrium, averaged over the same 8 cage angles of one ball pitch)."""
+    from bearingjax import _reference
+    from bearingjax._rotor import _modes_from_matrices
+
+    free = {m.name: m.frequency for m in bj.natural_frequencies(paper_spindle)}
+    light = bj.natural_frequencies(_loaded(paper_spindle, bj.PointLoad((0.0, -10.0, 0.0))))
+    for m in light:  # 10 N: the radial pair splits by 1e-5 and nothing else moves
+        assert m.frequency == pytest.approx(free[m.kind if m.kind != "rocking" else m.name], 1e-5)
+    spl = _loaded(paper_spindle, bj.PointLoad((0.0, -15e3, 0.0)))
+    modes = bj.natural_frequencies(spl)
+    assert 0 < modes.stiffness_variation < 1e-3  # measured 5.9e-5 at 15 kN
+    radial = [m for m in modes if m.kind == "radial"]
+    assert len(radial) == 2 and all(m.whirl == "" for m in radial)  # straight orbits
+    across, along = radial  # ascending: the stiffer one moves along the load (y)
+    assert abs(along.shape[1]) > 10 * abs(along.shape[0])
+    assert abs(across.shape[0]) > 10 * abs(across.shape[1])
+    assert across.frequency > 1.3 * free["radial"]  # measured 2735 Hz against 1989 Hz
+    for name in ("backward rocking", "forward rocking", "axial"):
+        got = next(m.frequency for m in modes if m.name == name)
+        assert got > 1.05 * free[name], name
+    ref = _reference.ReferenceRotor(spl)
+    q = ref.static_equilibrium()
+    assert np.max(np.abs(q - modes.static_q)) < 1e-9 * np.max(np.abs(q))
+    z, wc, ks = spl.bearings[0].n_balls, ref.cage_speeds[0], []
+    for j in range(8):
+        t, k = 2 * np.pi * j / (8 * z) / wc, np.zeros((5, 5))
+        for i in range(5):
+            dq = q.astype(complex)
+            dq[i] += 1e-30j
+            k[:, i] = -ref.loads(t, dq, waviness=False, steps=None)[0].sum(axis=0).imag / 1e-30
+        ks.append(k)
+    rot = spl.rotor
+    expect = _modes_from_matrices(
+        rot.mass_matrix, rot.gyroscopic_matrix(spl.speed), np.mean(ks, axis=0), spl.speed, 0.04
+    )
+    assert [m.name for m in expect] == [m.name for m in modes]
+    for a, b in zip(expect, modes):
+        assert b.frequency == pytest.approx(a.frequency, rel=1e-9)
+    with pytest.raises(ValueError, match="offsets cannot be given"):
+        bj.natural_frequencies(spl, offsets=[1e-5, 1e-5])
