@@ -28,7 +28,7 @@ module follows so that the two can be compared: the signed ball speed of Eq 17 i
 `d_m = 2 (R_o + X_r)` with the nominal `R_o` (Eq 18); the moment levers of Eq 22 at the
 nominal groove centre (without waviness); race angles `psi_j - omega_race t`; ball spin angle
 `|omega_b0| t` and azimuths `psi_j = omega_c0 t + 2 pi (j-1)/Z` at the centred operating
-point. Inner-ring rotation only (the paper's case).
+point. The rotor carries the inner rings (the paper's case) or the outer rings.
 
 numpy only at import; SciPy (a dev dependency) is imported inside the functions that need it.
 """
@@ -333,7 +333,7 @@ class ReferenceRotor:
 
     **Arguments:**
 
-    - `spindle`: a `bearingjax.Spindle` (inner ring rotating).
+    - `spindle`: a `bearingjax.Spindle` (inner or outer rings on the rotor).
     - `wavinesses`: one `Waviness` (or None) per bearing, or None.
     - `numerical_damping`: `c` of `C = c diag(K)` on the translations (s).
     - `damping`: optional extra 5x5 damping matrix.
@@ -349,13 +349,13 @@ class ReferenceRotor:
     def __init__(
         self, spindle, wavinesses=None, numerical_damping=1e-5, damping=None, newton_steps=None
     ):
-        if spindle.rotating != "inner":
-            raise NotImplementedError("numpy reference: inner-ring rotation only (the paper's)")
+        self.rotating = str(spindle.rotating)
         self.geoms = [Geometry(b) for b in spindle.bearings]
         self.sizes = [g.n for g in self.geoms]
         self.nb = len(self.geoms)
         self.speed = _f(spindle.speed)
-        self.wi, self.wo = self.speed, 0.0
+        # The rotor carries the inner rings (the paper's case) or the outer rings.
+        self.wi, self.wo = (self.speed, 0.0) if self.rotating == "inner" else (0.0, self.speed)
         self.positions = [_f(p) for p in spindle.positions]
         self.signs = [float(s) for s in spindle.contact_signs]
         self.flags = (bool(spindle.centrifugal), bool(spindle.gyroscopic))
@@ -363,7 +363,10 @@ class ReferenceRotor:
         self.unconverged_calls = 0
         preload = _f(spindle.preload)
         pre_speed = self.speed if spindle.preload_mode == "force" else 0.0
-        self.offsets = [preload_offset(g, preload, pre_speed, *self.flags) for g in self.geoms]
+        self.offsets = [
+            preload_offset(g, preload, pre_speed, *self.flags, rotating=self.rotating)
+            for g in self.geoms
+        ]
         # Operating point: the centred rotor, every ball alike.
         self.cage_speeds, self.spin_speeds, x0, self.sens, corr = [], [], [], [], []
         for g, e in zip(self.geoms, self.offsets):
@@ -475,10 +478,13 @@ class ReferenceRotor:
         rad_o = self._R_o + p["outer_radial"]
         ax_i = self._position + sign * (0.5 * self._dz0 + p["inner_axial"])
         ax_o = self._position - sign * (0.5 * self._dz0 - p["outer_axial"])
-        # Small rigid motion of the inner groove centre with the rotor: u = (x, y, z) + theta x r.
+        # Small rigid motion u = (x, y, z) + theta x r of the groove centre the rotor carries
+        # (the inner one, or the outer one for outer-ring rotation).
         tilt = ty * c - tx * s
-        u_r = x * c + y * s + ax_i * tilt
-        u_z = z - rad_i * tilt
+        if self.rotating == "inner":
+            u_r, u_z = x * c + y * s + ax_i * tilt, z - rad_i * tilt
+        else:
+            u_r, u_z = -(x * c + y * s + ax_o * tilt), -(z - rad_o * tilt)
         delta_r = rad_i - rad_o + u_r
         delta_z = sign * (ax_i + u_z - ax_o)  # local axial: s_k times the global distance
         d_eff = self._D + p["oversize"]  # Eq 9
@@ -516,24 +522,37 @@ class ReferenceRotor:
         if not ok:
             self.unconverged_calls += 1
 
-        # The balls push the inner ring with -f_i (cos alpha_i, sin alpha_i) (local r, z).
-        # Moments r x F about the mass centre, r at the nominal inner groove centre
-        # (R_i, z_k + s dz0/2) (Eq 22).
+        # Moments r x F about the mass centre, r at the nominal groove centre of the rotor's
+        # ring (Eq 22): inner (R_i, z_k + s dz0/2), outer (R_o, z_k - s dz0/2).
         def on_rotor(fr, fz, rad, ax):
             fx, fy, fzg = fr * c, fr * s, self._sign * fz
             return np.stack([fx, fy, fzg, rad * s * fzg - ax * fy, ax * fx - rad * c * fzg])
 
-        fr, fz = -p["f_i"] * p["cos_i"], -p["f_i"] * p["sin_i"]
-        per_ball = on_rotor(fr, fz, self._R_i, self._position + self._sign * 0.5 * self._dz0)
-        # Inner-race control: the friction lambda_i M_G / D on the ball, along
-        # (sin alpha_i, -cos alpha_i), is returned to the inner ring at the inner contact
-        # point, the ball centre less D/2 along the inner contact normal.
-        lam_i = 2.0 * self.c.inner_control
-        t = lam_i * p["mg"] / self._D
-        rad_c = self._R_o + p["x_r"] - 0.5 * self._D * p["cos_i"]
-        dz_c = -0.5 * self._dz0 + p["x_z"] - 0.5 * self._D * p["sin_i"]
-        ax_c = self._position + self._sign * dz_c
-        per_ball = per_ball + on_rotor(-t * p["sin_i"], t * p["cos_i"], rad_c, ax_c)
+        d, sg = self._D, self._sign
+        mg = p["mg"] / d
+        ax_o = self._position - sg * 0.5 * self._dz0  # outer groove centre, axially
+        if self.rotating == "inner":
+            # The balls push the inner ring with -f_i (cos alpha_i, sin alpha_i) (local r, z).
+            fr, fz = -p["f_i"] * p["cos_i"], -p["f_i"] * p["sin_i"]
+            per_ball = on_rotor(fr, fz, self._R_i, self._position + sg * 0.5 * self._dz0)
+            # Inner-race control: the friction lambda_i M_G / D on the ball, along
+            # (sin alpha_i, -cos alpha_i), is returned to the inner ring at the inner contact
+            # point, the ball centre less D/2 along the inner contact normal.
+            t_f = 2.0 * self.c.inner_control * mg
+            rad_c = self._R_o + p["x_r"] - 0.5 * d * p["cos_i"]
+            ax_c = ax_o + sg * (p["x_z"] - 0.5 * d * p["sin_i"])
+            per_ball = per_ball + on_rotor(-t_f * p["sin_i"], t_f * p["cos_i"], rad_c, ax_c)
+        else:
+            # The balls push the outer ring with f_o (cos alpha_o, sin alpha_o); under
+            # outer-race control the friction lambda_o M_G / D on the ball, along
+            # (-sin alpha_o, cos alpha_o), is returned at the outer contact point, the ball
+            # centre plus D/2 along the outer contact normal.
+            fr, fz = p["f_o"] * p["cos_o"], p["f_o"] * p["sin_o"]
+            per_ball = on_rotor(fr, fz, self._R_o, ax_o)
+            t_f = 2.0 * (1.0 - self.c.inner_control) * mg
+            rad_c = self._R_o + p["x_r"] + 0.5 * d * p["cos_o"]
+            ax_c = ax_o + sg * (p["x_z"] + 0.5 * d * p["sin_o"])
+            per_ball = per_ball + on_rotor(t_f * p["sin_o"], -t_f * p["cos_o"], rad_c, ax_c)
         return np.add.reduceat(per_ball, self._starts, axis=1).T, ok
 
     def _stiffness(self):
@@ -604,13 +623,14 @@ def _ball_sensitivity(inp, c, x):
     return out
 
 
-def preload_offset(g: Geometry, load, speed, centrifugal=True, gyroscopic=True):
+def preload_offset(g: Geometry, load, speed, centrifugal=True, gyroscopic=True, rotating="inner"):
     """Axial compression `e` (m) that makes the centred bearing carry `load` (N):
     `Z (f_i sin(alpha_i) - lambda_i M_G cos(alpha_i) / D) = P` by Brent's method over the
     converged ball equilibrium."""
     from scipy.optimize import brentq
 
-    c1 = BallConstants([g], [1], speed, 0.0, centrifugal, gyroscopic)
+    wi, wo = (speed, 0.0) if rotating == "inner" else (0.0, speed)
+    c1 = BallConstants([g], [1], wi, wo, centrifugal, gyroscopic)
 
     def excess(e):
         _, _, p, ok = solve_balls(_centred_inputs(g, e), c1)

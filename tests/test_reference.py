@@ -164,3 +164,32 @@ def test_inner_race_control_matches_numpy_reference():
     # The friction term has teeth: the paper's hypothesis differs far above the tolerance.
     outer = _reference.ReferenceRotor.from_model(bj.prepare(bj.presets.jang_jeong_2004()), wav)
     assert abs(outer.cage_speeds[0] / ref.cage_speeds[0] - 1) > 0.05
+
+
+def test_outer_ring_rotation_matches_numpy_reference():
+    """The rotor carrying the outer rings (`rotating="outer"`): the rotor's ring is the
+    controlling one, so the friction 2 M_G / D at the outer contact acts on the rotor; the
+    rigid motion moves the outer groove centres; the race angles of the waviness turn with
+    the outer race. Preload offsets, cage speeds, stiffness and right-hand side with case 1's
+    waviness (outer-race waviness turning, inner still)."""
+    sp = bj.presets.jang_jeong_2004()
+    spindle = bj.Spindle(
+        rotor=sp.rotor,
+        bearings=sp.bearings,
+        positions=sp.positions,
+        contact_signs=sp.contact_signs,
+        speed=sp.speed,
+        preload=sp.preload,
+        rotating="outer",
+    )
+    model = bj.prepare(spindle)
+    wav = bj.presets.jang_jeong_2004_case(2)
+    ref = _reference.ReferenceRotor.from_model(model, wav)
+    for k, bm in enumerate(model.bearings):
+        assert ref.offsets[k] == pytest.approx(float(bm.offset), rel=1e-12)
+        assert ref.cage_speeds[k] == pytest.approx(float(bm.cage_speed), rel=1e-12)
+    k_bj = np.asarray(model.stiffness)
+    assert np.max(np.abs(ref.stiffness - k_bj)) < 1e-10 * np.max(np.abs(k_bj))
+    worst = _compare(model, wav, ref, seed=4)
+    assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
+    assert worst["loads"] < TOL_LOADS, worst
