@@ -12,6 +12,8 @@ Sizes: two spindles (the paper's, and a 12-ball back-to-back pair), three wavine
 states each (two random ~1 um / 1 unit, two realistic ~0.1 um about the operating point).
 """
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -87,6 +89,19 @@ def _compare(model, wav, ref, seed):
     return worst
 
 
+def _assert_matches(model, wav, ref, seed):
+    """The operating point (offsets, cage speeds), the stiffness and the right-hand side and
+    loads of `model` against the reference, recomputed from the inputs alone."""
+    for k, bm in enumerate(model.bearings):
+        assert ref.offsets[k] == pytest.approx(float(bm.offset), rel=1e-12)
+        assert ref.cage_speeds[k] == pytest.approx(float(bm.cage_speed), rel=1e-12)
+    k_bj = np.asarray(model.stiffness)
+    assert np.max(np.abs(ref.stiffness - k_bj)) < 1e-10 * np.max(np.abs(k_bj))
+    worst = _compare(model, wav, ref, seed=seed)
+    assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
+    assert worst["loads"] < TOL_LOADS, worst
+
+
 @pytest.fixture(scope="module")
 def paper_model():
     return bj.prepare(bj.presets.jang_jeong_2004())
@@ -96,15 +111,7 @@ def paper_model():
 def test_rhs_matches_numpy_reference_paper_cases(paper_model, case):
     wav = bj.presets.jang_jeong_2004_case(case)
     ref = _reference.ReferenceRotor.from_model(paper_model, wav)
-    # The operating point, recomputed from the inputs alone.
-    for k, bm in enumerate(paper_model.bearings):
-        assert ref.offsets[k] == pytest.approx(float(bm.offset), rel=1e-12)
-        assert ref.cage_speeds[k] == pytest.approx(float(bm.cage_speed), rel=1e-12)
-    k_bj = np.asarray(paper_model.stiffness)
-    assert np.max(np.abs(ref.stiffness - k_bj)) < 1e-10 * np.max(np.abs(k_bj))
-    worst = _compare(paper_model, wav, ref, seed=case)
-    assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
-    assert worst["loads"] < TOL_LOADS, worst
+    _assert_matches(paper_model, wav, ref, seed=case)
 
 
 @pytest.mark.slow
@@ -145,7 +152,7 @@ def test_external_loads_match_numpy_reference(paper_spindle):
     assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
 
 
-def test_inner_race_control_matches_numpy_reference():
+def test_inner_race_control_matches_numpy_reference(paper_model):
     """Inner-race control (friction 2 M_G / D at the inner contact, on the rotor's ring):
     the preload offset, the operating point, the stiffness and the right-hand side with
     waviness, as for the paper's hypothesis. The paper's spindle at 10000 rpm, where the
@@ -153,43 +160,19 @@ def test_inner_race_control_matches_numpy_reference():
     model = bj.prepare(bj.presets.jang_jeong_2004(race_control="inner"))
     wav = bj.presets.jang_jeong_2004_case(1)
     ref = _reference.ReferenceRotor.from_model(model, wav)
-    for k, bm in enumerate(model.bearings):
-        assert ref.offsets[k] == pytest.approx(float(bm.offset), rel=1e-12)
-        assert ref.cage_speeds[k] == pytest.approx(float(bm.cage_speed), rel=1e-12)
-    k_bj = np.asarray(model.stiffness)
-    assert np.max(np.abs(ref.stiffness - k_bj)) < 1e-10 * np.max(np.abs(k_bj))
-    worst = _compare(model, wav, ref, seed=3)
-    assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
-    assert worst["loads"] < TOL_LOADS, worst
+    _assert_matches(model, wav, ref, seed=3)
     # The friction term has teeth: the paper's hypothesis differs far above the tolerance.
-    outer = _reference.ReferenceRotor.from_model(bj.prepare(bj.presets.jang_jeong_2004()), wav)
+    outer = _reference.ReferenceRotor.from_model(paper_model, wav)
     assert abs(outer.cage_speeds[0] / ref.cage_speeds[0] - 1) > 0.05
 
 
-def test_outer_ring_rotation_matches_numpy_reference():
+def test_outer_ring_rotation_matches_numpy_reference(paper_model):
     """The rotor carrying the outer rings (`rotating="outer"`): the rotor's ring is the
     controlling one, so the friction 2 M_G / D at the outer contact acts on the rotor; the
     rigid motion moves the outer groove centres; the race angles of the waviness turn with
-    the outer race. Preload offsets, cage speeds, stiffness and right-hand side with case 1's
-    waviness (outer-race waviness turning, inner still)."""
-    sp = bj.presets.jang_jeong_2004()
-    spindle = bj.Spindle(
-        rotor=sp.rotor,
-        bearings=sp.bearings,
-        positions=sp.positions,
-        contact_signs=sp.contact_signs,
-        speed=sp.speed,
-        preload=sp.preload,
-        rotating="outer",
-    )
-    model = bj.prepare(spindle)
+    the outer race. Preload offsets, cage speeds, stiffness and right-hand side with case 2's
+    waviness (inner race order 15 still, outer race order 16 turning)."""
+    model = bj.prepare(dataclasses.replace(paper_model.spindle, rotating="outer"))
     wav = bj.presets.jang_jeong_2004_case(2)
     ref = _reference.ReferenceRotor.from_model(model, wav)
-    for k, bm in enumerate(model.bearings):
-        assert ref.offsets[k] == pytest.approx(float(bm.offset), rel=1e-12)
-        assert ref.cage_speeds[k] == pytest.approx(float(bm.cage_speed), rel=1e-12)
-    k_bj = np.asarray(model.stiffness)
-    assert np.max(np.abs(ref.stiffness - k_bj)) < 1e-10 * np.max(np.abs(k_bj))
-    worst = _compare(model, wav, ref, seed=4)
-    assert worst["rates"] < TOL_RHS and worst["accelerations"] < TOL_RHS, worst
-    assert worst["loads"] < TOL_LOADS, worst
+    _assert_matches(model, wav, ref, seed=4)
