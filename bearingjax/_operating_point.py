@@ -130,8 +130,29 @@ class OperatingPoint(eqx.Module):
         q_i, q_o = flat(b.inner_force), flat(b.outer_force)
         # a = a* (3 Q / (sum_rho E'))^(1/3): the common factor (3 / E')^(1/3) cancels.
         num = q_o * ro * jnp.cbrt(q_o) * eo * jnp.cos(flat(ai) - flat(ao))
-        ratio = num / (q_i * ri * jnp.cbrt(q_i) * ei)
+        both = (q_i > 0) & (q_o > 0)  # an unloaded ball has no say (inf where none is loaded)
+        ratio = jnp.where(both, num / jnp.where(both, q_i * ri * jnp.cbrt(q_i) * ei, 1.0), jnp.inf)
         return jnp.min(jnp.reshape(ratio, ai.shape), axis=-1)
+
+    @property
+    def azimuth(self):
+        """Each ball's azimuth `psi_j = 2 pi (j - 1) / Z` (rad, from the x axis towards y):
+        ball 1 at the cage angle 0, where `spindle_operating_point` and the static
+        equilibrium under loads put the balls."""
+        z = self.bearing.n_balls
+        return (2.0 * jnp.pi / z) * jnp.arange(z, dtype=float)
+
+    @property
+    def unloaded(self):
+        """Per ball: True where it touches one race or none (a contact open: `inner_force`
+        or `outer_force` 0), e.g. outside the load zone of a radial load larger than the
+        preload carries (`Spindle(contact_loss="allow")`)."""
+        return ~self.balls.loaded
+
+    @property
+    def max_ball_load(self):
+        """Largest inner contact force over the balls (N): Stribeck's `Q_max`."""
+        return jnp.max(self.balls.inner_force, axis=-1)
 
     def summary(self) -> dict:
         """Plain-float summary (Hz, degrees, N, micrometres) for printing or JSON."""
@@ -153,6 +174,9 @@ class OperatingPoint(eqx.Module):
             "race_control": self.bearing.race_control,
             "traction": float(self.traction),
             "jones_ratio": float(self.jones_ratio),
+            "max_ball_load_n": float(self.max_ball_load),
+            "min_ball_load_n": float(jnp.min(b.inner_force)),
+            "unloaded_balls": int(jnp.sum(self.unloaded)),
         }
 
 
@@ -273,14 +297,30 @@ def _operating_point(
 def spindle_operating_point(spindle: Spindle, q=None, *, throw: bool = True) -> tuple:
     """Operating point of every bearing of a spindle (rotor at displacement `q`, default centred).
 
+    `q="static"`: at the static equilibrium under the spindle's point loads (`spindle.loads`,
+    as [`bearingjax.prepare`][] solves it; the centred rotor without loads), with the balls at
+    the cage angle 0. Under a radial load the ball loads differ round the bearing
+    (`OperatingPoint.max_ball_load`, `.azimuth`), and with `Spindle(contact_loss="allow")`
+    the balls outside the load zone are reported in `OperatingPoint.unloaded`.
+
     **Returns:** tuple of [`bearingjax.OperatingPoint`][], one per bearing, each with its own
-    `result` (from `check_spindle`). **Raises:** as [`bearingjax.operating_point`][] with
-    `throw=True`, naming the bearing.
+    `result` (from `check_spindle`; at `q="static"` the static solve's code first).
+    **Raises:** as [`bearingjax.operating_point`][] with `throw=True`, naming the bearing.
     """
     check_float64()
     if not isinstance(spindle, Spindle):
         raise ValueError(f"spindle must be a Spindle, got {type(spindle).__name__}")
+    static = None
+    if isinstance(q, str):
+        if q != "static":
+            raise ValueError(f"q must be a displacement of shape (5,), None or 'static', got {q!r}")
+        from ._model import prepare  # deferred: the static solve is the time solve's
+
+        static = prepare(spindle, throw=False)
+        q = jnp.zeros(5) if static.static_q is None else static.static_q
     q = jnp.zeros(5) if q is None else jnp.asarray(q, float)
+    if q.shape != (5,):
+        raise ValueError(f"q must have shape (5,) over (x, y, z, theta_x, theta_y), got {q.shape}")
     eq = _check_spindle_jit(spindle, q)
     ops = tuple(
         OperatingPoint(
@@ -288,7 +328,7 @@ def spindle_operating_point(spindle: Spindle, q=None, *, throw: bool = True) -> 
             balls=s,
             axial_offset=e,
             speed=jnp.asarray(spindle.speed, float),
-            result=r,
+            result=r if static is None else combine_results(static.result, r),
             rotating=spindle.rotating,
         )
         for b, s, e, r in zip(spindle.bearings, eq.balls, eq.offsets, eq.results)

@@ -361,7 +361,7 @@ class ReferenceRotor:
         self.flags = (bool(spindle.centrifugal), bool(spindle.gyroscopic))
         self.newton_steps = newton_steps
         self.unconverged_calls = 0
-        preload = _f(spindle.preload)
+        preload = self.preload = _f(spindle.preload)
         pre_speed = self.speed if spindle.preload_mode == "force" else 0.0
         self.offsets = [
             preload_offset(g, preload, pre_speed, *self.flags, rotating=self.rotating)
@@ -577,22 +577,32 @@ class ReferenceRotor:
 
     def static_equilibrium(self, tol=1e-13, max_steps=50):
         """Rotor displacement `q` (m, rad) where the bearing loads at `t = 0` (balls solved to
-        convergence) balance the constant external loads: Newton with a complex-step Jacobian."""
-        q = np.linalg.solve(self.stiffness, self._constant)
-        scale = max(np.max(np.abs(self._constant)), 1.0)
-        for _ in range(max_steps):
-            r = self.loads(0.0, q, waviness=False, steps=None)[0].sum(axis=0) + self._constant
-            jac = np.zeros((5, 5))
-            for j in range(5):
-                dq = q.astype(complex)
-                dq[j] += 1j * _H
-                lo, _ = self.loads(0.0, dq, waviness=False, steps=None)
-                jac[:, j] = lo.sum(axis=0).imag / _H
-            step = np.linalg.solve(jac, -r)
-            q = q + step
-            if np.max(np.abs(r)) < tol * scale:
-                return q
-        raise RuntimeError("numpy reference: the static equilibrium did not converge")
+        convergence) balance the constant external loads: Newton with a complex-step Jacobian,
+        continued in the load (shares doubling from the preload's) where the load is more
+        than the preload (balls unloaded at the equilibrium carry nothing)."""
+        load = float(np.max(np.abs(self._constant)))
+        shares = [1.0]
+        while shares[0] * load > self.preload:
+            shares.insert(0, shares[0] / 2.0)
+        q = shares[0] * np.linalg.solve(self.stiffness, self._constant)
+        scale = max(load, 1.0)
+        for share in shares:
+            for _ in range(max_steps):
+                f = share * self._constant
+                r = self.loads(0.0, q, waviness=False, steps=None)[0].sum(axis=0) + f
+                jac = np.zeros((5, 5))
+                for j in range(5):
+                    dq = q.astype(complex)
+                    dq[j] += 1j * _H
+                    lo, _ = self.loads(0.0, dq, waviness=False, steps=None)
+                    jac[:, j] = lo.sum(axis=0).imag / _H
+                step = np.linalg.solve(jac, -r)
+                q = q + step
+                if np.max(np.abs(r)) < tol * scale:
+                    break
+            else:
+                raise RuntimeError("numpy reference: the static equilibrium did not converge")
+        return q
 
     # -- Eq 23 -----------------------------------------------------------------------------------
     def rhs(self, t, y):

@@ -28,7 +28,9 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
     )
     contact_lost = (
         "A ball lost contact with a race (an unloaded ball): the preload is too small for the "
-        "speed, the load or the waviness; increase the preload or reduce the waviness or speed."
+        "speed, the load or the waviness; increase the preload or reduce the waviness or "
+        "speed, or, where balls do unload (a radial load beyond the preload), let them: "
+        "Spindle(contact_loss='allow')."
     )
     preload_not_carried = (
         "The axial preload cannot be carried by the bearing at this speed (no axial offset "

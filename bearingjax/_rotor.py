@@ -108,6 +108,15 @@ class Spindle(eqx.Module):
       (1x); default none (the paper). [`bearingjax.prepare`][] solves the static equilibrium
       under the point loads (`RotorModel.static_q`, where `simulate` starts); the
       frequency-domain paths (`linearise`, `spectral_model`) refuse a spindle with loads.
+    - `contact_loss`: what a ball that loses a contact (touches one race or none) means
+      (static). `"refuse"` (default): the point has no operating point, code `contact_lost`
+      (the preload cannot carry the load). `"allow"`: it is physics, as under a radial load
+      larger than the preload carries, where part of the balls unload (Stribeck's load
+      zone). The static equilibrium (`prepare`, `natural_frequencies`,
+      `spindle_operating_point(q="static")`) and `simulate` then succeed with the unloaded
+      balls carrying no load, reported per ball (`OperatingPoint.unloaded`,
+      `SimulationResult.min_contact_load` of 0). The frequency-domain paths still refuse
+      points that unload a ball, whose linearisation does not hold there.
     """
 
     rotor: Rotor
@@ -121,6 +130,7 @@ class Spindle(eqx.Module):
     centrifugal: bool = eqx.field(static=True, default=True)
     gyroscopic: bool = eqx.field(static=True, default=True)
     loads: tuple = eqx.field(default=(), converter=check_loads)
+    contact_loss: str = eqx.field(static=True, default="refuse")
 
     def __check_init__(self):
         if not isinstance(self.rotor, Rotor):
@@ -147,6 +157,7 @@ class Spindle(eqx.Module):
         if self.rotating not in ("inner", "outer"):
             raise ValueError(f"rotating must be 'inner' or 'outer', got {self.rotating!r}")
         check_preload_mode(self.preload_mode)
+        check_contact_loss(self.contact_loss)
         if sum(self.contact_signs) != 0:
             raise ValueError(
                 "contact_signs: with preload only (no external axial load) the bearings must "
@@ -218,6 +229,16 @@ class Spindle(eqx.Module):
     def with_speed_rpm(self, speed_rpm) -> "Spindle":
         """The same spindle at another speed (rev/min)."""
         return eqx.tree_at(lambda s: s.speed, self, as_float(speed_rpm * 2.0 * np.pi / 60.0))
+
+
+CONTACT_LOSSES = ("refuse", "allow")
+
+
+def check_contact_loss(contact_loss) -> str:
+    """`contact_loss` if it is one of `CONTACT_LOSSES`, else ValueError naming them."""
+    if contact_loss not in CONTACT_LOSSES:
+        raise ValueError(f"contact_loss must be one of {CONTACT_LOSSES}, got {contact_loss!r}")
+    return contact_loss
 
 
 def ball_azimuths(n_balls: int, cage_angle=0.0):
@@ -312,11 +333,11 @@ def combine_results(*results):
     return _item(value)
 
 
-def ball_result(balls: BallState, batch_ndim: int = 1):
+def ball_result(balls: BallState, batch_ndim: int = 1, contact_loss: str = "refuse"):
     """Code of a set of solved balls (the last `batch_ndim` axes are the balls):
     `ball_equilibrium_not_converged` if a force balance failed, else `contact_lost` if a
-    converged ball touches only one race (or none), else `nonfinite_value` if a value is
-    NaN/inf."""
+    converged ball touches only one race (or none; not with `contact_loss="allow"`), else
+    `nonfinite_value` if a value is NaN/inf."""
     axes = tuple(range(-batch_ndim, 0))
     finite = (
         jnp.isfinite(balls.inner_force)
@@ -325,7 +346,10 @@ def ball_result(balls: BallState, batch_ndim: int = 1):
     )
     return first_failure(
         (~jnp.all(balls.converged, axis=axes), RESULTS.ball_equilibrium_not_converged),
-        (~jnp.all(balls.loaded, axis=axes), RESULTS.contact_lost),
+        (
+            ~jnp.all(balls.loaded, axis=axes) & (contact_loss == "refuse"),
+            RESULTS.contact_lost,
+        ),
         (~jnp.all(finite, axis=axes), RESULTS.nonfinite_value),
     )
 
@@ -368,7 +392,10 @@ def check_spindle(spindle: "Spindle", q=None, offsets=None) -> SpindleEquilibriu
         guesses = None
         pre_results = [first_failure((~jnp.isfinite(e), RESULTS.nonfinite_value)) for e in offsets]
     _, states = _bearing_loads(spindle, q, offsets, guesses=guesses)
-    results = tuple(combine_results(p, ball_result(s)) for p, s in zip(pre_results, states))
+    results = tuple(
+        combine_results(p, ball_result(s, contact_loss=spindle.contact_loss))
+        for p, s in zip(pre_results, states)
+    )
     return SpindleEquilibrium(offsets=offsets, balls=states, results=results, guesses=guesses)
 
 

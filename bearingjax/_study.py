@@ -18,7 +18,7 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
     positions_mm = [-40.0, 40.0] # from the mass centre
     arrangement = "face_to_face" # or contact_signs = [-1, 1]
     speed_rpm, preload_n, rotating ("inner"/"outer"), preload_mode ("force"/"position"),
-    centrifugal, gyroscopic (booleans)
+    centrifugal, gyroscopic (booleans), contact_loss ("refuse"/"allow": unloaded balls)
     [[spindle.load]]             # external loads on the rotor, any number
     kind = "point"               # force_n = [Fx, Fy, Fz], station_mm = 0, moment_nm = [Mx, My]
     kind = "unbalance"           # mass_eccentricity_g_mm, station_mm, phase_deg (1x)
@@ -119,6 +119,7 @@ _SPINDLE_KEYS = (
     "preload_mode",
     "centrifugal",
     "gyroscopic",
+    "contact_loss",
     "load",
 )
 _LOAD_KEYS = {
@@ -353,7 +354,11 @@ def _spindle_from(src, data):
             if not isinstance(s[k], bool):
                 raise ConfigError(f"{_where(src, 'spindle')} {k}: expected true or false")
             kw[k] = s[k]
-    for k, ch in (("rotating", ("inner", "outer")), ("preload_mode", ("force", "position"))):
+    for k, ch in (
+        ("rotating", ("inner", "outer")),
+        ("preload_mode", ("force", "position")),
+        ("contact_loss", ("refuse", "allow")),
+    ):
         if k in s:
             kw[k] = _choice(src, "spindle", k, s[k], ch)
     if "load" in s:

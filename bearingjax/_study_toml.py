@@ -105,6 +105,7 @@ def to_toml(spindle: Spindle, waviness=None, simulation=None, output=None, title
             "preload_mode": spindle.preload_mode,
             "centrifugal": spindle.centrifugal,
             "gyroscopic": spindle.gyroscopic,
+            "contact_loss": spindle.contact_loss,
         },
     )
     for ld in spindle.loads:  # gravity is written as the point load it is

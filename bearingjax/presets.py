@@ -57,9 +57,11 @@ def jang_jeong_2004(
     gyroscopic: bool = True,
     preload: float = 10e3,
     race_control: str = "outer",
+    **kwargs,
 ) -> Spindle:
     """The paper's spindle (Tables 1-2): two bearings 80 mm apart about the mass centre,
-    10 kN axial preload, 10000 rpm, inner rings rotating.
+    10 kN axial preload, 10000 rpm, inner rings rotating. Other keywords go to the
+    [`bearingjax.Spindle`][]'s fields (e.g. `loads`, `contact_loss`).
 
     **Arrangement.** Not stated in the paper. With the Table 1-2 data, face-to-face gives
     rocking modes at 626/714 Hz against the paper's 657/745 Hz, back-to-back 1928/2016 Hz;
@@ -75,6 +77,7 @@ def jang_jeong_2004(
         arrangement=arrangement,
         centrifugal=centrifugal,
         gyroscopic=gyroscopic,
+        **kwargs,
     )
 
 

@@ -2,6 +2,8 @@
 the unbalance's 1x response against the rotor's frequency response, and the varying-compliance
 lines at Z f_c that a radial load makes in a perfect bearing."""
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -78,11 +80,19 @@ def test_loads_are_checked_and_refused_where_they_do_not_apply(paper_spindle):
         )
     assert chunk_model is lm and spec.levels == "record"
     assert spec.transient == spec.settle == pytest.approx(settle_time(lm)) and spec.settle > 0
-    # A load the preload cannot carry unloads balls: a code, or an error that names it.
-    heavy = _loaded(paper_spindle, bj.PointLoad((0.0, -2e5, 0.0)))
+    # A load the preload cannot carry unloads balls: a code, or an error that names it (and
+    # the way out). (On the 10 kN preload even 200 kN keeps every ball loaded: reached by
+    # continuation in the load, 809 N the least ball load, 33 kN the largest.)
+    heavy = dataclasses.replace(
+        _loaded(paper_spindle, bj.PointLoad((0.0, -5e3, 0.0))), preload=200.0
+    )
     assert bj.code_names(bj.prepare(heavy, throw=False).result).item() == "contact_lost"
-    with pytest.raises(bj.SolverError, match="contact"):
+    with pytest.raises(bj.SolverError, match="contact_loss='allow'"):  # the way out
         bj.prepare(heavy)
+    with pytest.raises(ValueError, match="contact_loss must be one of"):
+        bj.presets.jang_jeong_2004(contact_loss="ignore")
+    with pytest.raises(ValueError, match="'static'"):
+        bj.spindle_operating_point(paper_spindle, q="loaded")
 
 
 @pytest.mark.slow
@@ -183,3 +193,104 @@ def test_natural_frequencies_about_the_loaded_equilibrium(paper_spindle):
         assert b.frequency == pytest.approx(a.frequency, rel=1e-9)
     with pytest.raises(ValueError, match="offsets cannot be given"):
         bj.natural_frequencies(spl, offsets=[1e-5, 1e-5])
+
+
+def test_stribeck_load_zone_with_unloaded_balls():
+    """Stribeck's load distribution: a radial load on a bearing at zero clearance (a 1 N
+    preload only closes the contacts) at rest unloads the balls outside a 180 deg load zone
+    (`contact_loss="allow"`), the ball loads follow `Q_max cos(psi)^1.5` and
+    `Q_max = F_r / (Z J_r cos(alpha))` with the load-zone integral `J_r(0.5)`: 4.37 F_r /
+    (Z cos alpha) for many balls (Harris & Kotzalas, *Essential Concepts*, ch. 7), and
+    `Z / sum cos(psi_j)^2.5` over the loaded balls for 16 of them (4.368 with a ball on the
+    load line)."""
+    f = 4000.0  # N at the centre: 2 kN a bearing
+    load = (bj.PointLoad((0.0, -f, 0.0)),)
+    sp = bj.presets.jang_jeong_2004(preload=1.0, speed_rpm=0.0, loads=load, contact_loss="allow")
+    ops = bj.spindle_operating_point(sp, q="static")
+    for op in ops:
+        z = op.bearing.n_balls
+        q = np.asarray(op.balls.inner_force)
+        psi = np.asarray(op.azimuth)
+        c = np.cos(psi - 1.5 * np.pi)  # the load points along -y, psi = 270 deg
+        j = int(np.argmax(q))
+        assert psi[j] == pytest.approx(1.5 * np.pi)
+        cos_a = float(np.cos(op.balls.inner_contact_angle[j]))
+        ratio = float(op.max_ball_load) * z * cos_a / (0.5 * f)
+        discrete = z / np.sum(np.clip(c, 0.0, None) ** 2.5)
+        assert discrete == pytest.approx(4.368, abs=1e-3)
+        assert ratio == pytest.approx(discrete, rel=2e-3), ratio  # measured 4.3714
+        assert ratio == pytest.approx(4.37, rel=3e-3)
+        # The load zone: the balls with cos(psi) < 0 are unloaded; those at +-90 deg carry
+        # only the preload's share (0.1 N), the others Q_max cos^1.5 (to 1e-3 of Q_max:
+        # the contact angle varies round the bearing).
+        assert list(np.asarray(op.unloaded)) == list(c < -1e-9)
+        assert np.all(q[c < -1e-9] == 0.0)
+        assert np.max(np.abs(q / q[j] - np.clip(c, 0.0, None) ** 1.5)) < 1e-3
+        s = op.summary()
+        assert s["unloaded_balls"] == 7 and s["max_ball_load_n"] == pytest.approx(q[j])
+        assert s["min_ball_load_n"] == 0.0 and np.isfinite(s["jones_ratio"])
+    # By default the same point is refused (`test_loads_are_checked_and_refused...`).
+
+
+def test_unloaded_balls_at_speed_match_the_reference():
+    """A radial load 25x the preload at 10000 rpm: 7 balls of each bearing lose the inner
+    contact (held on the outer race by the centrifugal force); the static equilibrium
+    (continued in the load: the first-order guess is far off) and the ball loads equal the
+    numpy reference's, solved independently, to round-off."""
+    from bearingjax import _reference
+
+    load = (bj.PointLoad((0.0, -5000.0, 0.0)),)
+    sp = bj.presets.jang_jeong_2004(preload=200.0, loads=load, contact_loss="allow")
+    model = bj.prepare(sp)
+    op = bj.spindle_operating_point(sp, q="static")[0]
+    assert int(np.sum(np.asarray(op.unloaded))) == 7
+    assert float(jnp.min(op.balls.outer_force)) > 0  # the centrifugal force holds them
+    ref = _reference.ReferenceRotor(sp)
+    q_ref = ref.static_equilibrium()
+    q = np.asarray(model.static_q)
+    assert np.max(np.abs(q - q_ref)) < 1e-9 * abs(q_ref[1]), (q, q_ref)
+    _, _, parts, ok, _, _ = ref.balls(0.0, q_ref, waviness=False, steps=None)
+    assert ok
+    f_ref = parts["f_i"][: op.bearing.n_balls]
+    assert np.max(np.abs(np.asarray(op.balls.inner_force) - f_ref)) < 1e-8 * np.max(f_ref)
+    assert np.all(f_ref[np.asarray(op.unloaded)] == 0.0)
+
+
+def test_contact_loss_and_loads_round_trip_through_study_files(tmp_path):
+    load = (bj.PointLoad((0.0, -5000.0, 0.0), 0.01), bj.Unbalance(2e-5, 0.02, 0.3))
+    sp = bj.presets.jang_jeong_2004(preload=200.0, loads=load, contact_loss="allow")
+    path = tmp_path / "s.toml"
+    path.write_text(bj.to_toml(sp))
+    back = bj.load_config(path).spindle
+    assert back.contact_loss == "allow" and len(back.loads) == 2
+    assert np.allclose(np.asarray(back.loads[0].force), [0.0, -5000.0, 0.0])
+    assert float(back.loads[1].phase) == pytest.approx(0.3)
+    path.write_text(path.read_text().replace('contact_loss = "allow"', 'contact_loss = "skip"'))
+    with pytest.raises(bj.ConfigError, match="contact_loss: 'skip' is not one of refuse, allow"):
+        bj.load_config(path)
+
+
+@pytest.mark.slow
+def test_simulate_with_unloaded_balls_makes_strong_varying_compliance_lines():
+    """`simulate` with balls leaving and entering the load zone (`contact_loss="allow"`,
+    5 kN on a 200 N preload at 10000 rpm, no waviness): it succeeds, reports the lost
+    contacts (`min_contact_load` 0), carries the load on average, and the bearing force
+    holds lines at multiples of Z f_c only, far stronger than with every ball loaded
+    (`test_radial_load_makes_the_varying_compliance_lines`: 4.5e-3 N at 15 kN)."""
+    f = 5000.0
+    sp = bj.presets.jang_jeong_2004(
+        preload=200.0, loads=(bj.PointLoad((0.0, -f, 0.0)),), contact_loss="allow"
+    )
+    z = sp.bearings[0].n_balls
+    fc = float(bj.spindle_operating_point(sp)[0].cage_frequency)
+    model = bj.prepare(sp, damping=bj.modal_damping(sp, 0.02))
+    res = bj.simulate(model, None, duration=4 / fc, transient=0.02, sample_rate=8 * z * fc)
+    assert res.success and np.all(np.asarray(res.min_contact_load) == 0.0)
+    t = np.asarray(res.ts)
+    fy = np.asarray(res.loads[:, 0, 1])
+    assert np.mean(fy) == pytest.approx(0.5 * f, rel=1e-3)
+    proj = lambda n: 2 * abs(np.mean(fy * np.exp(-2j * np.pi * n * fc * t)))  # noqa: E731
+    line = proj(z)
+    off = max(proj(n) for n in (1, 2, z // 2, z - 1, z + 1))
+    assert line > 1e-5 * f, line
+    assert off < 1e-2 * line, (off, line)
