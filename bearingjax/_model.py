@@ -158,7 +158,7 @@ def prepare(
         raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
     model = _with_ball_batch(_prepare(spindle, c, dmat, int(newton_steps), layout))
     if has_point_loads(spindle.loads):
-        from ._dynamics import static_equilibrium  # the time solve's load function
+        from ._static import static_equilibrium  # the time solve's load function
 
         model = static_equilibrium(model)
     if throw:
