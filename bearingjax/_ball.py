@@ -393,25 +393,6 @@ def _corrected_newton(u, inp: BallInputs, ctx: BallContext, steps: int, unroll: 
     return jax.lax.cond(jnp.any(need), polish, lambda u: u, u)
 
 
-def _onto_outer_race(u_r, u_z, inp, ctx, active):
-    """A ball touching neither race (inside the lens of the two grooves, as a guess from the
-    linear prediction puts an unloaded ball) has a residual that does not depend on its
-    position (its centrifugal force): no Newton step leads out. It is moved radially from
-    the outer groove centre onto the outer race, deflected by what carries F_c there (as
-    `initial_guess` starts), from where Newton finds its equilibrium."""
-    if isinstance(inp, PressedInputs) or not ctx.centrifugal:
-        return u_r, u_z  # pressed: the inner force is given; no F_c: a free ball is balanced
-    a = ctx.length_scale
-    rho = jnp.sqrt(u_r * u_r + u_z * u_z)
-    vr, vz = inp.delta_r / a - u_r, inp.delta_z / a - u_z
-    free = (rho * a <= inp.outer_offset) & (jnp.sqrt(vr * vr + vz * vz) * a <= inp.inner_offset)
-    wc0 = 0.5 * (ctx.inner_speed + ctx.outer_speed)
-    fc0 = ctx.ball_mass * ctx.outer_groove_centre_radius * wc0**2
-    target = (inp.outer_offset + (fc0 / ctx.outer_hertz_constant) ** (2.0 / 3.0)) / a
-    scale = jnp.where(free & active & (fc0 > 0), target / rho, 1.0)
-    return u_r * scale, u_z * scale
-
-
 def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int, active=None):
     """Globalised Newton for the statics: exact Jacobian, backtracking line search on the
     squared residual norm (Armijo), iterated per ball until the full Newton step is below
@@ -434,30 +415,12 @@ def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int, active=
 
     def body(c):
         i, u_r, u_z, active = c
-        u_r, u_z = _onto_outer_race(u_r, u_z, inp, ctx, active)
-        (r_r, r_z), (j_rr, j_rz, j_zr, j_zz) = _jacobian(u_r, u_z, inp, ctx)
-        # Step in polar coordinates about the outer groove centre, u = rho (cos, sin) theta.
-        # A ball held by the outer contact alone (unloaded, at low speed, by 0.01-1 N of F_c)
-        # has a tangential stiffness f_o / L ~1e-4 of the normal one: a Cartesian step along
-        # that tangent leaves the groove (the line search stalls), a step in theta follows it.
-        rho = jnp.sqrt(u_r * u_r + u_z * u_z)
-        cr, sr = u_r / rho, u_z / rho
-        jp = (
-            j_rr * cr + j_rz * sr,
-            rho * (j_rz * cr - j_rr * sr),
-            j_zr * cr + j_zz * sr,
-            rho * (j_zz * cr - j_zr * sr),
-        )
-        d_rho, d_th = _solve2(jp, r_r, r_z)
+        (r_r, r_z), j = _jacobian(u_r, u_z, inp, ctx)
+        d_r, d_z = _solve2(j, r_r, r_z)
         f0 = sq(r_r, r_z)
 
-        def point(t):
-            rt, th = rho - t * d_rho, -t * d_th
-            ct, st = jnp.cos(th), jnp.sin(th)
-            return rt * (cr * ct - sr * st), rt * (sr * ct + cr * st)
-
         def trial(t):
-            return sq(*_scaled_residual(*point(t), inp, ctx))
+            return sq(*_scaled_residual(u_r - t * d_r, u_z - t * d_z, inp, ctx))
 
         def accept(t, f):
             return (f <= (1.0 - _ARMIJO * t) * f0) | ~active | (f0 == 0.0)
@@ -476,9 +439,7 @@ def _damped_newton(u, inp: BallInputs, ctx: BallContext, max_steps: int, active=
 
         _, t, _ = jax.lax.while_loop(bt_cond, bt_body, (0, t, ok))
         t = jnp.where(active, t, 0.0)
-        n_r, n_z = point(t)
-        step_r = jnp.where(active, u_r - n_r, 0.0)
-        step_z = jnp.where(active, u_z - n_z, 0.0)
+        step_r, step_z = t * d_r, t * d_z
         small = (t == 1.0) & (jnp.maximum(jnp.abs(step_r), jnp.abs(step_z)) < _STEP_TOLERANCE)
         stuck = ~jnp.isfinite(step_r + step_z)
         step_r = jnp.where(stuck, 0.0, step_r)

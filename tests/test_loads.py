@@ -232,26 +232,6 @@ def test_stribeck_load_zone_with_unloaded_balls():
     # By default the same point is refused (`test_loads_are_checked_and_refused...`).
 
 
-def test_unloaded_balls_from_rest_to_high_speed():
-    """8 kN on light and heavy preloads from rest to 20000 rpm: every static equilibrium is
-    found (balls held by their centrifugal force alone at low speed, or wedged in the
-    clearance) and balances the load to 1e-8; the light preloads unload balls."""
-    load = (bj.PointLoad((0.0, -8000.0, 0.0)),)
-    for preload, rpms in ((200.0, (0.0, 100.0, 1000.0, 3000.0, 20000.0)), (2000.0, (100.0,))):
-        for rpm in rpms:
-            sp = bj.presets.jang_jeong_2004(
-                preload=preload, speed_rpm=rpm, loads=load, contact_loss="allow"
-            )
-            m = bj.prepare(sp)
-            ld, ok = bearing_loads_at(m, 0.0, m.static_q, None)
-            assert bool(ok), (preload, rpm)
-            total = np.asarray(ld).sum(axis=0) + np.array([0.0, -8000.0, 0.0, 0.0, 0.0])
-            assert np.max(np.abs(total)) < 1e-8 * 8000.0, (preload, rpm, total)
-            op = bj.spindle_operating_point(sp, q=m.static_q)[0]
-            if preload == 200.0 and rpm in (0.0, 3000.0, 20000.0):
-                assert int(np.sum(np.asarray(op.unloaded))) >= 5, (preload, rpm)
-
-
 def test_unloaded_balls_at_speed_match_the_reference():
     """A radial load 25x the preload at 10000 rpm: 7 balls of each bearing lose the inner
     contact (held on the outer race by the centrifugal force); the static equilibrium
