@@ -228,8 +228,11 @@ def vector_field(t, y, args):
     loads, ok = bearing_loads_at(model, t, q, wavinesses)
     # Multiply-and-reduce rather than dots (5x5: a library call each on XLA:CPU).
     force = loads.sum(axis=0) - ((model.gyro + model.damping) * v).sum(axis=1)
-    if model.spindle.loads:  # static: a spindle without loads keeps its program
-        force = force + external_load(model.spindle.loads, model.spindle.speed, t)
+    sp = model.spindle
+    if sp.loads:  # static: a spindle without loads keeps its program
+        force = force + external_load(sp.loads, sp.speed, t)
+    if sum(sp.contact_signs) != 0:  # static: the thrust that holds unopposed bearings
+        force = force.at[2].add(sp.thrust)
     acc = (model.mass_inv * force).sum(axis=1)
     dy = jnp.concatenate([v / sq, acc / sv])
     # A ball solve that did not converge makes the step fail (NaN -> rejected step).

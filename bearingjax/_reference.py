@@ -438,6 +438,11 @@ class ReferenceRotor:
                 r = np.array([0.0, 0.0, zs])
                 m_xyz = np.cross(r, f)
                 self._constant += np.array([f[0], f[1], f[2], m_xyz[0] + mom[0], m_xyz[1] + mom[1]])
+        if sum(self.signs) != 0:
+            # Unopposed bearings (a tandem pair, a single bearing on a rig): the thrust that
+            # holds the centred rotor, from this model's own ball loads there.
+            lo, _ = self.loads(0.0, np.zeros(5), waviness=False, steps=None, start="warm")
+            self._constant[2] -= lo.sum(axis=0)[2]
 
     @classmethod
     def from_model(cls, model, wavinesses=None, **kw):

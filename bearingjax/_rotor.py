@@ -62,7 +62,8 @@ class Rotor(eqx.Module):
     def __check_init__(self):
         require("mass (kg)", self.mass, 0.0)
         require("transverse_inertia (kg m^2)", self.transverse_inertia, 0.0)
-        require("polar_inertia (kg m^2)", self.polar_inertia, 0.0)
+        # 0 is allowed: a body that does not spin (the outer ring of the ISO 15242 rig).
+        require("polar_inertia (kg m^2)", self.polar_inertia, 0.0, low_open=False)
 
     @property
     def mass_matrix(self) -> Array:
@@ -88,7 +89,7 @@ class Rotor(eqx.Module):
 
 
 class Spindle(eqx.Module):
-    """A rigid rotor on two or more ball bearings, at one speed, with axial preload.
+    """A rigid rotor on one or more ball bearings, at one speed, with axial preload.
 
     **Fields:**
 
@@ -98,7 +99,9 @@ class Spindle(eqx.Module):
     - `contact_signs`: contact-angle sign of each bearing, `+1` or `-1` (static); see
       `ARRANGEMENTS` and [`bearingjax.Spindle.two_bearing`][].
     - `speed`: rotor speed `Omega` (rad/s).
-    - `preload`: axial preload carried by every bearing (N).
+    - `preload`: axial preload carried by every bearing (N). Where the contact signs do not
+      cancel (a tandem pair, a single bearing) an external thrust holds it:
+      [`bearingjax.Spindle.thrust`][].
     - `rotating`: `"inner"` (default, the paper) or `"outer"` ring on the rotor (static).
     - `preload_mode`: `"force"` (the offset is re-solved at the operating speed, a spring
       preload) or `"position"` (the offset that gives `preload` at rest is kept fixed).
@@ -144,8 +147,8 @@ class Spindle(eqx.Module):
         for k, p in enumerate(self.positions):
             require(f"positions[{k}] (m)", p)
         n = len(self.bearings)
-        if n < 2:
-            raise ValueError(f"bearings: a rigid 5-DOF rotor needs two or more, got {n}")
+        if n < 1:
+            raise ValueError("bearings: give one or more")
         if len(self.positions) != n or len(self.contact_signs) != n:
             raise ValueError(
                 f"positions ({len(self.positions)}) and contact_signs "
@@ -158,11 +161,6 @@ class Spindle(eqx.Module):
             raise ValueError(f"rotating must be 'inner' or 'outer', got {self.rotating!r}")
         check_preload_mode(self.preload_mode)
         check_contact_loss(self.contact_loss)
-        if sum(self.contact_signs) != 0:
-            raise ValueError(
-                "contact_signs: with preload only (no external axial load) the bearings must "
-                "oppose each other axially (as many +1 as -1)"
-            )
         require("speed (rad/s)", self.speed, 0.0, low_open=False)
         require("preload (N)", self.preload, 0.0)
         ps = [concrete(p) for p in self.positions]
@@ -225,6 +223,17 @@ class Spindle(eqx.Module):
             )
             for b in self.bearings
         )
+
+    @property
+    def thrust(self) -> Array:
+        """The constant axial force (N) on the rotor that holds every bearing at `preload`:
+        `preload * sum(contact_signs)`, zero where the bearings oppose each other (as many
+        `+1` as `-1`, the paper). Where they do not, a tandem pair or a single bearing (the
+        ISO 15242 rig, [`bearingjax.presets.iso15242_rig`][]), an external thrust carries the
+        preload: a constant axial force on the rotor's axis (a spring or dead-weight load,
+        as on the rig), added to the equations of motion (and to [`bearingjax.PointLoad`][]s,
+        if any)."""
+        return jnp.asarray(self.preload, float) * float(sum(self.contact_signs))
 
     def with_speed_rpm(self, speed_rpm) -> "Spindle":
         """The same spindle at another speed (rev/min)."""

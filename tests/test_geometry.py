@@ -74,7 +74,13 @@ def test_invalid_loads_and_spindles_are_refused(paper_bearing):
     rotor = bj.presets.jang_jeong_2004_rotor()
     with pytest.raises(ValueError, match="arrangement must be"):
         bj.Spindle.two_bearing(rotor, paper_bearing, 0.08, 1e4, 1e4, arrangement="sideways")
-    with pytest.raises(ValueError, match="needs two or more"):
-        bj.Spindle(rotor, (paper_bearing,), (0.0,), (1.0,), 1000.0, 1e4)
+    with pytest.raises(ValueError, match="bearings: give one or more"):
+        bj.Spindle(rotor, (), (), (), 1000.0, 1e4)
+    # One bearing is a spindle (the ISO 15242 rig); its thrust carries the preload.
+    one = bj.Spindle(rotor, (paper_bearing,), (0.0,), (-1.0,), 1000.0, 1e4)
+    assert float(one.thrust) == -1e4
     with pytest.raises(ValueError, match="mass"):
         bj.Rotor(mass=0.0, transverse_inertia=1.0, polar_inertia=1.0)
+    bj.Rotor(mass=1.0, transverse_inertia=1.0, polar_inertia=0.0)  # a body that does not spin
+    with pytest.raises(ValueError, match=r"polar_inertia \(kg m\^2\) = -1 .* \[0, inf\)"):
+        bj.Rotor(mass=1.0, transverse_inertia=1.0, polar_inertia=-1.0)
