@@ -1,5 +1,7 @@
 """Ready-made systems from the literature."""
 
+import numpy as np
+
 from ._geometry import BallBearing, Material
 from ._rotor import Rotor, Spindle
 
@@ -112,3 +114,67 @@ def jang_jeong_2004_case(case: int, amplitude: float = 1e-6, ball_phases="random
             Waviness(z, outer_radial=RaceWaviness.single(16, amplitude)),
         )
     raise ValueError(f"case must be 1 or 2, got {case!r}")
+
+
+# ISO 15242 rig (see `iso15242_rig`): the axial test loads we use (N), by bearing size. Our
+# choice for these sizes, light enough to leave the contact stress far below service; ISO
+# 15242-2 tabulates its loads by the bearing's outside diameter (its table was not available
+# to us): set `axial_load` from the edition your test follows.
+ISO15242_AXIAL_LOADS = {"6304": 100.0, "7008": 150.0}
+
+
+def bearing_6304(material: Material | None = None) -> BallBearing:
+    """A 6304-size deep-groove ball bearing (bore 20 mm, outside 52 mm): 7 balls of 9.525 mm
+    (3/8 in) on a 36 mm pitch circle, groove radii 52 % (inner) and 53 % (outer) of the
+    ball's diameter, 12 um diametral clearance (the normal group's middle). Representative
+    values, not a maker's data; the free contact angle is 9.1 deg."""
+    return BallBearing.from_mm(
+        n_balls=7,
+        ball_diameter=9.525,
+        pitch_diameter=36.0,
+        inner_groove_radius=0.52 * 9.525,
+        outer_groove_radius=0.53 * 9.525,
+        diametral_clearance=0.012,
+        material=material,
+    )
+
+
+def iso15242_rig(
+    bearing: BallBearing | None = None,
+    axial_load: float = ISO15242_AXIAL_LOADS["6304"],
+    speed_rpm: float = 1800.0,
+    outer_ring_mass: float = 0.063,
+    outer_ring_inertia: float = 2.0e-5,
+    **kwargs,
+) -> Spindle:
+    """A bearing on an ISO 15242 vibration rig: the inner ring driven at `speed_rpm` (1800
+    rpm, the standard's) by a spindle stiff enough to count as rigid, an axial load (N) on
+    the outer ring, which is otherwise free; the pickup reads the outer ring's radial
+    velocity, judged in [`bearingjax.iso15242_bands`][].
+
+    **Model.** The moving body is the outer ring (`outer_ring_mass` kg, transverse inertia
+    `outer_ring_inertia` kg m^2 about its centre; defaults: a 6304's ring, 63 g), on one
+    bearing at its centre; it does not spin (polar inertia 0: no gyroscopic coupling). The
+    ball forces depend on the inner ring's displacement relative to the outer ring, so the
+    generalised coordinate `q` of every result is that relative displacement: the outer ring
+    moves by `-q` (the pickup's velocity is `-v_x`, the same band levels), and the bearing
+    loads are those on the inner ring. The axial load is a constant thrust
+    ([`bearingjax.Spindle.thrust`][]) that holds the bearing at `axial_load` (the
+    spindle's `preload`), as the rig's load (spring or pneumatic) does: `preload_mode`
+    `"force"`.
+
+    **Arguments:** `bearing` (default [`bearingjax.presets.bearing_6304`][]); `axial_load`
+    (N; see `ISO15242_AXIAL_LOADS`: 100 N for a 6304 size, 150 N for a 7008 size, our
+    choice); other keywords go to the [`bearingjax.Spindle`][]'s fields.
+    """
+    if bearing is None:
+        bearing = bearing_6304()
+    return Spindle(
+        rotor=Rotor(mass=outer_ring_mass, transverse_inertia=outer_ring_inertia, polar_inertia=0.0),
+        bearings=(bearing,),
+        positions=(0.0,),
+        contact_signs=(1.0,),
+        speed=speed_rpm * 2.0 * np.pi / 60.0,
+        preload=axial_load,
+        **kwargs,
+    )

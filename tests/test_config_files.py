@@ -32,6 +32,19 @@ def test_example_files_are_the_paper_cases(case):
     assert study.output == (EXAMPLES / f"out/case{case}").resolve()
 
 
+def test_iso_rig_example_is_the_preset():
+    """examples/iso15242_rig.toml is `presets.iso15242_rig()` (one bearing, the test load its
+    thrust), with a spectral Monte Carlo judged on the three ISO 15242 bands at once."""
+    study = load_config(EXAMPLES / "iso15242_rig.toml")
+    _leaves_equal(study.spindle, bj.presets.iso15242_rig())
+    assert float(study.spindle.thrust) == bj.presets.ISO15242_AXIAL_LOADS["6304"]
+    mc = study.monte_carlo
+    assert mc["method"] == "spectral"
+    assert sorted(mc["limits"]) == [f"b0.velocity_radial.{b}" for b in ("high", "low", "medium")]
+    (dist,) = mc["distribution"]
+    assert dist.n_balls == 7
+
+
 def test_round_trip_objects_toml_objects(tmp_path):
     sp = bj.presets.jang_jeong_2004(speed_rpm=7300.0, arrangement="back_to_back", preload=8e3)
     b2 = bj.BallBearing.from_mm(
