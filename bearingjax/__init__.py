@@ -103,6 +103,7 @@ from ._montecarlo import WavinessDistribution as WavinessDistribution
 from ._montecarlo import sample_key as sample_key
 from ._montecarlo import sample_waviness as sample_waviness
 from ._montecarlo import exceedance as exceedance
+from ._montecarlo import pass_rate as pass_rate
 from ._montecarlo import percentiles as percentiles
 from ._montecarlo import MonteCarloResult as MonteCarloResult
 from ._montecarlo import monte_carlo as monte_carlo

@@ -568,7 +568,8 @@ def cmd_monte_carlo(ctx):
             },
         )
     )
-    cols = [c for c in res.levels() if "velocity" in c][:6]
+    cols = sorted((c for c in res.levels() if "velocity" in c), key=lambda c: "radial" not in c)
+    cols = cols[:6]  # the radial velocity first (ISO 15242's pickup)
     if cols and not ctx.args.no_plots:
         import matplotlib
 
@@ -589,12 +590,15 @@ def cmd_monte_carlo(ctx):
     n_bad = int(np.sum(~np.asarray(res.success)))
     ctx.say(f"{res.n_samples} samples, {n_bad} failed; store {store} (rerun to resume)")
     for c in cols[:3]:
-        v = summary.get(c, {})
-        p90 = v.get("p90", v.get("P90"))
-        if isinstance(p90, dict):
-            p90 = p90.get("value")
+        p90 = summary.get(c, {}).get("percentiles", {}).get(90)  # (estimate, low, high, cover)
         if p90 is not None:
-            ctx.say(f"  {c}: P90 {float(p90) * 1e6:.4g} um/s")
+            ctx.say(f"  {c}: P90 {float(p90[0]) * 1e6:.4g} um/s")
+    if "_pass_rate" in summary:
+        pr = summary["_pass_rate"]
+        ctx.say(
+            f"  pass rate (all {len(mc['limits'])} limits): {pr['p']:.3g}"
+            f" [{pr['low']:.3g}, {pr['high']:.3g}] ({pr['k']} of {pr['n']})"
+        )
     for f in files:
         ctx.say(f"wrote {f}")
     return EXIT_OK if n_bad < res.n_samples else EXIT_PHYSICS

@@ -242,6 +242,8 @@ def test_monte_carlo_end_to_end(tmp_path, cache):
     summary = json.loads((tmp_path / "monte_carlo_summary.json").read_text())
     assert summary["samples"] == 4 and (tmp_path / "monte_carlo_levels.png").stat().st_size > 0
     assert summary["store"] == "store"
+    pr = summary["summary"]["_pass_rate"]  # the file's one limit, 200 um/s in the high band
+    assert (pr["n"], pr["k"]) == (4, int(np.sum(v <= 2e-4))) and pr["low"] <= pr["p"] <= pr["high"]
     try:
         import pyarrow.parquet as pq
     except ImportError:

@@ -23,6 +23,7 @@ from bearingjax._montecarlo.statistics import (
     clopper_pearson_interval,
     convergence,
     exceedance,
+    pass_rate,
     percentiles,
     quantile_interval_ranks,
     wilson_interval,
@@ -195,3 +196,28 @@ def test_intervals_reach_their_coverage_on_rayleigh_draws():
     assert (rows[-1][3] - rows[-1][2]) < (
         rows[0][3] - rows[0][2] if np.isfinite(rows[0][3]) else np.inf
     )
+
+
+def test_pass_rate_of_all_bands_covers_the_product_of_independent_passes():
+    """Three independent band levels, each passing its limit with probability 0.9, 0.8, 0.95:
+    a bearing passes all three with probability 0.684, which the joint pass rate's interval
+    covers at the stated rate; rows with a failed sample (NaN) are left out and counted."""
+    rng = np.random.default_rng(11)
+    probs, n, reps, hits = (0.9, 0.8, 0.95), 300, 300, 0
+    limits = {"low": 0.9, "medium": 0.8, "high": 0.95}
+    for _ in range(reps):
+        table = {c: rng.uniform(size=n) for c in limits}
+        r = pass_rate(table, limits)
+        hits += r["low"] <= np.prod(probs) <= r["high"]
+    assert hits / reps >= 0.92, hits / reps
+    assert r["by_column"]["medium"] == pytest.approx(np.mean(table["medium"] <= 0.8))
+    table["low"][:7] = np.nan
+    r = pass_rate(table, limits, method="clopper-pearson")
+    assert (r["n"], r["excluded"]) == (n - 7, 7)
+    ok = np.all([table[c][7:] <= v for c, v in limits.items()], axis=0)
+    assert r["k"] == ok.sum()
+    assert (r["low"], r["high"]) == clopper_pearson_interval(r["k"], r["n"])
+    with pytest.raises(ValueError, match="no column 'v_low'"):
+        pass_rate(table, {"v_low": 1.0})
+    with pytest.raises(ValueError, match="limits must name"):
+        pass_rate(table, {})

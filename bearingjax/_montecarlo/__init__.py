@@ -21,4 +21,5 @@ from .runner import monte_carlo as monte_carlo
 from .sensitivities import plot_sensitivity as plot_sensitivity
 from .sensitivities import sensitivity as sensitivity
 from .statistics import exceedance as exceedance
+from .statistics import pass_rate as pass_rate
 from .statistics import percentiles as percentiles

@@ -128,7 +128,8 @@ class MonteCarloResult:
     def summary(self, limits=None, confidence=0.95) -> dict:
         """Per column: mean, P50/P90/P99 with order-statistic intervals and, where `limits`
         `{column: limit}` names one, the exceedance probability with its Wilson interval,
-        over the successful samples."""
+        over the successful samples; with `limits`, `"_pass_rate"` is `pass_rate(limits)` (all
+        of them passed at once)."""
         from .statistics import exceedance, percentiles
 
         out = {}
@@ -142,10 +143,23 @@ class MonteCarloResult:
             if limits and k in limits:
                 row["exceedance"] = exceedance(x, limits[k], confidence)
             out[k] = row
+        if limits:  # every limit at once: the share of bearings that pass the test
+            out["_pass_rate"] = self.pass_rate(limits, confidence)
         out["_failures"] = {
             k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in self.failures.items()
         }
         return out
+
+    def pass_rate(self, limits: dict, confidence=0.95, method: str = "wilson") -> dict:
+        """The share of bearings that pass every limit of `limits` (`{column: limit}`, e.g.
+        the three ISO 15242 bands of the radial velocity) at once, with its Wilson (or
+        `"clopper-pearson"`) interval, over the successful samples; failed samples are
+        counted in `excluded`. See `bearingjax._montecarlo.statistics.pass_rate`."""
+        from .statistics import pass_rate
+
+        ok = self.success
+        table = {c: np.where(ok, v, np.nan) for c, v in self.table.items() if c in limits}
+        return pass_rate({**self.table, **table}, limits, confidence, method)
 
     def plot(self, columns=None, limits=None, confidence=0.95, axes=None):
         """Histogram and empirical CDF of each of `columns` (default: the radial velocity bands

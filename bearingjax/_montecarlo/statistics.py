@@ -118,6 +118,40 @@ def exceedance(x, limit: float, confidence: float = 0.95, method: str = "wilson"
     return {"p": k / n if n else math.nan, "low": lo, "high": hi, "k": k, "n": n}
 
 
+def pass_rate(table: dict, limits: dict, confidence: float = 0.95, method: str = "wilson"):
+    """Probability that a bearing passes every limit at once (a test such as ISO 15242 judges
+    each band on its own and a bearing must pass them all), with its interval, over the rows
+    where every limited column is finite: `{"p", "low", "high", "k", "n", "excluded",
+    "by_column"}`, `k` the passing rows, `excluded` the rows left out (a failed sample), and
+    `by_column` each column's own pass probability. `limits`: `{column: limit}`, a level
+    passes at or below its limit."""
+    if not limits:
+        raise ValueError("limits must name at least one column: {column: limit}")
+    for c in limits:
+        if c not in table:
+            raise ValueError(f"limits: no column {c!r}; columns: {sorted(table)}")
+    xs = {c: np.asarray(table[c], float) for c in limits}
+    finite = np.all([np.isfinite(x) for x in xs.values()], axis=0)
+    ok = np.all([xs[c] <= limits[c] for c in limits], axis=0) & finite
+    n, k = int(finite.sum()), int(ok.sum())
+    if method == "wilson":
+        lo, hi = wilson_interval(k, n, confidence)
+    elif method == "clopper-pearson":
+        lo, hi = clopper_pearson_interval(k, n, confidence)
+    else:
+        raise ValueError(f"method must be 'wilson' or 'clopper-pearson', got {method!r}")
+    by = {c: float(np.mean(xs[c][finite] <= limits[c])) if n else math.nan for c in limits}
+    return {
+        "p": k / n if n else math.nan,
+        "low": lo,
+        "high": hi,
+        "k": k,
+        "n": n,
+        "excluded": int((~finite).sum()),
+        "by_column": by,
+    }
+
+
 def convergence(x, limit=None, q: float = 90, confidence: float = 0.95, points: int = 8):
     """Estimates after the first `n` samples for `points` values of `n` (geometric):
     rows `(n, percentile, low, high[, p_exceed, p_low, p_high])`, to show how the
