@@ -106,6 +106,7 @@ nav:
       - Identification: notebooks/03_identification.ipynb
       - Monte Carlo: notebooks/04_monte_carlo.ipynb
       - Spectral engine: notebooks/05_spectral_engine.ipynb
+      - ISO 15242 rig: notebooks/06_iso15242_rig.ipynb
   - API reference:
       - bearingjax: api/bearingjax.md
       - bearingjax.internal: api/internal.md

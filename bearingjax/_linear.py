@@ -266,6 +266,13 @@ class ChannelLine:
     def label(self) -> str:
         return self.line.label
 
+    @property
+    def order(self) -> int:
+        """The line's order in the waviness: 1 (Table 3, where `line.harmonic` is the
+        harmonic index `i` of `l + m = i Z`) or 2 (a sum, difference or harmonic line of the
+        spectral engine, whose `line.direction` is `"mixed"`)."""
+        return 2 if self.line.direction == "mixed" else 1
+
 
 @dataclass(frozen=True)
 class LineSpectrum(Spectrum):

@@ -45,7 +45,7 @@ def res(sm):
 
 
 def second_order(table):
-    return [ln for ln in table if ln.line.harmonic == 2]
+    return [ln for ln in table if ln.order == 2]
 
 
 def test_engine_knows_its_terms(sm, res):
@@ -76,7 +76,7 @@ def worst_line_errors(res, sim, channels, level=1e-3):
             if abs(ln.amplitude) < level * peak:
                 continue
             got = fitted[np.argmin(np.abs(freqs - ln.frequency))]
-            o = 2 if ln.line.harmonic == 2 else 1
+            o = ln.order
             worst[o] = max(worst[o], abs(got - ln.amplitude) / abs(ln.amplitude))
             if o == 2:
                 labels.add(ln.label)
