@@ -232,6 +232,48 @@ def test_stribeck_load_zone_with_unloaded_balls():
     # By default the same point is refused (`test_loads_are_checked_and_refused...`).
 
 
+@pytest.mark.slow
+def test_load_zone_with_radial_clearance():
+    """Stribeck with clearance: two 6304-size deep-groove bearings in tandem whose 1 N axial
+    load is a thrust (the rings float axially and centre, so the 12 um diametral clearance
+    `P_d` is radial play), a radial load at rest. Harris's load distribution (*Essential
+    Concepts*, ch. 7): a ball at `psi` is compressed by `delta_r cos(psi - psi_0) - P_d / 2`
+    and carries `Q ~ delta^1.5`, with `(delta_r, psi_0)` the inner ring's radial displacement
+    (the static `q`); the load zone shrinks below 180 deg (`epsilon < 1/2`), and
+    `Q_max Z cos(alpha) / F_r` rises above the zero-clearance 4.37 toward the "5 with a
+    typical clearance" of the rule of thumb, back toward 4.37 as the load grows."""
+    b = bj.presets.bearing_6304()
+    pd = float(b.diametral_clearance)
+    ratios, eps = [], []
+    for fr in (1000.0, 4000.0):
+        sp = bj.Spindle(
+            rotor=bj.Rotor(0.5, 1e-3, 1e-4),
+            bearings=(b, b),
+            positions=(-0.02, 0.02),
+            contact_signs=(1.0, 1.0),
+            speed=0.0,
+            preload=1.0,
+            loads=(bj.PointLoad((0.0, -fr, 0.0)),),
+            contact_loss="allow",
+        )
+        q = np.asarray(bj.prepare(sp).static_q)
+        assert abs(q[2]) > 5 * pd  # the float: the rings centre axially (76 um here)
+        for zk, op in zip(sp.positions, bj.spindle_operating_point(sp, q="static")):
+            dx, dy = q[0] + zk * q[4], q[1] - zk * q[3]  # the inner ring at the bearing
+            dr, psi0 = np.hypot(dx, dy), np.arctan2(dy, dx)
+            force = np.asarray(op.balls.inner_force)
+            d = dr * np.cos(np.asarray(op.azimuth) - psi0) - pd / 2
+            want = np.clip(d, 0.0, None) ** 1.5 / d.max() ** 1.5
+            assert np.max(np.abs(force / force.max() - want)) < 1e-4  # measured 4e-5, 7e-7
+            assert np.sum(d > 0) < b.n_balls / 2  # a load zone under 180 deg
+            j = int(np.argmax(force))
+            cos_a = float(np.cos(op.balls.inner_contact_angle[j]))
+            ratios.append(force[j] * b.n_balls * cos_a / (fr / 2))
+            eps.append(0.5 * (1.0 - pd / (2 * dr)))
+    assert 4.8 < ratios[0] < 5.2 and 0.3 < eps[0] < 0.36  # measured 4.97 at epsilon 0.33
+    assert 4.37 < ratios[2] < ratios[0] and eps[0] < eps[2] < 0.5  # 4.50 at 0.41
+
+
 def test_unloaded_balls_at_speed_match_the_reference():
     """A radial load 25x the preload at 10000 rpm: 7 balls of each bearing lose the inner
     contact (held on the outer race by the centrifugal force); the static equilibrium
