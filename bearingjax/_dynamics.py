@@ -31,7 +31,7 @@ from ._bearing import ContactPerturbation, ball_inputs, rotor_load
 from ._checks import concrete_array, static_real
 from ._config import check_float64
 from ._custom_types import Array
-from ._loads import external_load
+from ._loads import external_load, has_external_load
 
 # The prepared model lives in _model.py; re-exported here for the time solve's readers.
 from ._model import (  # noqa: E402
@@ -228,11 +228,8 @@ def vector_field(t, y, args):
     loads, ok = bearing_loads_at(model, t, q, wavinesses)
     # Multiply-and-reduce rather than dots (5x5: a library call each on XLA:CPU).
     force = loads.sum(axis=0) - ((model.gyro + model.damping) * v).sum(axis=1)
-    sp = model.spindle
-    if sp.loads:  # static: a spindle without loads keeps its program
-        force = force + external_load(sp.loads, sp.speed, t)
-    if sum(sp.contact_signs) != 0:  # static: the thrust that holds unopposed bearings
-        force = force.at[2].add(sp.thrust)
+    if has_external_load(model.spindle):  # static: a spindle without keeps its program
+        force = force + external_load(model.spindle, t)
     acc = (model.mass_inv * force).sum(axis=1)
     dy = jnp.concatenate([v / sq, acc / sv])
     # A ball solve that did not converge makes the step fail (NaN -> rejected step).

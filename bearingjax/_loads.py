@@ -19,7 +19,14 @@ import numpy as np
 from ._checks import concrete_array, real
 from ._custom_types import Array
 
-__all__ = ["PointLoad", "Unbalance", "gravity", "constant_load", "external_load"]
+__all__ = [
+    "PointLoad",
+    "Unbalance",
+    "gravity",
+    "constant_load",
+    "external_load",
+    "has_external_load",
+]
 
 STANDARD_GRAVITY = 9.80665  # m/s^2
 
@@ -111,21 +118,30 @@ def check_loads(loads) -> tuple:
     return loads
 
 
-def constant_load(loads) -> Array:
-    """Sum of the point loads, `(5,)` generalised (zeros when there are none)."""
+def has_external_load(spindle) -> bool:
+    """Static: whether anything but the bearings acts on the rotor (loads, or the thrust that
+    holds unopposed bearings); a spindle without keeps its programs."""
+    return bool(spindle.loads) or sum(spindle.contact_signs) != 0
+
+
+def constant_load(spindle) -> Array:
+    """The constant external load on the rotor, `(5,)` generalised: the point loads and the
+    spindle's `thrust` (zeros when there are none)."""
     out = jnp.zeros(5)
-    for ld in loads:
+    for ld in spindle.loads:
         if isinstance(ld, PointLoad):
             out = out + ld.generalised()
+    if sum(spindle.contact_signs) != 0:
+        out = out.at[2].add(spindle.thrust)
     return out
 
 
-def external_load(loads, speed, t) -> Array:
-    """All external loads at time `t`, `(5,)` generalised."""
-    out = constant_load(loads)
-    for ld in loads:
+def external_load(spindle, t) -> Array:
+    """All external loads on the rotor at time `t`, `(5,)` generalised."""
+    out = constant_load(spindle)
+    for ld in spindle.loads:
         if isinstance(ld, Unbalance):
-            out = out + ld.generalised(speed, t)
+            out = out + ld.generalised(spindle.speed, t)
     return out
 
 

@@ -31,7 +31,7 @@ def static_equilibrium(model: RotorModel) -> RotorModel:
     """
     sp = model.spindle
     sq, _ = _scales()
-    f0 = constant_load(sp.loads).at[2].add(sp.thrust)
+    f0 = constant_load(sp)
     preload = jnp.asarray(sp.preload, float)
     fscale = jnp.maximum(jnp.max(jnp.abs(f0)), preload)
 

@@ -108,7 +108,11 @@ def exceedance(x, limit: float, confidence: float = 0.95, method: str = "wilson"
     `{"p", "low", "high", "k", "n"}`; `method` `"wilson"` or `"clopper-pearson"`."""
     x = np.asarray(x, float)
     x = x[np.isfinite(x)]
-    n, k = int(x.size), int(np.sum(x > limit))
+    return _proportion(int(np.sum(x > limit)), int(x.size), confidence, method)
+
+
+def _proportion(k: int, n: int, confidence: float, method: str) -> dict:
+    """`k` of `n` with its interval: `{"p", "low", "high", "k", "n"}`."""
     if method == "wilson":
         lo, hi = wilson_interval(k, n, confidence)
     elif method == "clopper-pearson":
@@ -133,23 +137,10 @@ def pass_rate(table: dict, limits: dict, confidence: float = 0.95, method: str =
     xs = {c: np.asarray(table[c], float) for c in limits}
     finite = np.all([np.isfinite(x) for x in xs.values()], axis=0)
     ok = np.all([xs[c] <= limits[c] for c in limits], axis=0) & finite
-    n, k = int(finite.sum()), int(ok.sum())
-    if method == "wilson":
-        lo, hi = wilson_interval(k, n, confidence)
-    elif method == "clopper-pearson":
-        lo, hi = clopper_pearson_interval(k, n, confidence)
-    else:
-        raise ValueError(f"method must be 'wilson' or 'clopper-pearson', got {method!r}")
+    n = int(finite.sum())
     by = {c: float(np.mean(xs[c][finite] <= limits[c])) if n else math.nan for c in limits}
-    return {
-        "p": k / n if n else math.nan,
-        "low": lo,
-        "high": hi,
-        "k": k,
-        "n": n,
-        "excluded": int((~finite).sum()),
-        "by_column": by,
-    }
+    out = _proportion(int(ok.sum()), n, confidence, method)
+    return {**out, "excluded": int((~finite).sum()), "by_column": by}
 
 
 def convergence(x, limit=None, q: float = 90, confidence: float = 0.95, points: int = 8):
