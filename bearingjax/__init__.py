@@ -96,6 +96,7 @@ from ._identify import identify as identify
 from ._identify import Exclusions as Exclusions
 from ._identify import NoiseFloor as NoiseFloor
 from ._identify import estimate_noise as estimate_noise
+from ._identify import Nuisance as Nuisance
 
 # Monte Carlo of random waviness.
 from ._montecarlo import OrderLaw as OrderLaw

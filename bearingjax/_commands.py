@@ -413,6 +413,7 @@ def cmd_identify(ctx):
                     {"frequency_hz": fl, "channel": ch, "level_over_noise": snr}
                     for fl, ch, snr in fit.noise.lines
                 ],
+                "nuisance": fit.nuisance,
                 "time_check": None
                 if fit.check is None
                 else {k: v for k, v in fit.check.items() if k != "spectra"},

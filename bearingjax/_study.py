@@ -50,6 +50,10 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
     [identification.exclude]     # lines the model lacks, left out of the fit
     shaft_orders = [1, 2], mains_hz = 50, mains_harmonics = 10, frequencies_hz = [...],
     width_bins = 2, detect = true
+    [identification.nuisance]    # fitted beside the unknowns (method "spectral"/"linear")
+    speed = 0.01                 # relative standard deviation of the shaft speed's prior
+    gains = 0.1                  # of every channel's gain; or {"<channel>" = 0.1, ...}
+    search = 3                   # the speed search's half-width, in standard deviations
     [[identification.unknowns]]
     bearing, component, order, kind ("amplitude"/"phase"), ball, initial_um / initial_deg
 
@@ -151,10 +155,12 @@ IDENTIFICATION_KEYS = {
     "misfit": "misfit",
     "method": "method",
     "exclude": "exclude",
+    "nuisance": "nuisance",
     "unknowns": "unknowns",
 }
 EXCLUDE_KEYS = ("shaft_orders", "mains_hz", "mains_harmonics", "frequencies_hz", "width_bins",
                 "detect")  # fmt: skip
+NUISANCE_KEYS = ("speed", "gains", "search")
 _UNKNOWN_KEYS = ("bearing", "component", "order", "kind", "ball", "initial_um", "initial_deg")
 MEASURED_KEYS = (
     "file",
@@ -588,9 +594,12 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
     ident = None
     if "identification" in data:
         d = _section(src, data, "identification", list(IDENTIFICATION_KEYS))
-        ident = _si(src, "identification", d, IDENTIFICATION_KEYS, skip=("unknowns", "exclude"))
+        ident = _si(src, "identification", d, IDENTIFICATION_KEYS,
+                    skip=("unknowns", "exclude", "nuisance"))  # fmt: skip
         if "exclude" in d:
             ident["exclude"] = _exclusions_from(src, d["exclude"])
+        if "nuisance" in d:
+            ident["nuisance"] = _nuisance_from(src, d["nuisance"])
         if "measured" in ident:
             ident["measured"] = str((base / ident["measured"]).resolve())
         ident["unknowns"] = _unknowns_from(src, d.get("unknowns", []), spindle)
@@ -629,6 +638,25 @@ def _exclusions_from(src, e):
             frequencies=tuple(e.get("frequencies_hz", ())),
             width_bins=float(e.get("width_bins", 2.0)),
             detect=bool(e.get("detect", True)),
+        )
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{_where(src, table)}: {err}") from None
+
+
+def _nuisance_from(src, e):
+    """`[identification.nuisance]` -> `bearingjax.Nuisance` (refused by name)."""
+    from ._identify.nuisance import Nuisance
+
+    table = "identification.nuisance"
+    if not isinstance(e, dict):
+        raise ConfigError(f"{_where(src, table)}: must be a table (speed, gains, search)")
+    _check_keys(src, table, e, list(NUISANCE_KEYS))
+    gains = e.get("gains")
+    try:
+        return Nuisance(
+            speed=e.get("speed"),
+            gains=dict(gains) if isinstance(gains, dict) else gains,
+            search=e.get("search", 3.0),
         )
     except (TypeError, ValueError) as err:
         raise ConfigError(f"{_where(src, table)}: {err}") from None

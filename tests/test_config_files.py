@@ -243,3 +243,16 @@ def test_identification_misfit_and_exclusions():
         _parse(head + "[identification.exclude]\nmains_hz = -50.0\n" + unk)
     with pytest.raises(ConfigError, match="mains_herz"):
         _parse(head + "[identification.exclude]\nmains_herz = 50.0\n" + unk)
+
+
+def test_identification_nuisance_table():
+    head = BASE + '\n[identification]\nmeasured = "m.csv"\nmethod = "spectral"\n'
+    unk = '[[identification.unknowns]]\nbearing = 0\ncomponent = "balls"\norder = 2\n'
+    ident = _parse(head + "[identification.nuisance]\nspeed = 0.01\ngains = 0.1\n" + unk)
+    assert ident.identification["nuisance"] == bj.Nuisance(speed=0.01, gains=0.1)
+    per = _parse(head + '[identification.nuisance]\nsearch = 2\ngains = {"Fz[0]" = 0.05}\n' + unk)
+    assert per.identification["nuisance"] == bj.Nuisance(gains={"Fz[0]": 0.05}, search=2)
+    with pytest.raises(ConfigError, match=r"identification.nuisance.*speed = 2.0.*\(0, 0.2\]"):
+        _parse(head + "[identification.nuisance]\nspeed = 2.0\n" + unk)
+    with pytest.raises(ConfigError, match="sped"):
+        _parse(head + "[identification.nuisance]\nsped = 0.01\n" + unk)

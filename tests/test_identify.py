@@ -456,6 +456,65 @@ def test_unknown_method_refused(model, no_simulation):
         bj.identify(model, meas, CASE1[1:], bj.presets.jang_jeong_2004_case(1), method="fft")
 
 
+def test_nuisance_refusals_name_the_parameter(model, no_simulation):
+    """A nuisance is refused by name before anything is compiled: sigmas out of range, a
+    gain of a channel not measured, a fitted speed with the time solve (it needs the
+    linearisation to move the lines), a misfit without a likelihood."""
+    for kw, msg in (
+        (dict(speed=0.0), r"speed = 0.0: give the relative standard deviation, in \(0, 0.2\]"),
+        (dict(speed=0.5), r"in \(0, 0.2\]"),
+        (dict(gains=-0.1), r"gains = -0.1"),
+        (dict(gains={"x": 2.0}), r"gains\['x'\] = 2.0"),
+        (dict(speed=0.01, search=-1), "search = -1"),
+    ):
+        with pytest.raises(ValueError, match=msg):
+            bj.Nuisance(**kw)
+    with pytest.raises(ValueError, match="not measured channels"):
+        bj.Nuisance(gains={"Fx[9]": 0.1}).parameters(("Fz[0]",))
+    truth = bj.presets.jang_jeong_2004_case(1)
+    meas = _synthetic(model, truth)
+    unk = [bj.Unknown(0, "balls", 2)]
+    with pytest.raises(ValueError, match="nuisance speed needs method='spectral' or 'linear'"):
+        bj.identify(model, meas, unk, truth, nuisance=bj.Nuisance(speed=0.01), **FAST)
+    with pytest.raises(ValueError, match="need misfit='likelihood', got misfit='log'"):
+        bj.identify(model, meas, unk, truth, nuisance=bj.Nuisance(gains=0.1), **LOG)
+    with pytest.raises(ValueError, match="must be a bearingjax.Nuisance"):
+        bj.identify(model, meas, unk, truth, nuisance={"speed": 0.01}, **FAST)
+
+
+def test_speed_scaling_is_the_linearisation_at_the_new_speed(model):
+    """The fit moves the speed through the kinematic scaling of the linearisation: scaled by
+    1 % with the cage and spin exponents, the base speeds and the gyroscopic matrix are those
+    of the spindle linearised at 1 % more speed (2e-5: the exponents are a first derivative; the
+    fit moves the speed by under 0.1 % from the model the search prepared), and the
+    first-order lines differ by what the operating point's change leaves: of first order in
+    the speed's change (2.2 % of the strongest line at 1 % on the paper's spindle, 10x less at
+    0.1 %; hence the model is prepared again at the speed the search finds, and the fit's
+    scaling spans under 0.1 %)."""
+    from bearingjax._identify.nuisance import relinearised, scale_speed, speed_exponents
+
+    lin = bj.linearise(model)
+    exps = speed_exponents(lin, model)
+    _, exact = relinearised(lin, model, 1.01)
+    scaled = scale_speed(lin, 1.01, exps)
+    assert np.asarray(exps[0]) != pytest.approx(1.0, abs=1e-3)  # centrifugal: not proportional
+    np.testing.assert_allclose(scaled.base_speeds(), exact.base_speeds(), rtol=5e-5)
+    np.testing.assert_allclose(scaled.gyro, exact.gyro, rtol=1e-12, atol=0)
+    plain = scale_speed(lin, 1.01)  # without the exponents the cage is off by far more
+    err = np.max(np.abs(plain.base_speeds() - exact.base_speeds()) / exact.base_speeds()[0])
+    assert err > 1e-4
+    truth = bj.presets.jang_jeong_2004_case(1)
+    errs = []
+    for f in (1.01, 1.001):
+        _, exact = relinearised(lin, model, f)
+        a = bj.linear_response(scale_speed(lin, f, exps), truth)
+        b = bj.linear_response(exact, truth)
+        np.testing.assert_allclose(a.frequencies, b.frequencies, rtol=5e-5)
+        errs.append(float(np.max(np.abs(a.loads - b.loads)) / np.max(np.abs(b.loads))))
+    assert 1e-3 < errs[0] < 5e-2
+    assert errs[1] == pytest.approx(errs[0] / 10, rel=0.1)
+
+
 @pytest.mark.slow  # 40 s, nearly all of it compiling the linear misfit and its Jacobian
 def test_linear_method_twin_without_time_stepping(model, no_simulation):
     # A measurement made by the linear path itself: the linear identification recovers the

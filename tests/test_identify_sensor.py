@@ -117,3 +117,76 @@ def test_error_bars_cover_over_a_hundred_noisy_records(pair_record):
     low = snr < np.median(snr)
     assert np.mean(z[low] < 1.96) >= 0.85 and np.mean(z[~low] < 1.96) >= 0.85  # both halves
     assert np.all(z < 4.5)  # never confidently wrong
+
+
+@pytest.fixture(scope="module")
+def off_speed(pair_record):
+    """The pair's model prepared at a speed 0.75 % above the record's (a tachometer's error)."""
+    model, clean = pair_record
+    return bj.prepare(model.spindle.with_speed_rpm(20150.0), damping=_extra_damping(model))
+
+
+def _extra_damping(model):
+    c = model.numerical_damping
+    return np.asarray(model.damping) - np.diag(np.r_[c * np.diag(model.stiffness)[:3], 0, 0])
+
+
+@pytest.mark.slow
+def test_a_speed_off_by_a_tachometer_error_and_unknown_gains_are_fitted(pair_record, off_speed):
+    """The model's speed 0.75 % off the record's (the lines 1-2 bins away at 3 kHz): held, the
+    fit is confidently wrong (over 10 % off at a few standard errors); with the speed and the
+    gains as nuisances (priors 1 % and 10 %), and the 1x, 2x and mains lines declared, the
+    amplitudes come within 5 % and 3 standard errors, the speed within 3 of its own (0.004 %),
+    the amplitudes' errors hold the gains' (about 7 %: two channels of 10 %), the silent axial
+    channel's gain stays at its prior, and the time solve at the fitted speed agrees with the
+    fit's model within 1 % in the bands."""
+    model, clean = pair_record
+    meas = sensor(clean, 0)
+    held = bj.identify(off_speed, meas, UNKNOWNS, waviness(*START), **FIT)
+    err = np.abs(held.values - TRUTH)
+    assert np.max(err / TRUTH) > 0.1 and np.max(err / held.standard_errors) > 5, held.table()
+
+    ex = bj.Exclusions(shaft_orders=(1, 2), mains=50.0, mains_harmonics=4)
+    nu = bj.Nuisance(speed=0.01, gains=0.1)
+    out = bj.identify(off_speed, sensor(clean, 0, lines=True), UNKNOWNS, waviness(*START),
+                      exclude=ex, nuisance=nu, method="spectral", progress=False)  # fmt: skip
+    assert out.converged
+    err = np.abs(out.values - TRUTH)
+    assert np.all(err < 0.05 * TRUTH) and np.all(err < 3 * out.standard_errors), out.table()
+    assert np.all(out.standard_errors / TRUTH > 0.05)  # they hold the gains' uncertainty
+    sp = out.nuisance["speed"]
+    assert abs(sp["speed_rpm"] - 20000.0) < 3 * sp["standard_error"] * 20150.0, sp
+    assert sp["standard_error"] < 1e-4 and sp["scaling_error"] < 1e-2
+    assert abs(sp["search"] * 20150.0 - 20000.0) < 20.0  # the search: within a quarter bin
+    assert not out.nuisance["gain[Fz[0]]"]["identifiable"]
+    for k in ("x", "Fx[0]"):
+        g = out.nuisance[f"gain[{k}]"]
+        assert g["identifiable"] and abs(g["value"] - 1) < 3 * g["standard_error"]
+    assert max(out.check["difference"].values()) < 0.01, out.check["difference"]
+    assert "nuisance speed" in out.table() and "held by its prior" in out.table()
+
+
+@pytest.mark.slow
+def test_error_bars_cover_with_the_speed_off_and_fitted(pair_record, off_speed):
+    """50 records, new noise each at 10-40 dB, the model's speed 0.75 % off and fitted (prior
+    1 %): the 95 % intervals of the amplitudes and of the speed hold the truth in 90-99 % of the
+    cases, from 40-60 % off."""
+    model, clean = pair_record
+    rng = np.random.default_rng(7)
+    z, zs = [], []
+    nu = bj.Nuisance(speed=0.01)
+    for i in range(50):
+        scale = 10 ** ((37 - rng.uniform(10, 40)) / 20)
+        out = bj.identify(off_speed, sensor(clean, 2000 + i, scale), UNKNOWNS, waviness(*START),
+                          nuisance=nu, **FIT)  # fmt: skip
+        assert out.converged
+        for ok, v, se, tv in zip(out.identifiable, out.values, out.standard_errors, TRUTH):
+            if ok:
+                z.append((v - tv) / se)
+        sp = out.nuisance["speed"]
+        zs.append((sp["value"] - 20000.0 / 20150.0) / sp["standard_error"])
+    z, zs = np.abs(np.array(z)), np.abs(np.array(zs))
+    assert len(z) >= 80
+    assert 0.90 <= np.mean(z < 1.96) <= 0.99, np.sort(z)
+    assert 0.88 <= np.mean(zs < 1.96) <= 1.0, np.sort(zs)
+    assert np.all(z < 4.5) and np.all(zs < 4.5)

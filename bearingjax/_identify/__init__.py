@@ -5,6 +5,8 @@
 - `identifiability`: what the data cannot say (band, noise floor, phases), standard errors;
 - `noise`: the noise floor, the lines the model lacks, the likelihood (Rice, Gaussian) and the
   standard errors' sandwich;
+- `nuisance`: the shaft speed and the channels' gains fitted beside the unknowns (priors, the
+  speed search, the kinematic scaling);
 - `optimisers`: Levenberg-Marquardt, optax L-BFGS/Adam, checks of the first evaluation;
 - `driver`: `identify`, the driver and its result.
 """
@@ -16,3 +18,4 @@ from .measured import MeasuredSpectrum as MeasuredSpectrum
 from .noise import Exclusions as Exclusions
 from .noise import NoiseFloor as NoiseFloor
 from .noise import estimate_noise as estimate_noise
+from .nuisance import Nuisance as Nuisance

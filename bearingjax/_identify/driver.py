@@ -8,6 +8,7 @@ identifiability). Gradients are reverse mode through Diffrax (checkpointed) and 
 equilibria, Jacobians forward mode; never finite differences.
 """
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from functools import partial
@@ -33,6 +34,14 @@ from .misfit import (
     to_values,
 )
 from .noise import Exclusions, NoiseFloor, estimate_noise
+from .nuisance import (
+    Nuisance,
+    check_nuisance,
+    model_at_speed,
+    scaling_error,
+    speed_search,
+    split_nuisance,
+)
 from .optimisers import OPTIMISERS, run
 
 # Starting amplitudes above this (m) are micrometres given as metres: waviness is um-sized.
@@ -68,6 +77,13 @@ class IdentificationResult:
       the fit's own, "difference": {channel: largest |time - fit model| in the bands over the
       strongest band bin}, "spectra": {channel: the time solve's model spectrum}}`; None
       otherwise.
+    - `nuisance`: with `nuisance=` ([`bearingjax.Nuisance`][]), per fitted nuisance (`"speed"`,
+      `"gain[<channel>]"`) a dict: `value` (the speed's factor on the model's speed, or the
+      gain), `standard_error`, `prior_sigma`, `identifiable`; for the speed also `speed_rpm`,
+      `search` (the factor the search found, before the fit; its trials and their scores in
+      `search_factors`, `search_scores`) and `scaling_error` (the
+      kinematic scaling's own error at the fitted speed: the largest change of a first-order
+      line, over its channel's strongest, against the model prepared at that speed).
     """
 
     unknowns: list
@@ -94,6 +110,7 @@ class IdentificationResult:
     misfit: str = "log"
     noise: NoiseFloor | None = None
     information: dict = field(default_factory=dict)
+    nuisance: dict = field(default_factory=dict)
 
     def table(self) -> str:
         rows = []
@@ -111,6 +128,11 @@ class IdentificationResult:
                     else "not identifiable"
                 )
             rows.append(f"{u.name:45s} {val}")
+        for name, d in self.nuisance.items():
+            val = (f"{d['value']:10.5f} +- {d['standard_error']:.5f}" if d["identifiable"]
+                   else f"{d['value']:10.5f} (held by its prior)")  # fmt: skip
+            extra = f" ({d['speed_rpm']:.1f} rpm)" if name == "speed" else ""
+            rows.append(f"{'nuisance ' + name:45s} {val}{extra}")
         rows.append(
             f"  {self.message}: {self.iterations} iterations, {self.evaluations} "
             f"evaluations, loss {self.loss:.4e}, {self.wall_seconds:.1f} s"
@@ -190,6 +212,7 @@ def identify(
     throw: bool = True,
     method: str = "time",
     final_check: bool | None = None,
+    nuisance: Nuisance | None = None,
 ) -> IdentificationResult:
     """Identify waviness amplitudes/phases from a measured spectrum.
 
@@ -270,6 +293,13 @@ def identify(
       time); default True with `method="spectral"`, False otherwise (with `"time"` it is the
       fit itself). A `difference` of more than a few percent says the fast model does not hold
       for this spectrum: refine with `method="time"` from these values.
+    - `nuisance`: [`bearingjax.Nuisance`][]: the shaft speed and the channels' gains fitted
+      beside the unknowns under Gaussian priors on their logarithms (the relative standard
+      deviations given), their uncertainty carried into the unknowns' standard errors; the
+      speed first found by a search (a speed 1 % off moves the lines by bins), the model then
+      prepared at the speed found. Needs the likelihood misfit; a fitted speed needs
+      `method="spectral"` or `"linear"` (the final check runs the time solve at the fitted
+      speed). Results in `nuisance`.
 
     **Returns:** [`bearingjax.IdentificationResult`][].
 
@@ -297,10 +327,21 @@ def identify(
     )
     measured.record(sample_rate)  # refuse a missing or contradicting sample rate up front
     x0 = _check_initial(initial, template, unknowns)
+    check_nuisance(nuisance, method, misfit if misfit is not None else amplitude, auto)
     # What the data cannot say: held at the starting values, never fitted.
     start = set_values(template, unknowns, jnp.asarray(x0))
+    nominal = model
+    model, lin, searched, exponents, trials = speed_search(
+        model, measured, start, nuisance, method, sample_rate, transient, progress
+    )
     noise = _noise(measured, model, start, exclude, noise_floor, "log" if auto else amplitude)
     if auto and noise is None:  # no bins away from the lines: no noise statistics to use
+        if nuisance is not None:
+            raise ValueError(
+                "nuisance: the nuisances' priors need the likelihood misfit, and its noise "
+                "floor cannot be estimated here (fewer than 8 bins lie 3 bins away from every "
+                "predicted line); give noise_floor="
+            )
         amplitude = "linear" if method == "linear" else "log"
     blind = unseen(model, measured, unknowns, start, band_bins, noise)
     held = blind | phases_unseen(model, measured, unknowns, start, band_bins)
@@ -312,9 +353,17 @@ def identify(
     if not seen:
         return done(None, template)
     sub = tuple(unknowns[i] for i in fit) or tuple(seen)  # (all held: evaluate, fit nothing)
-    pb = make_problem(model, measured, template, seen, sub, transient, band_bins,
+    params, sig = (nuisance.parameters(tuple(measured.channels)) if nuisance is not None and fit
+                   else ((), np.zeros(0)))  # fmt: skip
+    pb = make_problem(model, measured, template, seen, sub + params, transient, band_bins,
                       broadband_weight, rtol, atol, amplitude, sample_rate,
-                      method, noise)  # fmt: skip
+                      method, noise, lin)  # fmt: skip
+    if params:
+        mean = np.array([-np.log(searched) if u.kind == "speed" else 0.0 for u in params])
+        index = tuple(range(len(sub), len(sub) + len(params)))
+        pb = dataclasses.replace(pb, prior_index=index, prior_mean=jnp.asarray(mean),
+                                 prior_sigma=jnp.asarray(sig),
+                                 speed_exponents=exponents)  # fmt: skip
     if not fit:
         return done(_evaluate(pb, x0, seen, unknowns), template)
     if progress:
@@ -322,6 +371,7 @@ def identify(
               f"{optimiser}; {pb.band_size} band residuals in {len(pb.names)} channel(s); the "
               "first call of a structure compiles (tens of seconds)", flush=True)  # fmt: skip
     thetas = _starts(to_theta(x0[fit], sub), is_amplitude(sub), starts, seed)
+    thetas = np.concatenate([thetas, np.zeros((thetas.shape[0], len(params)))], axis=1)
     try:
         out = _fit(optimiser, pb, thetas, template, measured.is_complex, steps=steps,
                    learning_rate=learning_rate, tolerance=tolerance, xtol=xtol,
@@ -331,11 +381,22 @@ def identify(
             raise
         return done(None, template, result=e.result, message=str(e))
     waviness = out.pop("waviness")
+    out["nuisance"] = split_nuisance(out, params, sig, len(sub), searched, nominal)
+    if "speed" in out["nuisance"]:
+        d = out["nuisance"]["speed"]
+        d["scaling_error"] = scaling_error(pb, model, d["value"] / searched, waviness)
+        if trials is not None:
+            d["search_factors"], d["search_scores"] = (list(map(float, x)) for x in trials)
     if final_check and method != "time":
-        tpb = make_problem(model, measured, template, seen, sub, transient, band_bins,
+        factor = out["nuisance"].get("speed", {}).get("value", 1.0)
+        tmodel = model_at_speed(nominal, factor) if factor != 1.0 else nominal
+        gains = tuple(u for u in params if u.kind == "gain")
+        tpb = make_problem(tmodel, measured, template, seen, sub + gains, transient, band_bins,
                            broadband_weight, rtol, atol, amplitude, sample_rate,
                            "time", noise)  # fmt: skip
-        out["check"] = _time_check(tpb, pb, out, sub, progress)
+        g = [out["nuisance"][f"gain[{u.channel}]"]["value"] for u in gains]
+        theta = np.concatenate([to_theta(np.asarray(out["values"]), sub), np.log(g)])
+        out["check"] = _time_check(tpb, pb, out, theta, progress)
     res = done(out, waviness, fit=fit)
     if throw and not res.converged:
         reason = RESULTS._index_to_message[int(res.result._value)]
@@ -474,17 +535,19 @@ def _wrap(values, unknowns) -> np.ndarray:
     return np.where(amp, values, np.mod(values + np.pi, 2 * np.pi) - np.pi)
 
 
-def _time_check(tpb, pb, out, sub, progress) -> dict:
-    """The time solve at the fitted values (`out["values"]`): its loss, its spectra, and their
-    largest difference from the fit's model spectra in the bands (over the strongest band bin)."""
-    theta = jnp.asarray(to_theta(np.asarray(out["values"]), sub))[None]
-    loss, spectra = forward(theta, tpb)
+def _time_check(tpb, pb, out, theta, progress) -> dict:
+    """The time solve at the fitted parameters `theta` (of `tpb`): its loss, its spectra, and
+    their largest difference from the fit's model spectra in the bands (over the strongest band
+    bin)."""
+    loss, spectra = forward(jnp.asarray(theta)[None], tpb)
     band = np.asarray(pb.band)
     diff, time_spectra = {}, {}
     for k, s in zip(pb.names, spectra):
         t = np.asarray(s[0])
         m = np.asarray(out["spectra"][k])
         top = np.max(np.abs(m)[band])
+        if pb.sigma is not None:  # a channel whose lines are under its noise: against the noise
+            top = max(top, 3.0 * float(np.max(np.asarray(pb.sigma[pb.names.index(k)]))))
         diff[k] = float(np.max(np.abs(np.abs(t) - np.abs(m))[band]) / top)
         time_spectra[k] = t
     check = dict(method="time", loss=float(np.asarray(loss)[0]), fit_loss=float(out["loss"]),
@@ -588,4 +651,4 @@ def _merge(
     )
 
 
-__all__ = ["IdentificationResult", "MeasuredSpectrum", "Unknown", "identify"]
+__all__ = ["IdentificationResult", "MeasuredSpectrum", "Nuisance", "Unknown", "identify"]

@@ -23,6 +23,7 @@ from .._waviness import COMPONENTS, LINE_FAMILY
 from .misfit import (
     MIN_LINE_BINS,
     Unknown,
+    is_amplitude,
     jacobians,
     line_frequencies,
     set_values,
@@ -173,7 +174,7 @@ def assess(pb, template, is_complex, theta) -> Assessment:
     """
     unknowns = pb.unknowns
     p = len(unknowns)
-    amp = np.array([u.kind == "amplitude" for u in unknowns])
+    amp = is_amplitude(unknowns)
     values = np.where(amp, np.exp(theta), theta)
     current = set_values(template, unknowns, jnp.asarray(values))
     amp_col = {
@@ -199,6 +200,11 @@ def assess(pb, template, is_complex, theta) -> Assessment:
     jac_ext = np.asarray(jac[0])[:m]
     h = jac_ext[:, :p].T @ jac_ext[:, :p]
     sens = np.sqrt(np.diag(h) / m)  # RMS residual change per unit log-amplitude or radian
+    # the nuisances' priors: information 1/sigma^2 on their logarithms (what separates a gain
+    # from the amplitude its channel alone informs)
+    prior = np.zeros((p, p))
+    for i, s_ in zip(pb.prior_index, np.asarray(pb.prior_sigma if pb.prior_index else [])):
+        prior[i, i] = 1.0 / s_**2
     col_ext = np.sqrt(np.sum(jac_ext**2, axis=0))
 
     notes, identifiable = [], np.ones(p, bool)
@@ -218,7 +224,7 @@ def assess(pb, template, is_complex, theta) -> Assessment:
     se_theta = np.full(p, np.nan)
     information = {}
     if idx.size:
-        bad = idx[inseparable(h[np.ix_(idx, idx)])]
+        bad = idx[inseparable((h + prior)[np.ix_(idx, idx)])]
         for i in bad:
             flag(
                 i,
@@ -231,6 +237,7 @@ def assess(pb, template, is_complex, theta) -> Assessment:
             sb = np.stack([np.asarray(s[0])[band] for s in spectra])
             ds = np.asarray(jac_sb[0])[:, :, :p]
             hh, v, h_c = band_sandwich(sb, ds, np.asarray(pb.sigma), band, pb.is_complex, pb.n)
+            hh, v = hh + prior, v + prior  # a prior is one more independent observation
             hi = np.linalg.inv(hh[np.ix_(idx, idx)])
             se_theta[idx] = np.sqrt(np.diag(hi @ v[np.ix_(idx, idx)] @ hi))
             information = _information(pb, h_c, hh, idx, sb)
@@ -257,6 +264,8 @@ def _information(pb, h_c, h, idx, sb) -> dict:
     sig = np.asarray(pb.sigma)
     for i in idx:
         u = pb.unknowns[i]
+        if not isinstance(u, Unknown):  # a nuisance: no lines of its own
+            continue
         tot = h[i, i]
         share[u.name] = {
             k: float(h_c[c, i, i] / tot) if tot > 0 else 0.0 for c, k in enumerate(pb.names)

@@ -27,6 +27,7 @@ from .._spectral import SERIES_RTOL, _spectral, spectral_model
 from .._waviness import COMPONENTS, LINE_FAMILY
 from .measured import _spectrum_jnp
 from .noise import rice_reference, rice_residual
+from .nuisance import nuisance_values, scale_speed
 
 # Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
 # more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
@@ -74,7 +75,10 @@ def set_values(waviness, unknowns, values):
     """Put physical `values` (amplitudes in m, phases in rad) of the unknowns into a copy of the
     template waviness tuple."""
     ws = list(waviness)
-    for u, v in zip(unknowns, values):
+    for i, u in enumerate(unknowns):
+        if not isinstance(u, Unknown):  # a nuisance parameter (speed, gain)
+            continue
+        v = values[i]
         w = ws[u.bearing]
         comp = getattr(w, u.component)
         if u.order not in comp.orders:
@@ -197,6 +201,14 @@ class Problem(eqx.Module):
     sigma: jax.Array | None = None
     rice: tuple | None = None
     keep: jax.Array | None = None
+    # the nuisances' Gaussian priors on their logarithms (`nuisance.py`): the indices of the
+    # nuisance parameters in `unknowns`, the prior means (log, relative to the model's speed or
+    # gain 1) and sigmas; appended to the residual vector as `(theta - mean) / sigma`
+    prior_index: tuple = eqx.field(static=True, default=())
+    prior_mean: jax.Array | None = None
+    prior_sigma: jax.Array | None = None
+    # `(cage, spin)` exponents of the speed's kinematic scaling (`nuisance.scale_speed`)
+    speed_exponents: tuple | None = None
 
     @property
     def log_amplitude(self) -> bool:
@@ -242,13 +254,14 @@ def make_problem(
     sample_rate=None,
     method="time",
     noise=None,
+    linear=None,
 ) -> Problem:
     """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`; the record
     from the measured grid and its sample rate (`sample_rate`, or the spectrum's own); the
     model spectra from `method` (`"time"`, `"spectral"` or `"linear"`); the misfit
     `amplitude` (`"likelihood"`, which needs `noise`, a `NoiseFloor`; `"log"`, `"linear"`).
     The bins `noise.excluded` (lines the model lacks) are left out of the bands and the
-    broadband term."""
+    broadband term. `linear`: the linearisation to use (default: `model`'s, cached)."""
     names = tuple(measured.channels)
     f = np.asarray(measured.frequencies)
     rate, n = measured.record(sample_rate)
@@ -292,7 +305,7 @@ def make_problem(
         atol=float(atol),
         method=method,
         # Raises by name where the linearisation does not apply (cage-angle dependence).
-        linear=_linearised(model, method),
+        linear=_linearised(model, method) if linear is None or method == "time" else linear,
         sigma=sigma,
         rice=rice,
         keep=keep,
@@ -303,7 +316,8 @@ def make_problem(
 
 
 def is_amplitude(unknowns) -> np.ndarray:
-    return np.array([u.kind == "amplitude" for u in unknowns])
+    """Parameters fitted as logarithms: amplitudes, and the nuisances (speed factor, gains)."""
+    return np.array([u.kind in ("amplitude", "speed", "gain") for u in unknowns])
 
 
 def to_values(theta, unknowns):
@@ -323,15 +337,19 @@ def model_spectra(theta, pb: Problem, adjoint):
     record's sample times (the same times and phases as the time solve's record after its
     transient) and goes through the same spectrum as a simulated one; it has no start-up
     transient and none of the second-order lines (Tables 4-5)."""
-    w = set_values(pb.template, pb.unknowns, to_values(theta, pb.unknowns))
+    values = to_values(theta, pb.unknowns)
+    w = set_values(pb.template, pb.unknowns, values)
+    speed, gains = nuisance_values(pb.unknowns, values)
     if pb.method in ("linear", "spectral"):
+        lin = pb.linear if speed is None else scale_speed(pb.linear, speed, pb.speed_exponents)
         if pb.method == "linear":
-            resp = linear_response(pb.linear, w, throw=False)
+            resp = linear_response(lin, w, throw=False)
         else:  # no check inside the fit's loop: the result is checked at the end
-            resp = _spectral(pb.linear, w, False, jnp.asarray(SERIES_RTOL, float))
+            resp = _spectral(lin, w, False, jnp.asarray(SERIES_RTOL, float))
         ts = pb.transient + jnp.arange(pb.n, dtype=float) / pb.rate
         ch = resp.signals(ts)
-        return tuple(_spectrum_jnp(ch[k])[: pb.n_bins] for k in pb.names), resp.success
+        spectra = tuple(_gained(gains, k, _spectrum_jnp(ch[k])[: pb.n_bins]) for k in pb.names)
+        return spectra, resp.success
     res = simulate(
         pb.model,
         w,
@@ -344,7 +362,14 @@ def model_spectra(theta, pb: Problem, adjoint):
         adjoint=adjoint,
     )
     ch = res.channels()
-    return tuple(_spectrum_jnp(ch[k])[: pb.n_bins] for k in pb.names), jnp.all(res.success)
+    spectra = tuple(_gained(gains, k, _spectrum_jnp(ch[k])[: pb.n_bins]) for k in pb.names)
+    return spectra, jnp.all(res.success)
+
+
+def _gained(gains, name, spectrum):
+    """The model spectrum of channel `name` times its fitted gain (1 where none is fitted)."""
+    g = gains.get(name)
+    return spectrum if g is None else g.astype(spectrum.dtype) * spectrum
 
 
 def residual_parts(spectra, pb: Problem):
@@ -377,9 +402,14 @@ def residual_parts(spectra, pb: Problem):
     return jnp.concatenate(band), jnp.concatenate(broad)
 
 
-def residual_vector(spectra, pb):
+def residual_vector(spectra, pb, theta):
+    """Band residuals, weighted broadband residuals, and the nuisances' prior residuals."""
     b, r = residual_parts(spectra, pb)
-    return jnp.concatenate([b, jnp.sqrt(pb.broadband_weight) * r])
+    parts = [b, jnp.sqrt(pb.broadband_weight) * r]
+    if pb.prior_index:
+        idx = jnp.asarray(pb.prior_index)
+        parts.append((theta[idx] - pb.prior_mean) / pb.prior_sigma)
+    return jnp.concatenate(parts)
 
 
 def loss_of(r, ok, pb):
@@ -391,7 +421,7 @@ def loss_of(r, ok, pb):
 def loss(theta, pb):
     """The loss at one point, with the model spectra and the success flag as aux."""
     spectra, ok = model_spectra(theta, pb, None)
-    return loss_of(residual_vector(spectra, pb), ok, pb), (spectra, ok)
+    return loss_of(residual_vector(spectra, pb, theta), ok, pb), (spectra, ok)
 
 
 @eqx.filter_jit
@@ -420,7 +450,7 @@ def jacobians(thetas, pb):
     def one(theta):
         def r(t):
             spectra, ok = model_spectra(t, pb, diffrax.ForwardMode())
-            vec = residual_vector(spectra, pb)
+            vec = residual_vector(spectra, pb, t)
             sb = jnp.stack([s[pb.band] for s in spectra])
             return (vec, jnp.stack([jnp.real(sb), jnp.imag(sb)])), (vec, spectra, ok)
 
