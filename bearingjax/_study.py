@@ -54,6 +54,7 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
     speed = 0.01                 # relative standard deviation of the shaft speed's prior
     gains = 0.1                  # of every channel's gain; or {"<channel>" = 0.1, ...}
     search = 3                   # the speed search's half-width, in standard deviations
+    damping = 0.5                # of a factor on the damping matrix
     [[identification.unknowns]]
     bearing, component, order, kind ("amplitude"/"phase"), ball, initial_um / initial_deg
 
@@ -160,7 +161,7 @@ IDENTIFICATION_KEYS = {
 }
 EXCLUDE_KEYS = ("shaft_orders", "mains_hz", "mains_harmonics", "frequencies_hz", "width_bins",
                 "detect")  # fmt: skip
-NUISANCE_KEYS = ("speed", "gains", "search")
+NUISANCE_KEYS = ("speed", "gains", "search", "damping")
 _UNKNOWN_KEYS = ("bearing", "component", "order", "kind", "ball", "initial_um", "initial_deg")
 MEASURED_KEYS = (
     "file",
@@ -649,7 +650,7 @@ def _nuisance_from(src, e):
 
     table = "identification.nuisance"
     if not isinstance(e, dict):
-        raise ConfigError(f"{_where(src, table)}: must be a table (speed, gains, search)")
+        raise ConfigError(f"{_where(src, table)}: must be a table (speed, gains, search, damping)")
     _check_keys(src, table, e, list(NUISANCE_KEYS))
     gains = e.get("gains")
     try:
@@ -657,6 +658,7 @@ def _nuisance_from(src, e):
             speed=e.get("speed"),
             gains=dict(gains) if isinstance(gains, dict) else gains,
             search=e.get("search", 3.0),
+            damping=e.get("damping"),
         )
     except (TypeError, ValueError) as err:
         raise ConfigError(f"{_where(src, table)}: {err}") from None

@@ -64,7 +64,7 @@ def optimistix_lm(model, meas, unk, template, initial, transient, steps=40):
 
     def residuals(theta, pb):
         spectra, _ = misfit.model_spectra(theta, pb, diffrax.ForwardMode())
-        return misfit.residual_vector(spectra, pb) / jnp.sqrt(float(pb.band_size))
+        return misfit.residual_vector(spectra, pb, theta) / jnp.sqrt(float(pb.band_size))
 
     # y tolerance ~ identify's xtol (1e-5 in log amplitude); the f tolerance does not bind.
     solver = optx.LevenbergMarquardt(rtol=1e-8, atol=1e-5)

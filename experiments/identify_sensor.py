@@ -5,9 +5,12 @@ waviness of order 16 (inner) and 14 (outer) on bearing 0, a 50 ms record of the 
 the rotor (`x`) and two load cells (`Fx[0]`, `Fz[0]`, the axial one seeing none of these lines)
 with white sensor noise added to the time signals. Fitted by the spectral engine from 40-60 %
 off. Prints the cold and warm cost of one fit, the estimate by each misfit, and the coverage of
-the 95 % intervals over `--records` noisy records at 10-40 dB.
+the 95 % intervals over `--records` noisy records at 10-40 dB; then, with the model's speed
+0.75 % off the record's (20150 rpm for 20000), the fit with the speed held and with the speed,
+gains and damping as nuisances, and the coverage of the amplitudes' and the speed's intervals
+over `--speed-records` records with the speed fitted.
 
-    python experiments/identify_sensor.py [--records 200]
+    python experiments/identify_sensor.py [--records 200] [--speed-records 200]
 """
 
 import argparse
@@ -27,6 +30,7 @@ import bearingjax as bj  # noqa: E402
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--records", type=int, default=200)
+    ap.add_argument("--speed-records", type=int, default=200)
     args = ap.parse_args()
     print(header("identify_sensor", provenance()), flush=True)
     t0 = time.perf_counter()
@@ -72,6 +76,50 @@ def main():
         z = rows[ok, 2]
         print(f"{lo:4d}-{hi:<5d} {sel.sum():6d} {int((sel & (rows[:, 1] == 0)).sum()):5d} "
               f"{np.mean(z < 1.96):12.3f} {np.mean(z < 1.0):12.3f}")  # fmt: skip
+    speed_section(model, clean, start, args.speed_records)
+
+
+def speed_section(model, clean, start, records):
+    """The model's speed 0.75 % off: held, then fitted as a nuisance (with gains and damping)."""
+    off = bj.prepare(model.spindle.with_speed_rpm(20150.0), damping=case._extra_damping(model))
+    true = 20000.0 / 20150.0
+    meas = case.sensor(clean, 0, lines=True)
+    ex = bj.Exclusions(shaft_orders=(1, 2), mains=50.0, mains_harmonics=4)
+    print("\nthe model's speed 0.75 % off (20150 rpm; the record's is 20000 rpm):")
+    held = bj.identify(off, meas, case.UNKNOWNS, start, exclude=ex, **case.FIT)
+    print("  speed held:  error " + ", ".join(
+        f"{100 * (v - t) / t:+.2f} % ({(v - t) / e:+.1f} s.e.)"
+        for v, e, t in zip(held.values, held.standard_errors, case.TRUTH)))  # fmt: skip
+    everything = bj.Nuisance(speed=0.01, gains=0.1, damping=0.5)
+    for label, nu in (("speed", bj.Nuisance(speed=0.01)), ("speed, gains, damping", everything)):
+        for run in ("cold", "warm"):
+            t0 = time.perf_counter()
+            o = bj.identify(off, meas, case.UNKNOWNS, start, exclude=ex, nuisance=nu, **case.FIT)
+            dt = time.perf_counter() - t0
+        sp = o.nuisance["speed"]
+        print(f"  {label} fitted ({dt:.2f} s warm): error " + ", ".join(
+            f"{100 * (v - t) / t:+.2f} % ({(v - t) / e:+.2f} s.e., s.e. {100 * e / t:.2f} %)"
+            for v, e, t in zip(o.values, o.standard_errors, case.TRUTH))
+            + f"; speed {sp['speed_rpm']:.2f} rpm +- {sp['standard_error'] * 20150:.2f} (search "
+            f"{sp['search'] * 20150:.1f}), scaling error {sp['scaling_error']:.1e}")  # fmt: skip
+    rng = np.random.default_rng(7)
+    z, zs = [], []
+    t0 = time.perf_counter()
+    nu = bj.Nuisance(speed=0.01)
+    for i in range(records):
+        scale = 10 ** ((37 - rng.uniform(10, 40)) / 20)
+        o = bj.identify(off, case.sensor(clean, 2000 + i, scale), case.UNKNOWNS, start,
+                        nuisance=nu, **case.FIT)  # fmt: skip
+        for ok, v, e, t in zip(o.identifiable, o.values, o.standard_errors, case.TRUTH):
+            z += [abs(v - t) / e] if ok else []
+        sp = o.nuisance["speed"]
+        zs.append(abs(sp["value"] - true) / sp["standard_error"])
+    dt = time.perf_counter() - t0
+    z, zs = np.array(z), np.array(zs)
+    print(f"  {records} records with the speed fitted, {dt / max(records, 1):.2f} s a fit: 95 % "
+          f"intervals hold the amplitudes in {np.mean(z < 1.96):.3f} ({len(z)} cases), the "
+          f"speed in {np.mean(zs < 1.96):.3f}; 68 %: {np.mean(z < 1):.3f}, "
+          f"{np.mean(zs < 1):.3f}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -515,6 +515,22 @@ def test_speed_scaling_is_the_linearisation_at_the_new_speed(model):
     assert errs[1] == pytest.approx(errs[0] / 10, rel=0.1)
 
 
+def test_damping_factor_is_the_model_prepared_with_that_damping(paper_spindle, model):
+    """The damping nuisance scales the linearisation's damping matrix: exactly the spindle
+    prepared with that much damping (damping moves no operating point), line for line."""
+    from bearingjax._identify.nuisance import scale_damping
+
+    extra = bj.modal_damping(paper_spindle, 0.02)
+    damped = bj.prepare(paper_spindle, damping=extra)
+    more = bj.prepare(paper_spindle, numerical_damping=1.5e-5, damping=1.5 * extra)
+    truth = bj.presets.jang_jeong_2004_case(1)
+    a = bj.linear_response(scale_damping(bj.linearise(damped), 1.5), truth)
+    b = bj.linear_response(bj.linearise(more), truth)
+    np.testing.assert_allclose(a.loads, b.loads, rtol=0, atol=1e-9 * np.max(np.abs(b.loads)))
+    c = bj.linear_response(bj.linearise(damped), truth)
+    assert np.max(np.abs(c.loads - b.loads)) > 1e-4 * np.max(np.abs(b.loads))  # it matters
+
+
 @pytest.mark.slow  # 40 s, nearly all of it compiling the linear misfit and its Jacobian
 def test_linear_method_twin_without_time_stepping(model, no_simulation):
     # A measurement made by the linear path itself: the linear identification recovers the

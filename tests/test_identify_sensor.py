@@ -138,8 +138,9 @@ def test_a_speed_off_by_a_tachometer_error_and_unknown_gains_are_fitted(pair_rec
     gains as nuisances (priors 1 % and 10 %), and the 1x, 2x and mains lines declared, the
     amplitudes come within 5 % and 3 standard errors, the speed within 3 of its own (0.004 %),
     the amplitudes' errors hold the gains' (about 7 %: two channels of 10 %), the silent axial
-    channel's gain stays at its prior, and the time solve at the fitted speed agrees with the
-    fit's model within 1 % in the bands."""
+    channel's gain stays at its prior, so does a damping factor the lines (far from the modes)
+    do not inform, and the time solve at the fitted speed agrees with the fit's model within
+    1 % in the bands."""
     model, clean = pair_record
     meas = sensor(clean, 0)
     held = bj.identify(off_speed, meas, UNKNOWNS, waviness(*START), **FIT)
@@ -147,7 +148,7 @@ def test_a_speed_off_by_a_tachometer_error_and_unknown_gains_are_fitted(pair_rec
     assert np.max(err / TRUTH) > 0.1 and np.max(err / held.standard_errors) > 5, held.table()
 
     ex = bj.Exclusions(shaft_orders=(1, 2), mains=50.0, mains_harmonics=4)
-    nu = bj.Nuisance(speed=0.01, gains=0.1)
+    nu = bj.Nuisance(speed=0.01, gains=0.1, damping=0.5)
     out = bj.identify(off_speed, sensor(clean, 0, lines=True), UNKNOWNS, waviness(*START),
                       exclude=ex, nuisance=nu, method="spectral", progress=False)  # fmt: skip
     assert out.converged
@@ -163,6 +164,10 @@ def test_a_speed_off_by_a_tachometer_error_and_unknown_gains_are_fitted(pair_rec
         g = out.nuisance[f"gain[{k}]"]
         assert g["identifiable"] and abs(g["value"] - 1) < 3 * g["standard_error"]
     assert max(out.check["difference"].values()) < 0.01, out.check["difference"]
+    # the lines lie far from the pair's modes: the damping stays at its prior, and says so
+    dmp = out.nuisance["damping"]
+    assert not dmp["informed"] and dmp["standard_error"] == pytest.approx(0.5, rel=0.05)
+    assert sp["informed"] and out.nuisance["gain[x]"]["informed"]
     assert "nuisance speed" in out.table() and "held by its prior" in out.table()
 
 

@@ -38,6 +38,7 @@ from .nuisance import (
     Nuisance,
     check_nuisance,
     model_at_speed,
+    scale_damping,
     scaling_error,
     speed_search,
     split_nuisance,
@@ -78,12 +79,15 @@ class IdentificationResult:
       strongest band bin}, "spectra": {channel: the time solve's model spectrum}}`; None
       otherwise.
     - `nuisance`: with `nuisance=` ([`bearingjax.Nuisance`][]), per fitted nuisance (`"speed"`,
-      `"gain[<channel>]"`) a dict: `value` (the speed's factor on the model's speed, or the
-      gain), `standard_error`, `prior_sigma`, `identifiable`; for the speed also `speed_rpm`,
-      `search` (the factor the search found, before the fit; its trials and their scores in
-      `search_factors`, `search_scores`) and `scaling_error` (the
-      kinematic scaling's own error at the fitted speed: the largest change of a first-order
-      line, over its channel's strongest, against the model prepared at that speed).
+      `"damping"`, `"gain[<channel>]"`) a dict: `value` (the speed's factor on the model's
+      speed, the damping matrix's factor, or the gain), `standard_error`, `prior_sigma`,
+      `identifiable`, `informed` (its standard error is under 0.9 of its prior's: the data,
+      not the prior, fixed it); for the speed also `speed_rpm`, `search` (the factor the
+      search found, before the fit; its trials and scores in `search_factors`,
+      `search_scores`) and
+      `scaling_error` (the kinematic scaling's own error at the fitted speed: the largest
+      change of a first-order line, over its channel's strongest, against the model prepared
+      at that speed).
     """
 
     unknowns: list
@@ -131,6 +135,8 @@ class IdentificationResult:
         for name, d in self.nuisance.items():
             val = (f"{d['value']:10.5f} +- {d['standard_error']:.5f}" if d["identifiable"]
                    else f"{d['value']:10.5f} (held by its prior)")  # fmt: skip
+            if d["identifiable"] and not d["informed"]:
+                val += " (the prior's: the data do not inform it)"
             extra = f" ({d['speed_rpm']:.1f} rpm)" if name == "speed" else ""
             rows.append(f"{'nuisance ' + name:45s} {val}{extra}")
         rows.append(
@@ -293,7 +299,8 @@ def identify(
       time); default True with `method="spectral"`, False otherwise (with `"time"` it is the
       fit itself). A `difference` of more than a few percent says the fast model does not hold
       for this spectrum: refine with `method="time"` from these values.
-    - `nuisance`: [`bearingjax.Nuisance`][]: the shaft speed and the channels' gains fitted
+    - `nuisance`: [`bearingjax.Nuisance`][]: the shaft speed, a damping factor and the
+      channels' gains fitted
       beside the unknowns under Gaussian priors on their logarithms (the relative standard
       deviations given), their uncertainty carried into the unknowns' standard errors; the
       speed first found by a search (a speed 1 % off moves the lines by bins), the model then
@@ -390,6 +397,8 @@ def identify(
     if final_check and method != "time":
         factor = out["nuisance"].get("speed", {}).get("value", 1.0)
         tmodel = model_at_speed(nominal, factor) if factor != 1.0 else nominal
+        if "damping" in out["nuisance"]:
+            tmodel = scale_damping(tmodel, out["nuisance"]["damping"]["value"])
         gains = tuple(u for u in params if u.kind == "gain")
         tpb = make_problem(tmodel, measured, template, seen, sub + gains, transient, band_bins,
                            broadband_weight, rtol, atol, amplitude, sample_rate,

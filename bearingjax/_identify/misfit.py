@@ -27,7 +27,7 @@ from .._spectral import SERIES_RTOL, _spectral, spectral_model
 from .._waviness import COMPONENTS, LINE_FAMILY
 from .measured import _spectrum_jnp
 from .noise import rice_reference, rice_residual
-from .nuisance import nuisance_values, scale_speed
+from .nuisance import nuisance_values, scale_damping, scale_speed
 
 # Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
 # more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
@@ -317,7 +317,7 @@ def make_problem(
 
 def is_amplitude(unknowns) -> np.ndarray:
     """Parameters fitted as logarithms: amplitudes, and the nuisances (speed factor, gains)."""
-    return np.array([u.kind in ("amplitude", "speed", "gain") for u in unknowns])
+    return np.array([u.kind in ("amplitude", "speed", "damping", "gain") for u in unknowns])
 
 
 def to_values(theta, unknowns):
@@ -339,9 +339,10 @@ def model_spectra(theta, pb: Problem, adjoint):
     transient and none of the second-order lines (Tables 4-5)."""
     values = to_values(theta, pb.unknowns)
     w = set_values(pb.template, pb.unknowns, values)
-    speed, gains = nuisance_values(pb.unknowns, values)
+    speed, damping, gains = nuisance_values(pb.unknowns, values)
     if pb.method in ("linear", "spectral"):
         lin = pb.linear if speed is None else scale_speed(pb.linear, speed, pb.speed_exponents)
+        lin = lin if damping is None else scale_damping(lin, damping)
         if pb.method == "linear":
             resp = linear_response(lin, w, throw=False)
         else:  # no check inside the fit's loop: the result is checked at the end
@@ -351,7 +352,7 @@ def model_spectra(theta, pb: Problem, adjoint):
         spectra = tuple(_gained(gains, k, _spectrum_jnp(ch[k])[: pb.n_bins]) for k in pb.names)
         return spectra, resp.success
     res = simulate(
-        pb.model,
+        pb.model if damping is None else scale_damping(pb.model, damping),
         w,
         duration=pb.n / pb.rate,
         transient=pb.transient,

@@ -24,6 +24,10 @@ fit refines the speed from there by a fraction of a bin, under the prior centred
 speed. The search and the scaling need the frequency-domain forward models (`method="spectral"`
 or `"linear"`); the time solve's final check runs at the fitted speed.
 
+**Damping.** A factor on the model's damping matrix (modal damping is the least known part of
+a rotor model, and the lines near a mode follow it). It moves no operating point, so scaling the
+linearisation's damping is exact, for the first-order lines and the second-order ones alike.
+
 **Gains.** The model's spectrum of a channel is multiplied by its gain. Where one channel alone
 informs an unknown, the unknown's amplitude and that channel's gain act on the data as one
 product: the prior is what separates them, and the amplitude's standard error then holds the
@@ -50,14 +54,17 @@ _KINDS = ("speed", "gain")
 @dataclass(frozen=True)
 class NuisanceParameter:
     """One nuisance parameter of the fit: `kind` `"speed"` (the shaft speed's factor on the
-    model's) or `"gain"` (of `channel`). Fitted as a logarithm, as amplitudes are."""
+    model's), `"damping"` (a factor on the damping matrix) or `"gain"` (of `channel`). Fitted as
+    a logarithm, as amplitudes are."""
 
     kind: str
     channel: str | None = None
 
     @property
     def name(self) -> str:
-        return "shaft speed factor" if self.kind == "speed" else f"gain of {self.channel}"
+        if self.kind == "gain":
+            return f"gain of {self.channel}"
+        return "shaft speed factor" if self.kind == "speed" else "damping factor"
 
 
 @dataclass(frozen=True)
@@ -66,6 +73,8 @@ class Nuisance:
 
     - `speed`: relative standard deviation of the shaft speed about the model's (e.g. `0.01`:
       known to 1 %), or None (held at the model's). Needs `method="spectral"` or `"linear"`.
+    - `damping`: relative standard deviation of a factor on the model's damping matrix (e.g.
+      `0.5`: modal damping known to about 50 %), or None (held).
     - `gains`: relative standard deviation of every channel's gain about 1 (e.g. `0.1`), or a
       `{channel: sigma}` dict (channels not named are held), or None (all held).
     - `search`: half-width of the speed search, in prior standard deviations (0: no search,
@@ -77,10 +86,13 @@ class Nuisance:
     speed: float | None = None
     gains: float | dict | None = None
     search: float = 3.0
+    damping: float | None = None
 
     def __post_init__(self):
         if self.speed is not None:
             _sigma("speed", self.speed, 0.2)
+        if self.damping is not None:
+            _sigma("damping", self.damping, 2.0)
         if isinstance(self.gains, dict):
             for k, v in self.gains.items():
                 _sigma(f"gains[{k!r}]", v, 1.0)
@@ -96,6 +108,9 @@ class Nuisance:
         if self.speed is not None:
             out.append(NuisanceParameter("speed"))
             sig.append(float(self.speed))
+        if self.damping is not None:
+            out.append(NuisanceParameter("damping"))
+            sig.append(float(self.damping))
         gains = self.gains
         if gains is not None:
             if isinstance(gains, dict):
@@ -122,16 +137,26 @@ def _sigma(name, v, most):
 
 
 def nuisance_values(params, values):
-    """`(speed factor or None, {channel: gain})` from the physical values of `params` (those
-    that are `NuisanceParameter`s; other entries are skipped)."""
-    speed, gains = None, {}
+    """`(speed factor or None, damping factor or None, {channel: gain})` from the physical
+    values of `params` (those that are `NuisanceParameter`s; other entries are skipped)."""
+    speed, damping, gains = None, None, {}
     for i, u in enumerate(params):
         if isinstance(u, NuisanceParameter):
             if u.kind == "speed":
                 speed = values[i]
+            elif u.kind == "damping":
+                damping = values[i]
             else:
                 gains[u.channel] = values[i]
-    return speed, gains
+    return speed, damping, gains
+
+
+def scale_damping(model, factor):
+    """A linearisation ([`bearingjax.LinearModel`][], [`bearingjax.SpectralModel`][]) or a
+    [`bearingjax.RotorModel`][] with its damping matrix times `factor`."""
+    if isinstance(model, SpectralModel):
+        return eqx.tree_at(lambda m: m.lin, model, scale_damping(model.lin, factor))
+    return eqx.tree_at(lambda m: m.damping, model, model.damping * factor)
 
 
 def scale_speed(model, factor, exponents=None):
@@ -339,9 +364,15 @@ def split_nuisance(out, params, sig, k, searched, nominal) -> dict:
             res["speed"] = dict(value=v, standard_error=e, prior_sigma=float(s_),
                                 identifiable=bool(ok[k + j]), search=float(searched),
                                 speed_rpm=float(nominal.speed) * v * 30 / np.pi)  # fmt: skip
+        elif u.kind == "damping":
+            res["damping"] = dict(value=v, standard_error=e, prior_sigma=float(s_),
+                                  identifiable=bool(ok[k + j]))  # fmt: skip
         else:
             res[f"gain[{u.channel}]"] = dict(value=v, standard_error=e, prior_sigma=float(s_),
                                              identifiable=bool(ok[k + j]))  # fmt: skip
+    for d in res.values():  # the data said something only where the error is under the prior
+        d["informed"] = bool(d["identifiable"] and d["standard_error"] < 0.9 * d["prior_sigma"]
+                             * d["value"])  # fmt: skip
     out["values"], out["standard_errors"], out["identifiable"] = vals[:k], se[:k], ok[:k]
     out["start_values"] = out["start_values"][:, :k]
     return res
