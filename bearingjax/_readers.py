@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._channels import parse_station, station_signal
 from ._optional import optional_import
 
 QUANTITIES = ("displacement", "velocity", "acceleration", "force", "moment", "angle")
@@ -64,8 +65,8 @@ _ORDER = {"displacement": 0, "velocity": 1, "acceleration": 2}
 
 def model_quantity(channel: str) -> str:
     """The quantity of a model channel: `x, y, z` displacement, `theta_x, theta_y` angle,
-    `F*[k]` force, `M*[k]` moment."""
-    if channel in ("x", "y", "z"):
+    `F*[k]` force, `M*[k]` moment; a rotor station `x@<m>` displacement."""
+    if channel in ("x", "y", "z") or parse_station(channel) is not None:
         return "displacement"
     if channel in ("theta_x", "theta_y"):
         return "angle"
@@ -75,7 +76,7 @@ def model_quantity(channel: str) -> str:
         return "moment"
     raise ValueError(
         f"{channel!r} is not a model channel (x, y, z, theta_x, theta_y, "
-        "Fx[k], Fy[k], Fz[k], Mx[k], My[k])"
+        "Fx[k], Fy[k], Fz[k], Mx[k], My[k], or a rotor station x@<m>, y@<m>, z@<m>)"
     )
 
 
@@ -188,9 +189,13 @@ def convert_quantity(
 
 def rotor_signal(result, channel: str, quantity: str = "displacement"):
     """A rotor channel of a [`bearingjax.SimulationResult`][] (`x, y, z, theta_x,
-    theta_y`) as displacement (m, rad), velocity (the solver's `q'`) or acceleration
-    (`q'` differentiated in the frequency domain)."""
+    theta_y`, or the rotor's axis at a station, `"x@0.05"`: `bearingjax._channels`) as
+    displacement (m, rad), velocity (the solver's `q'`) or acceleration (`q'` differentiated in
+    the frequency domain)."""
     names = ("x", "y", "z", "theta_x", "theta_y")
+    if parse_station(channel) is not None:
+        parts = {n: rotor_signal(result, n, quantity) for n in names}
+        return station_signal(parts, channel)
     if channel not in names:
         raise ValueError(f"rotor_signal: channel {channel!r} is not one of {names}")
     if quantity not in _ORDER:

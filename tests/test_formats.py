@@ -212,3 +212,46 @@ def test_npz_signals(tmp_path):
             tmp_path / "s.npz",
             {"force": {"model": "Fz[1]", "unit": "kN", "quantity": "acceleration"}},
         )
+
+
+def test_rotor_stations_are_the_bearings_rigid_motion():
+    """A sensor at axial station `a` sees the rotor's axis there: `x + a theta_y`,
+    `y - a theta_x`, `z`, exactly the rigid-body motion the bearings see at their stations
+    (Eq 10's `_rigid_motion` at azimuth 0 and 90 degrees, radius 0); the names are parsed
+    strictly, a reader's channel map and `rotor_signal` take them, with every quantity."""
+    import jax.numpy as jnp
+
+    from bearingjax._bearing import _rigid_motion
+    from bearingjax._channels import parse_station, station_signal
+    from bearingjax._readers import ChannelMap, model_quantity
+
+    rng = np.random.default_rng(0)
+    q = rng.normal(size=5) * np.array([1e-6, 1e-6, 1e-6, 1e-5, 1e-5])
+    ch = dict(zip(("x", "y", "z", "theta_x", "theta_y"), q))
+    for a in (-0.06, 0.0, 0.125):
+        cos = jnp.array([1.0, 0.0])
+        sin = jnp.array([0.0, 1.0])
+        u_r, u_z = _rigid_motion(jnp.asarray(q), 0.0, a, cos, sin)
+        name = f"{a:+g}"
+        assert station_signal(ch, f"x@{name}") == pytest.approx(float(u_r[0]), rel=1e-14)
+        assert station_signal(ch, f"y@{name}") == pytest.approx(float(u_r[1]), rel=1e-14)
+        assert station_signal(ch, f"z@{name}") == pytest.approx(float(u_z[0]), rel=1e-14)
+    assert parse_station("x@-6e-2") == ("x", -0.06) and parse_station("y@.5") == ("y", 0.5)
+    for bad in ("x@", "q@1", "x@abc", "x", "theta_x@0.1", "x@0.1m"):
+        assert parse_station(bad) is None, bad
+    assert model_quantity("x@0.05") == "displacement"
+    ChannelMap(model="y@-0.06", quantity="acceleration")  # integrated into displacement
+    with pytest.raises(ValueError, match=r"or a rotor station x@<m>"):
+        model_quantity("x@here")
+
+    t = np.arange(1024) / FS
+    scales = np.arange(1.0, 6.0)
+    result = type("Result", (), {})()  # what rotor_signal reads of a SimulationResult
+    result.dt = 1.0 / FS
+    result.q = np.sin(2 * np.pi * 50 * t)[:, None] * scales
+    result.qdot = 2 * np.pi * 50 * np.cos(2 * np.pi * 50 * t)[:, None] * scales
+
+    for quantity in ("displacement", "velocity", "acceleration"):
+        parts = {n: bj.rotor_signal(result, n, quantity) for n in ("x", "theta_y")}
+        np.testing.assert_allclose(bj.rotor_signal(result, "x@0.1", quantity),
+                                   parts["x"] + 0.1 * parts["theta_y"], rtol=1e-13)  # fmt: skip

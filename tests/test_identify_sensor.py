@@ -13,6 +13,9 @@ RATE, DUR = 20_000.0, 0.05
 # radial unknowns (~1e-5 N there); the other two see their strongest lines 32-37 dB over the
 # noise (20 log10 of the line over the noise's RMS magnitude sigma sqrt 2)
 NOISE = {"x": 4e-9, "Fx[0]": 1.0, "Fz[0]": 0.02}
+STATION = "x@-0.06"  # bearing 0's axial station
+NOISE[STATION] = 4e-9
+CHANNELS = ("x", "Fx[0]", "Fz[0]")  # the records' channels unless told otherwise
 UNKNOWNS = [bj.Unknown(0, "inner_radial", 16), bj.Unknown(0, "outer_radial", 14)]
 START = TRUTH * [1.5, 0.6]  # 50 % high, 40 % low
 FIT = dict(method="spectral", progress=False, final_check=False)
@@ -39,14 +42,18 @@ def pair_record():
     res = bj.simulate(model, waviness(*TRUTH), duration=DUR, transient=0.05, sample_rate=RATE,
                       rtol=1e-9, atol=1e-11)  # fmt: skip
     ch = res.channels()
-    return model, {k: np.asarray(ch[k], float) for k in NOISE}
+    clean = {k: np.asarray(ch[k], float) for k in CHANNELS}
+    # an accelerometer on the rotor at bearing 0's station (the rotor's axis there)
+    clean[STATION] = np.asarray(bj.rotor_signal(res, STATION), float)
+    return model, clean
 
 
-def sensor(clean, seed, scale=1.0, lines=False, f_shaft=20000.0 / 60):
+def sensor(clean, seed, scale=1.0, lines=False, f_shaft=20000.0 / 60, channels=CHANNELS):
     rng, phases = np.random.default_rng(seed), np.random.default_rng(seed + 1)
     t = np.arange(int(round(DUR * RATE))) / RATE
     sig = {}
-    for k, x in clean.items():
+    for k in channels:
+        x = clean[k]
         y = x + scale * NOISE[k] * rng.normal(size=x.size)
         if lines:  # 1x, 2x, mains and harmonics, as strong as the strongest waviness line
             top = np.max(np.abs(np.asarray(bj.internal.spectrum_core(x)))[4:])
@@ -78,7 +85,7 @@ def test_a_channel_of_noise_does_not_move_the_fit_and_lines_the_model_lacks_are_
     out2 = bj.identify(model, lined, UNKNOWNS, waviness(*START), exclude=ex, **FIT)
     assert np.all(np.abs(out2.values - out.values) < 0.5 * out.standard_errors), out2.table()
     # the floor did not rise under them (they are left out of it)
-    for k in NOISE:
+    for k in CHANNELS:
         assert np.median(out2.noise.sigma[k] / out.noise.sigma[k]) == pytest.approx(1, abs=0.05)
 
 
@@ -195,3 +202,26 @@ def test_error_bars_cover_with_the_speed_off_and_fitted(pair_record, off_speed):
     assert 0.90 <= np.mean(z < 1.96) <= 0.99, np.sort(z)
     assert 0.88 <= np.mean(zs < 1.96) <= 1.0, np.sort(zs)
     assert np.all(z < 4.5) and np.all(zs < 4.5)
+
+
+@pytest.mark.slow
+def test_an_accelerometer_at_a_bearing_station(pair_record):
+    """An accelerometer on the rotor at bearing 0's station (`x@-0.06`: the axis there,
+    `x - 0.06 theta_y`) with white noise on the acceleration, integrated twice in the frequency
+    domain into the model's displacement (the readers' rule: its noise floor now falls as
+    1/f^2), beside the silent axial load cell: the amplitudes within 5 % and 3 standard
+    errors, and the axial cell named silent."""
+    model, clean = pair_record
+    rng = np.random.default_rng(3)
+    acc = bj.convert_quantity(clean[STATION], RATE, "displacement", "acceleration")
+    acc = acc + 0.05 * np.std(acc) * rng.normal(size=acc.size)
+    disp = bj.convert_quantity(acc, RATE, "acceleration", "displacement")
+    cell = clean["Fz[0]"] + NOISE["Fz[0]"] * rng.normal(size=acc.size)
+    meas = bj.MeasuredSpectrum.from_signals({STATION: disp, "Fz[0]": cell}, RATE, is_complex=False)
+    out = bj.identify(model, meas, UNKNOWNS, waviness(*START), **FIT)
+    err = np.abs(out.values - TRUTH)
+    assert out.misfit == "likelihood" and out.converged
+    assert np.all(err < 0.05 * TRUTH) and np.all(err < 3 * out.standard_errors), out.table()
+    assert out.information["silent"] == ["Fz[0]"]
+    sig = np.asarray(out.noise.sigma[STATION])
+    assert sig[len(sig) // 8] > 10 * sig[len(sig) // 2]  # the integrated floor falls with f

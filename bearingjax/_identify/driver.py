@@ -16,6 +16,7 @@ from functools import partial
 import jax.numpy as jnp
 import numpy as np
 
+from .._channels import parse_station
 from .._model import RotorModel
 from .._results import RESULTS, SolverError
 from .._waviness import COMPONENTS
@@ -475,9 +476,10 @@ def _check_arguments(
     if len(set(unknowns)) != len(unknowns):
         raise ValueError("unknowns: each parameter may appear only once")
     valid = channel_names(model)
-    bad = [k for k in measured.channels if k not in valid]
+    bad = [k for k in measured.channels if k not in valid and parse_station(k) is None]
     if bad:
-        raise ValueError(f"measured channels {bad} are not model channels; valid: {valid}")
+        raise ValueError(f"measured channels {bad} are not model channels; valid: {valid}, "
+                         "or a rotor station 'x@<m>', 'y@<m>', 'z@<m>'")  # fmt: skip
     if optimiser not in OPTIMISERS:
         raise ValueError(f"optimiser must be one of {OPTIMISERS}, got {optimiser!r}")
     if starts < 1 or steps < 1:

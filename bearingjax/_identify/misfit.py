@@ -19,6 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .._channels import with_stations
 from .._dynamics import simulate
 from .._frequencies import line_contexts, principal_lines
 from .._linear import linear_response, linearise
@@ -119,6 +120,8 @@ def template_values(template, unknowns) -> np.ndarray:
 
 
 def channel_names(model) -> list:
+    """The model's channels (rotor at the mass centre, loads per bearing); rotor channels at any
+    axial station (`"x@0.05"`, `bearingjax._channels`) are accepted too."""
     return list(_RIGID_CHANNELS) + [
         f"{n}[{k}]" for k in range(len(model.bearings)) for n in _LOAD_CHANNELS
     ]
@@ -348,7 +351,7 @@ def model_spectra(theta, pb: Problem, adjoint):
         else:  # no check inside the fit's loop: the result is checked at the end
             resp = _spectral(lin, w, False, jnp.asarray(SERIES_RTOL, float))
         ts = pb.transient + jnp.arange(pb.n, dtype=float) / pb.rate
-        ch = resp.signals(ts)
+        ch = with_stations(resp.signals(ts), pb.names)
         spectra = tuple(_gained(gains, k, _spectrum_jnp(ch[k])[: pb.n_bins]) for k in pb.names)
         return spectra, resp.success
     res = simulate(
@@ -362,7 +365,7 @@ def model_spectra(theta, pb: Problem, adjoint):
         throw=False,
         adjoint=adjoint,
     )
-    ch = res.channels()
+    ch = with_stations(res.channels(), pb.names)
     spectra = tuple(_gained(gains, k, _spectrum_jnp(ch[k])[: pb.n_bins]) for k in pb.names)
     return spectra, jnp.all(res.success)
 
