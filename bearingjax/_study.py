@@ -55,6 +55,7 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
     gains = 0.1                  # of every channel's gain; or {"<channel>" = 0.1, ...}
     search = 3                   # the speed search's half-width, in standard deviations
     damping = 0.5                # of a factor on the damping matrix
+    preload = 0.2                # of a factor on the preload
     [[identification.unknowns]]
     bearing, component, order, kind ("amplitude"/"phase"), ball, initial_um / initial_deg
 
@@ -159,10 +160,6 @@ IDENTIFICATION_KEYS = {
     "nuisance": "nuisance",
     "unknowns": "unknowns",
 }
-EXCLUDE_KEYS = ("shaft_orders", "mains_hz", "mains_harmonics", "frequencies_hz", "width_bins",
-                "detect")  # fmt: skip
-NUISANCE_KEYS = ("speed", "gains", "search", "damping")
-_UNKNOWN_KEYS = ("bearing", "component", "order", "kind", "ball", "initial_um", "initial_deg")
 MEASURED_KEYS = (
     "file",
     "format",
@@ -597,6 +594,8 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
         d = _section(src, data, "identification", list(IDENTIFICATION_KEYS))
         ident = _si(src, "identification", d, IDENTIFICATION_KEYS,
                     skip=("unknowns", "exclude", "nuisance"))  # fmt: skip
+        from ._study_identify import _exclusions_from, _nuisance_from, _unknowns_from
+
         if "exclude" in d:
             ident["exclude"] = _exclusions_from(src, d["exclude"])
         if "nuisance" in d:
@@ -623,78 +622,6 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
         str(data.get("title", "")),
         mc,
     )
-
-
-def _exclusions_from(src, e):
-    """`[identification.exclude]` -> `bearingjax.Exclusions` (refused by name)."""
-    from ._identify.noise import Exclusions
-
-    table = "identification.exclude"
-    _check_keys(src, table, e, list(EXCLUDE_KEYS))
-    try:
-        return Exclusions(
-            shaft_orders=tuple(e.get("shaft_orders", ())),
-            mains=e.get("mains_hz"),
-            mains_harmonics=int(e.get("mains_harmonics", 10)),
-            frequencies=tuple(e.get("frequencies_hz", ())),
-            width_bins=float(e.get("width_bins", 2.0)),
-            detect=bool(e.get("detect", True)),
-        )
-    except (TypeError, ValueError) as err:
-        raise ConfigError(f"{_where(src, table)}: {err}") from None
-
-
-def _nuisance_from(src, e):
-    """`[identification.nuisance]` -> `bearingjax.Nuisance` (refused by name)."""
-    from ._identify.nuisance import Nuisance
-
-    table = "identification.nuisance"
-    if not isinstance(e, dict):
-        raise ConfigError(f"{_where(src, table)}: must be a table (speed, gains, search, damping)")
-    _check_keys(src, table, e, list(NUISANCE_KEYS))
-    gains = e.get("gains")
-    try:
-        return Nuisance(
-            speed=e.get("speed"),
-            gains=dict(gains) if isinstance(gains, dict) else gains,
-            search=e.get("search", 3.0),
-            damping=e.get("damping"),
-        )
-    except (TypeError, ValueError) as err:
-        raise ConfigError(f"{_where(src, table)}: {err}") from None
-
-
-def _unknowns_from(src, entries, spindle):
-    from ._identify.driver import Unknown
-
-    out = []
-    for i, u in enumerate(entries):
-        table = f"identification.unknowns #{i + 1}"
-        _check_keys(src, table, u, _UNKNOWN_KEYS)
-        _require_keys(src, table, u, ["bearing", "component", "order"])
-        kind = _choice(src, table, "kind", u.get("kind", "amplitude"), ("amplitude", "phase"))
-        b = _num(src, table, "bearing", u["bearing"], integer=True)
-        if not 0 <= b < len(spindle.bearings):
-            raise ConfigError(f"{_where(src, table)} bearing: {b} is not a bearing index")
-        comp = _choice(src, table, "component", u["component"], COMPONENTS)
-        ball = u.get("ball")
-        unk = Unknown(
-            b,
-            comp,
-            _num(src, table, "order", u["order"], integer=True),
-            kind,
-            None if ball is None else _num(src, table, "ball", ball, integer=True),
-        )
-        wrong = "initial_deg" if kind == "amplitude" else "initial_um"
-        if wrong in u:
-            raise ConfigError(f"{_where(src, table)} {wrong}: not for kind = {kind!r}")
-        init = None
-        if "initial_um" in u:
-            init = float(_num(src, table, "initial_um", u["initial_um"])) * 1e-6
-        if "initial_deg" in u:
-            init = math.radians(float(_num(src, table, "initial_deg", u["initial_deg"])))
-        out.append((unk, init))
-    return out
 
 
 def load_config(path) -> Study:

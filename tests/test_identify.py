@@ -476,6 +476,8 @@ def test_nuisance_refusals_name_the_parameter(model, no_simulation):
     unk = [bj.Unknown(0, "balls", 2)]
     with pytest.raises(ValueError, match="nuisance speed needs method='spectral' or 'linear'"):
         bj.identify(model, meas, unk, truth, nuisance=bj.Nuisance(speed=0.01), **FAST)
+    with pytest.raises(ValueError, match="nuisance preload needs method='spectral' or 'linear'"):
+        bj.identify(model, meas, unk, truth, nuisance=bj.Nuisance(preload=0.2), **FAST)
     with pytest.raises(ValueError, match="need misfit='likelihood', got misfit='log'"):
         bj.identify(model, meas, unk, truth, nuisance=bj.Nuisance(gains=0.1), **LOG)
     with pytest.raises(ValueError, match="must be a bearingjax.Nuisance"):
@@ -513,6 +515,30 @@ def test_speed_scaling_is_the_linearisation_at_the_new_speed(model):
         errs.append(float(np.max(np.abs(a.loads - b.loads)) / np.max(np.abs(b.loads))))
     assert 1e-3 < errs[0] < 5e-2
     assert errs[1] == pytest.approx(errs[0] / 10, rel=0.1)
+
+
+def test_preload_interpolation_is_the_linearisation_at_the_new_preload(model):
+    """The preload nuisance moves the linearisation along its derivative in the preload's
+    logarithm: at 2 % more preload the first-order lines are those of the spindle prepared
+    there to second order in the change (1.3e-3 of the strongest line on the paper's spindle,
+    against 1.6e-2 held; the fit then prepares the model at the preload found), and the cage
+    speed moves with it."""
+    from bearingjax._identify.nuisance import preload_slope, relinearised, with_preload
+
+    lin = bj.linearise(model)
+    slope = preload_slope(lin, model)
+    _, exact = relinearised(lin, model, 1.0, 1.02)
+    moved = with_preload(lin, 1.02, slope)
+    truth = bj.presets.jang_jeong_2004_case(1)
+    a, b = bj.linear_response(moved, truth), bj.linear_response(exact, truth)
+    c = bj.linear_response(lin, truth)
+    top = np.max(np.abs(b.loads))
+    moved_err = np.max(np.abs(a.loads - b.loads)) / top
+    held_err = np.max(np.abs(c.loads - b.loads)) / top
+    assert moved_err < 3e-3 and held_err > 1e-2 and moved_err < 0.2 * held_err
+    moved_c = np.max(np.abs(moved.cage_speed - exact.cage_speed) / exact.cage_speed)
+    held_c = np.max(np.abs(lin.cage_speed - exact.cage_speed) / exact.cage_speed)
+    assert moved_c < 1e-4 and moved_c < 0.1 * held_c
 
 
 def test_damping_factor_is_the_model_prepared_with_that_damping(paper_spindle, model):

@@ -2,6 +2,8 @@
 solve, white sensor noise added to the time signals, a channel that sees none of the unknowns'
 lines, lines the model lacks), fitted by the spectral engine under the likelihood."""
 
+import equinox as eqx
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -225,3 +227,26 @@ def test_an_accelerometer_at_a_bearing_station(pair_record):
     assert out.information["silent"] == ["Fz[0]"]
     sig = np.asarray(out.noise.sigma[STATION])
     assert sig[len(sig) // 8] > 10 * sig[len(sig) // 2]  # the integrated floor falls with f
+
+
+@pytest.mark.slow
+def test_a_preload_off_is_fitted_and_the_model_prepared_there(pair_record):
+    """The model's preload 20 % over the record's (600 N for 500 N): held, the amplitudes are
+    about half the truth at tens of standard errors; with the preload as a nuisance (prior
+    30 %) the fit moves the linearisation along its preload derivative, prepares the model at
+    the preload found and fits again: the preload within 3 standard errors of 500 N (0.1 %),
+    the amplitudes within 5 % and 3 standard errors."""
+    model, clean = pair_record
+    sp = eqx.tree_at(lambda s: s.preload, model.spindle, jnp.asarray(600.0))
+    off = bj.prepare(sp, damping=_extra_damping(model))
+    meas = sensor(clean, 0)
+    held = bj.identify(off, meas, UNKNOWNS, waviness(*START), **FIT)
+    assert np.max(np.abs(held.values - TRUTH) / held.standard_errors) > 10, held.table()
+    out = bj.identify(off, meas, UNKNOWNS, waviness(*START), nuisance=bj.Nuisance(preload=0.3),
+                      **FIT)  # fmt: skip
+    err = np.abs(out.values - TRUTH)
+    assert np.all(err < 0.05 * TRUTH) and np.all(err < 3 * out.standard_errors), out.table()
+    pre = out.nuisance["preload"]
+    assert pre["informed"] and 2 <= pre["passes"] <= 3
+    assert abs(pre["preload_n"] - 500.0) < 3 * pre["standard_error"] * 600.0, pre
+    assert pre["standard_error"] < 0.01

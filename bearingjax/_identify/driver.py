@@ -39,6 +39,8 @@ from .nuisance import (
     Nuisance,
     check_nuisance,
     model_at_speed,
+    preload_slope,
+    relinearised,
     scale_damping,
     scaling_error,
     speed_search,
@@ -372,6 +374,8 @@ def identify(
         pb = dataclasses.replace(pb, prior_index=index, prior_mean=jnp.asarray(mean),
                                  prior_sigma=jnp.asarray(sig),
                                  speed_exponents=exponents)  # fmt: skip
+        if nuisance.preload is not None:
+            pb = dataclasses.replace(pb, preload_slope=preload_slope(pb.linear, model))
     if not fit:
         return done(_evaluate(pb, x0, seen, unknowns), template)
     if progress:
@@ -380,16 +384,39 @@ def identify(
               "first call of a structure compiles (tens of seconds)", flush=True)  # fmt: skip
     thetas = _starts(to_theta(x0[fit], sub), is_amplitude(sub), starts, seed)
     thetas = np.concatenate([thetas, np.zeros((thetas.shape[0], len(params)))], axis=1)
+    fit_kw = dict(steps=steps, learning_rate=learning_rate, tolerance=tolerance, xtol=xtol,
+                  progress=progress, t_start=t_start)  # fmt: skip
+    base, passes = 1.0, 1  # the preload's factor the model is prepared at; fits run
     try:
-        out = _fit(optimiser, pb, thetas, template, measured.is_complex, steps=steps,
-                   learning_rate=learning_rate, tolerance=tolerance, xtol=xtol,
-                   progress=progress, t_start=t_start)  # fmt: skip
+        out = _fit(optimiser, pb, thetas, template, measured.is_complex, **fit_kw)
+        # A fitted preload away from the model's: prepare the model there and fit again from
+        # the values found (the interpolation in the preload then spans a fraction of a %).
+        while pb.preload_slope is not None and passes < 3:
+            j = len(sub) + [u.kind for u in params].index("preload")
+            rho = float(out["values"][j])
+            if abs(np.log(rho)) < 1e-3:
+                break
+            base *= rho
+            model, lin = relinearised(pb.linear, model, 1.0, rho)
+            mean = np.asarray(pb.prior_mean).copy()
+            mean[j - len(sub)] = -np.log(base)
+            pb = dataclasses.replace(pb, model=model, linear=lin, prior_mean=jnp.asarray(mean),
+                                     preload_slope=preload_slope(lin, model))  # fmt: skip
+            theta = to_theta(np.asarray(out["values"]), sub + params)
+            theta[j] = 0.0
+            out = _fit(optimiser, pb, theta[None], template, measured.is_complex, **fit_kw)
+            passes += 1
     except SolverError as e:
         if throw:
             raise
         return done(None, template, result=e.result, message=str(e))
     waviness = out.pop("waviness")
     out["nuisance"] = split_nuisance(out, params, sig, len(sub), searched, nominal)
+    if "preload" in out["nuisance"]:
+        d = out["nuisance"]["preload"]
+        n0 = float(nominal.spindle.preload)
+        d.update(value=d["value"] * base, standard_error=d["standard_error"] * base,
+                 passes=passes, preload_n=n0 * d["value"] * base)  # fmt: skip
     if "speed" in out["nuisance"]:
         d = out["nuisance"]["speed"]
         d["scaling_error"] = scaling_error(pb, model, d["value"] / searched, waviness)
@@ -397,7 +424,8 @@ def identify(
             d["search_factors"], d["search_scores"] = (list(map(float, x)) for x in trials)
     if final_check and method != "time":
         factor = out["nuisance"].get("speed", {}).get("value", 1.0)
-        tmodel = model_at_speed(nominal, factor) if factor != 1.0 else nominal
+        rho = out["nuisance"].get("preload", {}).get("value", 1.0)
+        tmodel = model_at_speed(nominal, factor, rho) if (factor, rho) != (1.0, 1.0) else nominal
         if "damping" in out["nuisance"]:
             tmodel = scale_damping(tmodel, out["nuisance"]["damping"]["value"])
         gains = tuple(u for u in params if u.kind == "gain")

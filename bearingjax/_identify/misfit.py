@@ -28,7 +28,7 @@ from .._spectral import SERIES_RTOL, _spectral, spectral_model
 from .._waviness import COMPONENTS, LINE_FAMILY
 from .measured import _spectrum_jnp
 from .noise import rice_reference, rice_residual
-from .nuisance import nuisance_values, scale_damping, scale_speed
+from .nuisance import nuisance_values, scale_damping, scale_speed, with_preload
 
 # Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
 # more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
@@ -212,6 +212,8 @@ class Problem(eqx.Module):
     prior_sigma: jax.Array | None = None
     # `(cage, spin)` exponents of the speed's kinematic scaling (`nuisance.scale_speed`)
     speed_exponents: tuple | None = None
+    # the linearisation's derivatives in the preload's logarithm (`nuisance.preload_slope`)
+    preload_slope: tuple | None = None
 
     @property
     def log_amplitude(self) -> bool:
@@ -320,7 +322,8 @@ def make_problem(
 
 def is_amplitude(unknowns) -> np.ndarray:
     """Parameters fitted as logarithms: amplitudes, and the nuisances (speed factor, gains)."""
-    return np.array([u.kind in ("amplitude", "speed", "damping", "gain") for u in unknowns])
+    return np.array([u.kind in ("amplitude", "speed", "damping", "preload", "gain")
+                     for u in unknowns])  # fmt: skip
 
 
 def to_values(theta, unknowns):
@@ -342,9 +345,14 @@ def model_spectra(theta, pb: Problem, adjoint):
     transient and none of the second-order lines (Tables 4-5)."""
     values = to_values(theta, pb.unknowns)
     w = set_values(pb.template, pb.unknowns, values)
-    speed, damping, gains = nuisance_values(pb.unknowns, values)
+    nu = nuisance_values(pb.unknowns, values)
+    damping, gains = nu.get("damping"), nu["gains"]
     if pb.method in ("linear", "spectral"):
-        lin = pb.linear if speed is None else scale_speed(pb.linear, speed, pb.speed_exponents)
+        lin = pb.linear
+        if "preload" in nu:
+            lin = with_preload(lin, nu["preload"], pb.preload_slope)
+        if "speed" in nu:
+            lin = scale_speed(lin, nu["speed"], pb.speed_exponents)
         lin = lin if damping is None else scale_damping(lin, damping)
         if pb.method == "linear":
             resp = linear_response(lin, w, throw=False)

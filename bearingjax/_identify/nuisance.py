@@ -28,6 +28,14 @@ or `"linear"`); the time solve's final check runs at the fitted speed.
 a rotor model, and the lines near a mode follow it). It moves no operating point, so scaling the
 linearisation's damping is exact, for the first-order lines and the second-order ones alike.
 
+**Preload.** A factor on the spindle's preload moves the operating point (contact angles and
+stiffness, the cage speed): the fit moves through the linearisation interpolated in the
+preload's logarithm (the first-order model at the model's preload and at 5 % more,
+[`preload_slope`][bearingjax._identify.nuisance.preload_slope]; the spectral engine's second
+derivatives held), and where the fitted preload is more than 0.1 % from the model's, the model
+is prepared again there and the fit repeated from its values (the interpolation then spans
+a fraction of a percent; `fit.nuisance["preload"]["passes"]`).
+
 **Gains.** The model's spectrum of a channel is multiplied by its gain. Where one channel alone
 informs an unknown, the unknown's amplitude and that channel's gain act on the data as one
 product: the prior is what separates them, and the amplitude's standard error then holds the
@@ -64,7 +72,7 @@ class NuisanceParameter:
     def name(self) -> str:
         if self.kind == "gain":
             return f"gain of {self.channel}"
-        return "shaft speed factor" if self.kind == "speed" else "damping factor"
+        return f"{self.kind} factor" if self.kind != "speed" else "shaft speed factor"
 
 
 @dataclass(frozen=True)
@@ -75,6 +83,8 @@ class Nuisance:
       known to 1 %), or None (held at the model's). Needs `method="spectral"` or `"linear"`.
     - `damping`: relative standard deviation of a factor on the model's damping matrix (e.g.
       `0.5`: modal damping known to about 50 %), or None (held).
+    - `preload`: relative standard deviation of a factor on the spindle's preload (e.g. `0.2`),
+      or None (held).
     - `gains`: relative standard deviation of every channel's gain about 1 (e.g. `0.1`), or a
       `{channel: sigma}` dict (channels not named are held), or None (all held).
     - `search`: half-width of the speed search, in prior standard deviations (0: no search,
@@ -87,12 +97,15 @@ class Nuisance:
     gains: float | dict | None = None
     search: float = 3.0
     damping: float | None = None
+    preload: float | None = None
 
     def __post_init__(self):
         if self.speed is not None:
             _sigma("speed", self.speed, 0.2)
         if self.damping is not None:
             _sigma("damping", self.damping, 2.0)
+        if self.preload is not None:
+            _sigma("preload", self.preload, 1.0)
         if isinstance(self.gains, dict):
             for k, v in self.gains.items():
                 _sigma(f"gains[{k!r}]", v, 1.0)
@@ -111,6 +124,9 @@ class Nuisance:
         if self.damping is not None:
             out.append(NuisanceParameter("damping"))
             sig.append(float(self.damping))
+        if self.preload is not None:
+            out.append(NuisanceParameter("preload"))
+            sig.append(float(self.preload))
         gains = self.gains
         if gains is not None:
             if isinstance(gains, dict):
@@ -136,19 +152,47 @@ def _sigma(name, v, most):
         )
 
 
-def nuisance_values(params, values):
-    """`(speed factor or None, damping factor or None, {channel: gain})` from the physical
-    values of `params` (those that are `NuisanceParameter`s; other entries are skipped)."""
-    speed, damping, gains = None, None, {}
+def nuisance_values(params, values) -> dict:
+    """`{"speed": factor, "damping": factor, "preload": factor, "gains": {channel: gain}}`
+    from the physical values of `params` (those that are `NuisanceParameter`s; other entries
+    are skipped; a nuisance not fitted is absent)."""
+    out = {"gains": {}}
     for i, u in enumerate(params):
         if isinstance(u, NuisanceParameter):
-            if u.kind == "speed":
-                speed = values[i]
-            elif u.kind == "damping":
-                damping = values[i]
+            if u.kind == "gain":
+                out["gains"][u.channel] = values[i]
             else:
-                gains[u.channel] = values[i]
-    return speed, damping, gains
+                out[u.kind] = values[i]
+    return out
+
+
+# The fields of a LinearModel that move with the preload (the operating point's), interpolated
+# in the preload's logarithm by `with_preload`.
+_PRELOAD_FIELDS = ("q0", "static_loads", "stiffness", "sensitivity", "damping", "cage_speed",
+                   "spin_speed")  # fmt: skip
+PRELOAD_STEP = 0.05
+
+
+def preload_slope(lin, model: RotorModel) -> tuple:
+    """`d(field)/d ln(preload)` of the first-order linearisation's operating-point fields, by a
+    difference over a preload `1 + PRELOAD_STEP` times higher (one more operating point)."""
+    first = lin.lin if isinstance(lin, SpectralModel) else lin
+    _, up = relinearised(first, model, 1.0, 1.0 + PRELOAD_STEP)
+    h = np.log1p(PRELOAD_STEP)
+    diff = (getattr(up, f) - getattr(first, f) for f in _PRELOAD_FIELDS)
+    return tuple(d * jnp.asarray(1.0 / h, d.dtype) for d in diff)
+
+
+def with_preload(model, factor, slope):
+    """The linearisation moved to `factor` times its preload along `slope` (`preload_slope`)."""
+    if isinstance(model, SpectralModel):
+        return eqx.tree_at(lambda m: m.lin, model, with_preload(model.lin, factor, slope))
+    x = jnp.log(factor)
+    return eqx.tree_at(
+        lambda m: tuple(getattr(m, f) for f in _PRELOAD_FIELDS),
+        model,
+        tuple(getattr(model, f) + x.astype(d.dtype) * d for f, d in zip(_PRELOAD_FIELDS, slope)),
+    )
 
 
 def scale_damping(model, factor):
@@ -203,23 +247,27 @@ def response(lin, waviness):
     return _spectral(lin, waviness, False, jnp.asarray(SERIES_RTOL, float))
 
 
-def model_at_speed(model: RotorModel, factor: float) -> RotorModel:
-    """`model` prepared again at `factor` times its speed: the same numerical and extra damping
-    (the damping matrix is the structure's; the numerical part `c diag(K)` follows `K`)."""
+def model_at_speed(model: RotorModel, factor: float, preload: float = 1.0) -> RotorModel:
+    """`model` prepared again at `factor` times its speed (and `preload` times its preload):
+    the same numerical and extra damping (the damping matrix is the structure's; the numerical
+    part `c diag(K)` follows `K`)."""
     c = model.numerical_damping
     extra = model.damping - jnp.diag(jnp.concatenate([c * jnp.diag(model.stiffness)[:3],
                                                       jnp.zeros(2)]))  # fmt: skip
-    sp = eqx.tree_at(lambda s: s.speed, model.spindle, model.spindle.speed * float(factor))
+    # arrays, never Python floats (a float leaf is static to jit: one compile per value)
+    sp = eqx.tree_at(lambda s: (s.speed, s.preload), model.spindle,
+                     (jnp.asarray(model.spindle.speed * float(factor), float),
+                      jnp.asarray(model.spindle.preload * float(preload), float)))  # fmt: skip
     return prepare(sp, numerical_damping=c, damping=extra, newton_steps=model.newton_steps,
                    layout=model.layout)  # fmt: skip
 
 
-def relinearised(lin, model: RotorModel, factor: float):
+def relinearised(lin, model: RotorModel, factor: float, preload: float = 1.0):
     """`(model, linearisation)` at `factor` times `model`'s speed: the operating point and the
     first-order linearisation exact there (cheap: tens of ms); a spectral engine keeps its
     second derivatives from `lin` (seconds to recompute; they move the second-order lines by
     about a quarter of the speed's relative change)."""
-    m = model_at_speed(model, factor)
+    m = model_at_speed(model, factor, preload)
     new = linearise(m)
     if isinstance(lin, SpectralModel):
         return m, SpectralModel(new, lin.terms, lin.alias)
@@ -314,12 +362,13 @@ def check_nuisance(nuisance, method, misfit, auto):
         return
     if not isinstance(nuisance, Nuisance):
         raise ValueError(f"nuisance must be a bearingjax.Nuisance, got {type(nuisance).__name__}")
-    if nuisance.speed is not None and method == "time":
-        raise ValueError(
-            "nuisance speed needs method='spectral' or 'linear' (the search and the fit move "
-            "the lines through the linearisation); the final check runs the time solve at the "
-            "fitted speed"
-        )
+    for name in ("speed", "preload"):
+        if getattr(nuisance, name) is not None and method == "time":
+            raise ValueError(
+                f"nuisance {name} needs method='spectral' or 'linear' (the fit moves the lines "
+                "through the linearisation); the final check runs the time solve at the fitted "
+                f"{name}"
+            )
     if not auto and misfit != "likelihood":
         raise ValueError(
             f"nuisance: the nuisances' priors need misfit='likelihood', got misfit={misfit!r}"
@@ -364,9 +413,9 @@ def split_nuisance(out, params, sig, k, searched, nominal) -> dict:
             res["speed"] = dict(value=v, standard_error=e, prior_sigma=float(s_),
                                 identifiable=bool(ok[k + j]), search=float(searched),
                                 speed_rpm=float(nominal.speed) * v * 30 / np.pi)  # fmt: skip
-        elif u.kind == "damping":
-            res["damping"] = dict(value=v, standard_error=e, prior_sigma=float(s_),
-                                  identifiable=bool(ok[k + j]))  # fmt: skip
+        elif u.kind in ("damping", "preload"):
+            res[u.kind] = dict(value=v, standard_error=e, prior_sigma=float(s_),
+                               identifiable=bool(ok[k + j]))  # fmt: skip
         else:
             res[f"gain[{u.channel}]"] = dict(value=v, standard_error=e, prior_sigma=float(s_),
                                              identifiable=bool(ok[k + j]))  # fmt: skip
