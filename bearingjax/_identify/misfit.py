@@ -22,13 +22,13 @@ import numpy as np
 from .._channels import with_stations
 from .._dynamics import simulate
 from .._frequencies import line_contexts, principal_lines
-from .._linear import linear_response, linearise
+from .._linear import linearise
 from .._model import RotorModel
-from .._spectral import SERIES_RTOL, _spectral, spectral_model
+from .._spectral import spectral_model
 from .._waviness import COMPONENTS, LINE_FAMILY
 from .measured import _spectrum_jnp
 from .noise import rice_reference, rice_residual
-from .nuisance import nuisance_values, scale_damping, scale_speed, with_preload
+from .nuisance import nuisance_values, response, scale_damping, scale_speed, with_preload
 
 # Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
 # more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
@@ -354,10 +354,7 @@ def model_spectra(theta, pb: Problem, adjoint):
         if "speed" in nu:
             lin = scale_speed(lin, nu["speed"], pb.speed_exponents)
         lin = lin if damping is None else scale_damping(lin, damping)
-        if pb.method == "linear":
-            resp = linear_response(lin, w, throw=False)
-        else:  # no check inside the fit's loop: the result is checked at the end
-            resp = _spectral(lin, w, False, jnp.asarray(SERIES_RTOL, float))
+        resp = response(lin, w)  # no check inside the fit's loop: checked at the end
         ts = pb.transient + jnp.arange(pb.n, dtype=float) / pb.rate
         ch = with_stations(resp.signals(ts), pb.names)
         spectra = tuple(_gained(gains, k, _spectrum_jnp(ch[k])[: pb.n_bins]) for k in pb.names)
