@@ -136,16 +136,24 @@ class MeasuredSignals:
     source: str = ""
     notes: list = field(default_factory=list)
 
-    def spectrum(self, is_complex: bool = False):
+    def spectrum(self, is_complex: bool = False, segment_s=None, overlap: float = 0.5):
         """[`bearingjax.MeasuredSpectrum`][] of the signals (magnitude unless the signals
-        are order-tracked: phases referenced to the first sample)."""
+        are order-tracked: phases referenced to the first sample); with `segment_s` (s) a
+        Welch spectrum of segments of that length (rounded to an even number of samples),
+        `overlap` apart: for records of seconds."""
         from ._identify.measured import MeasuredSpectrum
 
         n = min(len(v) for v in self.signals.values())
         sig = {k: np.asarray(v)[: n - n % 2] for k, v in self.signals.items()}
-        return MeasuredSpectrum.from_signals(
-            sig, sample_rate=self.sample_rate, is_complex=is_complex, units=self.units
-        )
+        if segment_s is None:
+            return MeasuredSpectrum.from_signals(
+                sig, sample_rate=self.sample_rate, is_complex=is_complex, units=self.units
+            )
+        if not (isinstance(segment_s, (int, float)) and segment_s > 0):
+            raise ValueError(f"segment_s must be a duration > 0 s, got {segment_s!r}")
+        seg = 2 * int(round(0.5 * segment_s * self.sample_rate))
+        return MeasuredSpectrum.from_signals(sig, self.sample_rate, False, self.units,
+                                             segment=seg, overlap=overlap)  # fmt: skip
 
 
 # ---- conversions --------------------------------------------------------------------------------
@@ -562,8 +570,8 @@ def _uff_spectrum(path, spectra, channels):
 
 def read_measured_table(table: dict, is_complex: bool = False):
     """The `[measured]` table of a configuration file (keys `file`, `format`,
-    `sample_rate_hz`, `highpass_hz`, `channels`, `clip_run`, `full_scale`) ->
-    [`bearingjax.MeasuredSpectrum`][]."""
+    `sample_rate_hz`, `highpass_hz`, `channels`, `clip_run`, `full_scale`, and for a Welch
+    spectrum of a long record `segment_s` and `overlap`) -> [`bearingjax.MeasuredSpectrum`][]."""
     t = dict(table)
     r = read_measured(
         t["file"],
@@ -574,4 +582,6 @@ def read_measured_table(table: dict, is_complex: bool = False):
         clip_run=t.get("clip_run", 4),
         full_scale=t.get("full_scale"),
     )
-    return r.spectrum(is_complex) if isinstance(r, MeasuredSignals) else r
+    if not isinstance(r, MeasuredSignals):
+        return r
+    return r.spectrum(is_complex, t.get("segment_s"), t.get("overlap", 0.5))

@@ -169,6 +169,8 @@ MEASURED_KEYS = (
     "clip_run",
     "full_scale",
     "spectrum",
+    "segment_s",
+    "overlap",
 )
 _TOP = (
     "bearings",
@@ -589,6 +591,10 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
         measured = dict(_section(src, data, "measured", MEASURED_KEYS))
         _require_keys(src, "measured", measured, ["file"])
         measured["file"] = str((base / measured["file"]).resolve())
+        for k in ("segment_s", "overlap"):  # a Welch spectrum of a long record
+            if k in measured:
+                _num(src, "measured", k, measured[k])
+                measured[k] = float(measured[k])
     ident = None
     if "identification" in data:
         d = _section(src, data, "identification", list(IDENTIFICATION_KEYS))

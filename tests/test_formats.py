@@ -198,6 +198,12 @@ def test_measured_table_of_a_config_file(tmp_path):
     amp = 0.5 * 32767 / 32768 * 10.0 * 9.80665 / w**2  # 5 g peak at 500 Hz, as displacement
     assert spec.channels["z"][k] == pytest.approx(amp, rel=1e-3)
     assert spec.units == {"z": "m"} and not spec.is_complex
+    # a long record's Welch spectrum: segments of 0.25 s (4 Hz bins), 3 at 50 % overlap
+    long = text.replace("highpass_hz = 20.0", "highpass_hz = 20.0\nsegment_s = 0.25\noverlap = 0.5")
+    welch = parse_config(tomllib.loads(long), "t.toml", base=tmp_path)
+    ws = read_measured_table(welch.measured)
+    assert ws.welch == (3, 1024) and ws.resolution == 4.0
+    assert ws.channels["z"][125] == pytest.approx(amp, rel=1e-3)
 
 
 def test_npz_signals(tmp_path):

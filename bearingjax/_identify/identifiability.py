@@ -26,15 +26,29 @@ from .misfit import (
     is_amplitude,
     jacobians,
     line_frequencies,
+    segment_spectra,
     set_values,
     template_values,
 )
-from .noise import RAYLEIGH_MEDIAN, Exclusions, band_sandwich, estimate_noise
+from .noise import Exclusions, band_sandwich, effective_averages_of, estimate_noise, median_factor
+from .welch import DRAWN_SEGMENTS, noise_threshold, welch_sandwich
 
 # A line is seen when its strongest bin stands this far above the channel's noise floor (the
 # median of the bins away from predicted lines; Rayleigh noise exceeds 4x its median with
 # probability ~1e-5 per bin).
 LINE_SNR = 4.0
+# ... the probability of that for noise alone, which sets the threshold of an averaged (Welch)
+# spectrum, whose noise fluctuates less about its median: `line_snr`
+LINE_FALSE = float(np.exp(-0.5 * (LINE_SNR * np.sqrt(2.0 * np.log(2.0))) ** 2))
+
+
+def line_snr(measured) -> float:
+    """How far over the floor's median a line must stand to be seen: 4x for one record, the
+    Gamma's quantile of the same false-alarm probability for a Welch spectrum (1.7x for 11
+    segments at 50 % overlap)."""
+    if measured.welch is None:
+        return LINE_SNR
+    return noise_threshold(effective_averages_of(measured), LINE_FALSE) / median_factor(measured)
 
 
 def active_components(waviness) -> set:
@@ -81,7 +95,8 @@ def noise_floor(measured, model, waviness, noise=None) -> dict:
             noise = estimate_noise(measured, model, waviness, Exclusions(detect=False))
         except ValueError:
             return {k: 0.0 for k in measured.channels}
-    return {k: RAYLEIGH_MEDIAN * np.asarray(s) for k, s in noise.sigma.items()}
+    med = median_factor(measured)
+    return {k: med * np.asarray(s) for k, s in noise.sigma.items()}
 
 
 def unseen(model, measured, unknowns, waviness, band_bins, noise=None) -> dict:
@@ -112,10 +127,10 @@ def unseen(model, measured, unknowns, waviness, band_bins, noise=None) -> dict:
             for k, v in measured.channels.items()
             if np.all(np.asarray(floor[k]) > 0)
         ]
-        if snr and max(snr) < LINE_SNR:
+        if snr and max(snr) < line_snr(measured):
             out[i] = (
                 f"its lines stand at most {max(snr):.1f}x the noise floor of the measured "
-                f"spectrum (needs {LINE_SNR:g}x); held at its starting value"
+                f"spectrum (needs {line_snr(measured):.3g}x); held at its starting value"
             )
     return out
 
@@ -236,7 +251,13 @@ def assess(pb, template, is_complex, theta) -> Assessment:
             band = np.asarray(pb.band)
             sb = np.stack([np.asarray(s[0])[band] for s in spectra])
             ds = np.asarray(jac_sb[0])[:, :, :p]
-            hh, v, h_c = band_sandwich(sb, ds, np.asarray(pb.sigma), band, pb.is_complex, pb.n)
+            if pb.averages > 1:
+                mu = segment_spectra(theta, pb, min(pb.averages, DRAWN_SEGMENTS))
+                hh, v, h_c = welch_sandwich(mu, np.real(ds), np.asarray(pb.sigma), band, pb.n,
+                                            pb.hop, pb.averages, pb.k_eff)  # fmt: skip
+            else:
+                hh, v, h_c = band_sandwich(sb, ds, np.asarray(pb.sigma), band, pb.is_complex,
+                                           pb.n)  # fmt: skip
             hh, v = hh + prior, v + prior  # a prior is one more independent observation
             hi = np.linalg.inv(hh[np.ix_(idx, idx)])
             se_theta[idx] = np.sqrt(np.diag(hi @ v[np.ix_(idx, idx)] @ hi))

@@ -48,6 +48,10 @@ class MeasuredSpectrum:
     - `sample_rate`: of the time record the spectrum was computed from (Hz); the record has
       `sample_rate / df` samples. The grid may stop below Nyquist (an analyser's export).
       None when unknown: [`bearingjax.identify`][] then needs its `sample_rate=`.
+    - `averages`, `hop`: a Welch (RMS-averaged) magnitude spectrum of a long record: the
+      square root of the mean `|X|^2` of `averages` Hann segments of `sample_rate / df`
+      samples each, starting `hop` samples apart ([`bearingjax.MeasuredSpectrum.from_signals`][]
+      with `segment=`; an analyser's "RMS averaging"). 1 and None for one record.
     """
 
     frequencies: np.ndarray
@@ -55,6 +59,8 @@ class MeasuredSpectrum:
     is_complex: bool
     units: dict = field(default_factory=dict)
     sample_rate: float | None = None
+    averages: int = 1
+    hop: int | None = None
 
     def __post_init__(self):
         f = np.asarray(self.frequencies, float)
@@ -77,6 +83,30 @@ class MeasuredSpectrum:
         if fs is not None:
             object.__setattr__(self, "sample_rate", fs)
             _record_length(fs, float(df), f[-1], "MeasuredSpectrum")
+        k = self.averages
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+            raise ValueError(f"MeasuredSpectrum: averages must be an integer >= 1, got {k!r}")
+        object.__setattr__(self, "averages", int(k))
+        if k == 1:
+            object.__setattr__(self, "hop", None)
+        else:
+            if self.is_complex:
+                raise ValueError(
+                    "MeasuredSpectrum: an averaged (Welch) spectrum is a magnitude spectrum "
+                    "(is_complex=False); the phases of the segments are not averaged"
+                )
+            h = self.hop
+            if isinstance(h, bool) or not isinstance(h, (int, np.integer)) or h < 1:
+                raise ValueError(
+                    f"MeasuredSpectrum: hop (samples between segments) must be an integer "
+                    f">= 1 when averages > 1, got {h!r}"
+                )
+            object.__setattr__(self, "hop", int(h))
+
+    @property
+    def welch(self) -> tuple | None:
+        """`(averages, hop)` of a Welch spectrum, None for one record."""
+        return None if self.averages == 1 else (self.averages, self.hop)
 
     @property
     def resolution(self) -> float:
@@ -114,9 +144,24 @@ class MeasuredSpectrum:
 
     @classmethod
     def from_signals(
-        cls, signals: dict, sample_rate: float, is_complex: bool = True, units=None
+        cls,
+        signals: dict,
+        sample_rate: float,
+        is_complex: bool | None = None,
+        units=None,
+        *,
+        segment: int | None = None,
+        overlap: float = 0.5,
     ) -> "MeasuredSpectrum":
-        """From time signals (dict of equal-length 1-D arrays) sampled at `sample_rate` (Hz)."""
+        """From time signals (dict of equal-length 1-D arrays) sampled at `sample_rate` (Hz).
+
+        One spectrum of the whole record (complex, phases referenced to the first sample,
+        unless `is_complex=False`), or with `segment` (samples, even) a Welch spectrum: the
+        RMS average of the Hann spectra of the segments, `overlap` (0 to 0.9, default 0.5) of a
+        segment apart (a magnitude spectrum, on the segment's grid; samples after the last
+        whole segment are not used). For records of seconds: the model then works on the
+        segment's grid ([`bearingjax.identify`][]: the Gamma likelihood of the averaged
+        power)."""
         fs = _check_rate(sample_rate, "from_signals")
         if fs is None:
             raise ValueError("from_signals: sample_rate (Hz) is required")
@@ -124,16 +169,30 @@ class MeasuredSpectrum:
         if len(lens) != 1:
             raise ValueError(f"all signals must have the same length, got {sorted(lens)}")
         n = lens.pop()
-        if n % 2:
-            raise ValueError(f"signals need an even number of samples, got {n}")
-        f = np.fft.rfftfreq(n, 1.0 / fs)
+        if segment is None:
+            if n % 2:
+                raise ValueError(f"signals need an even number of samples, got {n}")
+            is_complex = True if is_complex is None else bool(is_complex)
+            f = np.fft.rfftfreq(n, 1.0 / fs)
+            ch = {
+                k: np.asarray(_spectrum_jnp(jnp.asarray(np.asarray(v, float))))
+                for k, v in signals.items()
+            }
+            if not is_complex:
+                ch = {k: np.abs(v) for k, v in ch.items()}
+            return cls(f, ch, is_complex, dict(units or {}), fs)
+        from .welch import welch_core, welch_layout
+
+        if is_complex:
+            raise ValueError("from_signals: a Welch spectrum (segment=) has no phases; "
+                             "pass is_complex=False or leave it out")  # fmt: skip
+        seg, hop, k = welch_layout(n, segment, overlap)
+        f = np.fft.rfftfreq(seg, 1.0 / fs)
         ch = {
-            k: np.asarray(_spectrum_jnp(jnp.asarray(np.asarray(v, float))))
-            for k, v in signals.items()
+            key: np.asarray(welch_core(jnp.asarray(np.asarray(v, float)), seg, hop, k))
+            for key, v in signals.items()
         }
-        if not is_complex:
-            ch = {k: np.abs(v) for k, v in ch.items()}
-        return cls(f, ch, is_complex, dict(units or {}), fs)
+        return cls(f, ch, False, dict(units or {}), fs, k, hop)
 
     def save_npz(self, path):
         """Write atomically to an `.npz` file (read back by
@@ -141,6 +200,8 @@ class MeasuredSpectrum:
         d = {"frequencies": self.frequencies, "is_complex": np.array(self.is_complex)}
         if self.sample_rate is not None:
             d["sample_rate"] = np.array(self.sample_rate)
+        if self.welch:
+            d["averages"], d["hop"] = np.array(self.averages), np.array(self.hop)
         d.update({f"channel:{k}": v for k, v in self.channels.items()})
         d.update({f"unit:{k}": np.array(u) for k, u in self.units.items()})
         buf = io.BytesIO()
@@ -160,6 +221,8 @@ class MeasuredSpectrum:
                 cols.append(np.imag(v).astype(float))
                 names.append(f"{k}_imag")
         meta = [f"# unit:{k}={u}" for k, u in self.units.items()]
+        if self.welch:
+            meta[:0] = [f"# averages={self.averages}", f"# hop_samples={self.hop}"]
         if self.sample_rate is not None:
             meta.insert(0, f"# sample_rate_hz={self.sample_rate!r}")
         buf = io.StringIO()
@@ -184,6 +247,7 @@ class MeasuredSpectrum:
         ch = {k[8:]: z[k] for k in z.files if k.startswith("channel:")}
         u = {k[5:]: str(z[k]) for k in z.files if k.startswith("unit:")}
         fs = float(z["sample_rate"]) if "sample_rate" in z.files else None
+        welch = (int(z["averages"]), int(z["hop"])) if "averages" in z.files else None
         return cls._select(
             np.asarray(z["frequencies"]),
             ch,
@@ -195,6 +259,7 @@ class MeasuredSpectrum:
             fs,
             sample_rate,
             "key 'sample_rate'",
+            welch,
         )
 
     @classmethod
@@ -227,6 +292,7 @@ class MeasuredSpectrum:
         }
         u = {k[5:]: v for k, v in meta.items() if k.startswith("unit:")}
         fs = float(meta["sample_rate_hz"]) if "sample_rate_hz" in meta else None
+        welch = (int(meta["averages"]), int(meta["hop_samples"])) if "averages" in meta else None
         return cls._select(
             cols["frequency_hz"],
             ch,
@@ -238,10 +304,11 @@ class MeasuredSpectrum:
             fs,
             sample_rate,
             "line '# sample_rate_hz=...'",
+            welch,
         )
 
     @classmethod
-    def _select(cls, f, ch, is_complex, u, channels, units, path, fs_file, fs_arg, key):
+    def _select(cls, f, ch, is_complex, u, channels, units, path, fs_file, fs_arg, key, welch):
         if channels is not None:
             missing = [c for c in channels if c not in ch]
             if missing:
@@ -261,7 +328,9 @@ class MeasuredSpectrum:
             raise ValueError(
                 f"{path}: sample_rate={fs_arg:g} Hz contradicts the file's {fs_file:g} Hz"
             )
-        return cls(np.asarray(f, float), ch, is_complex, u, fs_file if fs_arg is None else fs_arg)
+        k, hop = welch or (1, None)
+        fs = fs_file if fs_arg is None else fs_arg
+        return cls(np.asarray(f, float), ch, is_complex, u, fs, k, hop)
 
 
 def _record_length(fs: float, df: float, f_last: float, where: str) -> int:

@@ -27,8 +27,16 @@ from .._model import RotorModel
 from .._spectral import spectral_model
 from .._waviness import COMPONENTS, LINE_FAMILY
 from .measured import _spectrum_jnp
-from .noise import rice_reference, rice_residual
+from .noise import deviance_residual, effective_averages_of, rice_reference, rice_residual
 from .nuisance import nuisance_values, response, scale_damping, scale_speed, with_preload
+from .welch import (
+    gamma_nll,
+    gamma_reference,
+    line_segments,
+    line_welch,
+    record_samples,
+    welch_core,
+)
 
 # Floor of the log-amplitude misfit, relative to the strongest band bin of the channel: bins
 # more than 60 dB below it count little, as below a measurement's dynamic range. (With a floor
@@ -214,6 +222,12 @@ class Problem(eqx.Module):
     speed_exponents: tuple | None = None
     # the linearisation's derivatives in the preload's logarithm (`nuisance.preload_slope`)
     preload_slope: tuple | None = None
+    # a Welch spectrum (`welch.py`): `averages` segments of `n` samples, `hop` apart, worth
+    # `k_eff` independent ones; the likelihood of a magnitude is then the averaged power's
+    # Gamma (`rice` holds its references)
+    averages: int = eqx.field(static=True, default=1)
+    hop: int = eqx.field(static=True, default=0)
+    k_eff: float = eqx.field(static=True, default=1.0)
 
     @property
     def log_amplitude(self) -> bool:
@@ -287,7 +301,9 @@ def make_problem(
         sigma = jnp.asarray(sig)
         if not measured.is_complex:
             meas_b = np.stack([np.abs(np.asarray(measured.channels[k]))[band_idx] for k in names])
-            rice = tuple(jnp.asarray(x) for x in rice_reference(meas_b, sig))
+            ref = (rice_reference(meas_b, sig) if measured.welch is None
+                   else gamma_reference(meas_b, sig, effective_averages_of(measured)))  # fmt: skip
+            rice = tuple(jnp.asarray(x) for x in ref)
     pb = Problem(
         model=model,
         template=tuple(template),
@@ -314,6 +330,9 @@ def make_problem(
         sigma=sigma,
         rice=rice,
         keep=keep,
+        averages=measured.averages,
+        hop=measured.hop or 0,
+        k_eff=effective_averages_of(measured),
     )
     if np.any(np.asarray(pb.scale) <= 0):
         raise ValueError("a measured channel is zero in every band of the unknowns' lines")
@@ -343,26 +362,25 @@ def model_spectra(theta, pb: Problem, adjoint):
     record's sample times (the same times and phases as the time solve's record after its
     transient) and goes through the same spectrum as a simulated one; it has no start-up
     transient and none of the second-order lines (Tables 4-5)."""
-    values = to_values(theta, pb.unknowns)
-    w = set_values(pb.template, pb.unknowns, values)
-    nu = nuisance_values(pb.unknowns, values)
+    w, nu = _at(theta, pb)
     damping, gains = nu.get("damping"), nu["gains"]
     if pb.method in ("linear", "spectral"):
-        lin = pb.linear
-        if "preload" in nu:
-            lin = with_preload(lin, nu["preload"], pb.preload_slope)
-        if "speed" in nu:
-            lin = scale_speed(lin, nu["speed"], pb.speed_exponents)
-        lin = lin if damping is None else scale_damping(lin, damping)
-        resp = response(lin, w)  # no check inside the fit's loop: checked at the end
+        resp = _lines(pb, w, nu)  # no check inside the fit's loop: checked at the end
+        if pb.averages > 1:  # a Welch spectrum, from the lines (its cost is the segment's)
+            amps = with_stations(resp.channels(), pb.names)
+            amps = {k: amps[k] for k in pb.names}
+            mags = line_welch(resp.frequencies, amps, pb.transient, pb.rate, pb.n, pb.hop,
+                              pb.averages, pb.n_bins)  # fmt: skip
+            return tuple(_gained(gains, k, mags[k]) for k in pb.names), resp.success
         ts = pb.transient + jnp.arange(pb.n, dtype=float) / pb.rate
         ch = with_stations(resp.signals(ts), pb.names)
         spectra = tuple(_gained(gains, k, _spectrum_jnp(ch[k])[: pb.n_bins]) for k in pb.names)
         return spectra, resp.success
+    samples = pb.n if pb.averages == 1 else record_samples(pb.n, pb.averages, pb.hop)
     res = simulate(
         pb.model if damping is None else scale_damping(pb.model, damping),
         w,
-        duration=pb.n / pb.rate,
+        duration=samples / pb.rate,
         transient=pb.transient,
         sample_rate=pb.rate,
         rtol=pb.rtol,
@@ -371,8 +389,52 @@ def model_spectra(theta, pb: Problem, adjoint):
         adjoint=adjoint,
     )
     ch = with_stations(res.channels(), pb.names)
-    spectra = tuple(_gained(gains, k, _spectrum_jnp(ch[k])[: pb.n_bins]) for k in pb.names)
+    if pb.averages > 1:
+        spectrum = lambda x: welch_core(x, pb.n, pb.hop, pb.averages)  # noqa: E731
+    else:
+        spectrum = _spectrum_jnp
+    spectra = tuple(_gained(gains, k, spectrum(ch[k])[: pb.n_bins]) for k in pb.names)
     return spectra, jnp.all(res.success)
+
+
+def _at(theta, pb):
+    """The waviness and the nuisances' values at `theta`."""
+    values = to_values(theta, pb.unknowns)
+    return set_values(pb.template, pb.unknowns, values), nuisance_values(pb.unknowns, values)
+
+
+def _lines(pb, w, nu):
+    """The engine's (or first-order) lines at the nuisances' preload, speed and damping."""
+    lin = pb.linear
+    if "preload" in nu:
+        lin = with_preload(lin, nu["preload"], pb.preload_slope)
+    if "speed" in nu:
+        lin = scale_speed(lin, nu["speed"], pb.speed_exponents)
+    damping = nu.get("damping")
+    return response(lin if damping is None else scale_damping(lin, damping), w)
+
+
+def segment_spectra(theta, pb: Problem, segments: int) -> np.ndarray:
+    """The model's complex spectra of the first `segments` Welch segments at the band bins,
+    `(channels, segments, band bins)`, gains applied: what the Welch sandwich draws noise
+    around (`welch.welch_sandwich`)."""
+    w, nu = _at(jnp.asarray(theta), pb)
+    band = np.asarray(pb.band)
+    if pb.method in ("linear", "spectral"):
+        resp = _lines(pb, w, nu)
+        amps = with_stations(resp.channels(), pb.names)
+        x = line_segments(resp.frequencies, {k: amps[k] for k in pb.names}, pb.transient,
+                          pb.rate, pb.n, pb.hop, segments, band)  # fmt: skip
+    else:
+        damping = nu.get("damping")
+        res = simulate(pb.model if damping is None else scale_damping(pb.model, damping), w,
+                       duration=record_samples(pb.n, segments, pb.hop) / pb.rate,
+                       transient=pb.transient, sample_rate=pb.rate, rtol=pb.rtol, atol=pb.atol,
+                       throw=False)  # fmt: skip
+        ch = with_stations(res.channels(), pb.names)
+        idx = pb.hop * np.arange(segments)[:, None] + np.arange(pb.n)[None, :]
+        x = {k: _spectrum_jnp(jnp.asarray(ch[k])[idx])[:, band] for k in pb.names}
+    return np.stack([np.asarray(_gained(nu["gains"], k, x[k])) for k in pb.names])
 
 
 def _gained(gains, name, spectrum):
@@ -396,8 +458,12 @@ def residual_parts(spectra, pb: Problem):
                 band += [jnp.real(r), jnp.imag(r)]
             else:
                 a_ref, g_ref, c_ref = (x[i] for x in pb.rice)
-                a = jnp.abs(s[pb.band])
-                band.append(rice_residual(a, jnp.abs(m[pb.band]), sig, a_ref, g_ref, c_ref))
+                a, mb = jnp.abs(s[pb.band]), jnp.abs(m[pb.band])
+                if pb.averages > 1:  # the averaged power's Gamma
+                    g = gamma_nll(a, mb, sig, pb.k_eff)
+                    band.append(deviance_residual(g, a, sig, a_ref, g_ref, c_ref))
+                else:
+                    band.append(rice_residual(a, mb, sig, a_ref, g_ref, c_ref))
         elif pb.is_complex:
             r = (s - m) / sc.astype(s.dtype)
             band += [jnp.real(r)[pb.band], jnp.imag(r)[pb.band]]

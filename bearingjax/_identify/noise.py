@@ -123,13 +123,35 @@ class NoiseFloor:
         return "\n".join(rows)
 
 
-def _running_floor(mag, use, block) -> np.ndarray:
+def effective_averages_of(measured) -> float:
+    """The independent segments a measured spectrum's noise is worth (1 for one record)."""
+    if measured.welch is None:
+        return 1.0
+    from .welch import effective_averages
+
+    # the segment's samples: from the sample rate, else a grid that reaches Nyquist
+    n = measured.n_samples if measured.sample_rate else 2 * (len(measured.frequencies) - 1)
+    return effective_averages(n, measured.hop, measured.averages)
+
+
+def median_factor(measured) -> float:
+    """Median magnitude of noise alone over `sigma`: Rayleigh's `sqrt(2 ln 2)` for one record,
+    the Gamma's for a Welch spectrum (`welch.noise_median`)."""
+    if measured.welch is None:
+        return RAYLEIGH_MEDIAN
+    from .welch import noise_median
+
+    return noise_median(effective_averages_of(measured))
+
+
+def _running_floor(mag, use, block, median=RAYLEIGH_MEDIAN) -> np.ndarray:
     """sigma(f) from the median of `mag[use]` in blocks of `block` used bins, interpolated
-    (in log) between block centres; one global median where there are too few."""
+    (in log) between block centres; one global median where there are too few. `median`:
+    the noise's median magnitude over sigma."""
     idx = np.nonzero(use)[0]
     n = mag.size
     if idx.size < 2 * block:
-        return np.full(n, np.median(mag[idx]) / RAYLEIGH_MEDIAN)
+        return np.full(n, np.median(mag[idx]) / median)
     nb = idx.size // block
     centres, meds = [], []
     for b in range(nb):
@@ -137,7 +159,7 @@ def _running_floor(mag, use, block) -> np.ndarray:
         centres.append(np.mean(sl))
         meds.append(np.median(mag[sl]))
     meds = np.maximum(np.asarray(meds), 1e-300)
-    return np.exp(np.interp(np.arange(n), centres, np.log(meds))) / RAYLEIGH_MEDIAN
+    return np.exp(np.interp(np.arange(n), centres, np.log(meds))) / median
 
 
 def leakage_bins(level, width_bins, limit=0.3, most=40.0) -> float:
@@ -182,7 +204,7 @@ def estimate_noise(measured, model, waviness, exclusions=None, noise_floor=None,
         use = (f > low_bins * df) & ~excluded
         for k, v in measured.channels.items():
             mag = np.abs(np.asarray(v))
-            s0 = np.median(mag[use]) / RAYLEIGH_MEDIAN if use.any() else 0.0
+            s0 = np.median(mag[use]) / median_factor(measured) if use.any() else 0.0
             rough = np.maximum(rough, mag / max(s0, 1e-300))
         for x in declared:
             i = np.abs(f - x) <= 1.5 * df
@@ -208,11 +230,18 @@ def estimate_noise(measured, model, waviness, exclusions=None, noise_floor=None,
             "predicted lines (need 8); give identify(..., noise_floor={channel: sigma})"
         )
     sigma, lines = {}, []
-    thresh = np.sqrt(2.0 * np.log(max(away.sum(), 2) / FALSE_ALARMS))
+    med = median_factor(measured)
+    if measured.welch is None:
+        thresh = np.sqrt(2.0 * np.log(max(away.sum(), 2) / FALSE_ALARMS))
+    else:  # an averaged magnitude: the Gamma's tail, far shorter than Rayleigh's
+        from .welch import noise_threshold
+
+        k_eff = effective_averages_of(measured)
+        thresh = noise_threshold(k_eff, FALSE_ALARMS / max(away.sum(), 2))
     for k, v in measured.channels.items():
         mag = np.abs(np.asarray(v))
         use = away.copy()
-        s = _running_floor(mag, use, BLOCK_BINS)
+        s = _running_floor(mag, use, BLOCK_BINS, med)
         if exclusions.detect:
             for _ in range(3):  # strong unmodelled lines raise the median a little: iterate
                 hot = use & (mag > thresh * s)
@@ -225,7 +254,7 @@ def estimate_noise(measured, model, waviness, exclusions=None, noise_floor=None,
                     grow |= np.abs(f - f[i]) <= w * df
                 grow &= use
                 use &= ~grow
-                s = _running_floor(mag, use, BLOCK_BINS)
+                s = _running_floor(mag, use, BLOCK_BINS, med)
             lost = away & ~use
             # one entry per contiguous run of left-out bins: its strongest bin
             runs = np.split(
@@ -289,10 +318,15 @@ def rice_reference(m, sigma) -> tuple:
 def rice_residual(a, m, sigma, a_ref, g_ref, c_ref):
     """The signed deviance residual `sign(a - a*) sqrt(2 (g(a) - g(a*)))`, smooth at `a = a*`
     (where it is `(a - a*) sqrt(g''(a*))`)."""
+    return deviance_residual(rice_nll(a, m, sigma), a, sigma, a_ref, g_ref, c_ref)
+
+
+def deviance_residual(g, a, sigma, a_ref, g_ref, c_ref):
+    """`sign(a - a*) sqrt(2 (g - g(a*)))` of a negative log-likelihood value `g` at `a`."""
     d = a - a_ref
     small = jnp.abs(d) < 1e-6 * sigma
     ds = jnp.where(small, 1.0, d)
-    q = jnp.where(small, c_ref, 2.0 * (rice_nll(a, m, sigma) - g_ref) / ds**2)
+    q = jnp.where(small, c_ref, 2.0 * (g - g_ref) / ds**2)
     # (q >= 0 up to round-off; the floor keeps the derivative of the root finite)
     return d * jnp.sqrt(jnp.maximum(q, 1e-12 * c_ref))
 
