@@ -2,6 +2,8 @@
 solve, white sensor noise added to the time signals, a channel that sees none of the unknowns'
 lines, lines the model lacks), fitted by the spectral engine under the likelihood."""
 
+import dataclasses
+
 import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
@@ -250,3 +252,57 @@ def test_a_preload_off_is_fitted_and_the_model_prepared_there(pair_record):
     assert pre["informed"] and 2 <= pre["passes"] <= 3
     assert abs(pre["preload_n"] - 500.0) < 3 * pre["standard_error"] * 600.0, pre
     assert pre["standard_error"] < 0.01
+
+
+@pytest.mark.slow
+def test_the_speed_search_leaves_declared_lines_out_and_the_first_order_path_fits_the_speed(
+    pair_record, off_speed
+):
+    """1x, 2x and mains lines ten times the waviness lines: declared, the speed search's scores
+    are those of the record without them (their bins count on neither side); undeclared they
+    are not. With the first-order path as forward model (`method="linear"`, its bands around
+    the Table 3 lines) and the speed as a nuisance, the amplitudes within 5 % and 3 standard
+    errors and the speed within 3 of its own, from a model 0.75 % off."""
+    from bearingjax._identify.nuisance import search_speed, speed_search
+
+    model, clean = pair_record
+    ex = bj.Exclusions(shaft_orders=(1, 2), mains=50.0, mains_harmonics=4)
+    rng = np.random.default_rng(5)
+    t = np.arange(int(round(DUR * RATE))) / RATE
+    quiet, sig = {}, {}
+    for k in CHANNELS:
+        quiet[k] = x = clean[k] + NOISE[k] * rng.normal(size=t.size)
+        top = np.max(np.abs(np.asarray(bj.internal.spectrum_core(clean[k])))[4:])
+        for f0 in (20000.0 / 60, 2 * 20000.0 / 60, 50.0, 150.0):
+            x = x + 10 * top * np.sin(2 * np.pi * f0 * t + rng.uniform(0, 2 * np.pi))
+        sig[k] = x
+    plain = bj.MeasuredSpectrum.from_signals(quiet, RATE, is_complex=False)
+    loud = bj.MeasuredSpectrum.from_signals(sig, RATE, is_complex=False)
+    nu = bj.Nuisance(speed=0.01)
+    start = waviness(*START)
+
+    # the bins the search leaves out: the declared lines, widened for their leakage
+    mask = bj.estimate_noise(loud, off_speed, start, dataclasses.replace(ex, detect=False),
+                             low_bins=4.0).excluded  # fmt: skip
+    lin = bj.linearise(off_speed)
+
+    def scores(meas, excluded):
+        return search_speed(lin, start, meas, int(DUR * RATE), RATE, 0.02, 0.01, 3, 4.0,
+                            excluded)  # fmt: skip
+
+    (f_plain, (_, s_plain)), (f_loud, (_, s_loud)) = scores(plain, mask), scores(loud, mask)
+    assert np.max(np.abs(s_loud - s_plain)) < 0.01 * np.max(s_plain), (s_loud, s_plain)
+    assert abs(f_loud - f_plain) < 1e-4 and abs(f_loud * 20150.0 - 20000.0) < 20.0
+    f_blind, (_, s_blind) = scores(loud, None)
+    assert np.max(np.abs(s_blind - s_plain)) > 0.1 * np.max(s_plain)
+    # and as identify runs it: the declared lines widened for the record's own leakage
+    f_id = speed_search(off_speed, loud, start, nu, "linear", None, 0.02, False, ex)[2]
+    assert abs(f_id * 20150.0 - 20000.0) < 20.0
+
+    out = bj.identify(off_speed, loud, UNKNOWNS, start, exclude=ex, nuisance=nu,
+                      method="linear", progress=False)  # fmt: skip
+    assert out.converged and out.misfit == "likelihood"
+    err = np.abs(out.values - TRUTH)
+    assert np.all(err < 0.05 * TRUTH) and np.all(err < 3 * out.standard_errors), out.table()
+    sp = out.nuisance["speed"]
+    assert abs(sp["speed_rpm"] - 20000.0) < 3 * sp["standard_error"] * 20150.0, sp

@@ -129,7 +129,7 @@ def _noisy(clean, seed, scale, n=None):
 @pytest.mark.slow
 def test_a_long_record_is_identified_by_its_welch_spectrum(long_record):
     """Noise 3x the sensor test's: from one 50 ms segment the errors are 2-3 %; from the
-    Welch spectrum of the 0.3 s record (11 segments) 4x smaller, the amplitudes within 5 % and
+    Welch spectrum of the 0.3 s record (11 segments) 3x smaller, the amplitudes within 5 % and
     3 standard errors, the silent axial cell named, and the time solve of the whole record,
     averaged the same way, within 1 % of the fit's model in the bands."""
     model, clean = long_record

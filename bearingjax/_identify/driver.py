@@ -342,7 +342,7 @@ def identify(
     start = set_values(template, unknowns, jnp.asarray(x0))
     nominal = model
     model, lin, searched, exponents, trials = speed_search(
-        model, measured, start, nuisance, method, sample_rate, transient, progress
+        model, measured, start, nuisance, method, sample_rate, transient, progress, exclude
     )
     noise = _noise(measured, model, start, exclude, noise_floor, "log" if auto else amplitude)
     if auto and noise is None:  # no bins away from the lines: no noise statistics to use

@@ -42,7 +42,7 @@ product: the prior is what separates them, and the amplitude's standard error th
 gain's uncertainty (the relative error of the amplitude cannot fall below the gain's prior).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import equinox as eqx
 import jax
@@ -320,9 +320,11 @@ def _scores(sp: _Search, factors):
     return jax.lax.map(one, factors)
 
 
-def search_speed(lin, waviness, measured, n, rate, transient, sigma, width, low_bins):
+def search_speed(lin, waviness, measured, n, rate, transient, sigma, width, low_bins,
+                 excluded=None):  # fmt: skip
     """The speed factor (on `lin`'s) at which the model's magnitude spectrum agrees best with
-    the measured one, over `1 +- width sigma`; and the table of `(factors, scores)`."""
+    the measured one, over `1 +- width sigma`; and the table of `(factors, scores)`. The bins
+    `excluded` (a mask: the declared lines the model lacks) count on neither side."""
     f = np.asarray(measured.frequencies)
     df = f[1] - f[0]
     names = tuple(measured.channels)
@@ -330,6 +332,8 @@ def search_speed(lin, waviness, measured, n, rate, transient, sigma, width, low_
     for k in names:
         m = np.abs(np.asarray(measured.channels[k]))
         m[: int(np.ceil(low_bins))] = 0.0
+        if excluded is not None:
+            m[np.asarray(excluded, bool)] = 0.0
         mags.append(jnp.asarray(m))
     resp = response(lin, waviness)
     fr = np.asarray(resp.frequencies)
@@ -375,10 +379,14 @@ def check_nuisance(nuisance, method, misfit, auto):
         )
 
 
-def speed_search(model, measured, start, nuisance, method, sample_rate, transient, progress):
+def speed_search(model, measured, start, nuisance, method, sample_rate, transient, progress,
+                 exclude=None):  # fmt: skip
     """`(model, linearisation, factor, exponents, trials)`: the model prepared at the speed the
     search finds (its factor on the given model's speed), its `speed_exponents` and the
-    search's `(factors, scores)`; or the given model where no speed is fitted."""
+    search's `(factors, scores)`; or the given model where no speed is fitted. The declared
+    exclusions (`exclude`, widened for strong lines as the noise floor's are) are left out of
+    the search; detection is not used there, since at a wrong speed the model's own lines may
+    lie away from where it predicts them."""
     if nuisance is None or nuisance.speed is None:
         return model, None, 1.0, None, None
     if not float(model.speed) > 0:
@@ -389,9 +397,21 @@ def speed_search(model, measured, start, nuisance, method, sample_rate, transien
     if nuisance.search == 0:
         return model, lin0, 1.0, speed_exponents(lin0, model), None
     rate, n = measured.record(sample_rate)
-    factor, (trials, scores) = search_speed(
-        lin0, start, measured, n, rate, transient, nuisance.speed, nuisance.search, MIN_LINE_BINS
-    )
+    excluded = None
+    from .noise import Exclusions, estimate_noise
+
+    if isinstance(exclude, Exclusions):  # (anything else is refused by name after the search)
+        try:
+            excluded = estimate_noise(measured, model, start, replace(exclude, detect=False),
+                                      low_bins=MIN_LINE_BINS).excluded  # fmt: skip
+        except ValueError:  # no floor to widen the bands by: the declared bands as given
+            f = np.asarray(measured.frequencies)
+            d = exclude.declared(model)
+            excluded = np.any(np.abs(f[:, None] - d[None, :]) <= exclude.width_bins
+                              * measured.resolution, axis=1) if d.size else None  # fmt: skip
+    factor, (trials, scores) = search_speed(lin0, start, measured, n, rate, transient,
+                                            nuisance.speed, nuisance.search, MIN_LINE_BINS,
+                                            excluded)  # fmt: skip
     m, lin = relinearised(lin0, model, factor)
     if progress:
         print(f"  identify: speed search over {len(trials)} trials within +-"
