@@ -501,7 +501,10 @@ def simulate(
     res = _simulate_impl(
         model,
         waviness,
-        transient + jnp.arange(n, dtype=float) / sample_rate,
+        # a constant, not a traced expression: under an outer jit XLA may evaluate the
+        # expression twice with different roundings (t1 = ts[-1] then falls below the last
+        # save time: "saveat.ts must lie between t0 and t1", seen with 6000 samples)
+        jnp.asarray(transient + np.arange(n, dtype=float) / sample_rate),
         solver,
         stepsize_controller,
         y0,

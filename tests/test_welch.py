@@ -215,3 +215,96 @@ def test_the_welch_sandwich_is_the_scatter_of_the_estimate():
     assert sandwich == pytest.approx(np.std(est), rel=0.12), (sandwich, np.std(est))
     assert fisher < 0.8 * np.std(est)
     assert se(24, 119)[0] == pytest.approx(se(119, 119)[0], rel=0.05)
+
+
+STUDY = """
+title = "the 15-ball pair, a long record, the tachometer 0.75 % off"
+[bearings.b]
+n_balls = 15
+ball_diameter_mm = 11.112
+pitch_diameter_mm = 62.0
+inner_groove_radius_mm = 5.77824
+outer_groove_radius_mm = 5.88936
+diametral_clearance_mm = 0.12
+[rotor]
+mass_kg = 2.0
+transverse_inertia_kg_m2 = 2e-2
+polar_inertia_kg_m2 = 1e-3
+[spindle]
+bearings = ["b", "b"]
+positions_mm = [-60.0, 60.0]
+arrangement = "face_to_face"
+speed_rpm = 20150.0
+preload_n = 500.0
+[[waviness]]
+bearing = 0
+component = "inner_radial"
+orders = [16]
+amplitude_um = [1.2]
+phase_deg = [0.0]
+[[waviness]]
+bearing = 0
+component = "outer_radial"
+orders = [14]
+amplitude_um = [0.3]
+phase_deg = [0.0]
+[measured]
+file = "record.npz"
+segment_s = 0.05
+overlap = 0.5
+[identification]
+method = "spectral"
+transient_s = 0.05
+[identification.exclude]
+shaft_orders = [1.0]
+[identification.nuisance]
+speed = 0.01
+[[identification.unknowns]]
+bearing = 0
+component = "inner_radial"
+order = 16
+[[identification.unknowns]]
+bearing = 0
+component = "outer_radial"
+order = 14
+[output]
+folder = "out"
+"""
+
+
+@pytest.mark.slow
+def test_the_command_line_identifies_a_long_record_with_the_speed_as_a_nuisance(tmp_path):
+    """`bearingjax identify` on a study file whose `[measured]` table makes a Welch spectrum
+    of a 0.3 s record (a file of signals: the time solve at 20000 rpm with sensor noise and a
+    1x line) and whose `[identification.nuisance]` fits the speed of a model prepared at
+    20150 rpm: the amplitudes within 5 % and 3 standard errors, the speed found, in
+    identification.json."""
+    import json
+
+    from bearingjax._cli import main
+    from bearingjax._study import parse_config, tomllib
+
+    study = parse_config(tomllib.loads(STUDY), "s.toml", base=tmp_path)
+    true = bj.prepare(study.spindle.with_speed_rpm(20000.0), numerical_damping=1e-5)
+    res = bj.simulate(true, waviness(*TRUTH), duration=0.3, transient=0.05, sample_rate=RATE,
+                      rtol=1e-9, atol=1e-11)  # fmt: skip
+    ch = res.channels()
+    rng = np.random.default_rng(4)
+    t = np.arange(int(0.3 * RATE)) / RATE
+    sig = {}
+    for k in CHANNELS:
+        x = np.asarray(ch[k], float)
+        top = np.max(np.abs(np.asarray(bj.internal.spectrum_core(x)))[4:])
+        sig[k] = (x + NOISE[k] * rng.normal(size=x.size)
+                  + top * np.sin(2 * np.pi * 20000.0 / 60 * t + 1.0))  # fmt: skip
+    np.savez(tmp_path / "record.npz", sample_rate=RATE, **sig)
+    (tmp_path / "s.toml").write_text(STUDY)
+    assert main(["identify", str(tmp_path / "s.toml"), "--no-cache", "-q", "--no-plots"]) == 0
+    d = json.loads((tmp_path / "out" / "identification.json").read_text())
+    assert d["converged"] and d["misfit"] == "likelihood" and d["method"] == "spectral"
+    for u, tv in zip(d["unknowns"], TRUTH):
+        err = abs(u["value_si"] - tv)
+        assert err < 0.05 * tv and err < 3 * u["standard_error_si"], d["unknowns"]
+    sp = d["nuisance"]["speed"]
+    assert abs(sp["speed_rpm"] - 20000.0) < max(3 * sp["standard_error"] * 20150.0, 2.0), sp
+    assert max(d["time_check"]["difference"].values()) < 0.01
