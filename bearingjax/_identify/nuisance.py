@@ -398,17 +398,15 @@ def speed_search(model, measured, start, nuisance, method, sample_rate, transien
         return model, lin0, 1.0, speed_exponents(lin0, model), None
     rate, n = measured.record(sample_rate)
     excluded = None
-    from .noise import Exclusions, estimate_noise
+    from .noise import Exclusions, _near, estimate_noise
 
     if isinstance(exclude, Exclusions):  # (anything else is refused by name after the search)
         try:
             excluded = estimate_noise(measured, model, start, replace(exclude, detect=False),
                                       low_bins=MIN_LINE_BINS).excluded  # fmt: skip
         except ValueError:  # no floor to widen the bands by: the declared bands as given
-            f = np.asarray(measured.frequencies)
-            d = exclude.declared(model)
-            excluded = np.any(np.abs(f[:, None] - d[None, :]) <= exclude.width_bins
-                              * measured.resolution, axis=1) if d.size else None  # fmt: skip
+            excluded = _near(np.asarray(measured.frequencies), exclude.declared(model),
+                             exclude.width_bins * measured.resolution)  # fmt: skip
     factor, (trials, scores) = search_speed(lin0, start, measured, n, rate, transient,
                                             nuisance.speed, nuisance.search, MIN_LINE_BINS,
                                             excluded)  # fmt: skip

@@ -183,7 +183,7 @@ def _gx(x, m, sigma, k_eff):
     return gamma_nll(jnp.sqrt(x), m, sigma, k_eff)
 
 
-_dgx = jax.jit(jnp.vectorize(jax.grad(_gx), excluded=()))
+_dgx = jax.jit(jnp.vectorize(jax.grad(_gx)))
 gamma_grad = jax.jit(jnp.vectorize(jax.grad(gamma_nll)))
 gamma_curvature = jax.jit(jnp.vectorize(jax.grad(jax.grad(gamma_nll))))
 
