@@ -97,6 +97,8 @@ from ._identify import Exclusions as Exclusions
 from ._identify import NoiseFloor as NoiseFloor
 from ._identify import estimate_noise as estimate_noise
 from ._identify import Nuisance as Nuisance
+from ._identify import Posterior as Posterior
+from ._identify import sample_posterior as sample_posterior
 
 # Monte Carlo of random waviness.
 from ._montecarlo import OrderLaw as OrderLaw

@@ -1,5 +1,5 @@
 """Optional dependencies, imported at the edge: one helper for every optional import (Dask,
-ROSS, pyuff, npTDMS, tqdm, pandas, pyarrow).
+ROSS, pyuff, npTDMS, tqdm, pandas, pyarrow, BlackJAX).
 
 :func:`optional_import` imports a module the first time with its import chatter kept out of the
 user's output (ROSS's dependency CoolProp prints its REFPROP search from C to the process's
@@ -24,6 +24,7 @@ EXTRAS = {
     "pyuff": ("pyuff", "files"),
     "nptdms": ("npTDMS", "files"),
     "tqdm": ("tqdm", "progress"),
+    "blackjax": ("blackjax", "posterior"),
     "pandas": ("pandas", "tables"),
     "pyarrow": ("pyarrow", "tables"),
 }

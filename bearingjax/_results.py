@@ -47,6 +47,10 @@ class RESULTS(diffrax.RESULTS):  # pyright: ignore[reportGeneralTypeIssues]
     identification_not_converged = (
         "The identification's optimiser stopped before meeting its convergence criterion."
     )
+    posterior_not_converged = (
+        "The NUTS chains of the posterior did not mix (an R-hat over 1.05, an effective sample "
+        "size under 100, or divergent transitions)."
+    )
     series_not_converged = (
         "The spectral engine's series in the waviness does not converge here (its equation "
         "residual exceeds series_rtol): the waviness is too large for the contact deflection; "

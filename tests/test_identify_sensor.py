@@ -306,3 +306,82 @@ def test_the_speed_search_leaves_declared_lines_out_and_the_first_order_path_fit
     assert np.all(err < 0.05 * TRUTH) and np.all(err < 3 * out.standard_errors), out.table()
     sp = out.nuisance["speed"]
     assert abs(sp["speed_rpm"] - 20000.0) < 3 * sp["standard_error"] * 20150.0, sp
+
+
+@pytest.mark.slow
+def test_a_model_error_term_keeps_a_noise_free_record_from_confident_errors(pair_record):
+    """The time solve's record without sensor noise, fitted by the spectral engine: the floor
+    is the record's round-off and leakage, so the noise alone gives errors of 0.04-0.05 %
+    with standard errors of 1e-6 (measured: 660 and 614 standard errors off, confidently
+    wrong). With `model_error=0.01` (the engine's lines right to 1 %) the same estimate gets
+    standard errors of 0.36 % (0.15-0.18 of them off)."""
+    model, clean = pair_record
+    meas = bj.MeasuredSpectrum.from_signals({k: clean[k] for k in CHANNELS}, RATE,
+                                            is_complex=False)  # fmt: skip
+    bare = bj.identify(model, meas, UNKNOWNS, waviness(*START), **FIT)
+    assert np.all(np.abs(bare.values - TRUTH) > 50 * bare.standard_errors), bare.table()
+    out = bj.identify(model, meas, UNKNOWNS, waviness(*START), model_error=0.01, **FIT)
+    err = np.abs(out.values - TRUTH)
+    assert np.all(err < 0.005 * TRUTH) and np.all(err < 1.0 * out.standard_errors), out.table()
+    assert np.all((out.standard_errors > 1e-3 * TRUTH) & (out.standard_errors < 1e-2 * TRUTH))
+    with pytest.raises(ValueError, match=r"model_error must lie in \[0, 1\)"):
+        bj.identify(model, meas, UNKNOWNS, waviness(*START), model_error=-0.1, **FIT)
+
+
+def test_the_posterior_refuses_what_it_cannot_sample():
+    from types import SimpleNamespace
+
+    with pytest.raises(ValueError, match="draws must be an integer >= 10"):
+        bj.sample_posterior(SimpleNamespace(problem=None), draws=5)
+    with pytest.raises(ValueError, match="result: holds no fit"):
+        bj.sample_posterior(SimpleNamespace(problem=None, theta=None))
+    pb = SimpleNamespace(method="time")
+    with pytest.raises(ValueError, match="misfit 'log' is not a likelihood"):
+        bj.sample_posterior(SimpleNamespace(problem=pb, theta=np.zeros(2), misfit="log"))
+    with pytest.raises(ValueError, match="method 'time'; NUTS evaluates"):
+        bj.sample_posterior(SimpleNamespace(problem=pb, theta=np.zeros(2), misfit="likelihood"))
+
+
+NUTS = dict(draws=300, warmup=200, chains=2, progress=False)
+
+
+@pytest.mark.slow
+def test_the_nuts_posterior_beside_gauss_newton_and_its_intervals_cover(pair_record):
+    """NUTS (BlackJAX) on the fit's likelihood through the spectral engine: on one record its
+    intervals match the Gauss-Newton ones (a near-Gaussian case, chains mixed); the composite
+    likelihood over Hann-correlated bins alone is 20-35 % narrow, which the curvature
+    adjustment corrects; over 50 records of 10-40 dB the adjusted 95 % intervals cover in
+    90-99 % of the cases, the unadjusted ones less (measured over 150 records, 138 intervals
+    of records not held under the floor: adjusted 0.938, unadjusted 0.830, Gauss-Newton
+    0.949; over the first 50 of them, these, 0.939 and Gauss-Newton 0.959). About 1.5 s a
+    record warm (2 chains x 500 transitions; `experiments/identify_posterior.py`)."""
+    model, clean = pair_record
+    out = bj.identify(model, sensor(clean, 0), UNKNOWNS, waviness(*START), **FIT)
+    post = bj.sample_posterior(out, **NUTS)  # the programs the 50 records below reuse
+    assert post.converged and post.divergences == 0, post.table()
+    assert np.all(post.rhat < 1.02) and np.all(post.ess > 150)
+    np.testing.assert_allclose(post.fit_values, out.values, rtol=1e-12)
+    iv, gn = post.interval(), post.fit_interval()
+    width = gn[:, 1] - gn[:, 0]
+    assert np.all(np.abs(iv - gn) < 0.1 * width[:, None]), post.table()
+    np.testing.assert_allclose(post.std(), out.standard_errors, rtol=0.1)
+    narrow = np.std(post.raw.reshape(-1, 2), axis=0) / (out.standard_errors / out.values)
+    assert np.all((narrow > 0.6) & (narrow < 0.85)), narrow
+    assert "posterior 95%" in post.table() and len(post.plot().axes) == 2
+
+    rng = np.random.default_rng(11)
+    z_adj, z_raw = [], []
+    for i in range(50):
+        scale = 10 ** ((37 - rng.uniform(10, 40)) / 20)
+        fit = bj.identify(model, sensor(clean, 9000 + i, scale), UNKNOWNS, waviness(*START),
+                          **FIT)  # fmt: skip
+        if not fit.identifiable.all():  # both held under the floor (the test above)
+            continue
+        p = bj.sample_posterior(fit, seed=i, **NUTS)
+        lo, hi = p.interval().T
+        z_adj += list((lo <= TRUTH) & (TRUTH <= hi))
+        q = np.exp(np.quantile(p.raw.reshape(-1, 2), [0.025, 0.975], axis=0))
+        z_raw += list((q[0] <= TRUTH) & (TRUTH <= q[1]))
+    assert len(z_adj) >= 80
+    cover, raw = np.mean(z_adj), np.mean(z_raw)
+    assert 0.90 <= cover <= 0.99 and raw < cover - 0.03, (cover, raw)

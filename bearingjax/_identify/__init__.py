@@ -8,7 +8,8 @@
 - `nuisance`: the shaft speed and the channels' gains fitted beside the unknowns (priors, the
   speed search, the kinematic scaling);
 - `optimisers`: Levenberg-Marquardt, optax L-BFGS/Adam, checks of the first evaluation;
-- `driver`: `identify`, the driver and its result.
+- `driver`: `identify`, the driver and its result;
+- `posterior`: the fit's likelihood sampled by NUTS (BlackJAX, an extra), curvature-adjusted.
 """
 
 from .driver import IdentificationResult as IdentificationResult
@@ -19,3 +20,5 @@ from .noise import Exclusions as Exclusions
 from .noise import NoiseFloor as NoiseFloor
 from .noise import estimate_noise as estimate_noise
 from .nuisance import Nuisance as Nuisance
+from .posterior import Posterior as Posterior
+from .posterior import sample_posterior as sample_posterior

@@ -91,6 +91,8 @@ class IdentificationResult:
       `scaling_error` (the kinematic scaling's own error at the fitted speed: the largest
       change of a first-order line, over its channel's strongest, against the model prepared
       at that speed).
+    - `problem`, `theta`, `hessian`, `covariance`: the fit's problem, its optimum (log amplitudes
+      and factors, radians), information and sandwich there ([`bearingjax.sample_posterior`][]).
     """
 
     unknowns: list
@@ -118,6 +120,10 @@ class IdentificationResult:
     noise: NoiseFloor | None = None
     information: dict = field(default_factory=dict)
     nuisance: dict = field(default_factory=dict)
+    problem: object = None
+    theta: np.ndarray | None = None
+    hessian: np.ndarray | None = None
+    covariance: np.ndarray | None = None
 
     def table(self) -> str:
         rows = []
@@ -150,47 +156,9 @@ class IdentificationResult:
 
     def plot(self, channel=None, fmax=4000.0):
         """Measured vs fitted spectrum of one channel, and the loss history."""
-        import matplotlib.pyplot as plt
+        from .plots import plot_identification
 
-        ch = channel or next(iter(self.measured.channels))
-        fig, ax = plt.subplots(1, 2, figsize=(11, 3.5), gridspec_kw={"width_ratios": [3, 1]})
-        f = self.measured.frequencies
-        sel = (f > 0) & (f <= fmax)
-        meas = np.abs(self.measured.channels[ch])[sel]
-        ax[0].semilogy(f[sel], meas, "k", lw=0.8, label="measured")
-        if self.fitted is not None:
-            ax[0].semilogy(
-                f[sel], np.abs(self.fitted.channels[ch])[sel], "C1--", lw=0.8, label="fitted"
-            )
-        # the unknowns' lines, one colour per component, each labelled with its family
-        groups = list(dict.fromkeys(lab.split(":")[0] for _, lab in self.lines))
-        top = np.max(meas)
-        for fl, lab in self.lines:
-            if fl <= fmax:
-                c = f"C{2 + groups.index(lab.split(':')[0]) % 8}"
-                ax[0].axvline(fl, color=c, lw=0.6, alpha=0.6, ls=":")
-                ax[0].text(
-                    fl,
-                    top * 1.5,
-                    lab.split(": ")[-1],
-                    rotation=90,
-                    fontsize=6,
-                    va="bottom",
-                    ha="center",
-                    color=c,
-                )
-        for i, g in enumerate(groups):
-            ax[0].plot([], [], color=f"C{2 + i % 8}", ls=":", label=g)
-        if self.lines:
-            ax[0].set_ylim(top=top * 3e3)  # room for the labels
-        ax[0].set(xlabel="frequency (Hz)", ylabel=f"|{ch}|", title=f"channel {ch}")
-        ax[0].legend(fontsize=7, loc="lower left")
-        ax[1].semilogy(self.loss_history)
-        ax[1].set(xlabel="iteration", ylabel="loss")
-        for a in ax:
-            a.grid(alpha=0.3)
-        fig.tight_layout()
-        return fig
+        return plot_identification(self, channel, fmax)
 
 
 def identify(
@@ -222,6 +190,7 @@ def identify(
     method: str = "time",
     final_check: bool | None = None,
     nuisance: Nuisance | None = None,
+    model_error: float = 0.0,
 ) -> IdentificationResult:
     """Identify waviness amplitudes/phases from a measured spectrum.
 
@@ -310,6 +279,11 @@ def identify(
       prepared at the speed found. Needs the likelihood misfit; a fitted speed needs
       `method="spectral"` or `"linear"` (the final check runs the time solve at the fitted
       speed). Results in `nuisance`.
+    - `model_error`: the model's own relative error on a line (e.g. 0.01: its lines are
+      right to 1 %), added in quadrature to the noise in every band bin as `model_error x
+      |measured|` (likelihood misfit): the fit does not trust a line beyond the model's
+      accuracy (a noise-free record gets standard errors of about `model_error / sqrt(bins)`
+      rather than 0). Default 0: the noise alone.
 
     **Returns:** [`bearingjax.IdentificationResult`][].
 
@@ -338,6 +312,8 @@ def identify(
     measured.record(sample_rate)  # refuse a missing or contradicting sample rate up front
     x0 = _check_initial(initial, template, unknowns)
     check_nuisance(nuisance, method, misfit if misfit is not None else amplitude, auto)
+    if not (np.isfinite(model_error) and 0.0 <= model_error < 1.0):
+        raise ValueError(f"model_error must lie in [0, 1) (relative), got {model_error!r}")
     # What the data cannot say: held at the starting values, never fitted.
     start = set_values(template, unknowns, jnp.asarray(x0))
     nominal = model
@@ -367,7 +343,7 @@ def identify(
                    else ((), np.zeros(0)))  # fmt: skip
     pb = make_problem(model, measured, template, seen, sub + params, transient, band_bins,
                       broadband_weight, rtol, atol, amplitude, sample_rate,
-                      method, noise, lin)  # fmt: skip
+                      method, noise, lin, model_error)  # fmt: skip
     if params:
         mean = np.array([-np.log(searched) if u.kind == "speed" else 0.0 for u in params])
         index = tuple(range(len(sub), len(sub) + len(params)))
@@ -431,7 +407,7 @@ def identify(
         gains = tuple(u for u in params if u.kind == "gain")
         tpb = make_problem(tmodel, measured, template, seen, sub + gains, transient, band_bins,
                            broadband_weight, rtol, atol, amplitude, sample_rate,
-                           "time", noise)  # fmt: skip
+                           "time", noise, None, model_error)  # fmt: skip
         g = [out["nuisance"][f"gain[{u.channel}]"]["value"] for u in gains]
         theta = np.concatenate([to_theta(np.asarray(out["values"]), sub), np.log(g)])
         out["check"] = _time_check(tpb, pb, out, theta, progress)
@@ -452,6 +428,7 @@ def _fit(optimiser, pb, thetas, template, is_complex, **kw) -> dict:
     return dict(
         values=a.values, standard_errors=a.standard_errors, identifiable=a.identifiable,
         notes=a.notes, spectra=a.spectra, waviness=a.waviness, information=a.information,
+        problem=pb, theta=np.asarray(thetas[best]), hessian=a.hessian, covariance=a.covariance,
         loss_history=history[:, best],
         loss=float(losses[best]), starts=np.asarray(losses), evaluations=int(evals),
         iterations=int(iters[best]), message=str(message[best]),

@@ -177,6 +177,11 @@ class Assessment:
     waviness: tuple
     spectra: dict
     information: dict = dataclasses.field(default_factory=dict)
+    # over `pb.unknowns` (log amplitudes and factors, radians): the likelihood's expected
+    # information with the priors, and the sandwich covariance of the estimate (NaN rows and
+    # columns for the unknowns not identifiable); None for the log and linear misfits
+    hessian: np.ndarray | None = None
+    covariance: np.ndarray | None = None
 
 
 def assess(pb, template, is_complex, theta) -> Assessment:
@@ -237,7 +242,7 @@ def assess(pb, template, is_complex, theta) -> Assessment:
             flag(i, "the data do not depend on it")
     idx = np.where(identifiable)[0]
     se_theta = np.full(p, np.nan)
-    information = {}
+    information, hess, cov = {}, None, None
     if idx.size:
         bad = idx[inseparable((h + prior)[np.ix_(idx, idx)])]
         for i in bad:
@@ -260,7 +265,10 @@ def assess(pb, template, is_complex, theta) -> Assessment:
                                            pb.n)  # fmt: skip
             hh, v = hh + prior, v + prior  # a prior is one more independent observation
             hi = np.linalg.inv(hh[np.ix_(idx, idx)])
-            se_theta[idx] = np.sqrt(np.diag(hi @ v[np.ix_(idx, idx)] @ hi))
+            cov = np.full((p, p), np.nan)
+            cov[np.ix_(idx, idx)] = hi @ v[np.ix_(idx, idx)] @ hi
+            se_theta[idx] = np.sqrt(np.diag(cov[np.ix_(idx, idx)]))
+            hess = hh
             information = _information(pb, h_c, hh, idx, sb)
         elif idx.size:
             sigma2 = float(r_b @ r_b) / max(m - idx.size, 1)
@@ -271,7 +279,7 @@ def assess(pb, template, is_complex, theta) -> Assessment:
     for ch in information.get("silent", ()):
         notes.append(f"channel {ch}: carries none of the information on the unknowns (its "
                      "lines are under its noise); it does not move the fit")  # fmt: skip
-    return Assessment(values, se, identifiable, notes, current, fitted, information)
+    return Assessment(values, se, identifiable, notes, current, fitted, information, hess, cov)
 
 
 def _information(pb, h_c, h, idx, sb) -> dict:

@@ -274,13 +274,15 @@ def make_problem(
     method="time",
     noise=None,
     linear=None,
+    model_error=0.0,
 ) -> Problem:
     """The loss's pytree: bands around the lines of `unknowns`, parameters `fitted`; the record
     from the measured grid and its sample rate (`sample_rate`, or the spectrum's own); the
     model spectra from `method` (`"time"`, `"spectral"` or `"linear"`); the misfit
     `amplitude` (`"likelihood"`, which needs `noise`, a `NoiseFloor`; `"log"`, `"linear"`).
     The bins `noise.excluded` (lines the model lacks) are left out of the bands and the
-    broadband term. `linear`: the linearisation to use (default: `model`'s, cached)."""
+    broadband term. `linear`: the linearisation to use (default: `model`'s, cached).
+    `model_error`: the model's relative error on a line, in quadrature with the noise."""
     names = tuple(measured.channels)
     f = np.asarray(measured.frequencies)
     rate, n = measured.record(sample_rate)
@@ -298,6 +300,9 @@ def make_problem(
         keep = jnp.asarray((~noise.excluded).astype(float))
     if amplitude == "likelihood":
         sig = np.stack([np.asarray(noise.sigma[k])[band_idx] for k in names])
+        if model_error > 0:  # per real component, as the noise: |line| error / sqrt 2
+            mag = np.stack([np.abs(np.asarray(measured.channels[k]))[band_idx] for k in names])
+            sig = np.sqrt(sig**2 + 0.5 * (model_error * mag) ** 2)
         sigma = jnp.asarray(sig)
         if not measured.is_complex:
             meas_b = np.stack([np.abs(np.asarray(measured.channels[k]))[band_idx] for k in names])
