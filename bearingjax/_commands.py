@@ -361,12 +361,15 @@ def cmd_identify(ctx):
     initial = None if all(v is None for v in inits) else inits
     if initial is not None and any(v is None for v in initial):
         raise ValueError("give initial_um/initial_deg for every unknown or for none")
-    kw = {k: v for k, v in idn.items() if k not in ("measured", "unknowns")}
+    kw = {k: v for k, v in idn.items()
+          if k not in ("measured", "unknowns", "damping_ratio", "posterior")}  # fmt: skip
     if ctx.args.method:
         kw["method"] = ctx.args.method
     nd = study.simulation.get("numerical_damping", 1e-5)
     ctx.compiling("the identification's simulation and Jacobian")
-    model = bj.prepare(study.spindle, numerical_damping=nd)
+    zeta = idn.get("damping_ratio")
+    damping = None if zeta is None else bj.modal_damping(study.spindle, zeta)
+    model = bj.prepare(study.spindle, numerical_damping=nd, damping=damping)
     fit = bj.identify(
         model,
         measured,
@@ -434,9 +437,42 @@ def cmd_identify(ctx):
         files.append(bj.io.save_figure(fig, out / "identification.png", dpi=110))
         plt.close("all")
     ctx.say(fit.table())
+    if idn.get("posterior") is not None and fit.converged:
+        files += _posterior(ctx, fit, idn["posterior"], out)
     for f in files:
         ctx.say(f"wrote {f}")
     return EXIT_OK if fit.converged else EXIT_PHYSICS
+
+
+def _posterior(ctx, fit, options, out) -> list:
+    """`[identification.posterior]`: NUTS after the fit; posterior.json and posterior.png."""
+    import bearingjax as bj
+
+    ctx.compiling("the NUTS sampler on the fit's likelihood")
+    post = bj.sample_posterior(fit, progress=not ctx.quiet, **options)
+    iv, gn = post.interval(), post.fit_interval()
+    rows = []
+    for i, (name, kind) in enumerate(zip(post.names, post.kinds)):
+        rows.append({
+            "parameter": name, "kind": kind, "mean_si": float(post.mean()[i]),
+            "std_si": float(post.std()[i]), "interval_95_si": [float(x) for x in iv[i]],
+            "gauss_newton_95_si": [float(x) for x in gn[i]], "rhat": float(post.rhat[i]),
+            "ess": float(post.ess[i]),
+        })  # fmt: skip
+    summary = {
+        "parameters": rows, "chains": int(post.samples.shape[0]),
+        "draws": int(post.samples.shape[1]), "adjusted": post.adjusted,
+        "divergences": post.divergences, "acceptance": [float(a) for a in post.acceptance],
+        "converged": post.converged, "notes": post.notes, "wall_s": post.wall_seconds,
+    }  # fmt: skip
+    files = [bj.io.write_json(out / "posterior.json", summary)]
+    if not ctx.args.no_plots:
+        import matplotlib.pyplot as plt
+
+        files.append(bj.io.save_figure(post.plot(), out / "posterior.png", dpi=110))
+        plt.close("all")
+    ctx.say(post.table())
+    return files
 
 
 def cmd_export_ross(ctx):

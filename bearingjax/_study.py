@@ -46,7 +46,9 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
     [identification]
     measured = "file.csv"        # path relative to this file; or a [measured] table (below)
     transient_s, optimiser, steps, starts, seed, band_bins, method,
-    misfit ("likelihood", default where a noise floor can be estimated; "log", "linear")
+    misfit ("likelihood", default where a noise floor can be estimated; "log", "linear"),
+    model_error = 0.01           # the model's relative error on a line (likelihood)
+    damping_ratio = 0.02         # modal damping of the model (default: numerical only)
     [identification.exclude]     # lines the model lacks, left out of the fit
     shaft_orders = [1, 2], mains_hz = 50, mains_harmonics = 10, frequencies_hz = [...],
     width_bins = 2, detect = true
@@ -56,6 +58,8 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
     search = 3                   # the speed search's half-width, in standard deviations
     damping = 0.5                # of a factor on the damping matrix
     preload = 0.2                # of a factor on the preload
+    [identification.posterior]   # NUTS after the fit (method "spectral"; BlackJAX extra)
+    draws = 500, warmup = 300, chains = 4, seed = 0, adjust = true
     [[identification.unknowns]]
     bearing, component, order, kind ("amplitude"/"phase"), ball, initial_um / initial_deg
 
@@ -159,6 +163,9 @@ IDENTIFICATION_KEYS = {
     "exclude": "exclude",
     "nuisance": "nuisance",
     "unknowns": "unknowns",
+    "model_error": "model_error",
+    "damping_ratio": "damping_ratio",
+    "posterior": "posterior",
 }
 MEASURED_KEYS = (
     "file",
@@ -599,16 +606,21 @@ def parse_config(data: dict, source="<config>", base: Path | None = None) -> Stu
     if "identification" in data:
         d = _section(src, data, "identification", list(IDENTIFICATION_KEYS))
         ident = _si(src, "identification", d, IDENTIFICATION_KEYS,
-                    skip=("unknowns", "exclude", "nuisance"))  # fmt: skip
-        from ._study_identify import _exclusions_from, _nuisance_from, _unknowns_from
+                    skip=("unknowns", "exclude", "nuisance", "posterior"))  # fmt: skip
+        from . import _study_identify as si
 
+        for k in ("model_error", "damping_ratio"):
+            if k in ident:
+                ident[k] = float(_num(src, "identification", k, ident[k]))
+        if "posterior" in d:
+            ident["posterior"] = si._posterior_from(src, d["posterior"])
         if "exclude" in d:
-            ident["exclude"] = _exclusions_from(src, d["exclude"])
+            ident["exclude"] = si._exclusions_from(src, d["exclude"])
         if "nuisance" in d:
-            ident["nuisance"] = _nuisance_from(src, d["nuisance"])
+            ident["nuisance"] = si._nuisance_from(src, d["nuisance"])
         if "measured" in ident:
             ident["measured"] = str((base / ident["measured"]).resolve())
-        ident["unknowns"] = _unknowns_from(src, d.get("unknowns", []), spindle)
+        ident["unknowns"] = si._unknowns_from(src, d.get("unknowns", []), spindle)
     out = data.get("output", {})
     _check_keys(src, "output", out, ["folder"])
     folder = (base / out.get("folder", "out")).resolve()

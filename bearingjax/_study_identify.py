@@ -10,6 +10,7 @@ from ._waviness import COMPONENTS
 EXCLUDE_KEYS = ("shaft_orders", "mains_hz", "mains_harmonics", "frequencies_hz", "width_bins",
                 "detect")  # fmt: skip
 NUISANCE_KEYS = ("speed", "gains", "search", "damping", "preload")
+POSTERIOR_KEYS = ("draws", "warmup", "chains", "seed", "adjust")
 _UNKNOWN_KEYS = ("bearing", "component", "order", "kind", "ball", "initial_um", "initial_deg")
 
 
@@ -53,6 +54,27 @@ def _nuisance_from(src, e):
         )
     except (TypeError, ValueError) as err:
         raise ConfigError(f"{_where(src, table)}: {err}") from None
+
+
+def _posterior_from(src, e):
+    """`[identification.posterior]` -> keywords of `bearingjax.sample_posterior`."""
+    table = "identification.posterior"
+    if not isinstance(e, dict):
+        raise ConfigError(f"{_where(src, table)}: must be a table ({', '.join(POSTERIOR_KEYS)})")
+    _check_keys(src, table, e, list(POSTERIOR_KEYS))
+    out = {}
+    for k, lo in (("draws", 10), ("warmup", 50), ("chains", 1), ("seed", 0)):
+        if k in e:
+            v = e[k]
+            if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+                raise ConfigError(f"{_where(src, table)}: {k} must be an integer >= {lo}, "
+                                  f"got {v!r}")  # fmt: skip
+            out[k] = v
+    if "adjust" in e:
+        if not isinstance(e["adjust"], bool):
+            raise ConfigError(f"{_where(src, table)}: adjust must be true or false")
+        out["adjust"] = e["adjust"]
+    return out
 
 
 def _unknowns_from(src, entries, spindle):

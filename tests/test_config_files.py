@@ -256,3 +256,17 @@ def test_identification_nuisance_table():
         _parse(head + "[identification.nuisance]\nspeed = 2.0\n" + unk)
     with pytest.raises(ConfigError, match="sped"):
         _parse(head + "[identification.nuisance]\nsped = 0.01\n" + unk)
+
+
+def test_identification_posterior_model_error_and_damping_keys():
+    head = BASE + '\n[identification]\nmeasured = "m.csv"\nmethod = "spectral"\n'
+    unk = '[[identification.unknowns]]\nbearing = 0\ncomponent = "balls"\norder = 2\n'
+    s = _parse(head + "model_error = 0.01\ndamping_ratio = 0.02\n[identification.posterior]\n"
+               "draws = 200\nchains = 2\nadjust = false\n" + unk)  # fmt: skip
+    ident = s.identification
+    assert ident["posterior"] == {"draws": 200, "chains": 2, "adjust": False}
+    assert ident["model_error"] == 0.01 and ident["damping_ratio"] == 0.02
+    with pytest.raises(ConfigError, match=r"identification.posterior.*draws must be an integer"):
+        _parse(head + "[identification.posterior]\ndraws = 5\n" + unk)
+    with pytest.raises(ConfigError, match="chans"):
+        _parse(head + "[identification.posterior]\nchans = 2\n" + unk)

@@ -259,6 +259,10 @@ transient_s = 0.05
 shaft_orders = [1.0]
 [identification.nuisance]
 speed = 0.01
+[identification.posterior]
+draws = 200
+warmup = 150
+chains = 2
 [[identification.unknowns]]
 bearing = 0
 component = "inner_radial"
@@ -308,3 +312,12 @@ def test_the_command_line_identifies_a_long_record_with_the_speed_as_a_nuisance(
     sp = d["nuisance"]["speed"]
     assert abs(sp["speed_rpm"] - 20000.0) < max(3 * sp["standard_error"] * 20150.0, 2.0), sp
     assert max(d["time_check"]["difference"].values()) < 0.01
+    # the NUTS posterior after the fit ([identification.posterior]): the amplitudes and the
+    # speed, chains mixed, intervals as wide as the Gauss-Newton ones (a near-Gaussian case)
+    p = json.loads((tmp_path / "out" / "posterior.json").read_text())
+    assert p["converged"] and p["adjusted"] and p["chains"] == 2 and p["draws"] == 200
+    assert [r["kind"] for r in p["parameters"]] == ["amplitude", "amplitude", "speed"]
+    for r, tv in zip(p["parameters"], TRUTH):
+        lo, hi = r["interval_95_si"]
+        glo, ghi = r["gauss_newton_95_si"]
+        assert lo < tv < hi and (hi - lo) == pytest.approx(ghi - glo, rel=0.25), p
