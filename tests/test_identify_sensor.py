@@ -351,10 +351,10 @@ def test_the_nuts_posterior_beside_gauss_newton_and_its_intervals_cover(pair_rec
     intervals match the Gauss-Newton ones (a near-Gaussian case, chains mixed); the composite
     likelihood over Hann-correlated bins alone is 20-35 % narrow, which the curvature
     adjustment corrects; over 50 records of 10-40 dB the adjusted 95 % intervals cover in
-    90-99 % of the cases, the unadjusted ones less (measured over 150 records, 138 intervals
-    of records not held under the floor: adjusted 0.938, unadjusted 0.830, Gauss-Newton
-    0.949; over the first 50 of them, these, 0.939 and Gauss-Newton 0.959). About 1.5 s a
-    record warm (2 chains x 500 transitions; `experiments/identify_posterior.py`)."""
+    90-99 % of the cases, the unadjusted ones less (measured over 150 records, 276 intervals
+    of the records not held under the floor: adjusted 0.942, unadjusted 0.819, Gauss-Newton
+    0.949; these are its first 50). About 1.4 s a record warm (2 chains x 500 transitions;
+    `experiments/identify_posterior.py`)."""
     model, clean = pair_record
     out = bj.identify(model, sensor(clean, 0), UNKNOWNS, waviness(*START), **FIT)
     post = bj.sample_posterior(out, **NUTS)  # the programs the 50 records below reuse
