@@ -340,6 +340,10 @@ def test_the_posterior_refuses_what_it_cannot_sample():
         bj.sample_posterior(SimpleNamespace(problem=pb, theta=np.zeros(2), misfit="log"))
     with pytest.raises(ValueError, match="method 'time'; NUTS evaluates"):
         bj.sample_posterior(SimpleNamespace(problem=pb, theta=np.zeros(2), misfit="likelihood"))
+    spectral = SimpleNamespace(problem=SimpleNamespace(method="spectral"), theta=np.zeros(2),
+                               misfit="likelihood", covariance=None)  # fmt: skip
+    with pytest.raises(ValueError, match="none of the fitted unknowns is identifiable"):
+        bj.sample_posterior(spectral)
 
 
 NUTS = dict(draws=300, warmup=200, chains=2, progress=False)

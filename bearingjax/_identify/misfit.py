@@ -300,12 +300,11 @@ def make_problem(
         keep = jnp.asarray((~noise.excluded).astype(float))
     if amplitude == "likelihood":
         sig = np.stack([np.asarray(noise.sigma[k])[band_idx] for k in names])
+        meas_b = np.stack([np.abs(np.asarray(measured.channels[k]))[band_idx] for k in names])
         if model_error > 0:  # per real component, as the noise: |line| error / sqrt 2
-            mag = np.stack([np.abs(np.asarray(measured.channels[k]))[band_idx] for k in names])
-            sig = np.sqrt(sig**2 + 0.5 * (model_error * mag) ** 2)
+            sig = np.sqrt(sig**2 + 0.5 * (model_error * meas_b) ** 2)
         sigma = jnp.asarray(sig)
         if not measured.is_complex:
-            meas_b = np.stack([np.abs(np.asarray(measured.channels[k]))[band_idx] for k in names])
             ref = (rice_reference(meas_b, sig) if measured.welch is None
                    else gamma_reference(meas_b, sig, effective_averages_of(measured)))  # fmt: skip
             rice = tuple(jnp.asarray(x) for x in ref)
@@ -485,11 +484,16 @@ def residual_parts(spectra, pb: Problem):
 def residual_vector(spectra, pb, theta):
     """Band residuals, weighted broadband residuals, and the nuisances' prior residuals."""
     b, r = residual_parts(spectra, pb)
-    parts = [b, jnp.sqrt(pb.broadband_weight) * r]
-    if pb.prior_index:
-        idx = jnp.asarray(pb.prior_index)
-        parts.append((theta[idx] - pb.prior_mean) / pb.prior_sigma)
-    return jnp.concatenate(parts)
+    return jnp.concatenate([b, jnp.sqrt(pb.broadband_weight) * r, prior_residuals(pb, theta)])
+
+
+def prior_residuals(pb, theta):
+    """The nuisances' Gaussian priors on their logarithms, `(theta - mean) / sigma` (empty
+    without nuisances)."""
+    if not pb.prior_index:
+        return jnp.zeros(0)
+    idx = jnp.asarray(pb.prior_index)
+    return (theta[idx] - pb.prior_mean) / pb.prior_sigma
 
 
 def loss_of(r, ok, pb):

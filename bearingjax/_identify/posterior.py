@@ -32,7 +32,7 @@ import numpy as np
 
 from .._optional import optional_import
 from .._results import RESULTS
-from .misfit import model_spectra, residual_parts
+from .misfit import model_spectra, prior_residuals, residual_parts
 
 # the diagnostics a usable sample passes (Vehtari et al. 2021: split R-hat under 1.01 for a
 # final analysis; 1.05 is the usual screen for short chains) and the smallest pooled ESS
@@ -152,10 +152,8 @@ def _log_density(pb, theta_hat, idx, amplitude, scale):
         theta = theta_hat.at[idx].set(x)
         spectra, ok = model_spectra(theta, pb, None)
         b, _ = residual_parts(spectra, pb)
-        lp = -0.5 * jnp.sum(b**2) + jnp.sum(jnp.where(amplitude, x, 0.0))
-        if pb.prior_index:
-            i = jnp.asarray(pb.prior_index)
-            lp = lp - 0.5 * jnp.sum(((theta[i] - pb.prior_mean) / pb.prior_sigma) ** 2)
+        lp = -0.5 * (jnp.sum(b**2) + jnp.sum(prior_residuals(pb, theta) ** 2))
+        lp = lp + jnp.sum(jnp.where(amplitude, x, 0.0))
         return jnp.where(ok & jnp.isfinite(lp), lp, -jnp.inf)
 
     return logp
@@ -263,6 +261,8 @@ def sample_posterior(
             f"result: method {pb.method!r}; NUTS evaluates the forward model "
             "thousands of times: identify with method='spectral' (or 'linear')"
         )
+    if result.covariance is None:  # every fitted unknown flagged at the optimum
+        raise ValueError("result: none of the fitted unknowns is identifiable; nothing to sample")
     cov_all, h_all = np.asarray(result.covariance), np.asarray(result.hessian)
     idx = np.where(np.isfinite(np.diag(cov_all)))[0]
     if idx.size == 0:
