@@ -33,6 +33,7 @@ from ._rotor import bearing_stiffness as bearing_stiffness
 from ._rotor import campbell as campbell
 from ._rotor import natural_frequencies as natural_frequencies
 from ._rotor import rotor_stiffness as rotor_stiffness
+from ._housing import Housing as Housing
 from ._loads import PointLoad as PointLoad
 from ._loads import Unbalance as Unbalance
 from ._loads import gravity as gravity

@@ -30,7 +30,7 @@ from ._ball import solve_balls
 from ._bearing import ContactPerturbation, ball_inputs, rotor_load
 from ._checks import concrete_array, static_real
 from ._config import check_float64
-from ._custom_types import Array
+from ._housing import housed, housing_arrays, relative_q
 from ._loads import external_load, has_external_load
 
 # The prepared model lives in _model.py; re-exported here for the time solve's readers.
@@ -44,6 +44,7 @@ from ._model import (  # noqa: E402
 from ._progress import solve_meter
 from ._results import RESULTS, code_names, first_failure, is_successful, raise_if_failed
 from ._rotor import Spindle
+from ._simresult import SimulationResult
 from ._solvers import get_solver
 from ._waviness import Waviness
 
@@ -99,16 +100,37 @@ def bearing_loads_at(model: RotorModel, t, q, wavinesses):
 def _loads_and_contacts(model: RotorModel, t, q, wavinesses):
     """[`bearingjax.internal.bearing_loads_at`][] plus the smallest contact load of each bearing's
     balls (N, shape `(bearings,)`; 0 where a ball has lost a contact)."""
+    loads, ok, contact, _ = _housed_loads(model, t, q, None, wavinesses)
+    return loads, ok, contact
+
+
+def _bearing_q(model: RotorModel, q, u):
+    """Per bearing, the rotor's displacement relative to the bearing's outer ring: `q` where
+    the ring is fixed, `q - (u_k, 0, 0)` where it sits in a housing that moves by `u_k`."""
+    index = {k: j for j, k in enumerate(housed(model.spindle))}
+    if u is None or not index:
+        return [q] * len(model.spindle.bearings)
+    return [
+        q if k not in index else relative_q(q, u[index[k]])
+        for k in range(len(model.spindle.bearings))
+    ]
+
+
+def _housed_loads(model: RotorModel, t, q, u, wavinesses):
+    """`(loads, ok, contact, housing_forces)`: as `_loads_and_contacts`, with the housings
+    displaced by `u` `(h, 3)` (None: at rest), and the force of the balls on each housed
+    bearing's outer ring `(h, 3)` (N; shape `(0, 3)` without housings)."""
     sp = model.spindle
     nb = len(sp.bearings)
     signs = [jnp.asarray(x, float) for x in sp.contact_signs]
+    qs = _bearing_q(model, q, u)
     inps, guesses, azim = [], [], []
     for k in range(nb):
         b, bm = sp.bearings[k], model.bearings[k]
         psi, c, s = _azimuths(bm, b.n_balls, t)
         w = None if wavinesses is None else wavinesses[k]
         pert = _perturbation(model, k, t, psi, w)
-        inp, guess = _inputs_and_guess(b, bm, sp.positions[k], signs[k], q, c, s, pert, sp)
+        inp, guess = _inputs_and_guess(b, bm, sp.positions[k], signs[k], qs[k], c, s, pert, sp)
         inps.append(inp)
         guesses.append(guess)
         azim.append((c, s))
@@ -178,14 +200,32 @@ def _loads_and_contacts(model: RotorModel, t, q, wavinesses):
     ]
     ok = jnp.all(jnp.stack([jnp.all(bl.converged) for bl in balls]))
     contact = jnp.stack([jnp.min(jnp.minimum(bl.inner_force, bl.outer_force)) for bl in balls])
-    return jnp.stack(loads), ok, contact
+    # The balls' force on each housed outer ring: their outer contact forces (and the
+    # friction where the outer race controls), rotor_load's "outer" branch.
+    on_housings = [
+        rotor_load(
+            sp.bearings[k],
+            balls[k],
+            azim[k][0],
+            azim[k][1],
+            sp.positions[k],
+            signs[k],
+            model.bearings[k].offset,
+            "outer",
+        )[:3]
+        for k in housed(sp)
+    ]
+    fh = jnp.stack(on_housings) if on_housings else jnp.zeros((0, 3))
+    return jnp.stack(loads), ok, contact, fh
 
 
-def _contact_lost_near(model: RotorModel, t, q, wavinesses):
+def _contact_lost_near(model: RotorModel, t, q, wavinesses, u=None):
     """True if a ball has no loaded equilibrium at `t` (or within the next 1e-4 s, with `q`
-    held): a static ball solve from scratch (the operating-point solver, no linear prediction),
-    for telling a lost contact from a failed vector-field solve after the fact."""
+    (and the housings' `u`) held): a static ball solve from scratch (the operating-point solver,
+    no linear prediction), for telling a lost contact from a failed vector-field solve after
+    the fact."""
     sp = model.spindle
+    qs = _bearing_q(model, q, u)
 
     def lost_at(t_):
         out = []
@@ -195,7 +235,7 @@ def _contact_lost_near(model: RotorModel, t, q, wavinesses):
             pert = _perturbation(model, k, t_, psi, w)
             inp = ball_inputs(
                 b,
-                q,
+                qs[k],
                 c,
                 s,
                 sp.positions[k],
@@ -220,82 +260,50 @@ def _scales():
     return s, s * _W0
 
 
+def _split(model: RotorModel, y):
+    """`(q, u, v, w)` in SI from the scaled state `(q, u, q', u') / (s, s, s w0, s w0)`: rotor
+    `q, v` `(5,)`, housings `u, w` `(h, 3)` (None without housings)."""
+    sq, sv = _scales()
+    h = len(housed(model.spindle))
+    n = 5 + 3 * h
+    q, v = y[:5] * sq, y[n : n + 5] * sv
+    if not h:
+        return q, None, v, None
+    return q, jnp.reshape(y[5:n], (h, 3)) * sq[0], v, jnp.reshape(y[n + 5 :], (h, 3)) * sv[0]
+
+
+def _housing_acceleration(model: RotorModel, u, w, fh):
+    """`u''` `(h, 3)` of the housings under the balls' force `fh` beyond its static value."""
+    m, k, c = housing_arrays(model.spindle)
+    return (fh - model.housing_preload - k * u - c * w) / m[:, None]
+
+
 def vector_field(t, y, args):
     """Diffrax vector field of the scaled state (see the module docstring)."""
     model, wavinesses = args
     sq, sv = _scales()
-    q, v = y[:5] * sq, y[5:] * sv
-    loads, ok = bearing_loads_at(model, t, q, wavinesses)
+    q, u, v, w = _split(model, y)
+    loads, ok, _, fh = _housed_loads(model, t, q, u, wavinesses)
     # Multiply-and-reduce rather than dots (5x5: a library call each on XLA:CPU).
     force = loads.sum(axis=0) - ((model.gyro + model.damping) * v).sum(axis=1)
     if has_external_load(model.spindle):  # static: a spindle without keeps its program
         force = force + external_load(model.spindle, t)
     acc = (model.mass_inv * force).sum(axis=1)
-    dy = jnp.concatenate([v / sq, acc / sv])
+    if u is None:
+        dy = jnp.concatenate([v / sq, acc / sv])
+    else:
+        ah = _housing_acceleration(model, u, w, fh)
+        dy = jnp.concatenate([v / sq, w.ravel() / sq[0], acc / sv, ah.ravel() / sv[0]])
     # A ball solve that did not converge makes the step fail (NaN -> rejected step).
     return jnp.where(ok, dy, jnp.nan)
 
 
-class SimulationResult(eqx.Module):
-    """A time simulation: uniform samples after the transient was discarded (SI units).
-
-    - `ts`: times (s), shape `(n,)`; `dt`: sample interval (s).
-    - `q`, `qdot`: rotor displacement `(x, y, z, theta_x, theta_y)` and its rate, `(n, 5)`.
-    - `loads`: per bearing `(F_x, F_y, F_z, M_x, M_y)` on the rotor, `(n, bearings, 5)`.
-    - `min_contact_load`: smallest ball contact load of each bearing over the record (N,
-      `(bearings,)`): how close the bearing came to unloading a ball (0: a ball lost contact).
-    - `model`: the [`bearingjax.RotorModel`][] (operating point) it was run at.
-    - `steps`, `rejected_steps`: integrator statistics; `rhs_evaluations`: vector-field calls
-      (stages x steps + one per output sample).
-    - `result`: a [`bearingjax.RESULTS`][] code (`successful`; Diffrax's, e.g.
-      `max_steps_reached`; `contact_lost` when a ball lost a contact during the record;
-      `ball_equilibrium_not_converged`); `success` is `result == successful`. After a
-      failure the samples from the failure on are `inf` (Diffrax's convention).
-    """
-
-    ts: Array
-    q: Array
-    qdot: Array
-    loads: Array
-    min_contact_load: Array
-    model: RotorModel
-    steps: Array
-    rejected_steps: Array
-    rhs_evaluations: Array
-    result: RESULTS
-
-    @property
-    def success(self):
-        return is_successful(self.result)
-
-    @property
-    def dt(self):
-        return self.ts[1] - self.ts[0]
-
-    def radial_force(self, bearing: int) -> Array:
-        """`(F_x, F_y)` of one bearing, `(n, 2)` (N)."""
-        return self.loads[:, bearing, :2]
-
-    def axial_force(self, bearing: int) -> Array:
-        return self.loads[:, bearing, 2]
-
-    def moment(self, bearing: int) -> Array:
-        """`(M_x, M_y)` (N m)."""
-        return self.loads[:, bearing, 3:]
-
-    def channels(self) -> dict:
-        """Named signals (1-D arrays) for spectra: rotor displacements and per-bearing loads."""
-        out = {
-            "x": self.q[:, 0],
-            "y": self.q[:, 1],
-            "z": self.q[:, 2],
-            "theta_x": self.q[:, 3],
-            "theta_y": self.q[:, 4],
-        }
-        for k in range(self.loads.shape[1]):
-            for i, n in enumerate(["Fx", "Fy", "Fz", "Mx", "My"]):
-                out[f"{n}[{k}]"] = self.loads[:, k, i]
-        return out
+def housing_reference(model: RotorModel):
+    """The balls' force on each housed outer ring at the operating point (the rotor at its
+    static displacement, no waviness, cage angle 0), `(h, 3)` (N): what the housings' springs
+    carry at rest, from which their motion `u` is measured."""
+    q = jnp.zeros(5) if model.static_q is None else model.static_q
+    return _housed_loads(model, 0.0, q, None, None)[3]
 
 
 class AliasingWarning(UserWarning):
@@ -420,7 +428,8 @@ def simulate(
       paper's) or a Diffrax solver.
     - `rtol`, `atol`: tolerances of the PID step-size controller, in (0, 1) and > 0 (`atol` on
       the scaled state, 1 unit = 1 um or 1 urad; 1 unit/ms for rates).
-    - `y0`: initial `(q, qdot)` (SI, shape `(10,)`); default the static preloaded equilibrium
+    - `y0`: initial `(q, qdot)` (SI, shape `(10,)`; with `h` housings `(q, u, qdot, udot)`,
+      shape `(10 + 6 h,)`, `u` each housing's `(x, y, z)`); default the static preloaded equilibrium
       (the centred rotor, where the bearing loads balance). `"steady"`: the steady state of the
       spectral engine ([`bearingjax.spectral_response`][] `.state_at(0)`), so that no start-up
       transient has to die out (`transient=0` is then enough); where the engine does not apply
@@ -464,7 +473,7 @@ def simulate(
     if n < 4:
         raise ValueError(f"duration x sample_rate = {n} samples; need at least 4")
     t1 = transient + n / sample_rate
-    out_bytes = n * (10 + 5 * len(model.spindle.bearings)) * 8
+    out_bytes = n * (10 + 5 * len(model.spindle.bearings) + 9 * len(housed(model.spindle))) * 8
     if t1 > max_simulated_time or out_bytes > max_output_bytes:
         hours = t1 * _SECONDS_PER_SIMULATED_SECOND / 3600
         raise ValueError(
@@ -479,8 +488,14 @@ def simulate(
         y0 = _steady_start(model, waviness, y0)
     if y0 is not None:
         y0 = jnp.asarray(y0, dtype=float)
-        if y0.shape != (10,):
-            raise ValueError(f"y0 must have shape (10,) = (q, qdot), got {y0.shape}")
+        h = len(housed(model.spindle))
+        if y0.shape != (10 + 6 * h,):
+            raise ValueError(
+                f"y0 must have shape (10,) = (q, qdot), got {y0.shape}"
+                if not h
+                else f"y0 must have shape ({10 + 6 * h},) = (q, u, qdot, udot) with {h} "
+                f"housings (u: each housing's x, y, z), got {y0.shape}"
+            )
         y0c = concrete_array(y0)
         if y0c is not None and not np.all(np.isfinite(y0c)):
             raise ValueError("y0 contains NaN or inf")
@@ -555,17 +570,21 @@ _DT_MIN = 1e-12  # s; the paper's initial step. Below it a failed ball solve end
 def _simulate_impl(model, waviness, ts, solver, controller, y0, max_steps, adjoint, dt0, meter):
     TRACE_COUNTS["simulate"] += 1
     sq, sv = _scales()
+    h = len(housed(model.spindle))
+    n = 5 + 3 * h
     if y0 is None and model.static_q is not None:  # the static equilibrium under the loads
-        y0s = jnp.concatenate([model.static_q / sq, jnp.zeros(5)])
+        y0s = jnp.concatenate([model.static_q / sq, jnp.zeros(n + 3 * h)])
     elif y0 is None:
-        y0s = jnp.zeros(10)
+        y0s = jnp.zeros(2 * n)
     else:
-        y0s = jnp.concatenate([y0[:5] / sq, y0[5:] / sv])
+        y0s = jnp.concatenate([y0[:n] / sq[0], y0[n:] / sv[0]])
 
     def save(t, y, args):
-        q, v = y[:5] * sq, y[5:] * sv
-        loads, _, contact = _loads_and_contacts(model, t, q, waviness)
-        return q, v, loads, contact
+        q, u, v, w = _split(model, y)
+        loads, _, contact, fh = _housed_loads(model, t, q, u, waviness)
+        if u is None:
+            return q, v, loads, contact, None
+        return q, v, loads, contact, (u, w, _housing_acceleration(model, u, w, fh))
 
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(vector_field),
@@ -582,7 +601,8 @@ def _simulate_impl(model, waviness, ts, solver, controller, y0, max_steps, adjoi
         progress_meter=meter,
         throw=False,
     )
-    q, v, loads, contact = sol.ys
+    q, v, loads, contact, housing = sol.ys
+    housing = (None, None, None) if housing is None else housing
     st = sol.stats
     finite = jnp.isfinite(contact[:, 0])
     min_contact = jnp.min(jnp.where(finite[:, None], contact, jnp.inf), axis=0)
@@ -594,9 +614,12 @@ def _simulate_impl(model, waviness, ts, solver, controller, y0, max_steps, adjoi
     any_saved = jnp.any(finite)
     t_last = jnp.where(any_saved, ts[last], 0.0)
     q_last = jnp.where(any_saved, q[last], y0s[:5] * sq)
+    u_last = None
+    if h:
+        u_last = jnp.where(any_saved, housing[0][last], jnp.reshape(y0s[5:n], (h, 3)) * sq[0])
     unloading = jax.lax.cond(
         collapsed,
-        lambda: _contact_lost_near(model, t_last, q_last, waviness),
+        lambda: _contact_lost_near(model, t_last, q_last, waviness, u_last),
         lambda: jnp.zeros((), bool),
     )
     result = first_failure(
@@ -621,6 +644,9 @@ def _simulate_impl(model, waviness, ts, solver, controller, y0, max_steps, adjoi
         rejected_steps=st["num_rejected_steps"],
         rhs_evaluations=st["num_steps"] * _stages(solver) + ts.shape[0],
         result=result,
+        housing_q=housing[0],
+        housing_qdot=housing[1],
+        housing_qddot=housing[2],
     )
 
 

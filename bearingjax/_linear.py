@@ -55,6 +55,7 @@ from ._config import check_float64
 from ._custom_types import Array
 from ._dynamics import bearing_loads_at
 from ._frequencies import SpectralLine
+from ._housing import refuse_housings
 from ._model import RotorModel, prepare
 from ._results import RESULTS, first_failure, raise_if_failed
 from ._rotor import Spindle
@@ -151,6 +152,7 @@ def linearise(
     frequency-domain path would give a wrong answer there; use [`bearingjax.simulate`][].
     """
     check_float64()
+    refuse_housings(model if isinstance(model, Spindle) else model.spindle, "linearise")
     if not isinstance(model, RotorModel):
         model = prepare(model)
     if model.spindle.loads:

@@ -82,6 +82,9 @@ class RotorModel(eqx.Module):
     # Static rotor displacement (x, y, z, theta_x, theta_y) (m, rad) under the spindle's point
     # loads, where simulate starts; None without point loads (the centred rotor, q = 0).
     static_q: object = None
+    # The balls' force on each housed outer ring at the operating point `(h, 3)` (N): what the
+    # housings' springs carry at rest (`bearingjax._housing`); None without housings.
+    housing_preload: object = None
 
     @property
     def speed(self):
@@ -161,6 +164,15 @@ def prepare(
         from ._static import static_equilibrium  # the time solve's load function
 
         model = static_equilibrium(model)
+    if any(h is not None for h in spindle.housings):
+        from ._dynamics import housing_reference  # the time solve's load function
+
+        model = eqx.tree_at(
+            lambda m: m.housing_preload,
+            model,
+            eqx.filter_jit(housing_reference)(model),
+            is_leaf=lambda x: x is None,
+        )
     if throw:
         token = raise_if_failed(model.result, "prepare", token=model.stiffness)
         if model.result.is_traced():

@@ -37,6 +37,7 @@ from ._bearing import (
 from ._checks import concrete, require, require_flag
 from ._custom_types import Array
 from ._geometry import BallBearing, as_float, real_field
+from ._housing import check_housings, housed
 from ._loads import check_loads, has_point_loads
 from ._results import RESULTS, _item, first_failure, is_successful, raise_if_failed
 
@@ -120,6 +121,10 @@ class Spindle(eqx.Module):
       balls carrying no load, reported per ball (`OperatingPoint.unloaded`,
       `SimulationResult.min_contact_load` of 0). The frequency-domain paths still refuse
       points that unload a ball, whose linearisation does not hold there.
+    - `housings`: the body each bearing's outer ring sits in, a tuple with one
+      [`bearingjax.Housing`][] or None (fixed to ground, the paper) per bearing; default `()`,
+      every outer ring fixed. The time solve and `natural_frequencies` model the bodies
+      (see `bearingjax._housing`); the frequency-domain paths refuse them by name.
     """
 
     rotor: Rotor
@@ -134,6 +139,7 @@ class Spindle(eqx.Module):
     gyroscopic: bool = eqx.field(static=True, default=True)
     loads: tuple = eqx.field(default=(), converter=check_loads)
     contact_loss: str = eqx.field(static=True, default="refuse")
+    housings: tuple = ()
 
     def __check_init__(self):
         if not isinstance(self.rotor, Rotor):
@@ -161,6 +167,7 @@ class Spindle(eqx.Module):
             raise ValueError(f"rotating must be 'inner' or 'outer', got {self.rotating!r}")
         check_preload_mode(self.preload_mode)
         check_contact_loss(self.contact_loss)
+        check_housings(self.housings, n, self.rotating)
         require("speed (rad/s)", self.speed, 0.0, low_open=False)
         require("preload (N)", self.preload, 0.0)
         ps = [concrete(p) for p in self.positions]
@@ -496,7 +503,8 @@ def rotor_stiffness(spindle: Spindle, q=None, offsets=None, guesses=None) -> Arr
 class NaturalMode:
     """A natural mode of the rotor: frequency (Hz), `kind` ("rocking", "radial", "axial"),
     `whirl` ("forward", "backward" or "" when not applicable/degenerate), its multiplicity, and
-    the complex mode shape over `(x, y, z, theta_x, theta_y)`."""
+    the complex mode shape over `(x, y, z, theta_x, theta_y)` (then each housing's `(x, y, z)`
+    for a spindle with housings)."""
 
     frequency: float
     kind: str
@@ -531,9 +539,12 @@ def _modes_from_matrices(m, g, k, speed, length):
         if used[i]:
             continue
         v = vec[:, i]
-        # Energy-like weights: translations in m, tilts scaled by the characteristic length.
-        w = np.abs(v) ** 2 * np.array([1, 1, 1, length**2, length**2])
+        # Energy-like weights: translations in m, tilts scaled by the characteristic length;
+        # housing translations (coordinates 5 on) in m.
+        w = np.abs(v) ** 2 * np.array([1, 1, 1, length**2, length**2] + [1] * (n - 5))
         parts = {"radial": w[0] + w[1], "axial": w[2], "rocking": w[3] + w[4]}
+        if n > 5:
+            parts["housing"] = float(np.sum(w[5:]))
         kind = max(parts, key=parts.get)
         close = [
             j for j in range(i, len(freqs)) if not used[j] and abs(freqs[j] - f) <= 1e-6 * max(f, 1)
@@ -542,7 +553,7 @@ def _modes_from_matrices(m, g, k, speed, length):
         for j in close:
             used[j] = True
         whirl = ""
-        if kind != "axial" and mult == 1 and speed != 0:
+        if kind not in ("axial", "housing") and mult == 1 and speed != 0:
             if kind == "radial":
                 cx, cy = v[0], v[1]
             else:  # shaft direction n = (theta_y, -theta_x)
@@ -589,6 +600,11 @@ def natural_frequencies(spindle: Spindle, offsets=None, *, throw: bool = True) -
     the cage angle (the varying compliance), about which the modes are an average.
     Unbalances do not change them. `offsets` cannot be given with point loads.
 
+    **Housings** (`spindle.housings`): the modes of rotor and housing bodies together
+    ([`bearingjax.internal.housed_matrices`][]), each shape over `(x, y, z, theta_x, theta_y)`
+    and then each housing's `(x, y, z)`; a mode whose housing motion dominates has kind
+    `"housing"`. A rigid housing (`k_h -> inf`) gives the fixed-ring modes back.
+
     **Raises:** with `throw=True`, [`bearingjax.SolverError`][] naming the reason when the
     spindle has no operating point (e.g. `contact_lost`, also where a point load unloads a
     ball); with `throw=False` the list is empty there and `result` holds the code.
@@ -605,7 +621,15 @@ def natural_frequencies(spindle: Spindle, offsets=None, *, throw: bool = True) -
     eq = _check_jit(spindle, None if offsets is None else tuple(offsets))
     result = eq.result
     k = static_q = variation = None
-    if bool(is_successful(result)) and loaded:
+    m = spindle.rotor.mass_matrix
+    g = spindle.rotor.gyroscopic_matrix(spindle.speed)
+    if bool(is_successful(result)) and housed(spindle):
+        if offsets is not None:
+            raise ValueError("offsets cannot be given for a spindle with housings")
+        from ._housing import housed_matrices  # built on the time solve's load function
+
+        m, g, k, static_q, variation, result = housed_matrices(spindle)
+    elif bool(is_successful(result)) and loaded:
         k, static_q, variation, result = _loaded_stiffness(spindle, eq.offsets, eq.guesses)
     elif bool(is_successful(result)):
         k = np.asarray(_stiffness_jit(spindle, jnp.zeros(5), eq.offsets, eq.guesses).sum(axis=0))
@@ -618,8 +642,6 @@ def natural_frequencies(spindle: Spindle, offsets=None, *, throw: bool = True) -
     out.static_q, out.stiffness_variation = static_q, variation
     if k is None or not bool(is_successful(result)):
         return out
-    m = spindle.rotor.mass_matrix
-    g = spindle.rotor.gyroscopic_matrix(spindle.speed)
     span = max(float(p) for p in spindle.positions) - min(float(p) for p in spindle.positions)
     out.extend(_modes_from_matrices(m, g, k, float(spindle.speed), 0.5 * span))
     return out

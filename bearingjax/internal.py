@@ -30,6 +30,7 @@ from ._bearing import ball_inputs as ball_inputs
 from ._bearing import preload_offset as preload_offset
 from ._bearing import rotor_load as rotor_load
 from ._rotor import ball_azimuths as ball_azimuths
+from ._housing import housed_matrices as housed_matrices
 from ._operating_point import convergence_map as convergence_map
 
 # The time solve's pieces: load function, vector field, solver tableaux, state scaling.

@@ -1,0 +1,145 @@
+"""Housing bodies (`Spindle.housings`, `bearingjax._housing`): the outer ring of a bearing in a
+body of its own, on springs to ground.
+
+- refusals by name (bad housings, the frequency-domain paths, a wrong initial state);
+- at rest, the stiffness over rotor and housings equals one assembled by hand from each
+  bearing's own 5x5 stiffness (`bearing_stiffness`), to round-off: the balls act between the
+  rotor and the housing with equal and opposite forces when nothing turns;
+- the rigid-housing limit: the modes converge to the fixed-ring model's like `1/k_h` (the
+  series in `k_b / k_h`), and the limit extrapolated from two stiffnesses is the fixed-ring
+  model's to 1e-9;
+- the time solve with housings follows the free response of the linearised two-body system
+  (`expm` of the state matrix), the housings' displacement, velocity and acceleration, and
+  the channels read the same signals.
+"""
+
+import equinox as eqx
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.linalg
+
+import bearingjax as bj
+from bearingjax.internal import housed_matrices
+
+HOUSING = bj.Housing.from_frequencies(2.0, 3000.0, 4000.0, 0.02)
+
+
+def housed_spindle(spindle, housing=HOUSING):
+    return eqx.tree_at(lambda s: s.housings, spindle, (housing, housing))
+
+
+def test_housings_are_refused_by_name(paper_spindle):
+    with pytest.raises(ValueError, match=r"Housing.mass \(kg\)"):
+        bj.Housing(-1.0, 1e8, 1e8)
+    with pytest.raises(ValueError, match="radial_damping"):
+        bj.Housing(1.0, 1e8, 1e8, radial_damping=-1.0)
+    with pytest.raises(ValueError, match="one Housing"):
+        bj.Spindle(**{**vars_of(paper_spindle), "housings": (HOUSING,)})
+    with pytest.raises(ValueError, match=r"housings\[1\] must be a Housing"):
+        bj.Spindle(**{**vars_of(paper_spindle), "housings": (HOUSING, 3.0)})
+    with pytest.raises(ValueError, match="rotating='inner'"):
+        bj.Spindle(**{**vars_of(paper_spindle), "rotating": "outer", "housings": (HOUSING, None)})
+    sp = housed_spindle(paper_spindle)
+    for f in (bj.linearise, bj.spectral_model):
+        with pytest.raises(ValueError, match="housing bodies"):
+            f(sp)
+    k = 2 * np.pi * 1e3
+    h = bj.Housing.from_frequencies(3.0, 1e3, 2e3, 0.05)
+    assert np.isclose(float(h.radial_stiffness), 3.0 * k**2, rtol=1e-14)
+    assert np.isclose(float(h.axial_damping), 2 * 0.05 * np.sqrt(3.0 * 4 * k**2 * 3.0), rtol=1e-14)
+
+
+def vars_of(spindle):
+    return {f: getattr(spindle, f) for f in spindle.__dataclass_fields__}
+
+
+@pytest.mark.slow
+def test_stiffness_at_rest_is_the_bearings_between_rotor_and_housing(paper_spindle):
+    """At 0 rpm the force of the balls on the outer ring is minus theirs on the inner ring, so
+    the two-body stiffness is assembled from each bearing's 5x5 stiffness `K_k` (rotor
+    coordinates) and the housing springs: `[[sum K_k, -K_k E], [-E^T K_k, E^T K_k E + k_h]]`,
+    `E` the three translations. Then the rigid limit: the modes of housings 100x stiffer
+    differ 100x less from the fixed ring's, and the Richardson limit of the two is the fixed
+    ring's to 1e-9."""
+    rest = paper_spindle.with_speed_rpm(0.0)
+    m, g, k, _, _, result = housed_matrices(housed_spindle(rest))
+    assert bj.RESULTS.successful == result
+    kb = np.asarray(bj.bearing_stiffness(rest))
+    want = np.zeros((11, 11))
+    want[:5, :5] = kb.sum(axis=0)
+    for j in range(2):
+        s = slice(5 + 3 * j, 8 + 3 * j)
+        want[:5, s] = -kb[j][:, :3]
+        want[s, :5] = -kb[j][:3, :]
+        want[s, s] = kb[j][:3, :3] + np.diag(np.asarray(HOUSING.stiffness))
+    assert np.max(np.abs(k - want)) < 1e-9 * np.max(np.abs(want))
+    assert np.allclose(m[5:, 5:], 2.0 * np.eye(6), rtol=0, atol=0) and not g.any()
+
+    # The rigid limit, at the paper's speed (gyroscopic, centrifugal: the forces on the two
+    # rings differ there).
+    fixed = {md.name: md.frequency for md in bj.natural_frequencies(paper_spindle)}
+    modes = {}
+    for kh in (1e12, 1e14):
+        stiff = bj.natural_frequencies(housed_spindle(paper_spindle, bj.Housing(2.0, kh, kh)))
+        modes[kh] = {md.name: md.frequency for md in stiff if md.kind != "housing"}
+        assert [md.kind for md in stiff].count("housing") >= 1
+    assert set(modes[1e14]) == set(fixed)
+    for name, f0 in fixed.items():
+        e12, e14 = modes[1e12][name] - f0, modes[1e14][name] - f0
+        assert abs(e14) < 1e-6 * f0, (name, e14)
+        if abs(e12) > 1e-7 * f0:  # the modes the housings' give moves: as 1 / k_h
+            assert 95 < e12 / e14 < 105, (name, e12, e14)
+        richardson = modes[1e14][name] + (modes[1e14][name] - modes[1e12][name]) / 99
+        assert abs(richardson - f0) < 1e-9 * f0, (name, richardson - f0)
+
+
+@pytest.mark.slow
+def test_time_solve_with_housings_follows_the_linearised_two_body_model(paper_spindle):
+    """Perfect bearings at 10000 rpm, housing 0 knocked (an initial velocity of 0.1 mm/s
+    radially and axially): the time solve's rotor and housing motion against the free
+    response `exp(A t) y0` of `M z'' + (G + C) z' + K z = 0` over rotor and housings. The
+    amplitudes (nm) are far inside the linear range; what is left is the Hertz contact's
+    nonlinearity and the solver's tolerance."""
+    sp = housed_spindle(paper_spindle)
+    model = bj.prepare(sp)
+    m, g, k, _, _, _ = housed_matrices(sp)
+    c = np.zeros_like(m)
+    c[:5, :5] = np.asarray(model.damping)
+    c[5:, 5:] = np.diag(np.concatenate([np.asarray(HOUSING.damping)] * 2))
+    n = m.shape[0]
+    minv = np.linalg.inv(m)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-minv @ k, -minv @ (g + c)]])
+    y0 = np.zeros(2 * n)
+    y0[n + 5], y0[n + 7] = 1e-4, 1e-4  # housing 0: x' and z'
+    res = bj.simulate(model, None, duration=0.004, transient=0.0, sample_rate=50_000.0, y0=y0)
+    ts = np.asarray(res.ts)
+    lin = np.stack([scipy.linalg.expm(a * t) @ y0 for t in ts])
+    got = np.concatenate(
+        [np.asarray(res.q), np.asarray(res.housing_q).reshape(len(ts), -1)], axis=1
+    )
+    for cols, name in ((slice(0, 5), "rotor"), (slice(5, n), "housings")):
+        err = np.max(np.abs(got[:, cols] - lin[:, cols]))
+        assert err < 2e-3 * np.max(np.abs(lin[:, cols])), (name, err)
+    vel = np.asarray(res.housing_qdot).reshape(len(ts), -1)
+    acc = np.asarray(res.housing_qddot).reshape(len(ts), -1)
+    lin_acc = lin @ a.T
+    assert np.max(np.abs(vel - lin[:, n + 5 :])) < 2e-3 * np.max(np.abs(lin[:, n + 5 :]))
+    assert np.max(np.abs(acc - lin_acc[:, n + 5 :])) < 2e-3 * np.max(np.abs(lin_acc[:, n + 5 :]))
+    # The channels and a sensor along a direction read the same.
+    ch = res.channels()
+    assert np.array_equal(np.asarray(ch["hvz[0]"]), vel[:, 2])
+    assert np.array_equal(np.asarray(ch["hax[1]"]), acc[:, 3])
+    d = np.array([1.0, 0.0, 1.0])
+    np.testing.assert_allclose(
+        np.asarray(res.housing_signal(0, "velocity", d)),
+        (vel[:, 0] + vel[:, 2]) / np.sqrt(2),
+        rtol=1e-12,
+        atol=1e-18,
+    )
+    with pytest.raises(ValueError, match="shape \\(22,\\)"):
+        bj.simulate(model, None, duration=0.004, y0=jnp.zeros(10))
+    # The housings' springs carry the preload at rest: the balls' axial force on each
+    # outer ring, +-P (the gyroscopic friction's axial share is 1e-6 of it).
+    pre = np.asarray(model.housing_preload)
+    np.testing.assert_allclose(np.abs(pre[:, 2]), float(sp.preload), rtol=1e-4)
