@@ -143,3 +143,33 @@ def test_time_solve_with_housings_follows_the_linearised_two_body_model(paper_sp
     # outer ring, +-P (the gyroscopic friction's axial share is 1e-6 of it).
     pre = np.asarray(model.housing_preload)
     np.testing.assert_allclose(np.abs(pre[:, 2]), float(sp.preload), rtol=1e-4)
+
+
+@pytest.mark.slow
+def test_housings_match_numpy_reference(paper_spindle):
+    """The vector field over rotor and housings, with case 1's waviness at 10000 rpm, against
+    the independent numpy implementation (`HousedReferenceRotor`: the balls between rotor and
+    ring, the outer contact forces and friction on the ring, the springs' static share): two
+    housings of different sizes, and one housed bearing beside a fixed one. The states are
+    random (1 um, 1 um/ms in the scaled units) and realistic (0.1 um about the operating
+    point)."""
+    from bearingjax._reference_housing import HousedReferenceRotor
+
+    wav = bj.presets.jang_jeong_2004_case(1)
+    other = bj.Housing(5.0, 3e8, 8e8, radial_damping=200.0, axial_damping=90.0)
+    vf = eqx.filter_jit(bj.internal.vector_field)
+    rng = np.random.default_rng(2)
+    for housings in ((HOUSING, other), (None, other)):
+        model = bj.prepare(eqx.tree_at(lambda s: s.housings, paper_spindle, housings))
+        ref = HousedReferenceRotor.from_model(model, wav)
+        diff = np.abs(ref.housing_preload - np.asarray(model.housing_preload))
+        assert np.max(diff) < 1e-10 * float(paper_spindle.preload), diff
+        n = 5 + 3 * len(ref.housed)
+        for scale in (1.0, 1.0, 0.1, 0.1):
+            t = rng.uniform(0, 0.02)
+            y = scale * rng.normal(size=2 * n)
+            f_bj = np.asarray(vf(jnp.asarray(t), jnp.asarray(y), (model, wav)))
+            f_np = ref.rhs(t, y)
+            for part in (slice(0, n), slice(n, n + 5), slice(n + 5, 2 * n)):
+                err = np.max(np.abs(f_np[part] - f_bj[part])) / np.max(np.abs(f_bj[part]))
+                assert err < 1e-8, (housings[0] is None, part, err)
