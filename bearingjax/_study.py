@@ -23,6 +23,10 @@ Schema (every table and key optional unless noted; `examples/*.toml` are complet
     kind = "point"               # force_n = [Fx, Fy, Fz], station_mm = 0, moment_nm = [Mx, My]
     kind = "unbalance"           # mass_eccentricity_g_mm, station_mm, phase_deg (1x)
     kind = "gravity"             # the rotor's weight: direction = [0, -1, 0], g_m_s2 = 9.80665
+    [[spindle.housing]]          # the body a bearing's outer ring sits in (default: fixed)
+    bearing = 0, mass_kg, radial_stiffness_n_per_m, axial_stiffness_n_per_m,
+    radial_damping_n_s_per_m, axial_damping_n_s_per_m   # or, instead of the four:
+    radial_hz, axial_hz, damping_ratio = 0.02           #   Housing.from_frequencies
 
     [[waviness]]                 # one table per bearing and component
     bearing = 0                  # index into spindle.bearings
@@ -131,12 +135,9 @@ _SPINDLE_KEYS = (
     "gyroscopic",
     "contact_loss",
     "load",
+    "housing",
 )
-_LOAD_KEYS = {
-    "point": ("kind", "force_n", "station_mm", "moment_nm"),
-    "unbalance": ("kind", "mass_eccentricity_g_mm", "station_mm", "phase_deg"),
-    "gravity": ("kind", "direction", "g_m_s2"),
-}
+
 _WAVINESS_KEYS = ("bearing", "component", "orders", "amplitude_um", "phase_deg", "seed", "balls")
 _OVERSIZE_KEYS = ("bearing", "oversize_um")
 SIMULATION_KEYS = {
@@ -374,8 +375,13 @@ def _spindle_from(src, data):
     ):
         if k in s:
             kw[k] = _choice(src, "spindle", k, s[k], ch)
-    if "load" in s:
-        kw["loads"] = _loads_from(src, s["load"], rotor)
+    if "load" in s or "housing" in s:
+        from ._study_loads import housings_from, loads_from  # built on this module's checks
+
+        if "load" in s:
+            kw["loads"] = loads_from(src, s["load"], rotor)
+        if "housing" in s:
+            kw["housings"] = housings_from(src, s["housing"], len(names))
     speed = float(_num(src, "spindle", "speed_rpm", s["speed_rpm"])) * 2.0 * math.pi / 60.0
     preload = float(_num(src, "spindle", "preload_n", s["preload_n"]))
     keymap = {
@@ -400,45 +406,6 @@ def _spindle_from(src, data):
         ),
         s,
     )
-
-
-def _loads_from(src, entries, rotor) -> tuple:
-    """`[[spindle.load]]` tables -> PointLoad / Unbalance (SI)."""
-    from ._loads import PointLoad, Unbalance, gravity
-
-    if not isinstance(entries, list):
-        raise ConfigError(f"{src}: spindle.load must be an array of tables [[spindle.load]]")
-    out = []
-    for i, d in enumerate(entries):
-        table = f"spindle.load #{i + 1}"
-        if not isinstance(d, dict):
-            raise ConfigError(f"{_where(src, table)} must be a table")
-        kind = _choice(src, table, "kind", d.get("kind", "point"), list(_LOAD_KEYS))
-        _check_keys(src, table, d, _LOAD_KEYS[kind])
-        station = float(_num(src, table, "station_mm", d.get("station_mm", 0.0))) * 1e-3
-        if kind == "point":
-            _require_keys(src, table, d, ["force_n"])
-            force = _num_list(src, table, "force_n", d["force_n"])
-            moment = _num_list(src, table, "moment_nm", d.get("moment_nm", [0.0, 0.0]))
-            ctor = lambda: PointLoad(force, station, moment)  # noqa: E731
-            keymap = {
-                "force_n": ("PointLoad.force", 1),
-                "station_mm": ("PointLoad.station", 1),
-                "moment_nm": ("PointLoad.moment", 1),
-            }
-        elif kind == "unbalance":
-            _require_keys(src, table, d, ["mass_eccentricity_g_mm"])
-            me = float(_num(src, table, "mass_eccentricity_g_mm", d["mass_eccentricity_g_mm"]))
-            phase = math.radians(float(_num(src, table, "phase_deg", d.get("phase_deg", 0.0))))
-            ctor = lambda: Unbalance(me / 1e6, station, phase)  # noqa: E731
-            keymap = {"mass_eccentricity_g_mm": ("Unbalance.mass_eccentricity", 1)}
-        else:
-            direction = _num_list(src, table, "direction", d.get("direction", [0.0, -1.0, 0.0]))
-            g = float(_num(src, table, "g_m_s2", d.get("g_m_s2", 9.80665)))
-            ctor = lambda: gravity(rotor, direction, g)  # noqa: E731
-            keymap = {"direction": ("direction", 1), "g_m_s2": ("g", 1)}
-        out.append(_build(src, table, keymap, ctor, d))
-    return tuple(out)
 
 
 def _waviness_from(src, data, spindle):

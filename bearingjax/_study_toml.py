@@ -9,6 +9,7 @@ import numpy as np
 from ._io import atomic_write_bytes
 from ._rotor import Spindle
 from ._study import _BEARING_KEYS, _MATERIAL_KEYS, _ROTOR_KEYS, SIMULATION_KEYS
+from ._study_loads import _HOUSING_KEYS
 from ._waviness import RACE_COMPONENTS
 
 
@@ -124,6 +125,12 @@ def to_toml(spindle: Spindle, waviness=None, simulation=None, output=None, title
                 "moment_nm": [float(x) for x in np.asarray(ld.moment)],
             }
         _table(lines, "[[spindle.load]]", values)
+    for k, h in enumerate(spindle.housings):
+        if h is not None:
+            values = {"bearing": k, "mass_kg": _f(h.mass)}
+            for key, field in _HOUSING_KEYS.items():
+                values[key] = _f(getattr(h, field))
+            _table(lines, "[[spindle.housing]]", values)
     for k, w in enumerate(waviness or ()):
         if w is None:
             continue

@@ -145,6 +145,36 @@ def test_spindle_loads_from_the_file():
         _parse(text.replace('kind = "point"', 'kind = "pont"'))
 
 
+def test_spindle_housings_from_the_file(tmp_path):
+    """[[spindle.housing]] tables, by springs and dampers or by frequencies; written back by
+    save_config; mistakes named with the table and key."""
+    housing = (
+        "\n[[spindle.housing]]\nbearing = 1\nmass_kg = 2.5\nradial_stiffness_n_per_m = 3e8\n"
+        "axial_stiffness_n_per_m = 5e8\nradial_damping_n_s_per_m = 100.0\n"
+        "\n[[spindle.housing]]\nbearing = 0\nmass_kg = 2.0\nradial_hz = 3000.0\n"
+        "axial_hz = 4000.0\n"
+    )
+    text = BASE.replace("\n[[waviness]]", housing + "\n[[waviness]]", 1)
+    study = _parse(text)
+    h0, h1 = study.spindle.housings
+    want = bj.Housing.from_frequencies(2.0, 3000.0, 4000.0, 0.02)
+    _leaves_equal(h0, want)
+    assert float(h1.mass) == 2.5 and float(h1.axial_stiffness) == 5e8
+    assert float(h1.radial_damping) == 100.0 and float(h1.axial_damping) == 0.0
+    path = save_config(tmp_path / "h.toml", study.spindle, study.waviness)
+    _leaves_equal(load_config(path).spindle.housings, study.spindle.housings)
+    with pytest.raises(ConfigError, match=r"\[spindle.housing #1\] mass_kg: Housing.mass"):
+        _parse(text.replace("mass_kg = 2.5", "mass_kg = -2.5"))
+    with pytest.raises(ConfigError, match=r"\[spindle.housing #2\].*not both"):
+        _parse(
+            text.replace("axial_hz = 4000.0", "axial_hz = 4000.0\naxial_stiffness_n_per_m = 1e8")
+        )
+    with pytest.raises(ConfigError, match=r"\[spindle.housing #2\] bearing: 1 .*has a housing"):
+        _parse(text.replace("bearing = 0\nmass_kg = 2.0", "bearing = 1\nmass_kg = 2.0"))
+    with pytest.raises(ConfigError, match=r"did you mean 'radial_hz'"):
+        _parse(text.replace("radial_hz =", "radial_hertz ="))
+
+
 def test_bad_value_gets_the_constructor_message_with_table_and_key():
     with pytest.raises(
         ConfigError,
