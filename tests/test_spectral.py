@@ -257,21 +257,25 @@ def test_monte_carlo_spectral_matches_time_solve_in_every_band():
     assert worst(spec) < 3e-2 and worst(es) < 3e-2, (worst(spec), worst(es))
     med = "b0.velocity_radial.medium"
     assert np.all(lin.table[med] < 0.1 * ref.table[med])
-    # 6x the waviness: the series residual is 0.15 (series_not_converged), the engine refuses
-    # the sample, which starts at rest and is read after the settle time: the same program
-    # for both methods, so the same bits.
+    # 6x the waviness: the series residual is 0.21 (series_not_converged), the engine refuses
+    # the samples, which start at rest and are read after the settle time: the same program
+    # for both methods, so the same bits. With 10 % modal damping, so that the settle time is
+    # 54 ms, not 270 ms (at 2 % these two studies took 520 of this test's 700 s), and the
+    # same sample count and seed as `st` and `es`, whose programs they reuse (the damping is
+    # a traced value).
     big = bj.WavinessDistribution(
         15,
         inner_radial=bj.OrderLaw(tuple(range(2, 21)), "rayleigh", 0.6e-6),
         balls=bj.OrderLaw((2, 3, 4), "rayleigh", 0.6e-6),
         oversize_std=0.6e-6,
     )
-    fb = bj.monte_carlo(model, (big, None), 1, method="spectral", progress=False)
-    tb = bj.monte_carlo(model, (big, None), 1, progress=False)
-    assert fb.table["fallback"][0] == 1 == tb.table["fallback"][0]
+    damped = bj.prepare(sp, damping=bj.modal_damping(sp, 0.1))
+    fb = bj.monte_carlo(damped, (big, None), 2, 5, method="spectral", progress=False)
+    tb = bj.monte_carlo(damped, (big, None), 2, 5, progress=False)
+    assert np.all(fb.table["fallback"] == 1) and np.all(tb.table["fallback"] == 1)
     assert fb.spec.settle == tb.spec.settle > 0.05
     for c in cols:
-        assert fb.table[c][0] == tb.table[c][0], c
+        assert np.array_equal(fb.table[c], tb.table[c]), c
 
 
 def test_time_monte_carlo_reads_the_steady_state_through_the_engine(sm):
