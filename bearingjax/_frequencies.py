@@ -339,3 +339,20 @@ def candidate_lines(
     for mode in natural_frequencies or ():
         lines.append(SpectralLine(mode.frequency, f"n:{mode.name}", mode.kind, "rotor", 1, 0))
     return LineSet(lines)
+
+
+def race_lines(z, orders):
+    """Static selection: for each order the `m` in (-1, 0, 1) with `l + m = 0 (mod Z)`."""
+    sel = []
+    for i, order in enumerate(orders):
+        for m in (-1, 0, 1):
+            if (order + m) % z == 0:
+                sel.append((i, order, m))
+    return sel
+
+
+def race_label(comp, order, m, z):
+    """Table 3's label and harmonic index `i` (`l + m = i Z`) of a race line."""
+    if order + m == 0:  # l = 1: the shaft frequency (inner) or a static load (stationary outer)
+        return ("f" if comp == "inner" else "static"), 0
+    return ("I" if comp == "inner" else "O"), (order + m) // z

@@ -27,8 +27,11 @@ What is modelled and where:
   [`bearingjax.SimulationResult.housing_signal`][] at any direction;
 - the natural modes ([`bearingjax.natural_frequencies`][]) over rotor and housings, with kind
   `"housing"` where a housing's motion dominates;
-- not yet: the frequency-domain paths (`linearise`, `spectral_model`, the first-order and
-  spectral Monte Carlo, identification) refuse a spindle with housings by name.
+- the first-order lines ([`bearingjax.linearise`][], [`bearingjax.linear_response`][]:
+  `LinearResponse.housing_q`; `bearingjax._housing_linear`);
+- not yet: the spectral engine (`spectral_model`), the Monte Carlo's frequency-domain methods
+  and its time solve's steady levels, identification by `"linear"` or `"spectral"` refuse a
+  spindle with housings by name.
 
 Only a rotating inner ring is supported (the outer ring sits in the housing).
 """
@@ -142,12 +145,13 @@ def relative_q(q, u):
 
 def refuse_housings(spindle, where: str) -> None:
     """The frequency-domain paths do not model housing bodies yet: say so by name."""
-    if housed(spindle):
+    if any(h is not None for h in getattr(spindle, "housings", ())):
         raise ValueError(
-            f"{where}: the spindle has housing bodies (Spindle.housings), which only the time "
-            "solve (simulate) and natural_frequencies model so far; the frequency-domain paths "
-            "(linearise, spectral_model, monte_carlo and identify with method 'linear' or "
-            "'spectral', the time Monte Carlo's steady levels) do not"
+            f"{where}: the spindle has housing bodies (Spindle.housings), which the time solve "
+            "(simulate), natural_frequencies and the first-order lines (linearise, "
+            "linear_response) model so far; the spectral engine, the Monte Carlo (both "
+            "frequency-domain methods, and the time solve's steady levels) and identify with "
+            "method 'linear' or 'spectral' do not"
         )
 
 

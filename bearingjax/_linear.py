@@ -53,9 +53,10 @@ import numpy as np
 from ._bearing import ContactPerturbation
 from ._config import check_float64
 from ._custom_types import Array
-from ._dynamics import bearing_loads_at
-from ._frequencies import SpectralLine
-from ._housing import refuse_housings
+from ._dynamics import _housed_loads, bearing_loads_at
+from ._frequencies import SpectralLine, race_label, race_lines
+from ._housing import housed
+from ._housing_linear import HousingLinearisation, housed_response, linearise_housings
 from ._model import RotorModel, prepare
 from ._results import RESULTS, first_failure, raise_if_failed
 from ._rotor import Spindle
@@ -105,6 +106,8 @@ class LinearModel(eqx.Module):
     race_speeds: Array
     variation: Array
     result: RESULTS
+    # Spindles with housing bodies: the system over rotor and housings (_housing_linear.py).
+    housing: HousingLinearisation | None = None
 
     @property
     def n_balls(self) -> tuple:
@@ -118,15 +121,18 @@ class LinearModel(eqx.Module):
 
     def frequency_response(self, frequency) -> Array:
         """`H = (K - w^2 M + i w (G + C))^-1` at `frequency` (Hz, any shape): complex, shape
-        `(..., 5, 5)` (m/N, rad/(N m) ...)."""
+        `(..., 5, 5)` (m/N, rad/(N m) ...); with housings `(..., n, n)` over `(q, u_1, ...)`."""
         w = 2 * jnp.pi * jnp.asarray(frequency, float)
         return jnp.linalg.inv(self._dynamic_stiffness(w))
 
     def _dynamic_stiffness(self, w):
         k = jnp.sum(self.stiffness, axis=0).astype(complex)
+        c, m = (self.gyro + self.damping).astype(complex), self.mass.astype(complex)
+        if self.housing is not None:  # over rotor and housings
+            k, c = self.housing.stiffness.astype(complex), self.housing.damping.astype(complex)
+            m = self.housing.mass.astype(complex)
         w = w.astype(complex)[..., None, None]
-        c = (self.gyro + self.damping).astype(complex)
-        return k - (w * w) * self.mass.astype(complex) + (1j * w) * c
+        return k - (w * w) * m + (1j * w) * c
 
 
 def linearise(
@@ -152,7 +158,6 @@ def linearise(
     frequency-domain path would give a wrong answer there; use [`bearingjax.simulate`][].
     """
     check_float64()
-    refuse_housings(model if isinstance(model, Spindle) else model.spindle, "linearise")
     if not isinstance(model, RotorModel):
         model = prepare(model)
     if model.spindle.loads:
@@ -209,9 +214,21 @@ def _linearise(model: RotorModel, q0, rtol) -> LinearModel:
     # and when the cage has turned half a ball pitch (where a cage-angle dependence shows).
     wc = jnp.stack([bm.cage_speed for bm in model.bearings])
     t_half = jnp.min(jnp.asarray([np.pi / z for z in zs]) / wc)
-    (jq, jac), (static, ok) = jax.vmap(
-        lambda t: jax.jacfwd(loads, argnums=(0, 1), has_aux=True)(q0, zero, t)
-    )(jnp.stack([jnp.zeros(()), t_half]))
+    ts = jnp.stack([jnp.zeros(()), t_half])
+    hl, full_variation = None, jnp.zeros(())
+    if housed(sp):  # the Jacobians in the housings' u and of the ring forces too
+
+        def loads_h(q, u, pert, t):
+            ps = tuple(_GivenPerturbation(p) for p in pert)
+            ld, ok, _, fh = _housed_loads(model, t, q, u, ps)
+            return (ld, fh), (ld, ok)
+
+        hl, kf, (jq, jac), (static, ok) = linearise_housings(model, q0, loads_h, zero, ts)
+        full_variation = jnp.max(jnp.abs(kf[1] - kf[0])) / jnp.max(jnp.abs(kf[0]))
+    else:
+        (jq, jac), (static, ok) = jax.vmap(
+            lambda t: jax.jacfwd(loads, argnums=(0, 1), has_aux=True)(q0, zero, t)
+        )(ts)
     k0, k1 = -jq[0], -jq[1]  # (bearings, 5, 5)
     static, ok = static[0], jnp.all(ok)
     jac = [j[0] for j in jac]  # per bearing (bearings, 5, 7, Z), at t = 0
@@ -227,6 +244,7 @@ def _linearise(model: RotorModel, q0, rtol) -> LinearModel:
         sens.append(a)
     kscale = jnp.maximum(jnp.max(jnp.abs(k0)), 1e-300)
     variation = jnp.maximum(jnp.max(jnp.abs(k1 - k0)) / kscale, jnp.max(jnp.stack(resid)))
+    variation = jnp.maximum(variation, full_variation)
     sens = jnp.stack(sens)
     finite = jnp.all(jnp.isfinite(k0)) & jnp.all(jnp.isfinite(jnp.abs(sens)))
     result = first_failure(
@@ -249,6 +267,7 @@ def _linearise(model: RotorModel, q0, rtol) -> LinearModel:
         race_speeds=jnp.stack([jnp.asarray(wi, float), jnp.asarray(wo, float)]),
         variation=variation,
         result=result,
+        housing=hl,
     )
 
 
@@ -338,6 +357,8 @@ class LinearResponse(eqx.Module):
     # check instants (None for order 1 or check=False).
     residual: Array | None = None
     min_contact_load: Array | None = None
+    # Spindles with housings: `(lines, h, 3)` complex amplitudes of each housing's (x, y, z).
+    housing_q: Array | None = None
 
     @property
     def model(self) -> RotorModel:
@@ -375,13 +396,20 @@ class LinearResponse(eqx.Module):
         }
 
     def state_at(self, t=0.0) -> Array:
-        """`(q, q')` at time `t` (s), shape `(10,)` (SI): e.g. `y0` for
+        """`(q, q')` at time `t` (s), shape `(10,)` (SI; with housings `(q, u, q', u')`,
+        `(10 + 6 h,)`): e.g. `y0` for
         [`bearingjax.simulate`][], to start on the steady state (no start-up transient)."""
         rot = _cis((2 * jnp.pi) * self.frequencies * jnp.asarray(t, float))
         w = (2 * jnp.pi) * self.frequencies
-        q = self.static_q + jnp.real(jnp.einsum("...l,...li->...i", rot, self.q))
+        amps = self.q
+        static = self.static_q
+        if self.housing_q is not None:  # (q, u, q', u'), u about the housings' static position
+            hq = self.housing_q
+            amps = jnp.concatenate([amps, jnp.reshape(hq, hq.shape[:-2] + (-1,))], axis=-1)
+            static = jnp.concatenate([static, jnp.zeros(amps.shape[-1] - 5)], axis=-1)
+        q = static + jnp.real(jnp.einsum("...l,...li->...i", rot, amps))
         v = jnp.real(
-            jnp.einsum("...l,...li->...i", rot * jax.lax.complex(jnp.zeros_like(w), w), self.q)
+            jnp.einsum("...l,...li->...i", rot * jax.lax.complex(jnp.zeros_like(w), w), amps)
         )
         return jnp.concatenate([q, v], axis=-1)
 
@@ -548,23 +576,6 @@ def linear_response(
     return res
 
 
-def _race_lines(z, orders):
-    """Static selection: for each order the `m` in (-1, 0, 1) with `l + m = 0 (mod Z)`."""
-    sel = []
-    for i, order in enumerate(orders):
-        for m in (-1, 0, 1):
-            if (order + m) % z == 0:
-                sel.append((i, order, m))
-    return sel
-
-
-def _race_label(comp, order, m, z):
-    """Table 3's label and harmonic index `i` (`l + m = i Z`) of a race line."""
-    if order + m == 0:  # l = 1: the shaft frequency (inner) or a static load (stationary outer)
-        return ("f" if comp == "inner" else "static"), 0
-    return ("I" if comp == "inner" else "O"), (order + m) // z
-
-
 @eqx.filter_jit
 def _response(lin: LinearModel, waviness) -> LinearResponse:
     sp = lin.model.spindle
@@ -572,6 +583,9 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
     wi, wo = lin.race_speeds[0], lin.race_speeds[1]
     nus, xs, bearing_of, sources, keys = [], [], [], [], []
     nbase = 2 + 2 * nb
+    # With housings each line's forcing is on the rotor (5) and on its bearing's ring (3).
+    slots = {k: j for j, k in enumerate(housed(sp))} if lin.housing is not None else None
+    width = 5 if slots is None else 8
 
     def key(k, m=0, race=None, order=0, spin=0):
         v = np.zeros(nbase, int)
@@ -587,12 +601,15 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
             continue
         z = sp.bearings[k].n_balls
         a = lin.sensitivity[k]  # (3, 5, 7): A_m, m = -1, 0, 1
+        if slots is not None:  # (3, 8, 7): and on the ring (zero where it is fixed)
+            ring = lin.housing.ring_sensitivity[slots[k]] if k in slots else jnp.zeros((3, 3, 7))
+            a = jnp.concatenate([a, ring.astype(a.dtype)], axis=1)
         wc, wb = lin.cage_speed[k], lin.spin_speed[k]
         phi = jnp.asarray(2 * np.pi * np.arange(z) / z)
         for ch, name in enumerate(RACE_COMPONENTS):  # input ch of ContactPerturbation
             comp, kind, race = LINE_FAMILY[name], RACE_DIRECTION[name], getattr(w, name)
             wr = wi if comp == "inner" else wo
-            sel = _race_lines(z, race.orders)
+            sel = race_lines(z, race.orders)
             if not sel:
                 continue
             idx = np.array([s[0] for s in sel])
@@ -603,7 +620,7 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
             xs.append(z * a[ms + 1, :, ch] * coef[:, None])
             nus.append(jnp.asarray(ms, float) * wc + jnp.asarray(ls) * (wc - wr))
             for _, order, m in sel:
-                lab, harm = _race_label(comp, order, m, z)
+                lab, harm = race_label(comp, order, m, z)
                 src = f"{comp} l={order}" + (" (axial waviness)" if kind == "axial" else "")
                 sources.append((lab, "axial" if m == 0 else "radial", src, harm, k, order, m))
                 keys.append(key(k, m, 0 if comp == "inner" else 1, order))
@@ -617,7 +634,7 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
             x = (
                 a[:, None, :, 4] * s[:, :, None] + a[:, None, :, 5] * (s * sign)[:, :, None]
             )  # (3, n, 5)
-            xs.append(jnp.reshape(x, (-1, 5)))
+            xs.append(jnp.reshape(x, (-1, width)))
             ls = jnp.asarray(bw.orders, float)
             nus.append(jnp.reshape(jnp.arange(-1, 2, dtype=float)[:, None] * wc + ls * wb, (-1,)))
             for m in (-1, 0, 1):
@@ -640,19 +657,24 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
         x = jnp.concatenate(xs, axis=0)
         nu = jnp.concatenate(nus)
     else:
-        x, nu = jnp.zeros((0, 5), complex), jnp.zeros(0)
+        x, nu = jnp.zeros((0, width), complex), jnp.zeros(0)
     # Fold to one-sided lines: Re(X e^{i nu t}) = Re(conj(X) e^{i |nu| t}); a 0 Hz line is real.
     x = jnp.where((nu < 0)[:, None], jnp.conj(x), x)
     x = jnp.where((nu == 0)[:, None], jnp.real(x).astype(complex), x)
     w = jnp.abs(nu)
-    # H depends on the model only: under vmap over waviness samples it is computed once.
-    h = jnp.linalg.inv(lin._dynamic_stiffness(w))
-    q = jnp.einsum("nij,nj->ni", h, x)
-    onehot = np.eye(nb)[np.asarray(bearing_of, int)] if bearing_of else np.zeros((0, nb))
-    onehot = jnp.asarray(onehot)
-    loads = onehot[:, :, None].astype(complex) * x[:, None, :] - jnp.einsum(
-        "kij,nj->nki", lin.stiffness.astype(complex), q
-    )
+    housing_q = None
+    if slots is not None:
+        q, housing_q, loads = housed_response(lin, x, w, bearing_of)
+        x = x[:, :5]
+    else:
+        # H depends on the model only: under vmap over waviness samples it is computed once.
+        h = jnp.linalg.inv(lin._dynamic_stiffness(w))
+        q = jnp.einsum("nij,nj->ni", h, x)
+        onehot = np.eye(nb)[np.asarray(bearing_of, int)] if bearing_of else np.zeros((0, nb))
+        onehot = jnp.asarray(onehot)
+        loads = onehot[:, :, None].astype(complex) * x[:, None, :] - jnp.einsum(
+            "kij,nj->nki", lin.stiffness.astype(complex), q
+        )
     # Static part: the loads at q0 (the preload) and q0 itself.
     return LinearResponse(
         frequencies=w / (2 * jnp.pi),
@@ -665,4 +687,5 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
         result=lin.result,
         sources=tuple(sources),
         keys=tuple(keys),
+        housing_q=housing_q,
     )

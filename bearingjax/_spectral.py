@@ -49,6 +49,7 @@ import numpy as np
 from ._config import check_float64
 from ._custom_types import Array
 from ._dynamics import _loads_and_contacts, bearing_loads_at
+from ._housing import refuse_housings
 from ._linear import (
     LinearModel,
     LinearResponse,
@@ -194,6 +195,7 @@ def spectral_model(model, q0=None, rtol: float = 1e-6, throw: bool = True) -> Sp
     `q0`, `rtol`, `throw` as [`bearingjax.linearise`][]."""
     check_float64()
     sp = model.model.spindle if isinstance(model, LinearModel) else getattr(model, "spindle", model)
+    refuse_housings(sp, "spectral_model (the second order)")
     _check_balls(sp)
     lin = model if isinstance(model, LinearModel) else linearise(model, q0, rtol, throw)
     terms = second_order_terms(lin, rtol)

@@ -10,7 +10,10 @@ body of its own, on springs to ground.
   model's to 1e-9;
 - the time solve with housings follows the free response of the linearised two-body system
   (`expm` of the state matrix), the housings' displacement, velocity and acceleration, and
-  the channels read the same signals.
+  the channels read the same signals;
+- the vector field against the numpy reference's (`HousedReferenceRotor`);
+- the first-order lines over rotor and housings (`linear_response`) against the time solve
+  started on them, and in the rigid limit against the fixed ring's.
 """
 
 import equinox as eqx
@@ -40,10 +43,10 @@ def test_housings_are_refused_by_name(paper_spindle):
         bj.Spindle(**{**vars_of(paper_spindle), "housings": (HOUSING, 3.0)})
     with pytest.raises(ValueError, match="rotating='inner'"):
         bj.Spindle(**{**vars_of(paper_spindle), "rotating": "outer", "housings": (HOUSING, None)})
-    sp = housed_spindle(paper_spindle)
-    for f in (bj.linearise, bj.spectral_model):
-        with pytest.raises(ValueError, match="housing bodies"):
-            f(sp)
+    with pytest.raises(ValueError, match="housing bodies"):
+        bj.spectral_model(housed_spindle(paper_spindle))
+    with pytest.raises(ValueError, match=r"monte_carlo\(method='linear'\).*housing bodies"):
+        bj.internal.linear_model_for(housed_spindle(paper_spindle))
     k = 2 * np.pi * 1e3
     h = bj.Housing.from_frequencies(3.0, 1e3, 2e3, 0.05)
     assert np.isclose(float(h.radial_stiffness), 3.0 * k**2, rtol=1e-14)
@@ -173,3 +176,42 @@ def test_housings_match_numpy_reference(paper_spindle):
             for part in (slice(0, n), slice(n, n + 5), slice(n + 5, 2 * n)):
                 err = np.max(np.abs(f_np[part] - f_bj[part])) / np.max(np.abs(f_bj[part]))
                 assert err < 1e-8, (housings[0] is None, part, err)
+
+
+@pytest.mark.slow
+def test_first_order_lines_with_housings_are_the_time_solves(paper_spindle):
+    """`linear_response` over rotor and housings (the ring forces' sensitivities beside the
+    rotor's): inner-race orders 15 and 16 at 0.05 um (radial and axial first-order lines) on
+    the paper's spindle with 2 % modal damping. The time solve started on that steady state
+    (`state_at(0)`, housings included) stays on it: rotor, housing and bearing-load signals
+    within 0.5 % of their peak-to-peak over 20 ms (measured 0.03-0.19 %: second order in the
+    waviness, and the solver's tolerance). A rigid housing gives the fixed ring's lines
+    back; the spectral engine (second order) refuses housings by name."""
+    sp = housed_spindle(paper_spindle)
+    damping = bj.modal_damping(paper_spindle, 0.02)
+    model = bj.prepare(sp, damping=damping)
+    inner = bj.RaceWaviness((15, 16), jnp.asarray([0.05e-6, 0.05e-6]), jnp.asarray([0.3, 1.1]))
+    wav = (bj.Waviness(16, inner_radial=inner), bj.Waviness(16, inner_axial=inner))
+    res = bj.linear_response(model, wav)
+    assert res.housing_q.shape == (res.q.shape[0], 2, 3)
+    sim = bj.simulate(
+        model, wav, duration=0.02, transient=0.0, sample_rate=40_000.0, y0=res.state_at(0.0)
+    )
+    ts = np.asarray(sim.ts)
+    rot = np.exp(2j * np.pi * np.outer(ts, np.asarray(res.frequencies)))
+    lin_u = np.real(rot @ np.asarray(res.housing_q).reshape(len(res.frequencies), -1))
+    got_u = np.asarray(sim.housing_q).reshape(len(ts), -1)
+    assert np.max(np.abs(got_u - lin_u)) < 5e-3 * np.ptp(lin_u), np.max(np.abs(got_u - lin_u))
+    lin_sig, got_sig = res.signals(sim.ts), sim.channels()
+    for name in ("x", "z", "theta_y", "Fx[0]", "Fz[1]"):
+        a, b = np.asarray(lin_sig[name]), np.asarray(got_sig[name])
+        assert np.max(np.abs(a - b)) < 5e-3 * np.ptp(a), name
+    # The rigid limit, line by line.
+    stiff = bj.prepare(housed_spindle(paper_spindle, bj.Housing(2.0, 1e14, 1e14)), damping=damping)
+    fixed = bj.linear_response(bj.prepare(paper_spindle, damping=damping), wav)
+    rigid = bj.linear_response(stiff, wav)
+    scale = np.max(np.abs(np.asarray(fixed.q)))
+    assert np.max(np.abs(np.asarray(rigid.q - fixed.q))) < 1e-5 * scale
+    assert np.max(np.abs(np.asarray(rigid.housing_q))) < 1e-5 * scale
+    with pytest.raises(ValueError, match="housing bodies"):
+        bj.spectral_response(model, wav)

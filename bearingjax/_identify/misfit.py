@@ -22,6 +22,7 @@ import numpy as np
 from .._channels import with_stations
 from .._dynamics import simulate
 from .._frequencies import line_contexts, principal_lines
+from .._housing import refuse_housings
 from .._linear import linearise
 from .._model import RotorModel
 from .._spectral import spectral_model
@@ -251,6 +252,7 @@ def _linearised(model, method):
     hit = _LINEARISED.get(key)
     if hit is not None and hit[0] is model:
         return hit[1]
+    refuse_housings(model.spindle, f"identify(method={method!r})")
     lin = linearise(model) if method == "linear" else spectral_model(model)
     while len(_LINEARISED) >= 4:
         _LINEARISED.pop(next(iter(_LINEARISED)))

@@ -67,6 +67,7 @@ from .._ball import solve_balls
 from .._bearing import ContactPerturbation, ball_inputs
 from .._checks import safe_sqrt
 from .._custom_types import Array
+from .._housing import refuse_housings
 from .._linear import PERTURBATIONS, LinearModel, _cis, linear_response, linearise
 from .._results import RESULTS, first_failure, is_successful, raise_if_failed
 from .._spectral import SERIES_RTOL, SpectralModel, _spectral, spectral_model
@@ -477,6 +478,7 @@ def linear_model_for(model, lin=None, leakage: str | None = None, method: str = 
     `linearise(model)`; raises [`bearingjax.SolverError`][] where the linearisation or
     the balls' contact linearisation does not apply (e.g. `linearisation_not_time_invariant`)."""
     given = leakage
+    refuse_housings(getattr(model, "spindle", model), "monte_carlo(method='linear')")
     if leakage is None:
         leakage = "record" if method == "spectral" else "window"
     if leakage not in LEAKAGE:
