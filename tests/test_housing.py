@@ -215,3 +215,34 @@ def test_first_order_lines_with_housings_are_the_time_solves(paper_spindle):
     assert np.max(np.abs(np.asarray(rigid.housing_q))) < 1e-5 * scale
     with pytest.raises(ValueError, match="housing bodies"):
         bj.spectral_response(model, wav)
+
+
+@pytest.mark.slow
+def test_time_monte_carlo_reads_the_housing_pickup(paper_spindle):
+    """`monte_carlo` by the time solve on a spindle with housings: each housed bearing gets the
+    band levels of its housing's velocity (the pickup on the housing). The steady levels need
+    the spectral engine, which refuses housings: the study says so and reads each record after
+    the settle time. Against the first-order lines of the same samples (`linear_response`,
+    exact and leakage-free): the medium bands, which hold the first-order lines of inner-race
+    orders 15-17 (radial at 1245 Hz, axial at 1412 Hz), within 0.1 % (measured 1e-5)."""
+    sp = housed_spindle(paper_spindle)
+    model = bj.prepare(sp, damping=bj.modal_damping(paper_spindle, 0.02))
+    dist = bj.WavinessDistribution(16, inner_radial=bj.OrderLaw((15, 16, 17), "rayleigh", 0.1e-6))
+    with pytest.warns(UserWarning, match="housing bodies"):
+        mc = bj.monte_carlo(model, (dist, None), 2, 3, duration=0.04, progress=False)
+    assert np.all(mc.success) and mc.spec.levels == "record"
+    lin = bj.linearise(model)
+    lo, hi = 300.0, 1800.0
+    for i in range(2):
+        res = bj.linear_response(lin, bj.sample_waviness((dist, None), bj.sample_key(3, i)))
+        f = np.asarray(res.frequencies)
+        inband = (f >= lo) & (f < hi)
+        v = 2j * np.pi * f[:, None] * np.asarray(res.housing_q[:, 0])  # housing 0, (lines, 3)
+        ms = 0.5 * np.sum(np.abs(v[inband]) ** 2, axis=0)  # (x, y, z) mean squares
+        radial, axial = np.sqrt(0.5 * (ms[0] + ms[1])), np.sqrt(ms[2])
+        got_r = mc.table["b0.housing_velocity_radial.medium"][i]
+        got_a = mc.table["b0.housing_velocity_axial.medium"][i]
+        print(f"sample {i}: radial {got_r / radial - 1:+.2e}, axial {got_a / axial - 1:+.2e}")
+        assert abs(got_r / radial - 1) < 1e-3, (i, got_r, radial)
+        assert abs(got_a / axial - 1) < 1e-3, (i, got_a, axial)
+    assert "b1.housing_velocity_radial.high" in mc.table

@@ -22,6 +22,7 @@ import numpy as np
 from .._checks import safe_sqrt
 from .._dynamics import simulate
 from .._frequencies import line_contexts, principal_lines
+from .._housing import housed
 from .._linear import LinearModel, _cis
 from .._model import RotorModel
 from .._results import code_names, is_successful
@@ -162,7 +163,9 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
     distribution's parameters). Keys: `b{k}.velocity_radial.{band}` (m/s),
     `b{k}.velocity_axial.{band}`, `b{k}.force_radial.{band}` (N), `b{k}.force_axial.{band}`,
     line amplitudes of the velocity `b{k}.line.{label}.{direction}.{f}Hz` (m/s),
-    `b{k}.min_contact_load` (N), `steps` and `result` (the code's integer value).
+    `b{k}.min_contact_load` (N), `steps` and `result` (the code's integer value); for a bearing
+    in a housing body (`Spindle.housings`, time solve only) also
+    `b{k}.housing_velocity_radial.{band}` and `b{k}.housing_velocity_axial.{band}` (m/s).
 
     Radial levels are direction-averaged single-axis levels, `sqrt((L_x^2 + L_y^2) / 2)`
     (the reading of one radial transducer for a circular whirl); the rotor velocity at bearing
@@ -266,6 +269,14 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
                 rx, ix, ry, iy = parts
                 out[name] = safe_sqrt(0.5 * (rx**2 + ix**2 + ry**2 + iy**2))
         out[f"b{k}.min_contact_load"] = res.min_contact_load[k]
+    # A housed bearing's housing (`Spindle.housings`): the pickup on it, its velocity's bands
+    # (record levels: the steady levels need the engine, which refuses housings).
+    for j, k in enumerate(housed(model.spindle)):
+        lv = band_rms(jnp.where(ok, res.housing_qdot[:, j], 0.0).T, edges, dt, window=spec.window)
+        rad = safe_sqrt(0.5 * (lv[0] ** 2 + lv[1] ** 2))
+        for i, name in enumerate(spec.band_names):
+            out[f"b{k}.housing_velocity_radial.{name}"] = rad[i]
+            out[f"b{k}.housing_velocity_axial.{name}"] = lv[2, i]
     out = {k_: jnp.where(ok, v_, jnp.nan) for k_, v_ in out.items()}
     out["steps"] = res.steps
     out["result"] = res.result._value
