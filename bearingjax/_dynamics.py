@@ -185,36 +185,19 @@ def _housed_loads(model: RotorModel, t, q, u, wavinesses):
             )
             for k in range(nb)
         ]
-    loads = [
-        rotor_load(
-            sp.bearings[k],
-            balls[k],
-            azim[k][0],
-            azim[k][1],
-            sp.positions[k],
-            signs[k],
-            model.bearings[k].offset,
-            sp.rotating,
+
+    def load(k, ring):
+        b, (c, s) = sp.bearings[k], azim[k]
+        return rotor_load(
+            b, balls[k], c, s, sp.positions[k], signs[k], model.bearings[k].offset, ring
         )
-        for k in range(nb)
-    ]
+
+    loads = [load(k, sp.rotating) for k in range(nb)]
     ok = jnp.all(jnp.stack([jnp.all(bl.converged) for bl in balls]))
     contact = jnp.stack([jnp.min(jnp.minimum(bl.inner_force, bl.outer_force)) for bl in balls])
     # The balls' force on each housed outer ring: their outer contact forces (and the
     # friction where the outer race controls), rotor_load's "outer" branch.
-    on_housings = [
-        rotor_load(
-            sp.bearings[k],
-            balls[k],
-            azim[k][0],
-            azim[k][1],
-            sp.positions[k],
-            signs[k],
-            model.bearings[k].offset,
-            "outer",
-        )[:3]
-        for k in housed(sp)
-    ]
+    on_housings = [load(k, "outer")[:3] for k in housed(sp)]
     fh = jnp.stack(on_housings) if on_housings else jnp.zeros((0, 3))
     return jnp.stack(loads), ok, contact, fh
 

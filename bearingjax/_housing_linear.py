@@ -45,14 +45,15 @@ class HousingLinearisation(eqx.Module):
 
 def linearise_housings(model, q0, loads_of, zero, ts):
     """`(HousingLinearisation at ts[0], its stiffness at each of ts, rotor Jacobians)` where
-    `loads_of(q, u, pert, t)` returns `((loads, ring forces), (loads, ok))`: the Jacobians
+    `loads_of(q, u, pert, t)` returns `((loads, ring forces), ((loads, ring forces), ok))`: the
+    Jacobians
     in `q`, `u` and the per-ball inputs at the instants `ts`, as `_linearise` takes them
     without housings."""
     sp = model.spindle
     h = len(housed(sp))
     n = 5 + 3 * h
     u0 = jnp.zeros((h, 3))
-    jac, (static, ok) = jax.vmap(
+    jac, ((static, rings), ok) = jax.vmap(
         lambda t: jax.jacfwd(loads_of, argnums=(0, 1, 2), has_aux=True)(q0, u0, zero, t)
     )(ts)
     (jq, ju, jp), (jrq, jru, jrp) = jac
@@ -77,14 +78,13 @@ def linearise_housings(model, q0, loads_of, zero, ts):
         phi = 2 * np.pi * np.arange(z) / z
         e = jax.lax.complex(jnp.cos(-m[:, None] * phi), jnp.sin(-m[:, None] * phi))
         rings.append(jnp.einsum("mj,icj->mic", e, jk.astype(complex)) / z)  # (3, 3, 7)
-    ring_forces = jax.vmap(lambda t: loads_of(q0, u0, zero, t)[0][1])(ts[:1])[0]
     lin = HousingLinearisation(
         stiffness=full(0),
         mass=mass,
         damping=damping,
         load_u=jnp.reshape(ju[0], (len(sp.bearings), 5, 3 * h)),
         ring_sensitivity=jnp.stack(rings),
-        static_forces=ring_forces,
+        static_forces=rings[0],
     )
     return lin, jnp.stack([full(i) for i in range(len(ts))]), (jq, jp), (static, ok)
 

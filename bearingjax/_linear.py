@@ -221,7 +221,7 @@ def _linearise(model: RotorModel, q0, rtol) -> LinearModel:
         def loads_h(q, u, pert, t):
             ps = tuple(_GivenPerturbation(p) for p in pert)
             ld, ok, _, fh = _housed_loads(model, t, q, u, ps)
-            return (ld, fh), (ld, ok)
+            return (ld, fh), ((ld, fh), ok)
 
         hl, kf, (jq, jac), (static, ok) = linearise_housings(model, q0, loads_h, zero, ts)
         full_variation = jnp.max(jnp.abs(kf[1] - kf[0])) / jnp.max(jnp.abs(kf[0]))
