@@ -535,7 +535,8 @@ def _steady_start(model, waviness, y0: str):
         return None
     ok = is_successful(res.result)
     if isinstance(ok, jax.core.Tracer):  # under jit/vmap (e.g. a Monte Carlo): select
-        return jnp.where(ok, res.state_at(0.0), jnp.zeros(10))
+        start = res.state_at(0.0)
+        return jnp.where(ok, start, jnp.zeros_like(start))
     if not bool(ok):
         warnings.warn(
             f"y0='steady': the spectral engine does not apply ({code_names(res.result).item()}); "

@@ -28,10 +28,13 @@ What is modelled and where:
 - the natural modes ([`bearingjax.natural_frequencies`][]) over rotor and housings, with kind
   `"housing"` where a housing's motion dominates;
 - the first-order lines ([`bearingjax.linearise`][], [`bearingjax.linear_response`][]:
-  `LinearResponse.housing_q`; `bearingjax._housing_linear`);
-- not yet: the spectral engine (`spectral_model`), the Monte Carlo's frequency-domain methods
-  and its time solve's steady levels, identification by `"linear"` or `"spectral"` refuse a
-  spindle with housings by name.
+  `LinearResponse.housing_q`, the channels `hx[k]`, `hvx[k]`, `hax[k]` ...;
+  `bearingjax._housing_linear`) and the spectral engine's second order
+  ([`bearingjax.spectral_response`][]: the Hessians in the rotor's and the housing's
+  displacement, of the loads on the rotor and the force on the ring);
+- the Monte Carlo by every method (`b{k}.housing_velocity_radial/axial.{band}`, the time
+  solve's steady levels through the engine) and identification from housing channels by
+  every method.
 
 Only a rotating inner ring is supported (the outer ring sits in the housing).
 """
@@ -52,7 +55,6 @@ __all__ = [
     "housed",
     "housed_matrices",
     "relative_q",
-    "refuse_housings",
 ]
 
 
@@ -141,18 +143,6 @@ def housed(spindle) -> tuple:
 def relative_q(q, u):
     """The rotor's displacement relative to a housing that translates by `u` `(3,)`."""
     return q - jnp.concatenate([u, jnp.zeros(2, u.dtype)])
-
-
-def refuse_housings(spindle, where: str) -> None:
-    """The frequency-domain paths do not model housing bodies yet: say so by name."""
-    if any(h is not None for h in getattr(spindle, "housings", ())):
-        raise ValueError(
-            f"{where}: the spindle has housing bodies (Spindle.housings), which the time solve "
-            "(simulate), natural_frequencies and the first-order lines (linearise, "
-            "linear_response) model so far; the spectral engine, the Monte Carlo (both "
-            "frequency-domain methods, and the time solve's steady levels) and identify with "
-            "method 'linear' or 'spectral' do not"
-        )
 
 
 def housing_arrays(spindle):

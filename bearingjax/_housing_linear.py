@@ -11,7 +11,7 @@ with `K = -d(rotor loads, ring forces - k_h u)/dz`, `M = diag(M_rotor, m_h I)`, 
 diag(G + C_rotor, c_h)`, and each line's forcing on the rotor (as without housings) and on its
 bearing's ring (the ring force's sensitivity to the ball's perturbation, summed over the balls
 as the rotor's is: `A_m` with `m = -1, 0, 1`). A rigid housing gives the fixed-ring lines back
-(`tests/test_housing.py`). The spectral engine (second order) does not take housings yet.
+(`tests/test_housing.py`). The spectral engine's second order uses the same system (`housed_solve`).
 """
 
 import equinox as eqx
@@ -89,21 +89,30 @@ def linearise_housings(model, q0, loads_of, zero, ts):
     return lin, jnp.stack([full(i) for i in range(len(ts))]), (jq, jp), (static, ok)
 
 
-def housed_response(lin, x, w, bearing_of):
-    """`(q (lines, 5), u (lines, h, 3), loads (lines, bearings, 5))` of lines with forcing
-    `x` `(lines, 8)` (on the rotor, then on the line's bearing's ring) at angular frequencies
-    `w`, `bearing_of` the static bearing of each line."""
+def housing_channels(res) -> dict:
+    """A `LinearResponse`'s housing channels: each housed bearing `k`'s `hx[k]`, `hy[k]`,
+    `hz[k]` (m), `hvx[k]` ... (m/s), `hax[k]` ... (m/s^2), complex line amplitudes."""
+    w = (2 * jnp.pi) * res.frequencies[..., None]
+    iw = jax.lax.complex(jnp.zeros_like(w), w)
+    out = {}
+    for j, k in enumerate(housed(res.model.spindle)):
+        u = res.housing_q[..., j, :]
+        for a, arr in (("", u), ("v", iw * u), ("a", iw * iw * u)):
+            for i, n in enumerate("xyz"):
+                out[f"h{a}{n}[{k}]"] = arr[..., i]
+    return out
+
+
+def housed_solve(lin, x, w):
+    """`(q (lines, 5), u (lines, h, 3), loads (lines, bearings, 5))` of lines with forcing `x`
+    `(lines, bearings, 8)` from each bearing (on the rotor, then on that bearing's ring; the
+    ring part of a fixed-ring bearing is ignored) at angular frequencies `w`."""
     hl = lin.housing
     sp = lin.model.spindle
-    slots = {k: j for j, k in enumerate(housed(sp))}
-    nb, h = len(sp.bearings), len(slots)
+    slots = housed(sp)
     nl = x.shape[0]
-    ring = np.zeros((nl, h))
-    for i, k in enumerate(bearing_of):
-        if k in slots:
-            ring[i, slots[k]] = 1.0
-    f_ring = jnp.asarray(ring)[:, :, None].astype(complex) * x[:, None, 5:8]
-    force = jnp.concatenate([x[:, :5], jnp.reshape(f_ring, (nl, 3 * h))], axis=1)
+    f_ring = jnp.stack([x[:, k, 5:8] for k in slots], axis=1)  # (lines, h, 3)
+    force = jnp.concatenate([jnp.sum(x[:, :, :5], axis=1), jnp.reshape(f_ring, (nl, -1))], axis=1)
     wc = w.astype(complex)[:, None, None]
     dyn = (
         hl.stiffness.astype(complex)
@@ -112,10 +121,17 @@ def housed_response(lin, x, w, bearing_of):
     )
     z = jnp.linalg.solve(dyn, force[..., None])[..., 0]
     q, u = z[:, :5], z[:, 5:]
-    onehot = np.eye(nb)[np.asarray(bearing_of, int)] if bearing_of else np.zeros((0, nb))
     loads = (
-        jnp.asarray(onehot)[:, :, None].astype(complex) * x[:, None, :5]
+        x[:, :, :5]
         - jnp.einsum("kij,nj->nki", lin.stiffness.astype(complex), q)
         + jnp.einsum("kij,nj->nki", hl.load_u.astype(complex), u)
     )
-    return q, jnp.reshape(u, (nl, h, 3)), loads
+    return q, jnp.reshape(u, (nl, len(slots), 3)), loads
+
+
+def housed_response(lin, x, w, bearing_of):
+    """`housed_solve` of lines with forcing `x` `(lines, 8)`, each from the bearing
+    `bearing_of` (static)."""
+    nb = len(lin.model.spindle.bearings)
+    onehot = np.eye(nb)[np.asarray(bearing_of, int)] if bearing_of else np.zeros((0, nb))
+    return housed_solve(lin, jnp.asarray(onehot)[:, :, None].astype(complex) * x[:, None, :], w)

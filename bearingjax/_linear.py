@@ -56,7 +56,12 @@ from ._custom_types import Array
 from ._dynamics import _housed_loads, bearing_loads_at
 from ._frequencies import SpectralLine, race_label, race_lines
 from ._housing import housed
-from ._housing_linear import HousingLinearisation, housed_response, linearise_housings
+from ._housing_linear import (
+    HousingLinearisation,
+    housed_response,
+    housing_channels,
+    linearise_housings,
+)
 from ._model import RotorModel, prepare
 from ._results import RESULTS, first_failure, raise_if_failed
 from ._rotor import Spindle
@@ -370,11 +375,14 @@ class LinearResponse(eqx.Module):
 
     def channels(self) -> dict:
         """Complex line amplitudes per channel, `(lines,)` arrays, keyed as
-        [`bearingjax.SimulationResult.channels`][] (`x` ... `theta_y`, `Fx[k]` ... `My[k]`)."""
+        [`bearingjax.SimulationResult.channels`][] (`x` ... `theta_y`, `Fx[k]` ... `My[k]`; with
+        housings `hx[k]`, `hvx[k]`, `hax[k]` ... of each housed bearing `k`)."""
         out = {n: self.q[..., i] for i, n in enumerate(_Q_NAMES)}
         for k in range(self.loads.shape[-2]):
             for i, n in enumerate(_LOAD_NAMES):
                 out[f"{n}[{k}]"] = self.loads[..., k, i]
+        if self.housing_q is not None:
+            out.update(housing_channels(self))
         return out
 
     def _static(self) -> dict:
@@ -382,6 +390,8 @@ class LinearResponse(eqx.Module):
         for k in range(self.static_loads.shape[-2]):
             for i, n in enumerate(_LOAD_NAMES):
                 out[f"{n}[{k}]"] = self.static_loads[..., k, i]
+        if self.housing_q is not None:  # u is measured from the housings' static position
+            out.update(dict.fromkeys(housing_channels(self), jnp.zeros(self.static_q.shape[:-1])))
         return out
 
     def signals(self, ts) -> dict:
@@ -396,9 +406,8 @@ class LinearResponse(eqx.Module):
         }
 
     def state_at(self, t=0.0) -> Array:
-        """`(q, q')` at time `t` (s), shape `(10,)` (SI; with housings `(q, u, q', u')`,
-        `(10 + 6 h,)`): e.g. `y0` for
-        [`bearingjax.simulate`][], to start on the steady state (no start-up transient)."""
+        """`(q, q')` at time `t` (s), shape `(10,)` (SI; with housings `(q, u, q', u')`, `(10 + 6
+        h,)`): e.g. `y0` for [`bearingjax.simulate`][], to start on the steady state."""
         rot = _cis((2 * jnp.pi) * self.frequencies * jnp.asarray(t, float))
         w = (2 * jnp.pi) * self.frequencies
         amps = self.q

@@ -24,6 +24,14 @@ difference lines of Tables 4-5, the harmonics of Table 3 (`*2`), the cage line o
 unequal sizes, and the second-order static shift. Each line's response is `H(omega)` times its
 forcing, as at first order.
 
+Housing bodies (`Spindle.housings`). A housed bearing's load depends on the rotor's displacement
+relative to its housing, and the housing moves under the balls' force on its outer ring. The
+same derivation then holds with `z_j = (q, u_k, dp_j)` and `L` joined by that ring force: the
+Hessians are of the 8 outputs (load on the rotor, force on the ring) in `(q, u_k, dp)` (the
+same azimuth harmonics: the ring force turns with the ball as the load does), each line's
+first-order input is its `(q1, u1_k)`, and each second-order line is solved over rotor and
+housings (`_housing_linear.housed_solve`), as the first order is.
+
 Bookkeeping. Every line's angular frequency is an integer combination (its static *key*) of the
 base speeds `(omega_i, omega_o, omega_c[k], omega_b[k])`
 ([`bearingjax.LinearModel.base_speeds`][]); second-order keys are sums and differences of
@@ -48,8 +56,9 @@ import numpy as np
 
 from ._config import check_float64
 from ._custom_types import Array
-from ._dynamics import _loads_and_contacts, bearing_loads_at
-from ._housing import refuse_housings
+from ._dynamics import _housed_loads, bearing_loads_at
+from ._housing import housed, housing_arrays
+from ._housing_linear import housed_solve
 from ._linear import (
     LinearModel,
     LinearResponse,
@@ -73,10 +82,14 @@ class SecondOrderTerms(eqx.Module):
     """The bearings' second derivatives about `lin.q0`
     (from [`bearingjax.internal.second_order_terms`][]).
 
-    - `pp`: `(bearings, 3, 5, 7, 7)` complex `B_m` (`m = -1, 0, 1`): `d^2 L / dp dp` of one ball
+    - `pp`: `(bearings, 3, d, 7, 7)` complex `B_m` (`m = -1, 0, 1`): `d^2 L / dp dp` of one ball
       at azimuth `psi` is `sum_m B_m e^{i m psi}` (L the ball's load on the rotor, p its inputs).
-    - `qp`: `(bearings, 5, 5, 5, 7)` complex `C_m` (`m = -2 ... 2`), `[m, load, q_i, p_a]`.
-    - `qq`: `(bearings, 5, 5, 5)` `d^2 L_k / dq dq` of the whole bearing `[load, q_i, q_j]`.
+    - `qp`: `(bearings, 5, d, d, 7)` complex `C_m` (`m = -2 ... 2`), `[m, load, q_i, p_a]`.
+    - `qq`: `(bearings, d, d, d)` `d^2 L_k / dq dq` of the whole bearing `[load, q_i, q_j]`.
+
+    `d = 5`; with housing bodies `d = 8`: the input is `(q, u_k)` (the rotor's displacement,
+    bearing k's housing's) and the output `(load on the rotor, force of the balls on the ring)`
+    (zero rows and columns for a fixed ring).
     - `variation`: the largest relative departure from that form (balls not alike, a cage-angle
       dependence); `result`: a [`bearingjax.RESULTS`][] code.
     """
@@ -103,37 +116,48 @@ def _second_order_terms(lin: LinearModel, rtol) -> SecondOrderTerms:
     model, q0 = lin.model, lin.q0
     sp = model.spindle
     zs = [b.n_balls for b in sp.bearings]
+    dz = _width(sp)
+    slots = {k: j for j, k in enumerate(housed(sp))}
 
-    def loads(q, pert, t):
-        ld, ok = bearing_loads_at(model, t, q, tuple(_GivenPerturbation(p) for p in pert))
-        return ld, ok
+    def loads(qz, pert, t):
+        ps = tuple(_GivenPerturbation(p) for p in pert)
+        if not slots:
+            return bearing_loads_at(model, t, qz, ps)
+        # With housings: the input (q, du), du moving every housing alike (a bearing's load
+        # depends on its own housing only), the output (load on the rotor, force on its ring).
+        u = jnp.broadcast_to(qz[5:], (len(slots), 3))
+        ld, ok, _, fh = _housed_loads(model, t, qz[:5], u, ps)
+        ring = jnp.stack([fh[slots[k]] if k in slots else jnp.zeros(3) for k in range(len(zs))])
+        return jnp.concatenate([ld, ring], axis=1), ok
+
+    z0 = jnp.concatenate([q0, jnp.zeros(dz - 5)])
 
     def first(u, t):
-        # u = (dq, dp): the same input change for every ball; the balls are independent for a
-        # given q, so d(ball j's Jacobian)/du is ball j's own second derivative.
-        q = q0 + u[:5]
-        pert = tuple(jnp.broadcast_to(u[5:, None], (_NP, z)) for z in zs)
+        # u = (dz, dp): the same input change for every ball; the balls are independent for a
+        # given z, so d(ball j's Jacobian)/du is ball j's own second derivative.
+        q = z0 + u[:dz]
+        pert = tuple(jnp.broadcast_to(u[dz:, None], (_NP, z)) for z in zs)
         (jq, jp), ok = jax.jacfwd(loads, argnums=(0, 1), has_aux=True)(q, pert, t)
         return (jq, jp), ok
 
     def second(t):
-        d, ok = jax.jacfwd(first, has_aux=True)(jnp.zeros(5 + _NP), t)
+        d, ok = jax.jacfwd(first, has_aux=True)(jnp.zeros(dz + _NP), t)
         return d, ok
 
     wc = lin.cage_speed
     half = jnp.asarray([np.pi / z for z in zs]) / jnp.where(wc > 0, wc, 1.0)
     half = jnp.where(wc > 0, half, 0.0)
     ts = jnp.concatenate([jnp.zeros(1), half])
-    (hq, hp), ok = jax.vmap(second)(ts)  # hq (T, nb, 5, 5, 12); hp[k] (T, nb, 5, 7, z, 12)
+    (hq, hp), ok = jax.vmap(second)(ts)  # hq (T, nb, dz, dz, dz+7); hp[k] (T, nb, dz, 7, z, dz+7)
     pp, qp, qq, var = [], [], [], []
     for k, z in enumerate(zs):
         phi = 2 * np.pi * np.arange(z) / z
         psi = jnp.concatenate([jnp.asarray(phi), jnp.asarray(phi) + wc[k] * half[k]])
         h = jnp.concatenate([hp[k][0, k], hp[k][1 + k, k]], axis=2)  # (5, 7, 2z, 12)
-        h = jnp.moveaxis(h, 2, 0)  # (2z, 5, 7, 12): [s, load, p_a, u]
-        b, rb = _dft(h[..., 5:], psi, (-1, 0, 1))  # (3, 5, 7, 7)
-        c, rc = _dft(jnp.swapaxes(h[..., :5], -1, -2), psi, (-2, -1, 0, 1, 2))  # (5, 5, 5, 7)
-        q_0, q_1 = hq[0, k, :, :, :5], hq[1 + k, k, :, :, :5]
+        h = jnp.moveaxis(h, 2, 0)  # (2z, dz, 7, dz + 7): [s, load, p_a, u]
+        b, rb = _dft(h[..., dz:], psi, (-1, 0, 1))  # (3, dz, 7, 7)
+        c, rc = _dft(jnp.swapaxes(h[..., :dz], -1, -2), psi, (-2, -1, 0, 1, 2))  # (5, dz, dz, 7)
+        q_0, q_1 = hq[0, k, :, :, :dz], hq[1 + k, k, :, :, :dz]
         rq = jnp.max(jnp.abs(q_1 - q_0)) / jnp.maximum(jnp.max(jnp.abs(q_0)), 1e-300)
         pp.append(0.5 * (b + jnp.swapaxes(b, -1, -2)))
         qp.append(c)
@@ -148,6 +172,12 @@ def _second_order_terms(lin: LinearModel, rtol) -> SecondOrderTerms:
         (~(variation <= rtol), RESULTS.linearisation_not_time_invariant),
     )
     return SecondOrderTerms(pp, qp, qq, variation, result)
+
+
+def _width(spindle) -> int:
+    """The per-bearing width of the second-order terms: 5 (the rotor's `q`, the load on it), or
+    with housings 8 (also the housing's `u`, the force on the ring)."""
+    return 8 if housed(spindle) else 5
 
 
 def _check_balls(spindle):
@@ -195,7 +225,6 @@ def spectral_model(model, q0=None, rtol: float = 1e-6, throw: bool = True) -> Sp
     `q0`, `rtol`, `throw` as [`bearingjax.linearise`][]."""
     check_float64()
     sp = model.model.spindle if isinstance(model, LinearModel) else getattr(model, "spindle", model)
-    refuse_housings(sp, "spectral_model (the second order)")
     _check_balls(sp)
     lin = model if isinstance(model, LinearModel) else linearise(model, q0, rtol, throw)
     terms = second_order_terms(lin, rtol)
@@ -304,17 +333,27 @@ def _keep(lidx_a, lidx_b, ms, sign, z):
 
 
 def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
-    """Second-order lines: static keys and sources, forcing `(U, bearings, 5)` (unfolded:
-    `Re(X e^{i (key . base) t})`)."""
+    """Second-order lines: static keys and sources, forcing `(U, bearings, d)` (unfolded:
+    `Re(X e^{i (key . base) t})`; `d` as `SecondOrderTerms`: with housings each bearing's
+    forcing on the rotor, then on its ring)."""
     lin, terms = sm.lin, sm.terms
     sp = lin.model.spindle
     nb = len(sp.bearings)
     nbase = 2 + 2 * nb
+    dz = _width(sp)
     base = lin.base_speeds()
     k1 = _fold_keys(np.asarray(first.keys, int).reshape(-1, nbase), sm.alias)
     nu1 = jnp.asarray(k1, float) @ base
-    # Unfold the first-order rotor lines: Re(Q e^{i nu t}) with nu of either sign.
+    # Unfold the first-order lines: Re(Q e^{i nu t}) with nu of either sign; per bearing the
+    # input (q, its housing's u) of the second-order terms.
     q1 = jnp.where((nu1 < 0)[:, None], jnp.conj(first.q), first.q)
+    slots = {k: j for j, k in enumerate(housed(sp))}
+    if slots:
+        u1 = jnp.where((nu1 < 0)[:, None, None], jnp.conj(first.housing_q), first.housing_q)
+        none = jnp.zeros((q1.shape[0], 3), complex)
+        z1 = [jnp.concatenate([q1, u1[:, slots[k]] if k in slots else none], 1) for k in range(nb)]
+    else:
+        z1 = [q1] * nb
     q_names = [f"{s[0]}[{s[2]}]" for s in first.sources]
     blocks = []  # (keys (C, nbase), amplitudes (C, 5), bearing, description per combo)
 
@@ -332,7 +371,7 @@ def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
             (f"{names_a[a]} {op} {names_b[b]}", m)
             for m, a, b in zip(np.asarray(ms)[idx[0]], *idx[1:])
         ]
-        blocks.append((keys[idx].reshape(-1, nbase), x[idx].reshape(-1, 5), k, desc))
+        blocks.append((keys[idx].reshape(-1, nbase), x[idx].reshape(-1, dz), k, desc))
 
     for k, w in enumerate(waviness):
         z = sp.bearings[k].n_balls
@@ -347,7 +386,7 @@ def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
             # the per-ball factors (the sample's).
             ms = (-1, 0, 1)
             e = _cis(jnp.asarray(np.outer(ms, phi)))  # (3, Z)
-            g = jnp.einsum("moab,na,pb->mnpo", terms.pp[k], vj, vj)  # (3, n, n, 5)
+            g = jnp.einsum("moab,na,pb->mnpo", terms.pp[k], vj, vj)  # (3, n, n, dz)
             for sign in (1, -1):
                 c2 = c if sign > 0 else jnp.conj(c)
                 keep = _keep(lidx, lidx, ms, sign, z)  # (3, n, n)
@@ -357,28 +396,28 @@ def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
             # rotor x waviness (m = -2 ... 2), both orders of the product: factor 2.
             ms = (-2, -1, 0, 1, 2)
             e = _cis(jnp.asarray(np.outer(ms, phi)))  # (5, Z)
-            cv = jnp.einsum("moia,pa->mpoi", terms.qp[k], vj)  # (5, n, 5, 5)
+            cv = jnp.einsum("moia,pa->mpoi", terms.qp[k], vj)  # (5, n, dz, dz)
             for sign in (1, -1):
                 c2 = c if sign > 0 else jnp.conj(c)
                 s = jnp.einsum("mj,pj->mp", e, c2)  # (5, n)
                 keep = _keep(None, lidx, ms, sign, z)  # (5, 1, n)
                 keep = np.broadcast_to(keep, (len(ms), len(k1), n))
-                x = 0.5 * jnp.einsum("mpoi,ni,mp->mnpo", cv, q1, s)
+                x = 0.5 * jnp.einsum("mpoi,ni,mp->mnpo", cv, z1[k], s)
                 add(ms, ec, k1, kp, q_names, names, sign, keep, x, k)
         # rotor x rotor: the whole bearing's Hessian (constant in time).
         for sign in (1, -1):
-            q2 = q1 if sign > 0 else jnp.conj(q1)
-            x = 0.25 * jnp.einsum("oij,ni,pj->npo", terms.qq[k].astype(complex), q1, q2)
+            q2 = z1[k] if sign > 0 else jnp.conj(z1[k])
+            x = 0.25 * jnp.einsum("oij,ni,pj->npo", terms.qq[k].astype(complex), z1[k], q2)
             keep = np.ones((1, len(k1), len(k1)), bool)
             add((0,), ec, k1, k1, q_names, q_names, sign, keep, x[None], k)
     if not blocks:
-        return np.zeros((0, nbase), int), (), jnp.zeros((0, nb, 5), complex)
+        return np.zeros((0, nbase), int), (), jnp.zeros((0, nb, dz), complex)
     allkeys = np.concatenate([b[0] for b in blocks])
     canon, flip = _canonical(allkeys)
     uniq, first_i, inv = np.unique(canon, axis=0, return_index=True, return_inverse=True)
     inv = inv.reshape(-1)
     descs = [d for b in blocks for d in b[3]]
-    out = jnp.zeros((len(uniq), nb, 5), complex)
+    out = jnp.zeros((len(uniq), nb, dz), complex)
     start = 0
     for keys, amps, k, _ in blocks:
         sl = slice(start, start + len(keys))
@@ -434,10 +473,18 @@ def _spectral(sm: SpectralModel, waviness, check: bool, series_rtol):
     x2 = jnp.where((nu < 0)[:, None, None], jnp.conj(x2), x2)
     x2 = jnp.where((nu == 0)[:, None, None], jnp.real(x2).astype(complex), x2)
     w = jnp.abs(nu)
-    xt = jnp.sum(x2, axis=1)
-    h = jnp.linalg.inv(lin._dynamic_stiffness(w))
-    q2 = jnp.einsum("nij,nj->ni", h, xt)
-    loads2 = x2 - jnp.einsum("kij,nj->nki", lin.stiffness.astype(complex), q2)
+    housing_q = None
+    if lin.housing is not None:  # over rotor and housings, as the first order
+        q2, u2, loads2 = housed_solve(lin, x2, w)
+        housing_q = jnp.concatenate([first.housing_q, u2])
+        rings = [x2[:, k, 5:] for k in housed(lin.model.spindle)]
+        x2_all = jnp.concatenate([jnp.sum(x2[:, :, :5], axis=1)] + rings, axis=1)
+    else:
+        h = jnp.linalg.inv(lin._dynamic_stiffness(w))
+        q2 = jnp.einsum("nij,nj->ni", h, jnp.sum(x2, axis=1))
+        loads2 = x2 - jnp.einsum("kij,nj->nki", lin.stiffness.astype(complex), q2)
+        x2_all = jnp.sum(x2, axis=1)
+    xt = x2_all[:, :5]
     res = LinearResponse(
         frequencies=jnp.concatenate([first.frequencies, w / (2 * jnp.pi)]),
         q=jnp.concatenate([first.q, q2]),
@@ -452,6 +499,7 @@ def _spectral(sm: SpectralModel, waviness, check: bool, series_rtol):
         omits=OMITS_2,
         keys=tuple(map(tuple, keys1.tolist())) + tuple(map(tuple, np.asarray(keys2).tolist())),
         order=2,
+        housing_q=housing_q,
     )
     code = first_failure(
         (~is_successful(first.result), first.result),
@@ -459,7 +507,7 @@ def _spectral(sm: SpectralModel, waviness, check: bool, series_rtol):
     )
     if not check:
         return eqx.tree_at(lambda r: r.result, res, code)
-    resid, cmin, ok = _check(lin, waviness, res, len(first.frequencies))
+    resid, cmin, ok = _check(lin, waviness, res, len(first.frequencies), x2_all)
     code = first_failure(
         (~is_successful(code), code),
         (~ok, RESULTS.ball_equilibrium_not_converged),
@@ -483,28 +531,43 @@ def _check_instants(lin):
     return span * jnp.asarray(g)
 
 
-def _check(lin, waviness, res: LinearResponse, n1: int):
+def _check(lin, waviness, res: LinearResponse, n1: int, x2):
     """The exact equations of motion on the engine's steady state at the check instants: the
-    relative residual (third order over second order) and the smallest contact load."""
+    relative residual (third order over second order; `x2` the second-order forcing over all
+    degrees of freedom) and the smallest contact load. With housings the residual is that of
+    rotor and housings, their static forces those the time solve measures `u` from."""
     ts = _check_instants(lin)
     f = res.frequencies
     wv = 2 * jnp.pi * f
     rot = _cis(wv[None, :] * ts[:, None])  # (T, L)
     iw = jax.lax.complex(jnp.zeros_like(wv), wv)
-    q = res.static_q + jnp.real(jnp.einsum("tl,li->ti", rot, res.q))
-    v = jnp.real(jnp.einsum("tl,li->ti", rot * iw, res.q))
-    a = jnp.real(jnp.einsum("tl,li->ti", rot * iw * iw, res.q))
+    hq = None
+    if res.housing_q is not None:
+        hq = jnp.reshape(res.housing_q, (f.shape[0], -1))
+    z = res.q if hq is None else jnp.concatenate([res.q, hq], axis=1)
+    zt = jnp.real(jnp.einsum("tl,li->ti", rot, z))
+    v = jnp.real(jnp.einsum("tl,li->ti", rot * iw, z))
+    a = jnp.real(jnp.einsum("tl,li->ti", rot * iw * iw, z))
     moving2 = jnp.where(f[n1:] > 0, 1.0, 0.0).astype(complex)
-    x2m = jnp.real(jnp.einsum("tl,li->ti", rot[:, n1:] * moving2, res.forcing[n1:]))
+    x2m = jnp.real(jnp.einsum("tl,li->ti", rot[:, n1:] * moving2, x2))
+    model = lin.model
+    h = 0 if hq is None else hq.shape[1] // 3
 
-    def loads_at(t, qt):
-        ld, ok, cmin = _loads_and_contacts(lin.model, t, qt, waviness)
-        return jnp.sum(ld, axis=0), ok, jnp.min(cmin)
+    def loads_at(t, zi):
+        u = None if hq is None else jnp.reshape(zi[5:], (h, 3))
+        ld, ok, cmin, fh = _housed_loads(model, t, res.static_q + zi[:5], u, waviness)
+        return jnp.concatenate([jnp.sum(ld, axis=0), jnp.ravel(fh)]), ok, jnp.min(cmin)
 
-    total, ok, cmin = jax.vmap(loads_at)(ts, q)
+    total, ok, cmin = jax.vmap(loads_at)(ts, zt)
     static_total = jnp.sum(res.static_loads, axis=0)
-    m = lin.mass
-    r = a @ m.T + v @ (lin.gyro + lin.damping).T - (total - static_total)
+    if hq is None:
+        m, c = lin.mass, lin.gyro + lin.damping
+    else:  # the housings' springs are in their equation: k_h u - (f_h - f_h0)
+        m, c = lin.housing.mass, lin.housing.damping
+        _, k_h, _ = housing_arrays(model.spindle)
+        static_total = jnp.concatenate([static_total, jnp.ravel(model.housing_preload)])
+        total = total - jnp.concatenate([jnp.zeros(5), jnp.ravel(k_h)]) * zt
+    r = a @ m.T + v @ c.T - (total - static_total)
     scale = jnp.sqrt(jnp.mean(jnp.sum(x2m**2, axis=-1)))
     resid = jnp.sqrt(jnp.mean(jnp.sum(r**2, axis=-1))) / jnp.maximum(scale, 1e-300)
     return resid, jnp.min(cmin), jnp.all(ok)

@@ -13,7 +13,12 @@ body of its own, on springs to ground.
   the channels read the same signals;
 - the vector field against the numpy reference's (`HousedReferenceRotor`);
 - the first-order lines over rotor and housings (`linear_response`) against the time solve
-  started on them, and in the rigid limit against the fixed ring's.
+  started on them, and in the rigid limit against the fixed ring's;
+- the spectral engine's second-order lines over rotor and housings against the time solve,
+  the rigid limit, and identification from the housings' velocity channels by the engine
+  from a time-solve record with noise;
+- the Monte Carlo's housing pickup by the time solve (steady levels through the engine) and
+  by the engine.
 """
 
 import equinox as eqx
@@ -21,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 import scipy.linalg
+from test_spectral import case1, worst_line_errors
 
 import bearingjax as bj
 from bearingjax.internal import housed_matrices
@@ -43,10 +49,6 @@ def test_housings_are_refused_by_name(paper_spindle):
         bj.Spindle(**{**vars_of(paper_spindle), "housings": (HOUSING, 3.0)})
     with pytest.raises(ValueError, match="rotating='inner'"):
         bj.Spindle(**{**vars_of(paper_spindle), "rotating": "outer", "housings": (HOUSING, None)})
-    with pytest.raises(ValueError, match="housing bodies"):
-        bj.spectral_model(housed_spindle(paper_spindle))
-    with pytest.raises(ValueError, match=r"monte_carlo\(method='linear'\).*housing bodies"):
-        bj.internal.linear_model_for(housed_spindle(paper_spindle))
     k = 2 * np.pi * 1e3
     h = bj.Housing.from_frequencies(3.0, 1e3, 2e3, 0.05)
     assert np.isclose(float(h.radial_stiffness), 3.0 * k**2, rtol=1e-14)
@@ -186,7 +188,7 @@ def test_first_order_lines_with_housings_are_the_time_solves(paper_spindle):
     (`state_at(0)`, housings included) stays on it: rotor, housing and bearing-load signals
     within 0.5 % of their peak-to-peak over 20 ms (measured 0.03-0.19 %: second order in the
     waviness, and the solver's tolerance). A rigid housing gives the fixed ring's lines
-    back; the spectral engine (second order) refuses housings by name."""
+    back."""
     sp = housed_spindle(paper_spindle)
     damping = bj.modal_damping(paper_spindle, 0.02)
     model = bj.prepare(sp, damping=damping)
@@ -213,24 +215,91 @@ def test_first_order_lines_with_housings_are_the_time_solves(paper_spindle):
     scale = np.max(np.abs(np.asarray(fixed.q)))
     assert np.max(np.abs(np.asarray(rigid.q - fixed.q))) < 1e-5 * scale
     assert np.max(np.abs(np.asarray(rigid.housing_q))) < 1e-5 * scale
-    with pytest.raises(ValueError, match="housing bodies"):
-        bj.spectral_response(model, wav)
+
+
+@pytest.fixture(scope="module")
+def engine(paper_spindle):
+    """The paper's spindle in two housings (2 % modal damping), case 1 at 0.1 um: the spectral
+    engine's response and the time solve started on its steady state (`y0="steady"`)."""
+    model = bj.prepare(housed_spindle(paper_spindle), damping=bj.modal_damping(paper_spindle, 0.02))
+    sm = bj.spectral_model(model)
+    res = bj.spectral_response(sm, case1())
+    sim = bj.simulate(
+        model, case1(), duration=0.03, transient=0.0, sample_rate=20_000.0, y0="steady"
+    )
+    return model, sm, res, sim
 
 
 @pytest.mark.slow
-def test_time_monte_carlo_reads_the_housing_pickup(paper_spindle):
-    """`monte_carlo` by the time solve on a spindle with housings: each housed bearing gets the
-    band levels of its housing's velocity (the pickup on the housing). The steady levels need
-    the spectral engine, which refuses housings: the study says so and reads each record after
-    the settle time. Against the first-order lines of the same samples (`linear_response`,
-    exact and leakage-free): the medium bands, which hold the first-order lines of inner-race
-    orders 15-17 (radial at 1245 Hz, axial at 1412 Hz), within 0.1 % (measured 1e-5)."""
+def test_spectral_engine_with_housings_is_the_time_solves(paper_spindle, engine):
+    """The engine's second order over rotor and housings (the Hessians in `(q, u_k)` of the
+    loads on the rotor and the forces on the ring): every line above 1e-3 of its channel's
+    strongest, on the rotor, the bearing loads and the housings, within 1e-3 of the time
+    solve started on it (measured: first order 1.7e-5, second 8.3e-4 on the housings). With
+    a 1e14 N/m housing the second-order lines are the fixed ring's (measured 2.9e-6)."""
+    model, sm, res, sim = engine
+    assert res.result == bj.RESULTS.successful and float(sm.terms.variation) < 1e-10
+    assert res.housing_q.shape == (res.q.shape[0], 2, 3)
+    assert 1e-3 < float(res.residual) < 3e-2  # the next order, as without housings
+    labels = set()
+    for chans in (("x", "z", "Fx[1]", "Fz[0]"), ("hx[0]", "hz[0]", "hy[1]", "hz[1]")):
+        worst, got = worst_line_errors(res, sim, chans, 1e-3)
+        assert worst[1] < 1e-3 and worst[2] < 1e-3, (chans, worst)
+        labels |= got
+    assert {"4f_b", "f_c-4f_b", "f_c+4f_b", "f_c", "16f_i-16f_c+2f_b"} <= labels, labels
+    # The velocity and acceleration channels are the displacement's lines times i w, -w^2.
+    for name in ("hvx[0]", "haz[1]"):
+        a, b = np.asarray(res.signals(sim.ts)[name]), np.asarray(sim.channels()[name])
+        assert np.max(np.abs(a - b)) < 5e-3 * np.ptp(b), name
+    damping = bj.modal_damping(paper_spindle, 0.02)
+    stiff = bj.prepare(housed_spindle(paper_spindle, bj.Housing(2.0, 1e14, 1e14)), damping=damping)
+    rigid = bj.spectral_response(stiff, case1())
+    fixed = bj.spectral_response(bj.prepare(paper_spindle, damping=damping), case1())
+    n1 = bj.linear_response(sm.lin, case1()).q.shape[0]
+    assert rigid.q.shape == fixed.q.shape
+    second = np.abs(np.asarray(fixed.q[n1:]))
+    assert np.max(np.abs(np.asarray(rigid.q[n1:] - fixed.q[n1:]))) < 3e-5 * np.max(second)
+
+
+@pytest.mark.slow
+def test_identify_from_housing_velocity_by_the_engine(engine):
+    """The pickups on the housings (`hvx[0]`, `hvz[1]`), recorded by the time solve with 1 %
+    noise per bin: the spectral engine fits case 1's two amplitudes (0.1 um) from 50 % off
+    within 2 %, and the final check by the time solve agrees with the fit."""
+    model, _, _, sim = engine
+    ch = sim.channels()
+    sig = {k: np.asarray(ch[k]) for k in ("hvx[0]", "hvz[1]")}
+    meas = bj.MeasuredSpectrum.from_signals(sig, 20_000.0, is_complex=False)
+    rng = np.random.default_rng(0)
+    noisy = {k: v * (1 + 0.01 * rng.normal(size=v.shape)) for k, v in meas.channels.items()}
+    meas = bj.MeasuredSpectrum(meas.frequencies, noisy, False, sample_rate=20_000.0)
+    unknowns = [bj.Unknown(0, "balls", 2), bj.Unknown(1, "inner_radial", 16)]
+    out = bj.identify(
+        model, meas, unknowns, case1(), initial=[1.5e-7, 0.5e-7], transient=0.0,
+        method="spectral", rtol=1e-6, atol=1e-8, progress=False,
+    )  # fmt: skip
+    assert out.converged and out.method == "spectral"
+    np.testing.assert_allclose(out.values, [1e-7, 1e-7], rtol=0.02)
+    assert max(out.check["difference"].values()) < 0.05, out.check["difference"]
+    print(
+        f"housing fit: {out.iterations} iterations, {out.values}, check {out.check['difference']}"
+    )
+
+
+@pytest.mark.slow
+def test_monte_carlo_reads_the_housing_pickup(paper_spindle):
+    """`monte_carlo` on a spindle with housings: each housed bearing gets the band levels of its
+    housing's velocity (the pickup on the housing). The time solve's steady levels (through
+    the engine) against the first-order lines of the same samples (`linear_response`, exact
+    and leakage-free): the medium bands, which hold the first-order lines of inner-race
+    orders 15-17 (radial at 1245 Hz, axial at 1412 Hz), within 0.1 % (measured 1e-5). The
+    engine's Monte Carlo (`method="spectral"`) gives the time solve's levels in every band
+    within 1 %."""
     sp = housed_spindle(paper_spindle)
     model = bj.prepare(sp, damping=bj.modal_damping(paper_spindle, 0.02))
     dist = bj.WavinessDistribution(16, inner_radial=bj.OrderLaw((15, 16, 17), "rayleigh", 0.1e-6))
-    with pytest.warns(UserWarning, match="housing bodies"):
-        mc = bj.monte_carlo(model, (dist, None), 2, 3, duration=0.04, progress=False)
-    assert np.all(mc.success) and mc.spec.levels == "record"
+    mc = bj.monte_carlo(model, (dist, None), 2, 3, progress=False)
+    assert np.all(mc.success) and mc.spec.levels == "steady" and np.all(mc.table["fallback"] == 0)
     lin = bj.linearise(model)
     lo, hi = 300.0, 1800.0
     for i in range(2):
@@ -245,4 +314,16 @@ def test_time_monte_carlo_reads_the_housing_pickup(paper_spindle):
         print(f"sample {i}: radial {got_r / radial - 1:+.2e}, axial {got_a / axial - 1:+.2e}")
         assert abs(got_r / radial - 1) < 1e-3, (i, got_r, radial)
         assert abs(got_a / axial - 1) < 1e-3, (i, got_a, axial)
-    assert "b1.housing_velocity_radial.high" in mc.table
+    # Every band above 1e-2 of its channel's strongest, as for the fixed ring
+    # (tests/test_spectral.py): below, the time solve's 20 ms record is off the steady state
+    # (e.g. the radial low band at 1e-3: 24 % low, where the engine's level is a 0.2 s
+    # record's to 1e-5).
+    spec = bj.monte_carlo(model, (dist, None), 2, 3, method="spectral", progress=False)
+    for ch in ("b0.housing_velocity_radial", "b0.housing_velocity_axial", "b1.velocity_radial"):
+        keys = [f"{ch}.{band}" for band in ("low", "medium", "high")]
+        top = max(np.max(np.asarray(mc.table[k])) for k in keys)
+        for key in keys:
+            a, b = np.asarray(spec.table[key]), np.asarray(mc.table[key])
+            strong = b >= 1e-2 * top
+            print(key, b, np.max(np.abs(a - b)[strong] / b[strong], initial=0.0))
+            assert np.all(np.abs(a - b)[strong] < 1e-2 * b[strong]), (key, a, b)

@@ -22,7 +22,7 @@ import numpy as np
 from .._channels import with_stations
 from .._dynamics import simulate
 from .._frequencies import line_contexts, principal_lines
-from .._housing import refuse_housings
+from .._housing import housed
 from .._linear import linearise
 from .._model import RotorModel
 from .._spectral import spectral_model
@@ -129,11 +129,16 @@ def template_values(template, unknowns) -> np.ndarray:
 
 
 def channel_names(model) -> list:
-    """The model's channels (rotor at the mass centre, loads per bearing); rotor channels at any
-    axial station (`"x@0.05"`, `bearingjax._channels`) are accepted too."""
-    return list(_RIGID_CHANNELS) + [
-        f"{n}[{k}]" for k in range(len(model.bearings)) for n in _LOAD_CHANNELS
-    ]
+    """The model's channels (rotor at the mass centre, loads per bearing, each housing's
+    displacement, velocity and acceleration); rotor channels at any axial station (`"x@0.05"`,
+    `bearingjax._channels`) are accepted too."""
+    kinds = ("", "v", "a")
+    housings = [f"h{a}{n}[{k}]" for k in housed(model.spindle) for a in kinds for n in "xyz"]
+    return (
+        list(_RIGID_CHANNELS)
+        + [f"{n}[{k}]" for k in range(len(model.bearings)) for n in _LOAD_CHANNELS]
+        + housings
+    )
 
 
 def component_lines(model, bearing, component, order, f=None) -> list:
@@ -252,7 +257,6 @@ def _linearised(model, method):
     hit = _LINEARISED.get(key)
     if hit is not None and hit[0] is model:
         return hit[1]
-    refuse_housings(model.spindle, f"identify(method={method!r})")
     lin = linearise(model) if method == "linear" else spectral_model(model)
     while len(_LINEARISED) >= 4:
         _LINEARISED.pop(next(iter(_LINEARISED)))

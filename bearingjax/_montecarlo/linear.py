@@ -67,7 +67,7 @@ from .._ball import solve_balls
 from .._bearing import ContactPerturbation, ball_inputs
 from .._checks import safe_sqrt
 from .._custom_types import Array
-from .._housing import refuse_housings
+from .._housing import housed
 from .._linear import PERTURBATIONS, LinearModel, _cis, linear_response, linearise
 from .._results import RESULTS, first_failure, is_successful, raise_if_failed
 from .._spectral import SERIES_RTOL, SpectralModel, _spectral, spectral_model
@@ -277,9 +277,14 @@ def _ball_terms(lin, bl, res, k, w):
     fb = lin.spin_speed[k] / (2 * jnp.pi)
     wi, wo = lin.race_speeds[0], lin.race_speeds[1]
     freqs, amps = [], []
-    # The rotor's lines, seen by ball j at azimuth psi_j = omega_c t + phi_j.
+    # The rotor's lines (relative to its housing's, if any), seen by ball j at azimuth
+    # psi_j = omega_c t + phi_j.
+    q = res.q
+    if k in housed(sp):
+        u = res.housing_q[:, housed(sp).index(k)]
+        q = q - jnp.concatenate([u, jnp.zeros_like(u[:, :2])], axis=1)
     for mi, m in enumerate((-1, 0, 1)):
-        a = jnp.einsum("ci,li->lc", bl.dq[k, mi], res.q)  # (L, 2)
+        a = jnp.einsum("ci,li->lc", bl.dq[k, mi], q)  # (L, 2)
         amps.append(a[:, :, None] * _cis(m * phi)[None, None, :])
         freqs.append(res.frequencies + m * fc)
     if w is not None:
@@ -423,6 +428,12 @@ def linear_sample_summary(
                 out[name] = safe_sqrt(_abs2(a[2]))
             else:
                 out[name] = safe_sqrt(0.5 * (_abs2(a[0]) + _abs2(a[1])))
+        if k in housed(lin.model.spindle):  # the pickup on its housing
+            ms = levels(omega[:, None] * res.housing_q[:, housed(lin.model.spindle).index(k)])
+            rad, ax = safe_sqrt(0.5 * (ms[0] + ms[1])), safe_sqrt(ms[2])
+            for i, name in enumerate(spec.band_names):
+                out[f"b{k}.housing_velocity_radial.{name}"] = rad[i]
+                out[f"b{k}.housing_velocity_axial.{name}"] = ax[i]
         bounds.append(_contact_bound(lin, bl, res, k, w[k]))
         out[f"b{k}.min_contact_load"] = bounds[-1]
     finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in out.values()]))
@@ -478,7 +489,6 @@ def linear_model_for(model, lin=None, leakage: str | None = None, method: str = 
     `linearise(model)`; raises [`bearingjax.SolverError`][] where the linearisation or
     the balls' contact linearisation does not apply (e.g. `linearisation_not_time_invariant`)."""
     given = leakage
-    refuse_housings(getattr(model, "spindle", model), "monte_carlo(method='linear')")
     if leakage is None:
         leakage = "record" if method == "spectral" else "window"
     if leakage not in LEAKAGE:

@@ -164,7 +164,7 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
     `b{k}.velocity_axial.{band}`, `b{k}.force_radial.{band}` (N), `b{k}.force_axial.{band}`,
     line amplitudes of the velocity `b{k}.line.{label}.{direction}.{f}Hz` (m/s),
     `b{k}.min_contact_load` (N), `steps` and `result` (the code's integer value); for a bearing
-    in a housing body (`Spindle.housings`, time solve only) also
+    in a housing body (`Spindle.housings`) also
     `b{k}.housing_velocity_radial.{band}` and `b{k}.housing_velocity_axial.{band}` (m/s).
 
     Radial levels are direction-averaged single-axis levels, `sqrt((L_x^2 + L_y^2) / 2)`
@@ -203,14 +203,28 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
         nb = len(model.spindle.bearings)
         eng = _spectral(sm, tuple(w) + (None,) * (nb - len(w)), True, jnp.asarray(SERIES_RTOL))
         steady = is_successful(eng.result)
-        options["y0"] = jnp.where(steady, eng.state_at(0.0), jnp.zeros(10))
+        start = eng.state_at(0.0)
+        options["y0"] = jnp.where(steady, start, jnp.zeros_like(start))
     if correct:
         fe = eng.frequencies
         ids, fg, used = _groups(fe)
         wts = band_weights(fg, spec, "none") * jnp.where(used, 1.0, 0.0)[:, None]  # (L, B)
         ts = spec.transient + jnp.arange(n, dtype=float) * dt
         rot = _cis((2 * jnp.pi) * fe[None, :] * ts[:, None])  # (n, L)
-        vq = jax.lax.complex(jnp.zeros_like(fe), 2 * jnp.pi * fe)[:, None] * eng.q
+        iw = jax.lax.complex(jnp.zeros_like(fe), 2 * jnp.pi * fe)[:, None]
+        vq = iw * eng.q
+
+        def steady_levels(lv, lines):
+            """Steady-state levels: the record's mean squares, less the engine's record's (the
+            same leakage, beating and mean removal), plus the engine's own leakage-free
+            levels. What is left of the record's leakage is that of the difference from the
+            engine, small where the engine holds (see the docstring). Also the engine's
+            record `(3, n)` of `lines` `(L, 3)`."""
+            xe = jnp.real(_product_sum(rot, lines)).T
+            ms_e = _product_sum(0.5 * _abs2(_group_sum(lines, ids)).T, wts)  # (3, B)
+            ms = lv**2 - band_rms(xe, edges, dt, window=spec.window) ** 2 + ms_e
+            return jnp.where(steady, safe_sqrt(jnp.maximum(ms, 0.0)), lv), xe
+
     res = simulate(
         model,
         w,
@@ -236,15 +250,7 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
         for what, sig in (("velocity", v), ("force", f)):
             lv = band_rms(sig, edges, dt, window=spec.window)  # (3, B)
             if correct:
-                # Steady-state levels: the record's mean squares, less the engine's record's
-                # (the same leakage, beating and mean removal), plus the engine's own
-                # leakage-free levels. What is left of the record's leakage is that of the
-                # difference from the engine, small where the engine holds (see the docstring).
-                xe = jnp.real(_product_sum(rot, lines_e[what])).T  # (3, n)
-                engine_record[what] = xe
-                ms_e = _product_sum(0.5 * _abs2(_group_sum(lines_e[what], ids)).T, wts)  # (3, B)
-                ms = lv**2 - band_rms(xe, edges, dt, window=spec.window) ** 2 + ms_e
-                lv = jnp.where(steady, safe_sqrt(jnp.maximum(ms, 0.0)), lv)
+                lv, engine_record[what] = steady_levels(lv, lines_e[what])
             rad = safe_sqrt(0.5 * (lv[0] ** 2 + lv[1] ** 2))
             for i, name in enumerate(spec.band_names):
                 out[f"b{k}.{what}_radial.{name}"] = rad[i]
@@ -270,9 +276,12 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
                 out[name] = safe_sqrt(0.5 * (rx**2 + ix**2 + ry**2 + iy**2))
         out[f"b{k}.min_contact_load"] = res.min_contact_load[k]
     # A housed bearing's housing (`Spindle.housings`): the pickup on it, its velocity's bands
-    # (record levels: the steady levels need the engine, which refuses housings).
+    # (steady levels corrected by the engine's lines as the rotor's are).
     for j, k in enumerate(housed(model.spindle)):
-        lv = band_rms(jnp.where(ok, res.housing_qdot[:, j], 0.0).T, edges, dt, window=spec.window)
+        sig = jnp.where(ok, res.housing_qdot[:, j], 0.0).T
+        lv = band_rms(sig, edges, dt, window=spec.window)
+        if correct:
+            lv = steady_levels(lv, iw * eng.housing_q[:, j])[0]
         rad = safe_sqrt(0.5 * (lv[0] ** 2 + lv[1] ** 2))
         for i, name in enumerate(spec.band_names):
             out[f"b{k}.housing_velocity_radial.{name}"] = rad[i]
