@@ -60,6 +60,8 @@ from ._dynamics import SimulationResult as SimulationResult
 from ._model import prepare as prepare
 from ._model import modal_damping as modal_damping
 from ._dynamics import simulate as simulate
+from ._line_table import ChannelLine as ChannelLine
+from ._line_table import LineRemainder as LineRemainder
 from ._linear import LinearModel as LinearModel
 from ._linear import LinearResponse as LinearResponse
 from ._linear import LineSpectrum as LineSpectrum

@@ -62,6 +62,7 @@ from ._housing_linear import (
     housing_channels,
     linearise_housings,
 )
+from ._line_table import line_remainder, line_table
 from ._model import RotorModel, prepare
 from ._results import RESULTS, first_failure, raise_if_failed
 from ._rotor import Spindle
@@ -277,30 +278,6 @@ def _linearise(model: RotorModel, q0, rtol) -> LinearModel:
 
 
 @dataclass(frozen=True)
-class ChannelLine:
-    """One line of one channel: `frequency` (Hz), complex one-sided `amplitude` (the signal's
-    unit; the signal is `Re(amplitude e^{i 2 pi frequency t})`), the [`bearingjax.SpectralLine`][]
-    `line` that contributes most, and all `contributions` `(SpectralLine, complex)` that share
-    the frequency (added as complex numbers)."""
-
-    frequency: float
-    amplitude: complex
-    line: SpectralLine
-    contributions: tuple = ()
-
-    @property
-    def label(self) -> str:
-        return self.line.label
-
-    @property
-    def order(self) -> int:
-        """The line's order in the waviness: 1 (Table 3, where `line.harmonic` is the
-        harmonic index `i` of `l + m = i Z`) or 2 (a sum, difference or harmonic line of the
-        spectral engine, whose `line.direction` is `"mixed"`)."""
-        return 2 if self.line.direction == "mixed" else 1
-
-
-@dataclass(frozen=True)
 class LineSpectrum(Spectrum):
     """A [`bearingjax.Spectrum`][] built from lines: each line's amplitude at its nearest bin
     (lines sharing a bin add as complex numbers). It has no leakage, no noise floor and none of
@@ -440,32 +417,18 @@ class LinearResponse(eqx.Module):
         tolerance: float = 1e-6,
         include_static: bool = False,
     ) -> list:
-        """The lines of one channel as `ChannelLine` (strongest first), lines at the same
-        frequency (within `tolerance` Hz) merged as complex numbers, those below `threshold`
-        times the strongest dropped; the 0 Hz line only with `include_static` (outside `jit`)."""
-        if self.frequencies.ndim != 1:
-            raise ValueError("line_table needs one response (not a vmapped batch)")
-        f = np.asarray(self.frequencies)
-        a = np.asarray(self.channels()[channel])
-        groups: list = []
-        for i in np.argsort(f, kind="stable"):
-            if groups and abs(f[i] - groups[-1][0]) <= tolerance:
-                groups[-1][1].append(i)
-            else:
-                groups.append([f[i], [i]])
-        out = []
-        for f0, idx in groups:
-            if f0 <= tolerance and not include_static:
-                continue
-            total = complex(np.sum(a[idx]))
-            contrib = tuple((self._spectral_line(i), complex(a[i])) for i in idx)
-            best = max(contrib, key=lambda c: abs(c[1]))[0]
-            out.append(ChannelLine(float(np.mean(f[idx])), total, best, contrib))
-        if not out:
-            return out
-        ref = max(abs(ln.amplitude) for ln in out)
-        out = [ln for ln in out if abs(ln.amplitude) > threshold * ref]
-        return sorted(out, key=lambda ln: -abs(ln.amplitude))
+        """The lines of one channel as [`bearingjax.ChannelLine`][] (strongest first), lines at
+        the same frequency (within `tolerance` Hz) merged as complex numbers, those below
+        `threshold` times the strongest dropped (what they add up to:
+        [`bearingjax.LinearResponse.remainder`][]); the 0 Hz line only with `include_static`
+        (outside `jit`)."""
+        return line_table(self, channel, threshold, tolerance, include_static)
+
+    def remainder(self, channel: str, threshold: float = 1e-3, tolerance: float = 1e-6):
+        """What `line_table(channel, threshold)` leaves out: a [`bearingjax.LineRemainder`][]
+        (the count of lines below, the sum of their amplitudes, a bound on their sum's peak,
+        and their RMS)."""
+        return line_remainder(self, channel, threshold, tolerance)
 
     def _spectral_line(self, i) -> SpectralLine:
         label, direction, source, harmonic, bearing, order, m = self.sources[i]

@@ -198,7 +198,8 @@ def line_errors(res, sim, level=1e-3):
         sel = big & alone
         if np.any(sel):
             worst = max(worst, float(np.max(np.abs(err[sel]) / amp[sel])))
-        below = max(below, float(np.sqrt(0.5 * np.sum(amp[~big] ** 2)) / peak))
+        rest = res.remainder(ch, level)  # every line under the level, their RMS
+        below = max(below, rest.rms / rest.reference)
         left = max(left, float(np.sqrt(np.mean((d - a @ coef) ** 2)) / peak))
     return worst, below, left, unresolved
 

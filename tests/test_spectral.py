@@ -61,6 +61,27 @@ def test_engine_knows_its_terms(sm, res):
     np.testing.assert_allclose(np.asarray(res.q[:n1]), np.asarray(lin.q), rtol=1e-12, atol=1e-22)
 
 
+def test_line_table_remainder_bounds_what_it_leaves_out(res):
+    """`remainder(channel, threshold)` counts once the lines `line_table(channel, threshold)`
+    leaves out: the table and the remainder hold every moving line, their powers add up to the
+    channel's, and the signal of the lines left out never exceeds their `amplitude_sum`."""
+    for ch in ("z", "Fx[1]"):
+        full, table = res.line_table(ch, -1.0), res.line_table(ch, 1e-3)
+        rest = res.remainder(ch, 1e-3)
+        ref = abs(full[0].amplitude)
+        assert rest.count == len(full) - len(table) > 10 and abs(rest.reference - ref) < 1e-14 * ref
+        power = lambda lines: 0.5 * sum(abs(ln.amplitude) ** 2 for ln in lines)  # noqa: E731
+        assert abs(power(table) + rest.rms**2 - power(full)) < 1e-12 * power(full)
+        out = [ln for ln in full if abs(ln.amplitude) <= 1e-3 * ref]
+        ts = np.linspace(0.0, 0.5, 20001)
+        sig = sum(np.real(ln.amplitude * np.exp(2j * np.pi * ln.frequency * ts)) for ln in out)
+        assert np.max(np.abs(sig)) <= rest.amplitude_sum
+        assert rest.largest <= 1e-3 * ref and rest.relative <= 1e-3 * rest.count
+        print(ch, rest)
+    with pytest.raises(ValueError, match="threshold"):
+        res.remainder("z", -1.0)
+
+
 def worst_line_errors(res, sim, channels, level=1e-3):
     """Worst relative error of the engine's first- and second-order lines above `level` of
     their channel's strongest, against a least-squares fit of the time solve at every line the
