@@ -315,9 +315,10 @@ def test_monte_carlo_reads_the_housing_pickup(paper_spindle):
         assert abs(got_r / radial - 1) < 1e-3, (i, got_r, radial)
         assert abs(got_a / axial - 1) < 1e-3, (i, got_a, axial)
     # Every band above 1e-2 of its channel's strongest, as for the fixed ring
-    # (tests/test_spectral.py): below, the time solve's 20 ms record is off the steady state
-    # (e.g. the radial low band at 1e-3: 24 % low, where the engine's level is a 0.2 s
-    # record's to 1e-5).
+    # (tests/test_spectral.py). Below, the time solve's 20 ms record cannot resolve a band:
+    # the strong lines' leakage into the low band is 400x its level, and the steady levels'
+    # correction is then at its floor (the radial low band at 1e-5 of the strongest: 24 %
+    # low; the engine's level is a 0.2 s record's to 1e-5).
     spec = bj.monte_carlo(model, (dist, None), 2, 3, method="spectral", progress=False)
     for ch in ("b0.housing_velocity_radial", "b0.housing_velocity_axial", "b1.velocity_radial"):
         keys = [f"{ch}.{band}" for band in ("low", "medium", "high")]
