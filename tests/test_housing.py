@@ -314,17 +314,16 @@ def test_monte_carlo_reads_the_housing_pickup(paper_spindle):
         print(f"sample {i}: radial {got_r / radial - 1:+.2e}, axial {got_a / axial - 1:+.2e}")
         assert abs(got_r / radial - 1) < 1e-3, (i, got_r, radial)
         assert abs(got_a / axial - 1) < 1e-3, (i, got_a, axial)
-    # Every band above 1e-2 of its channel's strongest, as for the fixed ring
-    # (tests/test_spectral.py). Below, the time solve's 20 ms record cannot resolve a band:
-    # the strong lines' leakage into the low band is 400x its level, and the steady levels'
-    # correction is then at its floor (the radial low band at 1e-5 of the strongest: 24 %
-    # low; the engine's level is a 0.2 s record's to 1e-5).
+    # Every band above 1e-6 of its channel's strongest: e.g. the radial low bands at 1e-5 of
+    # the strongest, where the 20 ms record's own level is 400x the band's (the strong lines'
+    # leakage) and the steady levels read the engine's lines corrected by the record's
+    # difference from them (the engine's level is a 0.2 s record's to 1e-5).
     spec = bj.monte_carlo(model, (dist, None), 2, 3, method="spectral", progress=False)
     for ch in ("b0.housing_velocity_radial", "b0.housing_velocity_axial", "b1.velocity_radial"):
         keys = [f"{ch}.{band}" for band in ("low", "medium", "high")]
         top = max(np.max(np.asarray(mc.table[k])) for k in keys)
         for key in keys:
             a, b = np.asarray(spec.table[key]), np.asarray(mc.table[key])
-            strong = b >= 1e-2 * top
+            strong = b >= 1e-6 * top
             print(key, b, np.max(np.abs(a - b)[strong] / b[strong], initial=0.0))
             assert np.all(np.abs(a - b)[strong] < 1e-2 * b[strong]), (key, a, b)

@@ -174,13 +174,21 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
     Steady-state levels (`spec.levels == "steady"`, `model` a `TimeMCModel`). The sample's
     spectral-engine response `e(t)` (its lines, [`bearingjax.spectral_response`][]) gives the
     time solve its start, `y0 = e(0)`, so that no start-up transient is integrated, and
-    corrects the record: with `x(t)` the record, a band's mean square is
-    `MS_record(x) - MS_record(e) + MS_steady(e)`, where `MS_record` is what `band_rms` reads
-    from the record (window, mean removal, the beating of lines closer than the resolution)
-    and `MS_steady(e)` the sum of `A^2 / 2` of the engine's lines in `[low, high)` (no
-    leakage). The record's leakage and beating then enter only through the difference
-    `x - e` (third-order lines, the engine's error), so short records give the steady state's
-    levels. A line column is the engine's exact line plus the windowed projection of `x - e`.
+    corrects the record: with `x(t)` the record and `d = x - e` what the engine lacks
+    (third-order lines, its own error), a band's mean square is
+
+        MS_steady(e) + sum_{lines in band} Re(conj(A_l) delta_l) + MS_record(d),
+
+    where `MS_steady(e)` is the sum of `A_l^2 / 2` of the engine's lines in `[low, high)` (no
+    leakage), `delta_l` the windowed projection of `d` at line `l`'s frequency (each line's
+    correction to first order in `d`: `|A + delta|^2 / 2`), and `MS_record(d)` what
+    `band_rms` reads from `d` (window, mean removal, beating). So the record's leakage and
+    beating enter only through `d`, small where the engine holds, and short records give the
+    steady state's levels. (The form `MS_record(x) - MS_record(e) + MS_steady(e)` does not:
+    the strong lines' leakage into a weak band, 400 times the band's level on a 20 ms record
+    of the paper's spindle, multiplies the engine's 1e-5 error on them, and the low band came
+    out 20-100 % low.) A line column is the engine's exact line plus the windowed projection
+    of `d`.
     The output key `steady` (bool) is False where the engine refused the sample (its code): that
     sample started at rest and kept its record's levels (`run_chunk` recomputes it).
 
@@ -214,15 +222,21 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
         iw = jax.lax.complex(jnp.zeros_like(fe), 2 * jnp.pi * fe)[:, None]
         vq = iw * eng.q
 
-        def steady_levels(lv, lines):
-            """Steady-state levels: the record's mean squares, less the engine's record's (the
-            same leakage, beating and mean removal), plus the engine's own leakage-free
-            levels. What is left of the record's leakage is that of the difference from the
-            engine, small where the engine holds (see the docstring). Also the engine's
-            record `(3, n)` of `lines` `(L, 3)`."""
+        wn = np.asarray(window_function(spec.window, n), float)
+        w_proj = jnp.asarray(wn * (2.0 / np.sum(wn)))  # the line projection's weights
+        line_wts = wts[ids]  # (L, B): each line's band, its group's
+
+        def steady_levels(sig, lv, lines):
+            """Steady-state levels `(3, B)` of the record `sig` `(3, n)` (its own levels `lv`)
+            from the engine's `lines` `(L, 3)` (see the docstring), and the engine's record
+            `(3, n)`."""
             xe = jnp.real(_product_sum(rot, lines)).T
+            d = sig - xe
+            dm = d - jnp.mean(d, axis=1, keepdims=True)
+            delta = _product_sum(jnp.conj(rot).T, (w_proj[None, :] * dm).T.astype(complex))
+            cross = _product_sum(jnp.real(jnp.conj(lines) * delta).T, line_wts)  # (3, B)
             ms_e = _product_sum(0.5 * _abs2(_group_sum(lines, ids)).T, wts)  # (3, B)
-            ms = lv**2 - band_rms(xe, edges, dt, window=spec.window) ** 2 + ms_e
+            ms = ms_e + cross + band_rms(d, edges, dt, window=spec.window) ** 2
             return jnp.where(steady, safe_sqrt(jnp.maximum(ms, 0.0)), lv), xe
 
     res = simulate(
@@ -250,7 +264,7 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
         for what, sig in (("velocity", v), ("force", f)):
             lv = band_rms(sig, edges, dt, window=spec.window)  # (3, B)
             if correct:
-                lv, engine_record[what] = steady_levels(lv, lines_e[what])
+                lv, engine_record[what] = steady_levels(sig, lv, lines_e[what])
             rad = safe_sqrt(0.5 * (lv[0] ** 2 + lv[1] ** 2))
             for i, name in enumerate(spec.band_names):
                 out[f"b{k}.{what}_radial.{name}"] = rad[i]
@@ -281,7 +295,7 @@ def sample_summary(model: RotorModel, distribution, spec: SummarySpec, key) -> d
         sig = jnp.where(ok, res.housing_qdot[:, j], 0.0).T
         lv = band_rms(sig, edges, dt, window=spec.window)
         if correct:
-            lv = steady_levels(lv, iw * eng.housing_q[:, j])[0]
+            lv = steady_levels(sig, lv, iw * eng.housing_q[:, j])[0]
         rad = safe_sqrt(0.5 * (lv[0] ** 2 + lv[1] ** 2))
         for i, name in enumerate(spec.band_names):
             out[f"b{k}.housing_velocity_radial.{name}"] = rad[i]
