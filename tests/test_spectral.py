@@ -270,10 +270,10 @@ def test_monte_carlo_spectral_matches_time_solve_in_every_band():
     def worst(res):
         return max(np.max(np.abs(res.table[c] / ref.table[c] - 1)) for c in cols)
 
-    # Measured: 0.93 % (time, steady levels; the old defaults, 10 ms after 5 ms from rest,
-    # were up to 49x off here: experiments/mc_record_convergence.py); the engine 2.3 % in the
-    # medium bands, which hold only second-order lines (it lacks the third order), and
-    # <= 0.05 % in the bands its first-order lines fill.
+    # The time solve's steady levels: 0.68 % on experiments/mc_record_convergence.py's 3
+    # samples, where the old defaults, 10 ms after 5 ms from rest, were up to 49x off. The
+    # engine 2.3 % in the medium bands, which hold only second-order lines (it lacks the third
+    # order), and <= 0.05 % in the bands its first-order lines fill.
     assert worst(st) < 1e-2, worst(st)
     assert worst(spec) < 3e-2 and worst(es) < 3e-2, (worst(spec), worst(es))
     med = "b0.velocity_radial.medium"
