@@ -30,7 +30,7 @@ from ._ball import solve_balls
 from ._bearing import ContactPerturbation, ball_inputs, rotor_load
 from ._checks import concrete_array, static_real
 from ._config import check_float64
-from ._housing import housed, housing_arrays, relative_q
+from ._housing import housed, housing_arrays, housing_slots, relative_q
 from ._loads import external_load, has_external_load
 
 # The prepared model lives in _model.py; re-exported here for the time solve's readers.
@@ -107,7 +107,7 @@ def _loads_and_contacts(model: RotorModel, t, q, wavinesses):
 def _bearing_q(model: RotorModel, q, u):
     """Per bearing, the rotor's displacement relative to the bearing's outer ring: `q` where
     the ring is fixed, `q - (u_k, 0, 0)` where it sits in a housing that moves by `u_k`."""
-    index = {k: j for j, k in enumerate(housed(model.spindle))}
+    index = housing_slots(model.spindle)
     if u is None or not index:
         return [q] * len(model.spindle.bearings)
     return [

@@ -54,6 +54,7 @@ __all__ = [
     "check_housings",
     "housed",
     "housed_matrices",
+    "housing_slots",
     "relative_q",
 ]
 
@@ -140,9 +141,16 @@ def housed(spindle) -> tuple:
     return tuple(k for k, h in enumerate(spindle.housings) if h is not None)
 
 
+def housing_slots(spindle) -> dict:
+    """`{bearing index: its housing's row}` in the `(h, ...)` housing arrays (`housing_q`,
+    `u`, `housing_preload`), for the housed bearings (static)."""
+    return {k: j for j, k in enumerate(housed(spindle))}
+
+
 def relative_q(q, u):
-    """The rotor's displacement relative to a housing that translates by `u` `(3,)`."""
-    return q - jnp.concatenate([u, jnp.zeros(2, u.dtype)])
+    """The rotor's displacement `q` `(..., 5)` relative to a housing that translates by `u`
+    `(..., 3)`."""
+    return q - jnp.concatenate([u, jnp.zeros(u.shape[:-1] + (2,), u.dtype)], axis=-1)
 
 
 def housing_arrays(spindle):

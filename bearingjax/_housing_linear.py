@@ -103,16 +103,20 @@ def housing_channels(res) -> dict:
     return out
 
 
+def housed_forcing(spindle, x):
+    """The forcing over rotor and housings `(lines, 5 + 3 h)` of the per-bearing forcing `x`
+    `(lines, bearings, 8)` (on the rotor, then on that bearing's ring; the ring part of a
+    fixed-ring bearing is ignored): the bearings' sum on the rotor, then each housing's."""
+    rings = [x[:, k, 5:8] for k in housed(spindle)]
+    return jnp.concatenate([jnp.sum(x[:, :, :5], axis=1)] + rings, axis=1)
+
+
 def housed_solve(lin, x, w):
     """`(q (lines, 5), u (lines, h, 3), loads (lines, bearings, 5))` of lines with forcing `x`
-    `(lines, bearings, 8)` from each bearing (on the rotor, then on that bearing's ring; the
-    ring part of a fixed-ring bearing is ignored) at angular frequencies `w`."""
+    `(lines, bearings, 8)` (`housed_forcing`) at angular frequencies `w`."""
     hl = lin.housing
-    sp = lin.model.spindle
-    slots = housed(sp)
     nl = x.shape[0]
-    f_ring = jnp.stack([x[:, k, 5:8] for k in slots], axis=1)  # (lines, h, 3)
-    force = jnp.concatenate([jnp.sum(x[:, :, :5], axis=1), jnp.reshape(f_ring, (nl, -1))], axis=1)
+    force = housed_forcing(lin.model.spindle, x)
     wc = w.astype(complex)[:, None, None]
     dyn = (
         hl.stiffness.astype(complex)
@@ -126,7 +130,7 @@ def housed_solve(lin, x, w):
         - jnp.einsum("kij,nj->nki", lin.stiffness.astype(complex), q)
         + jnp.einsum("kij,nj->nki", hl.load_u.astype(complex), u)
     )
-    return q, jnp.reshape(u, (nl, len(slots), 3)), loads
+    return q, jnp.reshape(u, (nl, -1, 3)), loads
 
 
 def housed_response(lin, x, w, bearing_of):

@@ -55,7 +55,7 @@ from ._config import check_float64
 from ._custom_types import Array
 from ._dynamics import _housed_loads, bearing_loads_at
 from ._frequencies import SpectralLine, race_label, race_lines
-from ._housing import housed
+from ._housing import housed, housing_slots
 from ._housing_linear import (
     HousingLinearisation,
     housed_response,
@@ -556,7 +556,7 @@ def _response(lin: LinearModel, waviness) -> LinearResponse:
     nus, xs, bearing_of, sources, keys = [], [], [], [], []
     nbase = 2 + 2 * nb
     # With housings each line's forcing is on the rotor (5) and on its bearing's ring (3).
-    slots = {k: j for j, k in enumerate(housed(sp))} if lin.housing is not None else None
+    slots = housing_slots(sp) if lin.housing is not None else None
     width = 5 if slots is None else 8
 
     def key(k, m=0, race=None, order=0, spin=0):

@@ -57,8 +57,8 @@ import numpy as np
 from ._config import check_float64
 from ._custom_types import Array
 from ._dynamics import _housed_loads, bearing_loads_at
-from ._housing import housed, housing_arrays
-from ._housing_linear import housed_solve
+from ._housing import housing_arrays, housing_slots
+from ._housing_linear import housed_forcing, housed_solve
 from ._linear import (
     LinearModel,
     LinearResponse,
@@ -117,7 +117,7 @@ def _second_order_terms(lin: LinearModel, rtol) -> SecondOrderTerms:
     sp = model.spindle
     zs = [b.n_balls for b in sp.bearings]
     dz = _width(sp)
-    slots = {k: j for j, k in enumerate(housed(sp))}
+    slots = housing_slots(sp)
 
     def loads(qz, pert, t):
         ps = tuple(_GivenPerturbation(p) for p in pert)
@@ -177,7 +177,7 @@ def _second_order_terms(lin: LinearModel, rtol) -> SecondOrderTerms:
 def _width(spindle) -> int:
     """The per-bearing width of the second-order terms: 5 (the rotor's `q`, the load on it), or
     with housings 8 (also the housing's `u`, the force on the ring)."""
-    return 8 if housed(spindle) else 5
+    return 8 if housing_slots(spindle) else 5
 
 
 def _check_balls(spindle):
@@ -347,7 +347,7 @@ def _second_order(sm: SpectralModel, waviness, first: LinearResponse):
     # Unfold the first-order lines: Re(Q e^{i nu t}) with nu of either sign; per bearing the
     # input (q, its housing's u) of the second-order terms.
     q1 = jnp.where((nu1 < 0)[:, None], jnp.conj(first.q), first.q)
-    slots = {k: j for j, k in enumerate(housed(sp))}
+    slots = housing_slots(sp)
     if slots:
         u1 = jnp.where((nu1 < 0)[:, None, None], jnp.conj(first.housing_q), first.housing_q)
         none = jnp.zeros((q1.shape[0], 3), complex)
@@ -477,8 +477,7 @@ def _spectral(sm: SpectralModel, waviness, check: bool, series_rtol):
     if lin.housing is not None:  # over rotor and housings, as the first order
         q2, u2, loads2 = housed_solve(lin, x2, w)
         housing_q = jnp.concatenate([first.housing_q, u2])
-        rings = [x2[:, k, 5:] for k in housed(lin.model.spindle)]
-        x2_all = jnp.concatenate([jnp.sum(x2[:, :, :5], axis=1)] + rings, axis=1)
+        x2_all = housed_forcing(lin.model.spindle, x2)
     else:
         h = jnp.linalg.inv(lin._dynamic_stiffness(w))
         q2 = jnp.einsum("nij,nj->ni", h, jnp.sum(x2, axis=1))

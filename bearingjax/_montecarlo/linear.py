@@ -67,7 +67,7 @@ from .._ball import solve_balls
 from .._bearing import ContactPerturbation, ball_inputs
 from .._checks import safe_sqrt
 from .._custom_types import Array
-from .._housing import housed
+from .._housing import housing_slots, relative_q
 from .._linear import PERTURBATIONS, LinearModel, _cis, linear_response, linearise
 from .._results import RESULTS, first_failure, is_successful, raise_if_failed
 from .._spectral import SERIES_RTOL, SpectralModel, _spectral, spectral_model
@@ -279,10 +279,8 @@ def _ball_terms(lin, bl, res, k, w):
     freqs, amps = [], []
     # The rotor's lines (relative to its housing's, if any), seen by ball j at azimuth
     # psi_j = omega_c t + phi_j.
-    q = res.q
-    if k in housed(sp):
-        u = res.housing_q[:, housed(sp).index(k)]
-        q = q - jnp.concatenate([u, jnp.zeros_like(u[:, :2])], axis=1)
+    slots = housing_slots(sp)
+    q = res.q if k not in slots else relative_q(res.q, res.housing_q[:, slots[k]])
     for mi, m in enumerate((-1, 0, 1)):
         a = jnp.einsum("ci,li->lc", bl.dq[k, mi], q)  # (L, 2)
         amps.append(a[:, :, None] * _cis(m * phi)[None, None, :])
@@ -410,6 +408,7 @@ def linear_sample_summary(
     vq = omega[:, None] * res.q  # (L, 5) velocity amplitudes
     out = {}
     bounds = []
+    slots = housing_slots(lin.model.spindle)
     for k, pos in enumerate(lin.model.spindle.positions):
         pc = _c(pos)
         v = jnp.stack([vq[:, 0] + pc * vq[:, 4], vq[:, 1] - pc * vq[:, 3], vq[:, 2]], axis=1)
@@ -428,8 +427,8 @@ def linear_sample_summary(
                 out[name] = safe_sqrt(_abs2(a[2]))
             else:
                 out[name] = safe_sqrt(0.5 * (_abs2(a[0]) + _abs2(a[1])))
-        if k in housed(lin.model.spindle):  # the pickup on its housing
-            ms = levels(omega[:, None] * res.housing_q[:, housed(lin.model.spindle).index(k)])
+        if k in slots:  # the pickup on its housing
+            ms = levels(omega[:, None] * res.housing_q[:, slots[k]])
             rad, ax = safe_sqrt(0.5 * (ms[0] + ms[1])), safe_sqrt(ms[2])
             for i, name in enumerate(spec.band_names):
                 out[f"b{k}.housing_velocity_radial.{name}"] = rad[i]
